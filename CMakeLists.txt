@@ -1,0 +1,137 @@
+cmake_minimum_required(VERSION 3.24)
+project(dinemo VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "Neural mesh models for category-level 3D pose estimation without 3D labels")
+
+# ---------------------------------------------------------------------------------------------
+# Options. Defaults build everything only when dinemo is the top-level project, so a consumer's
+# add_subdirectory() gets the library targets and nothing else.
+# ---------------------------------------------------------------------------------------------
+option(DINEMO_BUILD_TESTS "Build the test suite" ${PROJECT_IS_TOP_LEVEL})
+option(DINEMO_BUILD_APPS "Build the dinemo command-line tool" ${PROJECT_IS_TOP_LEVEL})
+option(DINEMO_BUILD_BENCH "Build the Google Benchmark suite" ${PROJECT_IS_TOP_LEVEL})
+option(DINEMO_BUILD_EXAMPLES "Build the examples" ${PROJECT_IS_TOP_LEVEL})
+option(DINEMO_BUILD_IO "Build dinemo::io (tinygltf, stb, tinyobjloader, libzip, matio)" ON)
+option(DINEMO_BUILD_CERES "Build dinemo::ceres when Ceres is found" ON)
+option(DINEMO_BUILD_ONNX "Build dinemo::onnx when OpenCV's dnn module is found" ON)
+option(DINEMO_INSTALL "Generate the install rules" ${PROJECT_IS_TOP_LEVEL})
+set(DINEMO_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
+    "Real reference data (pascal3d-sample, nemo-cuboids, gltf); tests needing it skip when absent")
+
+if(PROJECT_IS_TOP_LEVEL)
+  set(CMAKE_CXX_STANDARD 20)
+  set(CMAKE_CXX_STANDARD_REQUIRED ON)
+  set(CMAKE_CXX_EXTENSIONS OFF)
+  if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+  endif()
+endif()
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
+include(DinemoWarnings)
+
+# ---------------------------------------------------------------------------------------------
+# dinemo::dinemo — header-only core (core/, render/, likelihood/, synth/, train/, ...): Eigen only.
+# ---------------------------------------------------------------------------------------------
+if(NOT TARGET Eigen3::Eigen)
+  find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+endif()
+find_package(Threads REQUIRED)
+
+add_library(dinemo INTERFACE)
+add_library(dinemo::dinemo ALIAS dinemo)
+target_include_directories(dinemo INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(dinemo INTERFACE cxx_std_20)
+target_link_libraries(dinemo INTERFACE Eigen3::Eigen Threads::Threads)
+set(DINEMO_EXPORTED_COMPONENTS core)
+
+# ---------------------------------------------------------------------------------------------
+# dinemo::ceres — cost functions, manifolds, refinement: adds Ceres.
+# ---------------------------------------------------------------------------------------------
+set(DINEMO_HAVE_CERES OFF)
+if(DINEMO_BUILD_CERES)
+  find_package(Ceres 2.1 QUIET)
+  if(Ceres_FOUND)
+    set(DINEMO_HAVE_CERES ON)
+    add_library(dinemo_ceres INTERFACE)
+    add_library(dinemo::ceres ALIAS dinemo_ceres)
+    set_target_properties(dinemo_ceres PROPERTIES EXPORT_NAME ceres)
+    target_link_libraries(dinemo_ceres INTERFACE dinemo Ceres::ceres)
+    list(APPEND DINEMO_EXPORTED_COMPONENTS ceres)
+  else()
+    message(STATUS "dinemo: Ceres not found, dinemo::ceres is not built")
+  endif()
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# dinemo::io — file formats; compiled implementation units live in src/io/.
+# ---------------------------------------------------------------------------------------------
+set(DINEMO_HAVE_IO OFF)
+if(DINEMO_BUILD_IO AND EXISTS "${PROJECT_SOURCE_DIR}/src/io/CMakeLists.txt")
+  add_subdirectory(src/io)
+  set(DINEMO_HAVE_IO ON)
+  list(APPEND DINEMO_EXPORTED_COMPONENTS io)
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# dinemo::onnx — OpenCV DNN adapter (optional).
+# ---------------------------------------------------------------------------------------------
+set(DINEMO_HAVE_ONNX OFF)
+if(DINEMO_BUILD_ONNX AND EXISTS "${PROJECT_SOURCE_DIR}/src/onnx/CMakeLists.txt")
+  find_package(OpenCV 4 QUIET COMPONENTS core imgproc dnn)
+  if(OpenCV_FOUND)
+    add_subdirectory(src/onnx)
+    set(DINEMO_HAVE_ONNX ON)
+    list(APPEND DINEMO_EXPORTED_COMPONENTS onnx)
+  else()
+    message(STATUS "dinemo: OpenCV (core, imgproc, dnn) not found, dinemo::onnx is not built")
+  endif()
+endif()
+
+message(STATUS "dinemo ${PROJECT_VERSION}: components ${DINEMO_EXPORTED_COMPONENTS}")
+
+if(DINEMO_BUILD_APPS AND DINEMO_HAVE_IO)
+  add_subdirectory(apps/dinemo)
+endif()
+if(DINEMO_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(DINEMO_BUILD_BENCH AND EXISTS "${PROJECT_SOURCE_DIR}/bench/CMakeLists.txt")
+  add_subdirectory(bench)
+endif()
+if(DINEMO_BUILD_EXAMPLES AND EXISTS "${PROJECT_SOURCE_DIR}/examples/CMakeLists.txt")
+  add_subdirectory(examples)
+endif()
+
+# ---------------------------------------------------------------------------------------------
+# Install: one export set per component, so find_package(dinemo) loads only what is asked for
+# (plain find_package(dinemo) gives dinemo::dinemo with Eigen and nothing else).
+# ---------------------------------------------------------------------------------------------
+if(DINEMO_INSTALL)
+  set(DINEMO_CMAKE_DIR "${CMAKE_INSTALL_DATADIR}/cmake/dinemo")
+  install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
+  install(TARGETS dinemo EXPORT dinemo-core-targets)
+  install(EXPORT dinemo-core-targets NAMESPACE dinemo:: DESTINATION ${DINEMO_CMAKE_DIR})
+  if(DINEMO_HAVE_CERES)
+    install(TARGETS dinemo_ceres EXPORT dinemo-ceres-targets)
+    install(EXPORT dinemo-ceres-targets NAMESPACE dinemo:: DESTINATION ${DINEMO_CMAKE_DIR})
+  endif()
+  if(DINEMO_HAVE_IO)
+    install(TARGETS dinemo_io EXPORT dinemo-io-targets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+    install(EXPORT dinemo-io-targets NAMESPACE dinemo:: DESTINATION ${DINEMO_CMAKE_DIR})
+  endif()
+  if(DINEMO_HAVE_ONNX)
+    install(TARGETS dinemo_onnx EXPORT dinemo-onnx-targets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+    install(EXPORT dinemo-onnx-targets NAMESPACE dinemo:: DESTINATION ${DINEMO_CMAKE_DIR})
+  endif()
+  configure_package_config_file(cmake/dinemoConfig.cmake.in
+    "${PROJECT_BINARY_DIR}/dinemoConfig.cmake" INSTALL_DESTINATION ${DINEMO_CMAKE_DIR})
+  write_basic_package_version_file("${PROJECT_BINARY_DIR}/dinemoConfigVersion.cmake"
+    COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+  install(FILES "${PROJECT_BINARY_DIR}/dinemoConfig.cmake" "${PROJECT_BINARY_DIR}/dinemoConfigVersion.cmake"
+    DESTINATION ${DINEMO_CMAKE_DIR})
+endif()

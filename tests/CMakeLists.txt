@@ -1,0 +1,35 @@
+# dinemo test suite: Catch2 v2 executables (one per room), discovered into ctest.
+find_package(Catch2 2 REQUIRED)
+include(Catch)
+
+# Sources shared by every test executable (Catch2's main is compiled once).
+add_library(dinemo_catch_main STATIC catch_main.cpp)
+target_link_libraries(dinemo_catch_main PUBLIC Catch2::Catch2)
+target_compile_definitions(dinemo_catch_main PUBLIC
+  DINEMO_DATA_DIR="${DINEMO_DATA_DIR}"
+  DINEMO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_include_directories(dinemo_catch_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
+# dinemo_add_test(name SOURCES a.cpp ... LIBS dinemo::io ...)
+function(dinemo_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE dinemo::dinemo dinemo_catch_main ${T_LIBS})
+  dinemo_strict_warnings(${name})
+  catch_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
+    PROPERTIES ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp")
+endfunction()
+
+if(DINEMO_HAVE_CERES)
+  set(DINEMO_TEST_CERES_LIBS dinemo::ceres)
+  set(DINEMO_TEST_CERES_DEFS DINEMO_TEST_WITH_CERES=1)
+endif()
+
+add_subdirectory(core)
+foreach(room io render likelihood ceres train synth correspond eval onnx apps)
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${room}/CMakeLists.txt")
+    add_subdirectory(${room})
+  endif()
+endforeach()
+add_subdirectory(headers)
+add_subdirectory(consumer_check)

@@ -1,0 +1,28 @@
+# A downstream project that uses dinemo::dinemo alone, either installed or as a subdirectory.
+cmake_minimum_required(VERSION 3.24)
+project(dinemo_consumer LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+
+if(DINEMO_SOURCE_DIR)
+  add_subdirectory(${DINEMO_SOURCE_DIR} dinemo)
+else()
+  find_package(dinemo 0.1 REQUIRED)
+endif()
+
+# The core package must not drag in the heavy dependencies.
+foreach(t Ceres::ceres ceres opencv_core opencv_dnn TinyGLTF::TinyGLTF)
+  if(TARGET ${t})
+    message(FATAL_ERROR "dinemo::dinemo leaked dependency target ${t} into the consumer")
+  endif()
+endforeach()
+get_target_property(_deps dinemo::dinemo INTERFACE_LINK_LIBRARIES)
+message(STATUS "dinemo::dinemo links: ${_deps}")
+foreach(d IN LISTS _deps)
+  if(NOT d MATCHES "^(Eigen3::Eigen|Threads::Threads)$")
+    message(FATAL_ERROR "dinemo::dinemo links ${d}; only Eigen (and Threads) are allowed")
+  endif()
+endforeach()
+
+add_executable(consumer main.cpp)
+target_link_libraries(consumer PRIVATE dinemo::dinemo)

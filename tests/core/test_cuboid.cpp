@@ -1,0 +1,80 @@
+// NeMo cuboid template builder: counts for the car box; vertex sets of NeMo's own files.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <set>
+
+#include "dinemo/core.hpp"
+#include "test_support.hpp"
+#if DINEMO_TEST_WITH_IO
+#include "dinemo/io/mesh_io.hpp"
+#endif
+
+#if DINEMO_TEST_WITH_IO
+namespace {
+// Rows sorted lexicographically so two vertex sets can be compared regardless of order.
+Eigen::MatrixXd SortedRows(const Eigen::MatrixXd& v) {
+  std::vector<Eigen::RowVector3d> rows;
+  for (Eigen::Index i = 0; i < v.rows(); ++i) rows.push_back(v.row(i));
+  std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) {
+    return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+  });
+  Eigen::MatrixXd out(v.rows(), 3);
+  for (std::size_t i = 0; i < rows.size(); ++i) out.row(static_cast<Eigen::Index>(i)) = rows[i];
+  return out;
+}
+}  // namespace
+#endif
+
+TEST_CASE("car box gives NeMo's grid (10, 24, 8), 1024 vertices and 1724 faces", "[core][cuboid]") {
+  const auto box = dinemo::CarBox();
+  CHECK(dinemo::CuboidGridSize(box, 1000) == Eigen::Vector3i(10, 24, 8));
+  const auto mesh = dinemo::BuildCuboidTemplate(box, 1000);
+  CHECK(mesh.NumVertices() == 1024);
+  CHECK(mesh.NumFaces() == 1724);
+  CHECK(mesh.Check().num_degenerate_faces == 0);
+  // Every face points outwards: its normal has a positive dot product with (centroid - centre).
+  const Eigen::Vector3d centre = 0.5 * (box.min + box.max);
+  const auto normals = mesh.FaceNormals();
+  for (Eigen::Index f = 0; f < mesh.NumFaces(); ++f) {
+    const Eigen::Vector3d c =
+        (mesh.Vertex(mesh.faces(f, 0)) + mesh.Vertex(mesh.faces(f, 1)) + mesh.Vertex(mesh.faces(f, 2))) / 3;
+    REQUIRE(normals.row(f).dot(c - centre) > 0);
+  }
+  // Total area equals the box surface.
+  CHECK(mesh.FaceAreas().sum() == Approx(box.SurfaceArea()).epsilon(1e-12));
+  // Works in float too.
+  CHECK(dinemo::BuildCuboidTemplate<float>(box, 1000).NumFaces() == 1724);
+}
+
+TEST_CASE("CoverageBox takes per-axis quantiles", "[core][cuboid]") {
+  dinemo::TriangleMesh<double> m;
+  m.vertices.resize(201, 3);
+  for (int i = 0; i <= 200; ++i) m.vertices.row(i) << i, -i, 2 * i;
+  const auto box = dinemo::CoverageBox(std::vector{m}, 0.99);
+  CHECK(box.min.x() == Approx(1.0));  // 0.005 * 200
+  CHECK(box.max.x() == Approx(199.0));
+  CHECK(box.min.y() == Approx(-199.0));
+  CHECK(box.max.z() == Approx(398.0));
+  CHECK_THROWS_AS(dinemo::CoverageBox(std::vector{m}, 0.0), dinemo::Error);
+}
+
+#if DINEMO_TEST_WITH_IO
+TEST_CASE("cuboids rebuilt from the boxes of NeMo's files equal those files", "[core][cuboid][data]") {
+  for (const std::string cat : {"car", "bus", "aeroplane"}) {
+    const std::string rel = "nemo-cuboids/" + cat + "/01.off";
+    if (!dinemo::test::HaveData(rel)) continue;
+    const auto nemo = dinemo::io::ReadOff(dinemo::test::DataDir() / rel);
+    const auto [lo, hi] = nemo.BoundingBox();
+    const dinemo::Box3 box{lo, hi};
+    const auto ours = dinemo::BuildCuboidTemplate(box, 1000);
+    INFO(cat << ": grid " << dinemo::CuboidGridSize(box, 1000).transpose());
+    REQUIRE(ours.NumVertices() == nemo.NumVertices());
+    CHECK(ours.NumFaces() == nemo.NumFaces());
+    const double diff = (SortedRows(ours.vertices) - SortedRows(nemo.vertices)).cwiseAbs().maxCoeff();
+    CHECK(diff < 1e-6);
+    // NeMo's vertex order is reproduced too, which keeps vertex indices interchangeable.
+    CHECK((ours.vertices - nemo.vertices).cwiseAbs().maxCoeff() < 1e-6);
+  }
+}
+#endif
