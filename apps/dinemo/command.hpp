@@ -1,0 +1,32 @@
+#pragma once
+// Subcommand registry of the dinemo CLI. A command file defines
+//   static const dinemo::cli::Registrar kReg{"name", "one-line description", &Setup};
+// where Setup(CLI::App& sub) adds the options and a callback. No algorithm lives in the CLI:
+// callbacks parse, call the library, and report.
+
+#include <CLI/CLI.hpp>
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace dinemo::cli {
+
+struct Command {
+  std::string name;
+  std::string description;
+  std::function<void(CLI::App&)> setup;
+};
+
+inline std::vector<Command>& Registry() {
+  static std::vector<Command> commands;
+  return commands;
+}
+
+struct Registrar {
+  Registrar(std::string name, std::string description, std::function<void(CLI::App&)> setup) {
+    Registry().push_back({std::move(name), std::move(description), std::move(setup)});
+  }
+};
+
+}  // namespace dinemo::cli

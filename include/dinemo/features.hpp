@@ -1,0 +1,3 @@
+#pragma once
+/// \file Umbrella header of the features room: the extractor concept and built-in extractors.
+#include "dinemo/features/feature_extractor.hpp"
