@@ -25,11 +25,12 @@ if(DINEMO_HAVE_CERES)
   set(DINEMO_TEST_CERES_DEFS DINEMO_TEST_WITH_CERES=1)
 endif()
 
-add_subdirectory(core)
-foreach(room io render likelihood ceres train synth correspond eval onnx apps)
-  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${room}/CMakeLists.txt")
-    add_subdirectory(${room})
+# Every folder here with a CMakeLists.txt is a test room (core, io, render, ...), except
+# tests/consumer, which is a separate project built by consumer_check.
+file(GLOB _rooms CONFIGURE_DEPENDS LIST_DIRECTORIES true "${CMAKE_CURRENT_SOURCE_DIR}/*")
+foreach(d IN LISTS _rooms)
+  get_filename_component(_name "${d}" NAME)
+  if(IS_DIRECTORY "${d}" AND EXISTS "${d}/CMakeLists.txt" AND NOT _name STREQUAL "consumer")
+    add_subdirectory("${d}")
   endif()
 endforeach()
-add_subdirectory(headers)
-add_subdirectory(consumer_check)
