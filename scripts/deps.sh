@@ -1,0 +1,40 @@
+# Sourced by scripts/demo and scripts/test: installs the Debian packages dinemo needs, only those
+# that are missing, with one `apt-get update` at most. Debian 12 (bookworm) package names.
+
+# Build and library dependencies (the demo needs these).
+DINEMO_BUILD_PACKAGES=(
+  build-essential cmake pkg-config
+  libeigen3-dev libceres-dev libglm-dev libtinygltf-dev nlohmann-json3-dev libstb-dev
+  libtinyobjloader-dev libcli11-dev libzip-dev libmatio-dev
+  gnuplot-nox
+)
+# Test-only dependencies: test framework, benchmark, reference renderer, oracles.
+DINEMO_TEST_PACKAGES=(
+  catch2 libbenchmark-dev libosmesa6-dev libopencv-dev
+  python3-numpy python3-scipy python3-torch python3-onnx
+  nodejs npm
+)
+
+dinemo_missing_packages() {
+  local p missing=()
+  for p in "$@"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  echo "${missing[@]}"
+}
+
+dinemo_install_packages() {
+  local missing
+  missing=$(dinemo_missing_packages "$@")
+  if [ -z "$missing" ]; then
+    echo "dinemo: all required Debian packages are installed"
+    return 0
+  fi
+  echo "dinemo: installing missing packages: $missing"
+  local sudo=""
+  [ "$(id -u)" -ne 0 ] && sudo="sudo"
+  export DEBIAN_FRONTEND=noninteractive
+  $sudo apt-get update -qq
+  # shellcheck disable=SC2086
+  $sudo apt-get install -y -qq --no-install-recommends $missing
+}
