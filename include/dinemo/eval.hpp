@@ -1,0 +1,3 @@
+#pragma once
+/// \file Umbrella header of the eval room.
+#include "dinemo/eval/pose_evaluation.hpp"

@@ -1,0 +1,1 @@
+dinemo_add_test(test_eval SOURCES test_pose_evaluation.cpp)
