@@ -1,0 +1,325 @@
+#pragma once
+/// \file
+/// von-Mises–Fisher foreground/background likelihood of a feature map given a rendered pose
+/// (REFERENCE.md §1, §5), with values and analytic pose gradients at a fixed face assignment.
+///
+/// Notation (all features unit vectors, F: H×W×D, C: N×D vertex features, B: K×D background):
+///  - object score    o_p(m) = ⟨F_p, F̄_p(m)⟩, F̄_p = Σ_j b_j C_{v_j} the barycentric interpolation
+///                     of the features of the face covering pixel p (not re-normalised), 0 off the object;
+///  - clutter score   c_p: kNemo ⟨F_p, β⟩ with β the normalised mean of B (NeMo);
+///                          kDinemo max_k ⟨F_p, B_k⟩ (DINeMo's background bank).
+///  - kNemo loss      L = 1 − (1/HW) Σ_p relu(o_p − c_p)   (per-pixel one-hot Z: a pixel is object
+///                     where o_p > c_p). NeMo's code writes 1 − mean max(o, c), which is L − mean(c):
+///                     the same minimiser, since c does not depend on the pose.
+///  - kDinemo loss    L = −(κ/HW) [Σ_{p∈Z} o_p + Σ_{p∉Z} c_p] with Z the foreground mask fixed
+///                     before optimising (the negative log-likelihood −Σ log p per pixel). Each vMF
+///                     term has the normaliser −log C_D(κ) = −log(κ^{D/2−1} / ((2π)^{D/2} I_{D/2−1}(κ))),
+///                     the same for every pixel and pose, so it is left out: L is the NLL up to the
+///                     constant HW·(−log C_D(κ))/HW. Without a mask, Z is the rendered silhouette.
+///
+/// Gradients are with respect to a left perturbation δ = (ρ, φ) ∈ R⁶ of the pose,
+/// T_cam_obj ← Exp(δ) T_cam_obj, so ∂P/∂δ = [I | −[P]×] for a camera-frame point P. The face
+/// of each pixel stays fixed; its barycentrics are recomputed from the geometry
+/// (RayBarycentrics), which is the differentiable path. Re-rasterise to move faces.
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <concepts>
+#include <cstdint>
+#include <span>
+#include <string_view>
+#include <vector>
+
+#include "dinemo/core/camera.hpp"
+#include "dinemo/core/error.hpp"
+#include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/core/pose.hpp"
+#include "dinemo/core/scalar.hpp"
+#include "dinemo/likelihood/feature_map.hpp"
+
+namespace dinemo {
+
+enum class LikelihoodVariant {
+  kNemo,    ///< per-pixel one-hot Z, clutter from the normalised mean background feature
+  kDinemo,  ///< Z fixed from a mask, clutter max over the background bank
+};
+
+struct LikelihoodOptions {
+  LikelihoodVariant variant = LikelihoodVariant::kDinemo;
+  double kappa = 1.0;  ///< vMF concentration (scales the kDinemo loss; the minimiser is unchanged)
+
+  void Check(std::string_view source = "LikelihoodOptions") const {
+    DINEMO_CHECK(std::isfinite(kappa) && kappa > 0, source, ".kappa must be finite and > 0, got ",
+                 kappa);
+  }
+};
+
+/// What the likelihood reads from a rasterisation: anything with `width`, `height`,
+/// `face_id` (H·W int32, −1 empty) and `bary` (H·W·3 float), such as render's RasterBuffers.
+template <typename R>
+concept FaceAssignment = requires(const R& r) {
+  { r.width } -> std::convertible_to<int>;
+  { r.height } -> std::convertible_to<int>;
+  { r.face_id[0] } -> std::convertible_to<std::int32_t>;
+  { r.bary[0] } -> std::convertible_to<float>;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Clutter scores (pose independent, computed once per image).
+// ---------------------------------------------------------------------------------------------
+
+/// c_p for every pixel (H·W) into `out` (resized). K = 0 gives c = 0.
+template <int Dim>
+void ClutterScores(FeatureMapView<const float> F, const FeatureMatrix<float, Dim>& background,
+                   LikelihoodVariant variant, std::vector<float>& out) {
+  const auto n = static_cast<Eigen::Index>(F.NumPixels());
+  out.assign(static_cast<std::size_t>(n), 0.0f);
+  if (background.rows() == 0) return;
+  DINEMO_CHECK(background.cols() == F.dim, "ClutterScores: background dimension ",
+               background.cols(), " != feature map dimension ", F.dim);
+  const auto Fm = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic,
+                                                 Eigen::RowMajor>>(F.data, n, F.dim);
+  Eigen::Map<Eigen::VectorXf> c(out.data(), n);
+  if (variant == LikelihoodVariant::kNemo) {
+    Eigen::VectorXf beta = background.colwise().sum().transpose();
+    const float norm = beta.norm();
+    if (norm > 0) beta /= norm;
+    c.noalias() = Fm * beta;
+  } else {
+    // (HW×D)·(D×K), then a row max: one GEMM, K is small.
+    const Eigen::MatrixXf s = Fm * background.transpose();
+    c = s.rowwise().maxCoeff();
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Geometry of one pixel and a fixed face (Scalar-generic: double, float, ceres::Jet).
+// ---------------------------------------------------------------------------------------------
+
+/// The ray through pixel coordinate (u, v) (z = 1), in the camera frame.
+template <typename T>
+[[nodiscard]] Eigen::Matrix<T, 3, 1> PixelRay(const PinholeCamera<double>& camera, double u,
+                                              double v) {
+  return {T((u - camera.cx) / camera.fx), T((v - camera.cy) / camera.fy), T(1)};
+}
+
+/// Perspective-correct barycentrics of the point where ray d meets the plane of the camera-frame
+/// triangle (P0, P1, P2): b_i = [d, P_j, P_k] / Σ, with [a, b, c] = a·(b × c) and (i, j, k)
+/// cyclic. Exact for any pose (also outside the triangle, where some b_i < 0).
+template <typename T>
+void RayBarycentrics(const Eigen::Matrix<T, 3, 1>& d, const Eigen::Matrix<T, 3, 1>& P0,
+                     const Eigen::Matrix<T, 3, 1>& P1, const Eigen::Matrix<T, 3, 1>& P2, T b[3]) {
+  const T n0 = d.dot(P1.cross(P2));
+  const T n1 = d.dot(P2.cross(P0));
+  const T n2 = d.dot(P0.cross(P1));
+  const T inv = T(1) / (n0 + n1 + n2);
+  b[0] = n0 * inv;
+  b[1] = n1 * inv;
+  b[2] = n2 * inv;
+}
+
+/// RayBarycentrics and ∂b/∂P (3 × 9, columns P0 | P1 | P2), double.
+inline void RayBarycentricsJacobian(const Eigen::Vector3d& d, const Eigen::Vector3d* P, double b[3],
+                                    Eigen::Matrix<double, 3, 9>& db_dP) {
+  double n[3];
+  Eigen::Matrix<double, 3, 9> dn;
+  for (int i = 0; i < 3; ++i) {
+    const int j = (i + 1) % 3, k = (i + 2) % 3;
+    n[i] = d.dot(P[j].cross(P[k]));
+    // n_i = d·(P_j × P_k) = P_j·(P_k × d) = P_k·(d × P_j); it does not depend on P_i.
+    dn.block<1, 3>(i, 3 * i).setZero();
+    dn.block<1, 3>(i, 3 * j) = P[k].cross(d).transpose();
+    dn.block<1, 3>(i, 3 * k) = d.cross(P[j]).transpose();
+  }
+  const double s = n[0] + n[1] + n[2];
+  const Eigen::Matrix<double, 1, 9> ds = dn.colwise().sum();
+  for (int i = 0; i < 3; ++i) {
+    b[i] = n[i] / s;
+    db_dP.row(i) = (dn.row(i) - b[i] * ds) / s;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The likelihood.
+// ---------------------------------------------------------------------------------------------
+
+/// Reusable per-image state: clutter scores and the per-pixel foreground mask (no allocation per
+/// evaluation once Prepare has run).
+struct LikelihoodImage {
+  FeatureMapView<const float> features;
+  std::vector<float> clutter;     ///< c_p, H·W
+  std::vector<std::uint8_t> fg;   ///< Z for kDinemo with a mask, H·W (empty: no mask)
+  LikelihoodOptions options;
+
+  /// `mask` (H·W, nonzero = object) may be null. kNemo ignores the mask (its Z is per pixel).
+  template <int Dim>
+  void Prepare(FeatureMapView<const float> F, const FeatureMatrix<float, Dim>& background,
+               const LikelihoodOptions& opts, const std::vector<std::uint8_t>* mask) {
+    opts.Check();
+    features = F;
+    options = opts;
+    ClutterScores<Dim>(F, background, opts.variant, clutter);
+    fg.clear();
+    if (mask && opts.variant == LikelihoodVariant::kDinemo) {
+      DINEMO_CHECK(mask->size() == F.NumPixels(), "LikelihoodImage: mask has ", mask->size(),
+                   " pixels but the feature map has ", F.NumPixels());
+      fg.resize(mask->size());
+      for (std::size_t i = 0; i < fg.size(); ++i) fg[i] = (*mask)[i] ? 1 : 0;
+    }
+  }
+  [[nodiscard]] bool HasMask() const { return !fg.empty(); }
+  [[nodiscard]] int width() const { return features.width; }
+  [[nodiscard]] int height() const { return features.height; }
+
+  /// ∂L/∂o_p and the constant part of one pixel, given whether it is covered and its o_p.
+  /// Returns the pixel's contribution to Σ (before the 1/HW and sign conventions of Loss).
+  [[nodiscard]] double PixelTerm(std::size_t p, bool covered, double o, double* dterm_do) const {
+    const double c = clutter[p];
+    if (options.variant == LikelihoodVariant::kNemo) {
+      // relu(o − c), o = 0 when uncovered.
+      const double oo = covered ? o : 0.0;
+      const bool active = oo > c;
+      if (dterm_do) *dterm_do = (covered && active) ? 1.0 : 0.0;
+      return active ? oo - c : 0.0;
+    }
+    const bool in_z = HasMask() ? fg[p] != 0 : covered;
+    if (dterm_do) *dterm_do = (in_z && covered) ? options.kappa : 0.0;
+    return options.kappa * (in_z ? (covered ? o : 0.0) : c);
+  }
+  /// L from Σ of PixelTerm.
+  [[nodiscard]] double LossFromSum(double sum) const {
+    const double inv = 1.0 / static_cast<double>(features.NumPixels());
+    return options.variant == LikelihoodVariant::kNemo ? 1.0 - sum * inv : -sum * inv;
+  }
+  /// ∂L/∂(Σ PixelTerm).
+  [[nodiscard]] double LossScale() const {
+    const double inv = 1.0 / static_cast<double>(features.NumPixels());
+    return -inv;
+  }
+};
+
+/// o_p from the rasteriser's own barycentrics (the fast path used to score hypotheses).
+template <int Dim>
+[[nodiscard]] inline double ObjectScoreFromBary(const float* f, const float* bary, const std::int32_t* face,
+                                                const FeatureMatrix<float, Dim>& C) {
+  const Eigen::Index D = C.cols();
+  const Eigen::Map<const Eigen::VectorXf> fv(f, D);
+  return bary[0] * fv.dot(C.row(face[0]).transpose()) + bary[1] * fv.dot(C.row(face[1]).transpose()) +
+         bary[2] * fv.dot(C.row(face[2]).transpose());
+}
+
+/// L of a rasterised pose, from the rasteriser's barycentrics. Allocation-free.
+template <int Dim, FaceAssignment Raster>
+[[nodiscard]] double EvaluateLoss(const LikelihoodImage& image, const Raster& raster,
+                                  const NeuralMesh<float, Dim>& nmesh) {
+  DINEMO_CHECK(raster.width == image.width() && raster.height == image.height(),
+               "EvaluateLoss: raster is ", raster.width, "x", raster.height,
+               " but the feature map is ", image.width(), "x", image.height());
+  const auto& F = image.features;
+  const std::size_t n = F.NumPixels();
+  double sum = 0.0;
+  for (std::size_t p = 0; p < n; ++p) {
+    const std::int32_t f = raster.face_id[p];
+    double o = 0.0;
+    if (f >= 0) {
+      o = ObjectScoreFromBary<Dim>(F.data + p * F.dim, &raster.bary[3 * p],
+                                   nmesh.mesh.faces.row(f).data(), nmesh.vertex_features);
+    }
+    sum += image.PixelTerm(p, f >= 0, o, nullptr);
+  }
+  return image.LossFromSum(sum);
+}
+
+/// L at pose T_cam_obj with the faces of `raster` fixed, barycentrics recomputed from the
+/// geometry, for any Scalar T (double, or ceres::Jet to check the analytic gradient).
+/// `R_cam_obj`, `t_cam_obj` in T; the mesh is converted per face.
+template <typename T, int Dim, FaceAssignment Raster>
+[[nodiscard]] T EvaluateLossFixedFaces(const LikelihoodImage& image, const Raster& raster,
+                                       const NeuralMesh<float, Dim>& nmesh,
+                                       const Eigen::Matrix<T, 3, 3>& R_cam_obj,
+                                       const Eigen::Matrix<T, 3, 1>& t_cam_obj,
+                                       const PinholeCamera<double>& camera) {
+  const auto& F = image.features;
+  const auto& V = nmesh.mesh.vertices;
+  T sum = T(0);
+  for (int r = 0; r < F.height; ++r) {
+    for (int c = 0; c < F.width; ++c) {
+      const std::size_t p = static_cast<std::size_t>(r) * F.width + c;
+      const std::int32_t f = raster.face_id[p];
+      if (f < 0) {
+        sum += T(image.PixelTerm(p, false, 0.0, nullptr));
+        continue;
+      }
+      Eigen::Matrix<T, 3, 1> P[3];
+      double g[3];
+      const Eigen::Map<const Eigen::VectorXf> fv(F.data + p * F.dim, F.dim);
+      for (int j = 0; j < 3; ++j) {
+        const std::int32_t vi = nmesh.mesh.faces(f, j);
+        P[j] = R_cam_obj * V.row(vi).transpose().template cast<double>().template cast<T>() + t_cam_obj;
+        g[j] = fv.dot(nmesh.vertex_features.row(vi).transpose());
+      }
+      T b[3];
+      RayBarycentrics<T>(PixelRay<T>(camera, c + 0.5, r + 0.5), P[0], P[1], P[2], b);
+      const T o = b[0] * g[0] + b[1] * g[1] + b[2] * g[2];
+      double dterm = 0.0;
+      const double term = image.PixelTerm(p, true, ToDouble(o), &dterm);
+      // The term is piecewise linear in o: term + dterm · (o − o.a) carries the derivative.
+      sum += T(term) + dterm * (o - T(ToDouble(o)));
+    }
+  }
+  const double inv = 1.0 / static_cast<double>(F.NumPixels());
+  return image.options.variant == LikelihoodVariant::kNemo ? T(1) - sum * inv : -sum * inv;
+}
+
+/// L and ∂L/∂δ (left perturbation, (ρ, φ)) at T_cam_obj with the faces of `raster` fixed.
+/// Allocation-free. Returns L.
+template <int Dim, FaceAssignment Raster>
+double EvaluateLossAndGradient(const LikelihoodImage& image, const Raster& raster,
+                               const NeuralMesh<float, Dim>& nmesh, const Rigid3d& T_cam_obj,
+                               const PinholeCamera<double>& camera,
+                               Eigen::Matrix<double, 6, 1>* gradient) {
+  const auto& F = image.features;
+  const Eigen::Matrix3d R = T_cam_obj.RotationMatrix();
+  const Eigen::Vector3d t = T_cam_obj.translation();
+  double sum = 0.0;
+  Eigen::Matrix<double, 6, 1> dsum = Eigen::Matrix<double, 6, 1>::Zero();
+  for (int r = 0; r < F.height; ++r) {
+    for (int c = 0; c < F.width; ++c) {
+      const std::size_t p = static_cast<std::size_t>(r) * F.width + c;
+      const std::int32_t f = raster.face_id[p];
+      if (f < 0) {
+        sum += image.PixelTerm(p, false, 0.0, nullptr);
+        continue;
+      }
+      Eigen::Vector3d P[3];
+      double g[3];
+      const Eigen::Map<const Eigen::VectorXf> fv(F.data + p * F.dim, F.dim);
+      for (int j = 0; j < 3; ++j) {
+        const std::int32_t vi = nmesh.mesh.faces(f, j);
+        P[j] = R * nmesh.mesh.vertices.row(vi).transpose().template cast<double>() + t;
+        g[j] = fv.dot(nmesh.vertex_features.row(vi).transpose());
+      }
+      double b[3];
+      Eigen::Matrix<double, 3, 9> db_dP;
+      RayBarycentricsJacobian(PixelRay<double>(camera, c + 0.5, r + 0.5), P, b, db_dP);
+      const double o = b[0] * g[0] + b[1] * g[1] + b[2] * g[2];
+      double dterm = 0.0;
+      sum += image.PixelTerm(p, true, o, &dterm);
+      if (gradient && dterm != 0.0) {
+        // ∂o/∂P_j = Σ_i g_i ∂b_i/∂P_j;  ∂P_j/∂δ = [I | −[P_j]×]  ⇒  ∂o/∂φ = Σ_j P_j × ∂o/∂P_j.
+        const Eigen::Matrix<double, 1, 9> do_dP = g[0] * db_dP.row(0) + g[1] * db_dP.row(1) +
+                                                  g[2] * db_dP.row(2);
+        for (int j = 0; j < 3; ++j) {
+          const Eigen::Vector3d a = do_dP.segment<3>(3 * j).transpose();
+          dsum.head<3>() += dterm * a;
+          dsum.tail<3>() += dterm * P[j].cross(a);
+        }
+      }
+    }
+  }
+  if (gradient) *gradient = image.LossScale() * dsum;
+  return image.LossFromSum(sum);
+}
+
+}  // namespace dinemo

@@ -1,0 +1,211 @@
+// vMF likelihoods: values against a naive twin written from the formulas, the fixed-face path
+// against the rasteriser's barycentrics, analytic pose gradients against central differences and
+// ceres::Jet, and the 144-pose grid.
+#ifdef DINEMO_TEST_WITH_CERES
+#include <ceres/jet.h>
+#include <ceres/rotation.h>
+// glog (through Ceres) defines CHECK; Catch's must win, so Ceres comes first.
+#undef CHECK
+#endif
+#include <catch2/catch.hpp>
+
+#include <numbers>
+
+#include "dinemo/likelihood/init_grid.hpp"
+#include "dinemo/likelihood/vmf.hpp"
+#include "synthetic_scene.hpp"
+
+
+using namespace dinemo;
+using dinemo::test::NaiveRaster;
+
+namespace {
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+struct Scene {
+  NeuralMesh<float> nm;
+  PinholeCamerad cam;
+  test::SyntheticImage img;
+  Rigid3d T_render;  // the pose to evaluate (near, not at, the true one)
+  NaiveRaster raster;
+};
+
+Scene MakeScene(unsigned seed) {
+  Scene s{test::RandomNeuralMesh(16, 6, seed), test::CarFeatureCamera(), {}, {}, {}};
+  const Pascal3DViewpointd vp{0.8, 0.3, 0.1, 5.0};
+  s.img = test::RenderSyntheticImage(s.nm, ViewpointToPose(vp), s.cam, 0.2, seed + 1);
+  s.T_render = ViewpointToPose(Pascal3DViewpointd{0.8 + 4 * kDeg, 0.3 - 3 * kDeg, 0.1 + 2 * kDeg, 5.1});
+  test::NaiveRasterize(s.nm.mesh, s.T_render, s.cam, s.raster);
+  return s;
+}
+
+// Naive twin of EvaluateLoss written directly from the formulas in vmf.hpp.
+double NaiveLoss(const Scene& s, LikelihoodVariant variant, const std::vector<std::uint8_t>* mask,
+                 double kappa) {
+  const auto& F = s.img.features;
+  const auto& B = s.nm.background_features;
+  Eigen::VectorXd beta = B.cast<double>().colwise().sum().transpose();
+  beta.normalize();
+  double sum = 0;
+  for (std::size_t p = 0; p < F.NumPixels(); ++p) {
+    const Eigen::VectorXd f = F.Matrix().row(static_cast<Eigen::Index>(p)).cast<double>().transpose();
+    double c;
+    if (variant == LikelihoodVariant::kNemo) {
+      c = f.dot(beta);
+    } else {
+      c = -1e9;
+      for (Eigen::Index k = 0; k < B.rows(); ++k) c = std::max(c, f.dot(B.row(k).cast<double>().transpose()));
+    }
+    double o = 0;
+    const int face = s.raster.face_id[p];
+    if (face >= 0) {
+      Eigen::VectorXd fbar = Eigen::VectorXd::Zero(f.size());
+      for (int j = 0; j < 3; ++j)
+        fbar += s.raster.bary[3 * p + j] * s.nm.vertex_features.row(s.nm.mesh.faces(face, j)).cast<double>().transpose();
+      o = f.dot(fbar);
+    }
+    if (variant == LikelihoodVariant::kNemo) {
+      sum += std::max(0.0, o - c);
+    } else {
+      const bool fg = mask ? (*mask)[p] != 0 : face >= 0;
+      sum += fg ? o : c;
+    }
+  }
+  const double hw = static_cast<double>(F.NumPixels());
+  return variant == LikelihoodVariant::kNemo ? 1.0 - sum / hw : -kappa * sum / hw;
+}
+
+// Loss at Exp(δ) T with faces fixed, generic in T (δ = (ρ, φ)).
+template <typename T>
+T PerturbedLoss(const Scene& s, const LikelihoodImage& image, const T* delta) {
+  const Eigen::Matrix3d R0 = s.T_render.RotationMatrix();
+  const Eigen::Vector3d t0 = s.T_render.translation();
+  Eigen::Matrix<T, 3, 3> dR;
+#ifdef DINEMO_TEST_WITH_CERES
+  ceres::AngleAxisToRotationMatrix(delta + 3, dR.data());
+#else
+  Eigen::Matrix<T, 3, 1> phi(delta[3], delta[4], delta[5]);
+  dR = Eigen::AngleAxis<T>(phi.norm(), phi.normalized()).toRotationMatrix();
+#endif
+  const Eigen::Matrix<T, 3, 3> R = dR * R0.cast<T>();
+  const Eigen::Matrix<T, 3, 1> t = dR * t0.cast<T>() + Eigen::Matrix<T, 3, 1>(delta[0], delta[1], delta[2]);
+  return EvaluateLossFixedFaces<T, Eigen::Dynamic>(image, s.raster, s.nm, R, t, s.cam);
+}
+}  // namespace
+
+TEST_CASE("clutter scores match their definitions", "[likelihood][vmf]") {
+  const Scene s = MakeScene(11);
+  std::vector<float> c_nemo, c_dinemo;
+  ClutterScores<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, LikelihoodVariant::kNemo, c_nemo);
+  ClutterScores<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, LikelihoodVariant::kDinemo, c_dinemo);
+  const Eigen::VectorXf beta = s.nm.background_features.colwise().sum().normalized().transpose();
+  for (std::size_t p = 0; p < c_nemo.size(); p += 37) {
+    const Eigen::VectorXf f = s.img.features.Matrix().row(static_cast<Eigen::Index>(p)).transpose();
+    CHECK(c_nemo[p] == Approx(f.dot(beta)).margin(1e-5));
+    float best = -2;
+    for (Eigen::Index k = 0; k < s.nm.background_features.rows(); ++k)
+      best = std::max(best, f.dot(s.nm.background_features.row(k).transpose()));
+    CHECK(c_dinemo[p] == Approx(best).margin(1e-5));
+  }
+}
+
+TEST_CASE("loss values equal the naive twin for both variants", "[likelihood][vmf]") {
+  const Scene s = MakeScene(12);
+  for (const auto variant : {LikelihoodVariant::kNemo, LikelihoodVariant::kDinemo}) {
+    for (const bool with_mask : {false, true}) {
+      LikelihoodImage image;
+      const auto* mask = with_mask ? &s.img.mask : nullptr;
+      image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, 2.0}, mask);
+      const double ref = NaiveLoss(s, variant, variant == LikelihoodVariant::kDinemo ? mask : nullptr, 2.0);
+      CHECK(EvaluateLoss<Eigen::Dynamic>(image, s.raster, s.nm) == Approx(ref).margin(1e-6));
+      // Same pose, barycentrics from the ray-plane formula instead of the raster: same value.
+      const double fixed = EvaluateLossFixedFaces<double, Eigen::Dynamic>(
+          image, s.raster, s.nm, s.T_render.RotationMatrix(), s.T_render.translation(), s.cam);
+      CHECK(fixed == Approx(ref).margin(1e-5));
+    }
+  }
+}
+
+TEST_CASE("the true pose scores better than nearby and far poses", "[likelihood][vmf]") {
+  const Scene s = MakeScene(13);
+  for (const auto variant : {LikelihoodVariant::kNemo, LikelihoodVariant::kDinemo}) {
+    LikelihoodImage image;
+    image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, 1.0}, &s.img.mask);
+    NaiveRaster r;
+    test::NaiveRasterize(s.nm.mesh, s.img.T_cam_obj, s.cam, r);
+    const double at_truth = EvaluateLoss<Eigen::Dynamic>(image, r, s.nm);
+    for (const double da : {5.0, 20.0, 90.0, 180.0}) {
+      test::NaiveRasterize(s.nm.mesh, ViewpointToPose(Pascal3DViewpointd{0.8 + da * kDeg, 0.3, 0.1, 5.0}), s.cam, r);
+      CHECK(EvaluateLoss<Eigen::Dynamic>(image, r, s.nm) > at_truth);
+    }
+  }
+}
+
+TEST_CASE("analytic pose gradient matches central differences (and Jet)", "[likelihood][vmf]") {
+  const Scene s = MakeScene(14);
+  for (const auto variant : {LikelihoodVariant::kNemo, LikelihoodVariant::kDinemo}) {
+    for (const bool with_mask : {false, true}) {
+      LikelihoodImage image;
+      image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, 1.5},
+                                    with_mask ? &s.img.mask : nullptr);
+      Eigen::Matrix<double, 6, 1> grad;
+      const double L = EvaluateLossAndGradient<Eigen::Dynamic>(image, s.raster, s.nm, s.T_render, s.cam, &grad);
+      const double zero[6] = {0, 0, 0, 0, 0, 0};
+      CHECK(L == Approx(PerturbedLoss<double>(s, image, zero)).margin(1e-9));
+      REQUIRE(grad.norm() > 1e-4);
+      const double h = 1e-6;
+      for (int i = 0; i < 6; ++i) {
+        double dp[6] = {0, 0, 0, 0, 0, 0}, dm[6] = {0, 0, 0, 0, 0, 0};
+        dp[i] = h;
+        dm[i] = -h;
+        const double fd = (PerturbedLoss<double>(s, image, dp) - PerturbedLoss<double>(s, image, dm)) / (2 * h);
+        // The NeMo relu switches where o = c; a pixel crossing within ±h breaks the difference.
+        CHECK(grad[i] == Approx(fd).margin(2e-6 * grad.norm() + 1e-9));
+      }
+#ifdef DINEMO_TEST_WITH_CERES
+      using J = ceres::Jet<double, 6>;
+      J delta[6];
+      for (int i = 0; i < 6; ++i) delta[i] = J(0.0, i);
+      const J Lj = PerturbedLoss<J>(s, image, delta);
+      CHECK(Lj.a == Approx(L).margin(1e-9));
+      for (int i = 0; i < 6; ++i) CHECK(Lj.v[i] == Approx(grad[i]).margin(1e-9 + 1e-7 * grad.norm()));
+#endif
+    }
+  }
+}
+
+TEST_CASE("NeMo's 144-pose grid and hypothesis scoring", "[likelihood][init]") {
+  const auto grid = ViewpointGrid({});
+  REQUIRE(grid.size() == 144);
+  CHECK(grid.front().azimuth == 0.0);
+  CHECK(grid.front().elevation == Approx(-30 * kDeg));
+  CHECK(grid.front().theta == Approx(-30 * kDeg));
+  CHECK(grid.back().azimuth == Approx(2 * std::numbers::pi * 11 / 12));
+  CHECK(grid.back().elevation == Approx(60 * kDeg));
+  CHECK(grid.back().distance == 5.0);
+  ViewpointGridOptions bad;
+  bad.num_azimuths = 0;
+  CHECK_THROWS_AS(bad.Check(), Error);
+  bad = {};
+  bad.elevations_deg = {100};
+  CHECK_THROWS_AS(ViewpointGrid(bad), Error);
+
+  // An image rendered exactly at grid pose 77: scoring all 144 must rank it first.
+  const auto nm = test::RandomNeuralMesh(16, 6, 21);
+  const auto cam = test::CarFeatureCamera();
+  const auto img = test::RenderSyntheticImage(nm, ViewpointToPose(grid[77]), cam, 0.3, 22);
+  for (const auto variant : {LikelihoodVariant::kNemo, LikelihoodVariant::kDinemo}) {
+    LikelihoodImage image;
+    image.Prepare<Eigen::Dynamic>(img.features.View(), nm.background_features, {variant, 1.0}, nullptr);
+    NaiveRaster raster;
+    std::vector<ScoredViewpoint> best;
+    ScoreViewpoints<Eigen::Dynamic>(image, nm, grid, 5,
+                                    [&](const Rigid3d& T, NaiveRaster& out) { test::NaiveRasterize(nm.mesh, T, cam, out); },
+                                    raster, best);
+    REQUIRE(best.size() == 5);
+    CHECK(best[0].viewpoint.azimuth == grid[77].azimuth);
+    CHECK(best[0].viewpoint.elevation == grid[77].elevation);
+    CHECK(best[0].viewpoint.theta == grid[77].theta);
+    for (std::size_t i = 1; i < best.size(); ++i) CHECK(best[i - 1].loss <= best[i].loss);
+  }
+}
