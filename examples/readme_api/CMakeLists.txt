@@ -1,0 +1,4 @@
+add_executable(example_readme_api main.cpp)
+target_link_libraries(example_readme_api PRIVATE dinemo::dinemo)
+dinemo_strict_warnings(example_readme_api)
+add_test(NAME example_readme_api COMMAND example_readme_api)
