@@ -1,0 +1,657 @@
+#pragma once
+/// \file
+/// Visibility rasteriser: which face covers each pixel, at what camera depth, with which
+/// perspective-correct barycentric weights; and per-vertex visibility.
+///
+/// Rules (docs/conventions.md, "Rasteriser"):
+/// - Pixel (r, c) is sampled at its centre (c + 0.5, r + 0.5) (core/camera.hpp).
+/// - Projected vertices are snapped to a fixed-point grid of 1/256 pixel (8 sub-pixel bits, round
+///   to nearest even); edge functions are exact 64-bit integers.
+/// - Top-left fill rule in image coordinates (y down): a sample exactly on an edge belongs to the
+///   triangle when the edge is a left edge or a horizontal top edge. Two triangles sharing an edge
+///   never both cover a pixel and never leave a gap between them.
+/// - Depth test "less" on camera-space z (compared as 1/z); ties keep the lower face index (faces
+///   are drawn in index order and a tie does not replace).
+/// - Triangles are clipped in camera space against z = near and a guard band of ±2^19 pixels (so
+///   the fixed-point arithmetic cannot overflow), never dropped. Barycentrics always refer to the
+///   face's three original vertices.
+/// - Front face: counter-clockwise seen from outside in the object frame, i.e. its camera-frame
+///   normal (b − a) × (c − a) points towards the camera. In (u, v) with v down it has a negative
+///   signed area (u1 − u0)(v2 − v0) − (v1 − v0)(u2 − u0) < 0. Zero-area triangles cover nothing.
+/// - Faces with a non-finite vertex are skipped.
+///
+/// Rasterize() (binned, multi-threaded, incremental edge functions) and RasterizeReference()
+/// (per triangle, per pixel of its box, direct evaluation) share the triangle setup and the
+/// per-sample arithmetic and give bit-identical face-id, depth and barycentric buffers.
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <type_traits>
+#include <vector>
+
+#include "dinemo/core/camera.hpp"
+#include "dinemo/core/error.hpp"
+#include "dinemo/core/pose.hpp"
+#include "dinemo/core/triangle_mesh.hpp"
+#include "dinemo/render/thread_pool.hpp"
+
+namespace dinemo {
+
+struct RasterOptions {
+  /// Skip back faces (see the file comment for "front"). Off: both sides are drawn.
+  bool cull_backfaces = false;
+  /// Camera-space z of the near clipping plane (camera looks along +z); > 0.
+  double near = 1e-3;
+  /// Worker threads; 0 = hardware concurrency. Results do not depend on it.
+  int num_threads = 1;
+  /// Height in rows of the full-width bands the image is binned into (the unit of parallel work).
+  int tile_size = 16;
+
+  void Check() const {
+    DINEMO_CHECK(std::isfinite(near) && near > 0, "RasterOptions.near must be finite and > 0, got ",
+                 near);
+    DINEMO_CHECK(num_threads >= 0, "RasterOptions.num_threads must be >= 0, got ", num_threads);
+    DINEMO_CHECK(tile_size >= 1 && tile_size <= 4096,
+                 "RasterOptions.tile_size must be in [1, 4096], got ", tile_size);
+  }
+};
+
+namespace detail {
+
+inline constexpr int kSubpixelBits = 8;
+inline constexpr std::int64_t kSubpixel = std::int64_t{1} << kSubpixelBits;
+/// Guard band (pixels, absolute coordinates): geometry beyond is clipped away in camera space.
+inline constexpr double kGuardBand = 524288.0;  // 2^19
+inline constexpr int kMaxImageSize = 32768;
+
+/// One camera-space vertex after projection and snapping.
+struct ProjectedVertex {
+  double x = 0, y = 0, z = 0;    // camera frame
+  std::int32_t X = 0, Y = 0;     // snapped image position, 1/256 px
+  double inv_z = 0;              // 1 / z
+  std::uint8_t simple = 0;       // finite, z >= near, inside the guard band: no clipping needed
+  std::uint8_t finite = 0;
+};
+
+/// A triangle ready for sampling (a face, or one piece of a clipped face).
+struct ScreenTriangle {
+  std::int32_t X[3], Y[3];   // snapped vertices, 1/256 px
+  double inv_z[3];           // 1 / camera z per vertex
+  std::int32_t face;         // mesh face index
+  std::int32_t clip;         // index into RasterScratch::clip_bary, −1 when not clipped
+  std::int32_t c0, c1, r0, r1;  // inclusive pixel box, clamped to the image; empty when c0 > c1
+};
+
+/// Barycentrics of a clipped triangle's three corners w.r.t. the original face's vertices.
+struct ClipBary {
+  double w[3][3];  // w[corner][original vertex]
+};
+
+/// Edge functions of a ScreenTriangle in sample space: E_i(X, Y) = a_i X + b_i Y + c_i with
+/// (X, Y) in 1/256 px; inside ⇔ E_i ≥ 0 for all i (c_i carries the top-left bias), and
+/// E_i + bias_i is the exact (unbiased) value, proportional to the screen barycentric of vertex i.
+struct EdgeSetup {
+  std::int64_t a[3], b[3], c[3];
+  std::int64_t bias[3];
+  double inv_area;  // 1 / (E_0 + E_1 + E_2) (unbiased sum: twice the area in 1/256² px²)
+};
+
+inline EdgeSetup SetupEdges(const ScreenTriangle& t) {
+  EdgeSetup e;
+  const std::int64_t X[3] = {t.X[0], t.X[1], t.X[2]}, Y[3] = {t.Y[0], t.Y[1], t.Y[2]};
+  const std::int64_t area = (X[1] - X[0]) * (Y[2] - Y[0]) - (Y[1] - Y[0]) * (X[2] - X[0]);
+  const std::int64_t s = area < 0 ? -1 : 1;  // orient so that the interior is positive
+  for (int i = 0; i < 3; ++i) {
+    const int j = (i + 1) % 3, k = (i + 2) % 3;  // edge j→k is opposite vertex i
+    e.a[i] = s * (Y[j] - Y[k]);
+    e.b[i] = s * (X[k] - X[j]);
+    const bool top_left = e.a[i] > 0 || (e.a[i] == 0 && e.b[i] > 0);
+    e.bias[i] = top_left ? 0 : 1;
+    e.c[i] = -(e.a[i] * X[j] + e.b[i] * Y[j]) - e.bias[i];
+  }
+  e.inv_area = 1.0 / static_cast<double>(s * area);
+  return e;
+}
+
+/// Sample position of pixel column c / row r in 1/256 px.
+inline std::int64_t SampleCoord(int c) { return std::int64_t{c} * kSubpixel + kSubpixel / 2; }
+
+/// 1/z at a covered sample from the biased edge values (the depth-test key; larger is nearer).
+inline float SampleInvDepth(const EdgeSetup& e, const ScreenTriangle& t, std::int64_t e0,
+                            std::int64_t e1, std::int64_t e2) {
+  const double s = static_cast<double>(e0 + e.bias[0]) * t.inv_z[0] +
+                   static_cast<double>(e1 + e.bias[1]) * t.inv_z[1] +
+                   static_cast<double>(e2 + e.bias[2]) * t.inv_z[2];
+  return static_cast<float>(s * e.inv_area);
+}
+
+/// Perspective-correct barycentrics of pixel (r, c) w.r.t. the original face vertices.
+inline void SampleBarycentrics(const ScreenTriangle& t, const std::vector<ClipBary>& clip_bary,
+                               int r, int c, float* out) {
+  const EdgeSetup e = SetupEdges(t);
+  const std::int64_t X = SampleCoord(c), Y = SampleCoord(r);
+  double q[3], sum = 0;
+  for (int i = 0; i < 3; ++i) {
+    q[i] = static_cast<double>(e.a[i] * X + e.b[i] * Y + e.c[i] + e.bias[i]) * t.inv_z[i];
+    sum += q[i];
+  }
+  for (double& v : q) v /= sum;
+  if (t.clip < 0) {
+    for (int i = 0; i < 3; ++i) out[i] = static_cast<float>(q[i]);
+    return;
+  }
+  const ClipBary& cb = clip_bary[static_cast<std::size_t>(t.clip)];
+  for (int i = 0; i < 3; ++i) {
+    out[i] = static_cast<float>(q[0] * cb.w[0][i] + q[1] * cb.w[1][i] + q[2] * cb.w[2][i]);
+  }
+}
+
+/// Floor division for a possibly negative numerator and a positive denominator.
+inline std::int64_t FloorDiv(std::int64_t n, std::int64_t d) {
+  return n >= 0 ? n / d : -((-n + d - 1) / d);
+}
+
+/// Snaps a camera-space point (z > 0, inside the guard band) to the fixed-point grid.
+template <typename Camera>
+inline void ProjectSnap(const Camera& cam, ProjectedVertex& v) {
+  const double inv_z = 1.0 / v.z;
+  const double u = cam.fx * v.x * inv_z + cam.cx;
+  const double w = cam.fy * v.y * inv_z + cam.cy;
+  v.inv_z = inv_z;
+  v.X = static_cast<std::int32_t>(std::nearbyint(u * static_cast<double>(kSubpixel)));
+  v.Y = static_cast<std::int32_t>(std::nearbyint(w * static_cast<double>(kSubpixel)));
+}
+
+/// Camera as plain doubles (the raster step runs in double whatever the mesh Scalar).
+struct RasterCamera {
+  double fx, fy, cx, cy;
+  int width, height;
+};
+
+template <typename Scalar>
+inline void TransformVertex(const TriangleMesh<Scalar>& mesh, const Eigen::Matrix<Scalar, 3, 3>& R,
+                            const Eigen::Matrix<Scalar, 3, 1>& t, const RasterCamera& cam,
+                            double near, Eigen::Index i, ProjectedVertex& v) {
+  const Eigen::Matrix<Scalar, 3, 1> p = R * mesh.vertices.row(i).transpose() + t;
+  v.x = static_cast<double>(p.x());
+  v.y = static_cast<double>(p.y());
+  v.z = static_cast<double>(p.z());
+  v.finite = std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+  v.simple = 0;
+  if (v.finite && v.z >= near) {
+    // Inside the guard band: |fx x + cx z| <= G z and |fy y + cy z| <= G z.
+    const double gu = cam.fx * v.x + cam.cx * v.z, gv = cam.fy * v.y + cam.cy * v.z;
+    const double g = kGuardBand * v.z;
+    if (std::abs(gu) <= g && std::abs(gv) <= g) {
+      v.simple = 1;
+      ProjectSnap(cam, v);
+    }
+  }
+}
+
+/// Finishes a ScreenTriangle: culling, degeneracy, pixel box. Returns false when it covers nothing.
+inline bool FinishTriangle(ScreenTriangle& t, const RasterCamera& cam, bool cull_backfaces) {
+  const std::int64_t X0 = t.X[0], X1 = t.X[1], X2 = t.X[2], Y0 = t.Y[0], Y1 = t.Y[1], Y2 = t.Y[2];
+  const std::int64_t area = (X1 - X0) * (Y2 - Y0) - (Y1 - Y0) * (X2 - X0);
+  if (area == 0) return false;
+  if (cull_backfaces && area > 0) return false;  // back face: positive area with v down
+  const std::int64_t xmin = std::min({X0, X1, X2}), xmax = std::max({X0, X1, X2});
+  const std::int64_t ymin = std::min({Y0, Y1, Y2}), ymax = std::max({Y0, Y1, Y2});
+  // Columns whose sample 256 c + 128 lies in [xmin, xmax].
+  const std::int64_t c0 = FloorDiv(xmin - kSubpixel / 2 + kSubpixel - 1, kSubpixel);
+  const std::int64_t c1 = FloorDiv(xmax - kSubpixel / 2, kSubpixel);
+  const std::int64_t r0 = FloorDiv(ymin - kSubpixel / 2 + kSubpixel - 1, kSubpixel);
+  const std::int64_t r1 = FloorDiv(ymax - kSubpixel / 2, kSubpixel);
+  t.c0 = static_cast<std::int32_t>(std::max<std::int64_t>(c0, 0));
+  t.c1 = static_cast<std::int32_t>(std::min<std::int64_t>(c1, cam.width - 1));
+  t.r0 = static_cast<std::int32_t>(std::max<std::int64_t>(r0, 0));
+  t.r1 = static_cast<std::int32_t>(std::min<std::int64_t>(r1, cam.height - 1));
+  return t.c0 <= t.c1 && t.r0 <= t.r1;
+}
+
+/// Clips face f (some vertex not "simple") in camera space against z >= near and the guard band,
+/// fan-triangulates the polygon and calls emit(ScreenTriangle, ClipBary) per non-empty piece.
+/// Intersections are computed from the inside endpoint, so a shared edge is cut at the same point
+/// in both of its faces.
+template <typename Emit>
+inline void ClipFace(const ProjectedVertex* const pv[3], std::int32_t face, const RasterCamera& cam,
+                     double near, bool cull_backfaces, Emit&& emit) {
+  if (!pv[0]->finite || !pv[1]->finite || !pv[2]->finite) return;
+  struct PolyVertex {
+    double p[3];
+    double w[3];
+  };
+  constexpr int kMax = 12;
+  PolyVertex poly[kMax], next[kMax];
+  int n = 3;
+  for (int i = 0; i < 3; ++i) {
+    poly[i].p[0] = pv[i]->x;
+    poly[i].p[1] = pv[i]->y;
+    poly[i].p[2] = pv[i]->z;
+    for (int k = 0; k < 3; ++k) poly[i].w[k] = (i == k) ? 1.0 : 0.0;
+  }
+  // Planes n·(x, y, z) + d >= 0.
+  const double G = kGuardBand;
+  const double planes[5][4] = {{0, 0, 1, -near},
+                               {cam.fx, 0, cam.cx + G, 0},
+                               {-cam.fx, 0, G - cam.cx, 0},
+                               {0, cam.fy, cam.cy + G, 0},
+                               {0, -cam.fy, G - cam.cy, 0}};
+  for (const auto& pl : planes) {
+    int m = 0;
+    const auto dist = [&](const PolyVertex& v) {
+      return pl[0] * v.p[0] + pl[1] * v.p[1] + pl[2] * v.p[2] + pl[3];
+    };
+    for (int i = 0; i < n; ++i) {
+      const PolyVertex& a = poly[i];
+      const PolyVertex& b = poly[(i + 1) % n];
+      const double da = dist(a), db = dist(b);
+      const bool ina = da >= 0, inb = db >= 0;
+      if (ina) next[m++] = a;
+      if (ina != inb) {
+        // From the inside endpoint towards the outside one.
+        const PolyVertex& in = ina ? a : b;
+        const PolyVertex& out = ina ? b : a;
+        const double din = ina ? da : db, dout = ina ? db : da;
+        const double s = din / (din - dout);
+        PolyVertex& v = next[m++];
+        for (int k = 0; k < 3; ++k) {
+          v.p[k] = in.p[k] + s * (out.p[k] - in.p[k]);
+          v.w[k] = in.w[k] + s * (out.w[k] - in.w[k]);
+        }
+        if (&pl == &planes[0]) v.p[2] = std::max(v.p[2], near);
+      }
+    }
+    n = m;
+    if (n < 3) return;
+    std::copy(next, next + n, poly);
+  }
+  ProjectedVertex q[kMax];
+  for (int i = 0; i < n; ++i) {
+    q[i].x = poly[i].p[0];
+    q[i].y = poly[i].p[1];
+    q[i].z = poly[i].p[2];
+    ProjectSnap(cam, q[i]);
+  }
+  // Original corners keep their exact snapped positions (watertight with unclipped neighbours).
+  for (int i = 0; i < n; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      if (poly[i].w[k] == 1.0 && pv[k]->simple) {
+        q[i].X = pv[k]->X;
+        q[i].Y = pv[k]->Y;
+        q[i].inv_z = pv[k]->inv_z;
+      }
+    }
+  }
+  for (int i = 1; i + 1 < n; ++i) {
+    const int idx[3] = {0, i, i + 1};
+    ScreenTriangle t;
+    ClipBary cb;
+    for (int k = 0; k < 3; ++k) {
+      t.X[k] = q[idx[k]].X;
+      t.Y[k] = q[idx[k]].Y;
+      t.inv_z[k] = q[idx[k]].inv_z;
+      for (int o = 0; o < 3; ++o) cb.w[k][o] = poly[idx[k]].w[o];
+    }
+    t.face = face;
+    t.clip = -1;
+    if (FinishTriangle(t, cam, cull_backfaces)) emit(t, cb);
+  }
+}
+
+/// Per-call working memory kept in RasterBuffers so repeated calls do not allocate.
+struct RasterScratch {
+  std::vector<ProjectedVertex> vertices;
+  std::vector<ScreenTriangle> triangles;  // slot f for face f; clipped pieces after num_faces
+  struct Chunk {
+    std::vector<ScreenTriangle> clipped;
+    std::vector<ClipBary> clip_bary;
+    std::vector<std::vector<std::uint32_t>> bins;  // per band: triangle ids in face order
+  };
+  std::vector<Chunk> chunks;
+  std::vector<ClipBary> clip_bary;
+  std::vector<std::size_t> clip_offset;  // per chunk: first global clipped-piece index
+};
+
+}  // namespace detail
+
+/// Per-pixel buffers, H×W row-major (pixel (r, c) at r·W + c). Reused across calls: Resize() does
+/// not reallocate when the size is unchanged.
+struct RasterBuffers {
+  int width = 0, height = 0;
+  std::vector<std::int32_t> face_id;  ///< H·W, −1 where empty
+  std::vector<float> depth;           ///< H·W camera-space z, +inf where empty
+  std::vector<float> bary;            ///< H·W·3 perspective-correct barycentrics w.r.t. the
+                                      ///< face's three original vertices, 0 where empty
+  detail::RasterScratch scratch;      ///< working memory of Rasterize (not part of the result)
+
+  void Resize(int w, int h) {
+    DINEMO_CHECK(w > 0 && h > 0, "RasterBuffers::Resize: size must be positive, got ", w, "x", h);
+    width = w;
+    height = h;
+    const auto n = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+    face_id.resize(n);
+    depth.resize(n);
+    bary.resize(3 * n);
+  }
+  [[nodiscard]] std::size_t NumPixels() const {
+    return static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  }
+};
+
+namespace detail {
+
+template <typename Scalar>
+inline RasterCamera PrepareRaster(const TriangleMesh<Scalar>& mesh,
+                                  const PinholeCamera<Scalar>& camera, const RasterOptions& options,
+                                  RasterBuffers& out) {
+  static_assert(std::is_same_v<Scalar, float> || std::is_same_v<Scalar, double>,
+                "Rasterize runs in float or double only; differentiate through "
+                "PerspectiveBarycentrics (render/pose_jacobian.hpp) instead");
+  options.Check();
+  camera.Check("Rasterize camera");
+  DINEMO_CHECK(camera.width <= kMaxImageSize && camera.height <= kMaxImageSize,
+               "Rasterize: image size ", camera.width, "x", camera.height, " exceeds ",
+               kMaxImageSize);
+  const std::int32_t nv = static_cast<std::int32_t>(mesh.NumVertices());
+  if (mesh.NumFaces() > 0) {
+    const std::int32_t lo = mesh.faces.minCoeff(), hi = mesh.faces.maxCoeff();
+    DINEMO_CHECK(lo >= 0 && hi < nv, "Rasterize: mesh face index out of range [0, ", nv,
+                 "): min ", lo, ", max ", hi);
+  }
+  DINEMO_CHECK(mesh.NumFaces() < (std::int64_t{1} << 30), "Rasterize: too many faces");
+  out.Resize(camera.width, camera.height);
+  return {static_cast<double>(camera.fx), static_cast<double>(camera.fy),
+          static_cast<double>(camera.cx), static_cast<double>(camera.cy), camera.width,
+          camera.height};
+}
+
+/// Converts the working buffers (triangle id, 1/z) into the result (face id, z, barycentrics)
+/// for rows [r0, r1).
+inline void ResolveRows(RasterBuffers& out, const std::vector<ScreenTriangle>& tris,
+                        const std::vector<ClipBary>& clip_bary, int r0, int r1) {
+  const int W = out.width;
+  for (int r = r0; r < r1; ++r) {
+    for (int c = 0; c < W; ++c) {
+      const std::size_t p = static_cast<std::size_t>(r) * static_cast<std::size_t>(W) +
+                            static_cast<std::size_t>(c);
+      const std::int32_t id = out.face_id[p];
+      float* b = &out.bary[3 * p];
+      if (id < 0) {
+        out.depth[p] = std::numeric_limits<float>::infinity();
+        b[0] = b[1] = b[2] = 0.0f;
+        continue;
+      }
+      const ScreenTriangle& t = tris[static_cast<std::size_t>(id)];
+      out.face_id[p] = t.face;
+      out.depth[p] = static_cast<float>(1.0 / static_cast<double>(out.depth[p]));
+      SampleBarycentrics(t, clip_bary, r, c, b);
+    }
+  }
+}
+
+/// Samples triangle `id` over rows [r0, r1] ∩ its box with incremental edge functions.
+inline void RasterTriangleRows(const ScreenTriangle& t, std::int32_t id, int r0, int r1, int W,
+                               std::int32_t* __restrict ids, float* __restrict inv_depth) {
+  const EdgeSetup e = SetupEdges(t);
+  const int ra = std::max(r0, static_cast<int>(t.r0)), rb = std::min(r1, static_cast<int>(t.r1));
+  const std::int64_t X0 = SampleCoord(t.c0);
+  const std::int64_t dx0 = e.a[0] * kSubpixel, dx1 = e.a[1] * kSubpixel, dx2 = e.a[2] * kSubpixel;
+  std::int64_t Y = SampleCoord(ra);
+  std::int64_t row0 = e.a[0] * X0 + e.b[0] * Y + e.c[0];
+  std::int64_t row1 = e.a[1] * X0 + e.b[1] * Y + e.c[1];
+  std::int64_t row2 = e.a[2] * X0 + e.b[2] * Y + e.c[2];
+  const std::int64_t dy0 = e.b[0] * kSubpixel, dy1 = e.b[1] * kSubpixel, dy2 = e.b[2] * kSubpixel;
+  for (int r = ra; r <= rb; ++r, row0 += dy0, row1 += dy1, row2 += dy2) {
+    std::int64_t e0 = row0, e1 = row1, e2 = row2;
+    const std::size_t base = static_cast<std::size_t>(r) * static_cast<std::size_t>(W);
+    for (int c = t.c0; c <= t.c1; ++c, e0 += dx0, e1 += dx1, e2 += dx2) {
+      if ((e0 | e1 | e2) < 0) continue;
+      const float iz = SampleInvDepth(e, t, e0, e1, e2);
+      const std::size_t p = base + static_cast<std::size_t>(c);
+      if (iz > inv_depth[p]) {
+        inv_depth[p] = iz;
+        ids[p] = id;
+      }
+    }
+  }
+}
+
+}  // namespace detail
+
+/// Rasterises `mesh` seen by `camera` at pose `T_cam_obj` into `out` (resized to the camera's
+/// size). Binned into bands of options.tile_size rows and run on options.num_threads threads;
+/// the result is independent of both.
+template <typename Scalar>
+void Rasterize(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& T_cam_obj,
+               const PinholeCamera<Scalar>& camera, const RasterOptions& options,
+               RasterBuffers& out) {
+  const detail::RasterCamera cam = detail::PrepareRaster(mesh, camera, options, out);
+  auto& s = out.scratch;
+  const int threads = std::min(detail::ThreadPool::Resolve(options.num_threads), 64);
+  const Eigen::Index nv = mesh.NumVertices(), nf = mesh.NumFaces();
+  const int bands = (cam.height + options.tile_size - 1) / options.tile_size;
+  // Chunks of faces in index order; enough of them to balance, few enough to merge cheaply.
+  const int chunks = static_cast<int>(std::max<Eigen::Index>(
+      1, std::min<Eigen::Index>(threads == 1 ? 1 : 4 * threads, nf / 256 + 1)));
+  if (s.vertices.size() < static_cast<std::size_t>(nv)) s.vertices.resize(static_cast<std::size_t>(nv));
+  if (s.triangles.size() < static_cast<std::size_t>(nf)) s.triangles.resize(static_cast<std::size_t>(nf));
+  if (s.chunks.size() < static_cast<std::size_t>(chunks)) s.chunks.resize(static_cast<std::size_t>(chunks));
+  auto& pool = detail::ThreadPool::Instance();
+  const Eigen::Matrix<Scalar, 3, 3> R = T_cam_obj.RotationMatrix();
+  const Eigen::Matrix<Scalar, 3, 1> t = T_cam_obj.translation();
+
+  // 1. Vertices.
+  const int vtasks = static_cast<int>(std::min<Eigen::Index>(threads, nv / 1024 + 1));
+  pool.Run(vtasks, threads, [&](int task) {
+    const Eigen::Index i0 = nv * task / vtasks, i1 = nv * (task + 1) / vtasks;
+    for (Eigen::Index i = i0; i < i1; ++i)
+      detail::TransformVertex(mesh, R, t, cam, options.near, i, s.vertices[static_cast<std::size_t>(i)]);
+  });
+
+  // 2. Triangle setup and binning, per chunk of faces.
+  pool.Run(chunks, threads, [&](int chunk) {
+    auto& ch = s.chunks[static_cast<std::size_t>(chunk)];
+    ch.clipped.clear();
+    ch.clip_bary.clear();
+    if (ch.bins.size() < static_cast<std::size_t>(bands)) ch.bins.resize(static_cast<std::size_t>(bands));
+    for (int b = 0; b < bands; ++b) ch.bins[static_cast<std::size_t>(b)].clear();
+    const Eigen::Index f0 = nf * chunk / chunks, f1 = nf * (chunk + 1) / chunks;
+    const auto bin = [&](const detail::ScreenTriangle& tri, std::uint32_t id) {
+      const int b0 = tri.r0 / options.tile_size, b1 = tri.r1 / options.tile_size;
+      for (int b = b0; b <= b1; ++b) ch.bins[static_cast<std::size_t>(b)].push_back(id);
+    };
+    for (Eigen::Index f = f0; f < f1; ++f) {
+      const std::int32_t* idx = mesh.faces.data() + 3 * f;
+      const detail::ProjectedVertex* pv[3] = {&s.vertices[static_cast<std::size_t>(idx[0])],
+                                              &s.vertices[static_cast<std::size_t>(idx[1])],
+                                              &s.vertices[static_cast<std::size_t>(idx[2])]};
+      auto& tri = s.triangles[static_cast<std::size_t>(f)];
+      if (pv[0]->simple & pv[1]->simple & pv[2]->simple) {
+        for (int k = 0; k < 3; ++k) {
+          tri.X[k] = pv[k]->X;
+          tri.Y[k] = pv[k]->Y;
+          tri.inv_z[k] = pv[k]->inv_z;
+        }
+        tri.face = static_cast<std::int32_t>(f);
+        tri.clip = -1;
+        if (detail::FinishTriangle(tri, cam, options.cull_backfaces))
+          bin(tri, static_cast<std::uint32_t>(f));
+      } else {
+        detail::ClipFace(pv, static_cast<std::int32_t>(f), cam, options.near,
+                         options.cull_backfaces,
+                         [&](detail::ScreenTriangle piece, const detail::ClipBary& cb) {
+                           piece.clip = static_cast<std::int32_t>(ch.clip_bary.size());
+                           ch.clip_bary.push_back(cb);
+                           ch.clipped.push_back(piece);
+                           // Provisional id: chunk-local piece index, tagged by the top bit.
+                           bin(piece, 0x80000000u | static_cast<std::uint32_t>(ch.clipped.size() - 1));
+                         });
+      }
+    }
+  });
+
+  // Clipped pieces get global ids after the face slots (rare: only faces that need clipping).
+  std::size_t num_clipped = 0;
+  auto& clip_offset = s.clip_offset;
+  clip_offset.resize(static_cast<std::size_t>(chunks));
+  for (int c = 0; c < chunks; ++c) {
+    clip_offset[static_cast<std::size_t>(c)] = num_clipped;
+    num_clipped += s.chunks[static_cast<std::size_t>(c)].clipped.size();
+  }
+  if (num_clipped > 0) {
+    if (s.triangles.size() < static_cast<std::size_t>(nf) + num_clipped)
+      s.triangles.resize(static_cast<std::size_t>(nf) + num_clipped);
+    s.clip_bary.clear();
+    for (int c = 0; c < chunks; ++c) {
+      auto& ch = s.chunks[static_cast<std::size_t>(c)];
+      for (std::size_t k = 0; k < ch.clipped.size(); ++k) {
+        detail::ScreenTriangle piece = ch.clipped[k];
+        piece.clip = static_cast<std::int32_t>(s.clip_bary.size());
+        s.clip_bary.push_back(ch.clip_bary[k]);
+        s.triangles[static_cast<std::size_t>(nf) + clip_offset[static_cast<std::size_t>(c)] + k] = piece;
+      }
+    }
+  }
+
+  // 3. Sampling and resolve, per band.
+  const int W = cam.width, H = cam.height;
+  pool.Run(bands, threads, [&](int band) {
+    const int r0 = band * options.tile_size, r1 = std::min(H, r0 + options.tile_size) - 1;
+    std::int32_t* ids = out.face_id.data();
+    float* inv_depth = out.depth.data();
+    for (int r = r0; r <= r1; ++r) {
+      const std::size_t base = static_cast<std::size_t>(r) * static_cast<std::size_t>(W);
+      std::fill(ids + base, ids + base + static_cast<std::size_t>(W), -1);
+      std::fill(inv_depth + base, inv_depth + base + static_cast<std::size_t>(W), 0.0f);
+    }
+    for (int c = 0; c < chunks; ++c) {
+      const auto& list = s.chunks[static_cast<std::size_t>(c)].bins[static_cast<std::size_t>(band)];
+      for (const std::uint32_t raw : list) {
+        const std::uint32_t id =
+            (raw & 0x80000000u)
+                ? static_cast<std::uint32_t>(nf) + static_cast<std::uint32_t>(clip_offset[static_cast<std::size_t>(c)]) +
+                      (raw & 0x7fffffffu)
+                : raw;
+        detail::RasterTriangleRows(s.triangles[id], static_cast<std::int32_t>(id), r0, r1, W,
+                                   ids, inv_depth);
+      }
+    }
+    detail::ResolveRows(out, s.triangles, s.clip_bary, r0, r1 + 1);
+  });
+}
+
+/// The naive twin of Rasterize: one thread, every triangle in face order, every pixel of its
+/// box, edge functions evaluated directly. Same setup and per-sample arithmetic.
+template <typename Scalar>
+void RasterizeReference(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& T_cam_obj,
+                        const PinholeCamera<Scalar>& camera, const RasterOptions& options,
+                        RasterBuffers& out) {
+  const detail::RasterCamera cam = detail::PrepareRaster(mesh, camera, options, out);
+  const Eigen::Matrix<Scalar, 3, 3> R = T_cam_obj.RotationMatrix();
+  const Eigen::Matrix<Scalar, 3, 1> t = T_cam_obj.translation();
+  std::vector<detail::ProjectedVertex> pv(static_cast<std::size_t>(mesh.NumVertices()));
+  for (Eigen::Index i = 0; i < mesh.NumVertices(); ++i)
+    detail::TransformVertex(mesh, R, t, cam, options.near, i, pv[static_cast<std::size_t>(i)]);
+  std::vector<detail::ScreenTriangle> tris;
+  std::vector<detail::ClipBary> clip_bary;
+  for (Eigen::Index f = 0; f < mesh.NumFaces(); ++f) {
+    const detail::ProjectedVertex* v[3] = {&pv[static_cast<std::size_t>(mesh.faces(f, 0))],
+                                           &pv[static_cast<std::size_t>(mesh.faces(f, 1))],
+                                           &pv[static_cast<std::size_t>(mesh.faces(f, 2))]};
+    if (v[0]->simple && v[1]->simple && v[2]->simple) {
+      detail::ScreenTriangle tri;
+      for (int k = 0; k < 3; ++k) {
+        tri.X[k] = v[k]->X;
+        tri.Y[k] = v[k]->Y;
+        tri.inv_z[k] = v[k]->inv_z;
+      }
+      tri.face = static_cast<std::int32_t>(f);
+      tri.clip = -1;
+      if (detail::FinishTriangle(tri, cam, options.cull_backfaces)) tris.push_back(tri);
+    } else {
+      detail::ClipFace(v, static_cast<std::int32_t>(f), cam, options.near, options.cull_backfaces,
+                       [&](detail::ScreenTriangle piece, const detail::ClipBary& cb) {
+                         piece.clip = static_cast<std::int32_t>(clip_bary.size());
+                         clip_bary.push_back(cb);
+                         tris.push_back(piece);
+                       });
+    }
+  }
+  const int W = cam.width;
+  std::fill(out.face_id.begin(), out.face_id.end(), -1);
+  std::fill(out.depth.begin(), out.depth.end(), 0.0f);  // 1/z while sampling; 0 = empty
+  for (std::size_t id = 0; id < tris.size(); ++id) {
+    const detail::ScreenTriangle& tri = tris[id];
+    const detail::EdgeSetup e = detail::SetupEdges(tri);
+    for (int r = tri.r0; r <= tri.r1; ++r) {
+      for (int c = tri.c0; c <= tri.c1; ++c) {
+        const std::int64_t X = detail::SampleCoord(c), Y = detail::SampleCoord(r);
+        const std::int64_t e0 = e.a[0] * X + e.b[0] * Y + e.c[0];
+        const std::int64_t e1 = e.a[1] * X + e.b[1] * Y + e.c[1];
+        const std::int64_t e2 = e.a[2] * X + e.b[2] * Y + e.c[2];
+        if (e0 < 0 || e1 < 0 || e2 < 0) continue;
+        const float iz = detail::SampleInvDepth(e, tri, e0, e1, e2);
+        const std::size_t p = static_cast<std::size_t>(r) * static_cast<std::size_t>(W) +
+                              static_cast<std::size_t>(c);
+        if (iz > out.depth[p]) {
+          out.depth[p] = iz;
+          out.face_id[p] = static_cast<std::int32_t>(id);
+        }
+      }
+    }
+  }
+  detail::ResolveRows(out, tris, clip_bary, 0, cam.height);
+}
+
+/// Rule (a): vertex i is visible when some face containing it wins at least one pixel.
+/// `visible` gets N entries (1 visible, 0 not).
+template <typename Scalar>
+void VisibleVerticesByFaces(const RasterBuffers& raster, const TriangleMesh<Scalar>& mesh,
+                            std::vector<std::uint8_t>& visible) {
+  visible.assign(static_cast<std::size_t>(mesh.NumVertices()), 0);
+  for (const std::int32_t f : raster.face_id) {
+    if (f < 0) continue;
+    DINEMO_CHECK(f < mesh.NumFaces(), "VisibleVerticesByFaces: raster face id ", f,
+                 " is not a face of the mesh (", mesh.NumFaces(), " faces)");
+    for (int k = 0; k < 3; ++k) visible[static_cast<std::size_t>(mesh.faces(f, k))] = 1;
+  }
+}
+
+/// Rule (b): vertex i is visible when it lies in front of the near plane, projects inside the
+/// image, and at its pixel (floor of the projection) either nothing was drawn or its camera depth
+/// z_i satisfies z_i <= depth · (1 + rel_tol). `visible` gets N entries.
+template <typename Scalar>
+void VisibleVerticesByDepth(const RasterBuffers& raster, const TriangleMesh<Scalar>& mesh,
+                            const Rigid3<Scalar>& T_cam_obj, const PinholeCamera<Scalar>& camera,
+                            double rel_tol, std::vector<std::uint8_t>& visible,
+                            double near = RasterOptions{}.near) {
+  DINEMO_CHECK(raster.width == camera.width && raster.height == camera.height,
+               "VisibleVerticesByDepth: raster is ", raster.width, "x", raster.height,
+               " but the camera is ", camera.width, "x", camera.height);
+  DINEMO_CHECK(std::isfinite(rel_tol) && rel_tol >= 0,
+               "VisibleVerticesByDepth: rel_tol must be finite and >= 0, got ", rel_tol);
+  visible.assign(static_cast<std::size_t>(mesh.NumVertices()), 0);
+  const Eigen::Matrix<Scalar, 3, 3> R = T_cam_obj.RotationMatrix();
+  const Eigen::Matrix<Scalar, 3, 1> t = T_cam_obj.translation();
+  for (Eigen::Index i = 0; i < mesh.NumVertices(); ++i) {
+    const Eigen::Matrix<double, 3, 1> p =
+        (R * mesh.vertices.row(i).transpose() + t).template cast<double>();
+    if (!(p.z() >= near)) continue;
+    const double u = static_cast<double>(camera.fx) * p.x() / p.z() + static_cast<double>(camera.cx);
+    const double v = static_cast<double>(camera.fy) * p.y() / p.z() + static_cast<double>(camera.cy);
+    if (!(u >= 0 && v >= 0 && u < camera.width && v < camera.height)) continue;
+    const std::size_t px = static_cast<std::size_t>(static_cast<int>(v)) *
+                               static_cast<std::size_t>(camera.width) +
+                           static_cast<std::size_t>(static_cast<int>(u));
+    const double d = raster.depth[px];
+    visible[static_cast<std::size_t>(i)] =
+        (raster.face_id[px] < 0 || p.z() <= d * (1.0 + rel_tol)) ? 1 : 0;
+  }
+}
+
+}  // namespace dinemo

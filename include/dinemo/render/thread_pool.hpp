@@ -1,0 +1,114 @@
+#pragma once
+/// \file
+/// A small persistent thread pool for the rasteriser: workers are created once and reused across
+/// calls, so a render of a tiny feature map does not pay a thread spawn.
+
+#include <algorithm>
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace dinemo::detail {
+
+/// Runs `fn(task)` for task in [0, num_tasks) on up to `num_threads` threads (the caller is one of
+/// them). Tasks are handed out dynamically. Reentrant calls (from inside a task, or from a second
+/// user thread while the pool is busy) run serially on the calling thread, so they never deadlock.
+class ThreadPool {
+ public:
+  ThreadPool() = default;
+  ThreadPool(const ThreadPool&) = delete;
+  ThreadPool& operator=(const ThreadPool&) = delete;
+  ~ThreadPool() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    for (auto& w : workers_) w.join();
+  }
+
+  static ThreadPool& Instance() {
+    static ThreadPool pool;
+    return pool;
+  }
+
+  /// 0 means hardware concurrency.
+  static int Resolve(int num_threads) {
+    if (num_threads > 0) return num_threads;
+    return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  }
+
+  template <typename Fn>
+  void Run(int num_tasks, int num_threads, Fn&& fn) {
+    num_threads = std::min(Resolve(num_threads), num_tasks);
+    std::unique_lock<std::mutex> busy(run_mutex_, std::try_to_lock);
+    if (num_threads <= 1 || !busy.owns_lock()) {
+      for (int t = 0; t < num_tasks; ++t) fn(t);
+      return;
+    }
+    const std::function<void(int)> task = [&fn](int t) { fn(t); };
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      while (static_cast<int>(workers_.size()) < num_threads - 1) {
+        const int index = static_cast<int>(workers_.size()) + 1;
+        workers_.emplace_back([this, index] { WorkerLoop(index); });
+      }
+      task_ = &task;
+      num_tasks_ = num_tasks;
+      participants_ = num_threads;
+      next_.store(0, std::memory_order_relaxed);
+      pending_ = num_threads - 1;
+      ++generation_;
+    }
+    wake_.notify_all();
+    Work();
+    std::unique_lock<std::mutex> lock(mutex_);
+    done_.wait(lock, [this] { return pending_ == 0; });
+    task_ = nullptr;
+  }
+
+ private:
+  void Work() {
+    for (int t = next_.fetch_add(1, std::memory_order_relaxed); t < num_tasks_;
+         t = next_.fetch_add(1, std::memory_order_relaxed)) {
+      (*task_)(t);
+    }
+  }
+
+  void WorkerLoop(int index) {
+    std::uint64_t seen = 0;
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
+        if (stop_) return;
+        seen = generation_;
+        if (index >= participants_) continue;
+      }
+      Work();
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        --pending_;
+      }
+      done_.notify_one();
+    }
+  }
+
+  std::mutex run_mutex_;  // one Run at a time
+  std::mutex mutex_;
+  std::condition_variable wake_, done_;
+  std::vector<std::thread> workers_;
+  const std::function<void(int)>* task_ = nullptr;
+  int num_tasks_ = 0;
+  int participants_ = 0;
+  int pending_ = 0;
+  std::atomic<int> next_{0};
+  std::uint64_t generation_ = 0;
+  bool stop_ = false;
+};
+
+}  // namespace dinemo::detail

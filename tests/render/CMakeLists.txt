@@ -1,0 +1,12 @@
+# Rasteriser room: kernel vs naive twin, interpolation and pose derivatives, shading, and (with
+# OSMesa) conformance with Mesa llvmpipe.
+set(_libs ${DINEMO_TEST_CERES_LIBS})
+set(_defs ${DINEMO_TEST_CERES_DEFS})
+if(TARGET dinemo::io)
+  list(APPEND _libs dinemo::io)
+  list(APPEND _defs DINEMO_TEST_WITH_IO=1)
+endif()
+dinemo_add_test(test_render
+  SOURCES test_rasterizer.cpp
+  LIBS ${_libs})
+target_compile_definitions(test_render PRIVATE ${_defs})
