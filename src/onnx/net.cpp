@@ -111,3 +111,10 @@ std::vector<float> PreprocessFast(const ImageViewU8& image, const PreprocessOpti
 }
 
 }  // namespace dinemo::onnx::detail
+
+namespace dinemo::onnx {
+std::vector<float> Preprocess(const ImageViewU8& image, const PreprocessOptions& options) {
+  options.Check();
+  return detail::PreprocessFast(image, options);
+}
+}  // namespace dinemo::onnx

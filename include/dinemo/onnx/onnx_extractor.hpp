@@ -50,6 +50,10 @@ struct OnnxExtractorOptions {
   }
 };
 
+/// image (H, W, 3) → (1, 3, H', W') network input blob, with OpenCV (float bilinear resize).
+/// The fast path of PreprocessNaive (preprocess.hpp), which the tests compare it with.
+[[nodiscard]] std::vector<float> Preprocess(const ImageViewU8& image, const PreprocessOptions& options);
+
 class OnnxExtractor {
  public:
   /// Loads the model; throws dinemo::Error naming the file when it is missing, not ONNX, cannot be
