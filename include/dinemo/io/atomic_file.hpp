@@ -1,0 +1,37 @@
+#pragma once
+/// \file
+/// Atomic file output (write a temporary file next to the target, then rename it over the target)
+/// and whole-file input. Every writer in dinemo::io goes through WriteFileAtomic, so a crash or a
+/// failed write never leaves a half-written file under the final name.
+
+#include <cstddef>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace dinemo::io {
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder is written, flushed
+/// to disk and renamed onto `path`. On failure the temporary is removed and dinemo::Error names
+/// `path`. The folder must exist.
+void WriteFileAtomic(const std::filesystem::path& path, std::string_view bytes);
+
+/// Same, for writers that need a file name (third-party libraries): `writer(tmp)` must create
+/// the file `tmp` (same folder as `path`); it is then renamed onto `path`. If the writer throws
+/// or leaves no file, the temporary is removed and the error propagates (as dinemo::Error).
+void WriteFileAtomic(const std::filesystem::path& path,
+                     const std::function<void(const std::filesystem::path& tmp)>& writer);
+
+/// Reads a whole file into memory; dinemo::Error naming `path` when it cannot be opened or read.
+/// Refuses files larger than `max_bytes` (a guard against reading a device or a huge file by
+/// mistake).
+[[nodiscard]] std::vector<std::byte> ReadFileBytes(const std::filesystem::path& path,
+                                                   std::size_t max_bytes = std::size_t(1) << 32);
+
+/// ReadFileBytes as a std::string (text formats).
+[[nodiscard]] std::string ReadFileText(const std::filesystem::path& path,
+                                       std::size_t max_bytes = std::size_t(1) << 32);
+
+}  // namespace dinemo::io

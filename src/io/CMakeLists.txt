@@ -1,0 +1,47 @@
+# dinemo::io — file formats. Third-party parsers (tinygltf, stb, tinyobjloader) are compiled into
+# this library from their headers (own *_IMPLEMENTATION units), so the installed package needs
+# only the two real shared libraries, libzip and matio, which dinemoConfig re-finds.
+find_package(PkgConfig REQUIRED)
+if(NOT TARGET nlohmann_json::nlohmann_json)
+  find_package(nlohmann_json 3 REQUIRED)
+endif()
+if(NOT TARGET glm::glm)
+  find_package(glm REQUIRED)
+endif()
+pkg_check_modules(DINEMO_STB REQUIRED IMPORTED_TARGET stb)
+# These two names must match cmake/dinemoConfig.cmake.in (the export refers to them).
+pkg_check_modules(DINEMO_LIBZIP REQUIRED IMPORTED_TARGET libzip)
+pkg_check_modules(DINEMO_MATIO REQUIRED IMPORTED_TARGET matio)
+find_path(DINEMO_TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
+find_path(DINEMO_TINYOBJ_INCLUDE_DIR tiny_obj_loader.h REQUIRED)
+
+add_library(dinemo_io STATIC
+  atomic_file.cpp
+  off_io.cpp
+  obj_io.cpp
+  gltf_io.cpp
+  neural_mesh_io.cpp
+  npy.cpp
+  npz.cpp
+  image_io.cpp
+  annotation_io.cpp
+  dataset_io.cpp
+  third_party_gltf_stb.cpp
+  third_party_tinyobj.cpp)
+add_library(dinemo::io ALIAS dinemo_io)
+set_target_properties(dinemo_io PROPERTIES EXPORT_NAME io POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(dinemo_io
+  PUBLIC dinemo::dinemo
+  PRIVATE
+    $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>
+    $<BUILD_INTERFACE:glm::glm>
+    $<BUILD_INTERFACE:PkgConfig::DINEMO_STB>
+    $<LINK_ONLY:PkgConfig::DINEMO_LIBZIP>
+    $<LINK_ONLY:PkgConfig::DINEMO_MATIO>)
+target_include_directories(dinemo_io SYSTEM PRIVATE
+  $<BUILD_INTERFACE:${DINEMO_TINYGLTF_INCLUDE_DIR}> $<BUILD_INTERFACE:${DINEMO_TINYOBJ_INCLUDE_DIR}>)
+target_include_directories(dinemo_io PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+dinemo_strict_warnings(dinemo_io)
+# The implementation units are third-party code: their warnings are not ours to fix.
+set_source_files_properties(third_party_gltf_stb.cpp third_party_tinyobj.cpp
+  PROPERTIES COMPILE_OPTIONS "-w")

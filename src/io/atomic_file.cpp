@@ -1,0 +1,112 @@
+#include "dinemo/io/atomic_file.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <system_error>
+
+#include "dinemo/core/error.hpp"
+
+namespace dinemo::io {
+namespace fs = std::filesystem;
+
+namespace {
+
+// Unique within the process (counter) and across processes (pid): concurrent writers of the
+// same target never share a temporary.
+fs::path TempPathFor(const fs::path& path) {
+  static std::atomic<unsigned long> counter{0};
+  // Appends one by one: GCC 12 -Wrestrict misfires on chained operator+ here.
+  std::string name(".");
+  name.append(path.filename().string());
+  name.append(".tmp-");
+  name.append(std::to_string(::getpid()));
+  name.push_back('-');
+  name.append(std::to_string(counter.fetch_add(1)));
+  return path.parent_path() / name;
+}
+
+void RemoveQuietly(const fs::path& p) {
+  std::error_code ec;
+  fs::remove(p, ec);
+}
+
+// Flushes the file contents to disk before the rename makes them visible under the final name.
+void SyncFile(const fs::path& p) {
+  const int fd = ::open(p.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return;
+  (void)::fsync(fd);
+  (void)::close(fd);
+}
+
+void RenameInto(const fs::path& tmp, const fs::path& path) {
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  DINEMO_CHECK(!ec, path.string(), ": cannot rename the temporary file into place: ",
+               ec.message());
+}
+
+}  // namespace
+
+void WriteFileAtomic(const fs::path& path, std::string_view bytes) {
+  WriteFileAtomic(path, [&](const fs::path& tmp) {
+    std::FILE* f = std::fopen(tmp.c_str(), "wb");
+    DINEMO_CHECK(f != nullptr, path.string(), ": cannot create a file in ",
+                 path.parent_path().string(), ": ", std::strerror(errno));
+    const std::size_t n = bytes.empty() ? 0 : std::fwrite(bytes.data(), 1, bytes.size(), f);
+    const bool ok = n == bytes.size() && std::fflush(f) == 0 && ::fsync(::fileno(f)) == 0;
+    const int err = errno;
+    const bool closed = std::fclose(f) == 0;
+    DINEMO_CHECK(ok && closed, path.string(), ": write failed: ", std::strerror(err));
+  });
+}
+
+void WriteFileAtomic(const fs::path& path,
+                     const std::function<void(const fs::path& tmp)>& writer) {
+  DINEMO_CHECK(!path.empty() && path.has_filename(), "WriteFileAtomic: empty output path");
+  const fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+  DINEMO_CHECK(fs::is_directory(dir), path.string(), ": the folder ", dir.string(),
+               " does not exist");
+  DINEMO_CHECK(!fs::is_directory(path), path.string(), ": is a folder");
+  const fs::path tmp = TempPathFor(dir / path.filename());
+  try {
+    writer(tmp);
+    DINEMO_CHECK(fs::is_regular_file(tmp), path.string(), ": the writer produced no file");
+    SyncFile(tmp);
+    RenameInto(tmp, path);
+  } catch (const Error&) {
+    RemoveQuietly(tmp);
+    throw;
+  } catch (const std::exception& e) {
+    RemoveQuietly(tmp);
+    Fail(path.string(), ": write failed: ", e.what());
+  }
+}
+
+std::vector<std::byte> ReadFileBytes(const fs::path& path, std::size_t max_bytes) {
+  std::error_code ec;
+  DINEMO_CHECK(fs::is_regular_file(path, ec), path.string(), ": no such file");
+  const auto size = fs::file_size(path, ec);
+  DINEMO_CHECK(!ec, path.string(), ": cannot read the file size: ", ec.message());
+  DINEMO_CHECK(size <= max_bytes, path.string(), ": file has ", size, " bytes, more than the limit ",
+               max_bytes);
+  std::ifstream in(path, std::ios::binary);
+  DINEMO_CHECK(in.good(), path.string(), ": cannot open for reading");
+  std::vector<std::byte> bytes(static_cast<std::size_t>(size));
+  if (!bytes.empty()) in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size));
+  DINEMO_CHECK(static_cast<std::uintmax_t>(in.gcount()) == size || bytes.empty(), path.string(),
+               ": short read (", in.gcount(), " of ", size, " bytes)");
+  return bytes;
+}
+
+std::string ReadFileText(const fs::path& path, std::size_t max_bytes) {
+  const auto bytes = ReadFileBytes(path, max_bytes);
+  return {reinterpret_cast<const char*>(bytes.data()), bytes.size()};
+}
+
+}  // namespace dinemo::io

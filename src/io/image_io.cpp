@@ -1,0 +1,74 @@
+// PNG/JPEG via stb_image / stb_image_write (implementations in third_party_gltf_stb.cpp).
+#include "dinemo/io/image_io.hpp"
+
+#include <stb_image.h>
+#include <stb_image_write.h>
+
+#include <climits>
+#include <cstring>
+#include <memory>
+#include <string>
+
+#include "dinemo/io/atomic_file.hpp"
+
+namespace dinemo::io {
+namespace fs = std::filesystem;
+
+namespace {
+constexpr long long kMaxPixels = 1LL << 28;
+
+void AppendToString(void* context, void* data, int size) {
+  static_cast<std::string*>(context)->append(static_cast<const char*>(data),
+                                             static_cast<std::size_t>(size));
+}
+}  // namespace
+
+Image ReadImage(const fs::path& path, int desired_channels) {
+  const std::string source = path.string();
+  DINEMO_CHECK(desired_channels >= 0 && desired_channels <= 4, source,
+               ": desired_channels must be 0..4, got ", desired_channels);
+  const auto bytes = ReadFileBytes(path);
+  DINEMO_CHECK(!bytes.empty() && bytes.size() <= static_cast<std::size_t>(INT_MAX), source,
+               ": empty or oversized image file");
+  const auto* data = reinterpret_cast<const stbi_uc*>(bytes.data());
+  const int len = static_cast<int>(bytes.size());
+  int w = 0, h = 0, c = 0;
+  DINEMO_CHECK(stbi_info_from_memory(data, len, &w, &h, &c) == 1, source,
+               ": not a decodable image (", stbi_failure_reason(), ")");
+  DINEMO_CHECK(w > 0 && h > 0 && static_cast<long long>(w) * h <= kMaxPixels, source,
+               ": image size ", w, "x", h, " is out of range");
+  const std::unique_ptr<stbi_uc, void (*)(void*)> pixels(
+      stbi_load_from_memory(data, len, &w, &h, &c, desired_channels), stbi_image_free);
+  DINEMO_CHECK(pixels != nullptr, source, ": cannot decode the image (", stbi_failure_reason(), ")");
+  Image img;
+  img.width = w;
+  img.height = h;
+  img.channels = desired_channels > 0 ? desired_channels : c;
+  img.pixels.assign(pixels.get(),
+                    pixels.get() + static_cast<std::size_t>(w) * h * static_cast<std::size_t>(img.channels));
+  img.Check(source);
+  return img;
+}
+
+void WritePng(const fs::path& path, const Image& image) {
+  image.Check(path.string());
+  std::string out;
+  const int ok = stbi_write_png_to_func(&AppendToString, &out, image.width, image.height,
+                                        image.channels, image.pixels.data(),
+                                        image.width * image.channels);
+  DINEMO_CHECK(ok != 0, path.string(), ": PNG encoding failed");
+  WriteFileAtomic(path, out);
+}
+
+void WriteJpeg(const fs::path& path, const Image& image, int quality) {
+  image.Check(path.string());
+  DINEMO_CHECK(quality >= 1 && quality <= 100, path.string(), ": JPEG quality must be 1..100, got ",
+               quality);
+  std::string out;
+  const int ok = stbi_write_jpg_to_func(&AppendToString, &out, image.width, image.height,
+                                        image.channels, image.pixels.data(), quality);
+  DINEMO_CHECK(ok != 0, path.string(), ": JPEG encoding failed");
+  WriteFileAtomic(path, out);
+}
+
+}  // namespace dinemo::io
