@@ -1,0 +1,1 @@
+dinemo_add_test(test_train SOURCES test_part_contrastive.cpp)
