@@ -1,1 +1,1 @@
-dinemo_add_test(test_pseudo_labels SOURCES test_pseudo_labels.cpp)
+dinemo_add_test(test_pseudo_labels SOURCES test_pseudo_labels.cpp test_trainer.cpp)
