@@ -4,7 +4,8 @@
   /usr/bin/python3 tests/onnx/make_models.py OUT_DIR
 
 * tiny ViT (DINOv2 architecture, 2 blocks, dim 64, 2 heads) at 56x56 and 70x84, through
-  scripts/export_dinov2_onnx.py: the OpenCV rewrite, the standard export, image/input/torch .npy;
+  scripts/export_dinov2_onnx.py: the OpenCV rewrite, the standard export, image/input/torch .npy,
+  and the image as PNG (for the examples);
 * seg_64x80.onnx: a seeded conv segmenter (1, 3, 64, 80) -> sigmoid (1, 1, 32, 40), + references;
 * rank3_56x56.onnx: a net whose output is (1, C, N) tokens (the extractor must reject it);
 * not_onnx.onnx: a text file.
@@ -46,6 +47,21 @@ class Rank3(nn.Module):
         return self.proj(x).flatten(2)  # (1, 16, N): tokens, not a feature map
 
 
+def save_png(path: str, image: np.ndarray) -> None:
+    """8-bit RGB PNG with zlib only (the examples read images through dinemo::io)."""
+    import struct
+    import zlib
+
+    def chunk(tag, data):
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+
+    h, w, _ = image.shape
+    raw = b"".join(b"\x00" + image[r].tobytes() for r in range(h))
+    png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+           + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+    ex.atomic_write(path, lambda p: open(p, "wb").write(png))
+
+
 def main() -> int:
     out = sys.argv[1]
     os.makedirs(out, exist_ok=True)
@@ -55,6 +71,9 @@ def main() -> int:
                   "--size", "56", "--size", "70x84", "--standard", "--reference", "--seed", "3"])
     if rc:
         return rc
+
+    for stem in ("tiny_56x56", "tiny_70x84"):
+        save_png(os.path.join(out, stem + "_image.png"), np.load(os.path.join(out, stem + "_image.npy")))
 
     seg = Segmenter().eval()
     with torch.no_grad():
