@@ -1,0 +1,59 @@
+// dinemo synth-features: simulated feature datasets (issue 4 §4) in the interchange layout.
+#include <iostream>
+
+#include "command.hpp"
+#include "synth_write.hpp"
+
+namespace {
+
+struct Args {
+  std::string out;
+  int count = 100;
+  std::uint64_t seed = 0;
+  std::string level = "L0";
+  dinemo::synth::SynthFeatureOptions options;
+};
+
+void Setup(CLI::App& app) {
+  auto args = std::make_shared<Args>();
+  auto& o = args->options;
+  app.add_option("--out", args->out, "output dataset folder")->required();
+  app.add_option("--count", args->count, "number of scenes (each written once per level)")->capture_default_str();
+  app.add_option("--seed", args->seed, "random seed (same seed, same bytes)")->capture_default_str();
+  app.add_option("--dim", o.features.dim, "feature dimension D (>= 9)")->capture_default_str();
+  app.add_option("--level", args->level, "occlusion level: L0, L1, L2, L3 or all")->capture_default_str();
+  app.add_option("--front-back", o.features.front_back,
+                 "front/back knob X in [0,1]: cosine between a vertex feature and its half-turn partner's")
+      ->capture_default_str();
+  app.add_option("--left-right", o.features.left_right,
+                 "left/right knob Y in [0,1]: cosine between a vertex feature and its mirror partner's")
+      ->capture_default_str();
+  app.add_option("--noise", o.noise, "per-pixel noise sigma (cosine to clean ~ 1/sqrt(1+sigma^2))")
+      ->capture_default_str();
+  app.add_option("--background", o.features.num_background, "background bank size K")->capture_default_str();
+  app.add_option("--smoothness", o.features.smoothness, "share of the smooth field in vertex features, [0,1]")
+      ->capture_default_str();
+  app.add_option("--clutter-cells", o.clutter_cells, "Voronoi cells of background clutter")->capture_default_str();
+  app.add_option("--distractor-prob", o.distractor_prob, "probability a clutter cell takes a vertex feature")
+      ->capture_default_str();
+  app.add_option("--shape-jitter", o.shape.scale_jitter, "per-axis scale jitter of the image object")
+      ->capture_default_str();
+  app.add_option("--taper", o.shape.taper, "width taper bound")->capture_default_str();
+  app.add_option("--slant", o.shape.slant, "height slant bound")->capture_default_str();
+  app.add_option("--crop-height", o.crop_height, "crop height (image px)")->capture_default_str();
+  app.add_option("--crop-width", o.crop_width, "crop width (image px)")->capture_default_str();
+  app.add_option("--stride", o.stride, "feature stride")->capture_default_str();
+  app.callback([args] {
+    args->options.seed = args->seed;
+    const auto levels = dinemo::cli::ParseLevels(args->level);
+    const auto records = dinemo::cli::WriteSynthFeatureDataset(args->out, args->options, args->count, levels);
+    std::cout << "synth-features: wrote " << records.size() << " records (" << args->count << " scenes x "
+              << levels.size() << " levels) to " << args->out << "\n";
+  });
+}
+
+const dinemo::cli::Registrar kReg{"synth-features",
+                                  "simulated feature-map dataset (neural mesh, noise, clutter, occluders, knobs)",
+                                  &Setup};
+
+}  // namespace

@@ -1,0 +1,89 @@
+#pragma once
+// Writing simulated datasets in the interchange layout (docs/formats.md "Datasets"). Shared by the
+// synth-features / synth-cars commands and the synth tests, so the tests check the bytes the CLI
+// writes. The generators themselves live in include/dinemo/synth/.
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "dinemo/core/error.hpp"
+#include "dinemo/eval/dataset.hpp"
+#include "dinemo/io/dataset_io.hpp"
+#include "dinemo/synth/feature_dataset.hpp"
+#include "dinemo/synth/occluder.hpp"
+
+namespace dinemo::cli {
+
+/// Zero-padded record name: at least 4 digits, more when the count needs them.
+inline std::string RecordName(std::size_t index, std::size_t count) {
+  std::string digits = std::to_string(index);
+  const std::size_t width = std::max<std::size_t>(4, std::to_string(count > 0 ? count - 1 : 0).size());
+  return std::string(width - std::min(width, digits.size()), '0') + digits;
+}
+
+/// "L0".."L3" or "all" → levels.
+inline std::vector<synth::OcclusionLevel> ParseLevels(const std::string& text) {
+  if (text == "all")
+    return {synth::OcclusionLevel::kL0, synth::OcclusionLevel::kL1, synth::OcclusionLevel::kL2,
+            synth::OcclusionLevel::kL3};
+  return {synth::ParseOcclusionLevel(text, "--level")};
+}
+
+inline std::string LevelsText(const std::vector<synth::OcclusionLevel>& levels) {
+  std::string s;
+  for (auto l : levels) s += (s.empty() ? "" : ",") + synth::LevelName(l);
+  return s;
+}
+
+/// Writes `count` scenes × `levels` records: record j = scene · |levels| + level index, named
+/// RecordName(j). Returns the records as written to annotations.jsonl.
+inline std::vector<DatasetRecord> WriteSynthFeatureDataset(const std::filesystem::path& folder,
+                                                           const synth::SynthFeatureOptions& options,
+                                                           int count,
+                                                           const std::vector<synth::OcclusionLevel>& levels) {
+  DINEMO_CHECK(count >= 1, "synth-features: --count must be >= 1, got ", count);
+  DINEMO_CHECK(!levels.empty(), "synth-features: no occlusion level");
+  std::filesystem::create_directories(folder);
+  const synth::SynthFeatureGenerator gen(options);
+  io::WriteDatasetNeuralMesh(folder, gen.neural_mesh());
+  std::vector<DatasetRecord> records;
+  const std::size_t total = static_cast<std::size_t>(count) * levels.size();
+  for (int scene = 0; scene < count; ++scene) {
+    for (auto level : levels) {
+      auto sample = gen.Generate(scene, level);
+      sample.record.id = RecordName(records.size(), total);
+      io::WriteFeatureRecordFiles(folder, sample.record.id, sample.features, sample.mask, sample.record);
+      records.push_back(std::move(sample.record));
+    }
+  }
+  io::WriteDatasetAnnotations(folder / "annotations.jsonl", records);
+  const auto& o = options;
+  const std::vector<io::MetadataField> meta = {
+      {"generator", "dinemo synth-features"},
+      {"seed", "", static_cast<double>(o.seed), true},
+      {"count", "", static_cast<double>(count), true},
+      {"levels", LevelsText(levels)},
+      {"dim", "", static_cast<double>(o.features.dim), true},
+      {"num_background", "", static_cast<double>(o.features.num_background), true},
+      {"front_back", "", o.features.front_back, true},
+      {"left_right", "", o.features.left_right, true},
+      {"smoothness", "", o.features.smoothness, true},
+      {"length_scale", "", o.features.length_scale, true},
+      {"noise", "", o.noise, true},
+      {"clutter_cells", "", static_cast<double>(o.clutter_cells), true},
+      {"distractor_prob", "", o.distractor_prob, true},
+      {"scale_jitter", "", o.shape.scale_jitter, true},
+      {"taper", "", o.shape.taper, true},
+      {"slant", "", o.shape.slant, true},
+      {"crop_height", "", static_cast<double>(o.crop_height), true},
+      {"crop_width", "", static_cast<double>(o.crop_width), true},
+      {"stride", "", static_cast<double>(o.stride), true},
+      {"focal", "", o.focal, true},
+  };
+  io::WriteDatasetMetadata(folder / "dataset.json", meta);
+  return records;
+}
+
+}  // namespace dinemo::cli
