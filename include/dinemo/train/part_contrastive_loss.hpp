@@ -223,7 +223,7 @@ class PartContrastiveLoss {
     RowMatrix<Scalar> x, z, f, logits, df, xb, zb, fb, dfb;
     Vector<Scalar> norms, norms_b;
     std::vector<std::int64_t> pixels, bg_pixels;
-    std::vector<Eigen::Index> vertex;
+    std::vector<Eigen::Index> vertex, excluded;
 
     void Reset(const Parameters& p, Eigen::Index m, bool want, bool bank) {
       ce = reg = 0;
@@ -284,23 +284,27 @@ class PartContrastiveLoss {
         const auto j = static_cast<std::size_t>(w.vertex[static_cast<std::size_t>(i)]);
         const double xj = s.vertex_xy[2 * j], yj = s.vertex_xy[2 * j + 1];
         Scalar* row = w.logits.row(i).data();
+        w.excluded.clear();
         for (Eigen::Index v = 0; v < n; ++v) {
           const double dx = s.vertex_xy[2 * v] - xj, dy = s.vertex_xy[2 * v + 1] - yj;
-          if (dx * dx + dy * dy <= r2 && static_cast<std::size_t>(v) != j) row[v] = neg_inf;
+          if (dx * dx + dy * dy <= r2 && static_cast<std::size_t>(v) != j) {
+            row[v] = neg_inf;
+            w.excluded.push_back(v);
+          }
         }
-        // Stable log-sum-exp; the positive is never excluded, so the max is finite.
+        // Stable log-sum-exp over the kept entries (the positive is never excluded, so the max
+        // is finite). Eigen's vectorised exp clamps −∞ to a tiny positive value, so excluded
+        // entries are zeroed explicitly afterwards.
         const Scalar positive_logit = row[j];
-        const Scalar mx = w.logits.row(i).maxCoeff();
-        Scalar sum(0);
-        for (Eigen::Index v = 0; v < m; ++v) {
-          row[v] = std::exp(row[v] - mx);  // −∞ → 0
-          sum += row[v];
-        }
+        auto lrow = w.logits.row(i).array();
+        const Scalar mx = lrow.maxCoeff();
+        lrow = (lrow - mx).exp();
+        for (Eigen::Index v : w.excluded) row[v] = Scalar(0);
+        const Scalar sum = lrow.sum();
         w.ce += ToDouble(Scalar(mx + std::log(sum) - positive_logit));
         if (want) {
           // d CE / d logits = (softmax − onehot) / P_total, kept in the logits buffer.
-          const Scalar inv = ce_scale / sum;
-          for (Eigen::Index v = 0; v < m; ++v) row[v] *= inv;
+          lrow *= ce_scale / sum;
           row[j] -= ce_scale;
         }
       }
