@@ -30,6 +30,13 @@ struct FeatureMapView {
   template <typename M>
   using MapOf = Eigen::Map<std::conditional_t<std::is_const_v<Scalar>, const M, M>>;
 
+  /// A mutable view converts to a read-only one.
+  operator FeatureMapView<const Scalar>() const
+    requires(!std::is_const_v<Scalar>)
+  {
+    return {data, height, width, dim};
+  }
+
   [[nodiscard]] std::size_t NumPixels() const { return static_cast<std::size_t>(height) * width; }
   /// The D-vector of pixel (r, c) as an Eigen map (no copy).
   [[nodiscard]] MapOf<Eigen::Matrix<Value, Eigen::Dynamic, 1>> At(int r, int c) const {

@@ -1,0 +1,258 @@
+#pragma once
+/// \file
+/// Ceres cost functions for pose refinement.
+///
+/// (i)  VertexFeatureCost: per mesh vertex i, the D residuals w·(F(π(T X_i)) − C_i), with F the
+///      bilinearly sampled feature map (pixel-perfect-sfm's featuremetric residual). Invisible
+///      vertices (flag 0 in a shared visibility vector) give 0 residuals and 0 Jacobians.
+///      VertexFeatureCost is analytic; VertexFeatureFunctor is its autodiff twin.
+/// (ii) DenseCost: per pixel p, the residual 1 − s_p(m) of the render-and-compare
+///      likelihood (vmf.hpp) with the face covering p fixed (from a shared RasterBuffers):
+///        kNemo:   s_p = max(o_p, c_p)                  (per-pixel Z);
+///        kDinemo: s_p = o_p inside the mask / silhouette (0 where uncovered), c_p outside.
+///      ½Σ(1 − s_p)² is a least-squares surrogate of the loss L: both decrease as every s_p rises,
+///      and it lets Ceres use Gauss–Newton, robust losses and covariances.
+///
+/// Visibility and faces are never differentiated: the shared buffers are re-computed between
+/// iterations (RefinementCallback in pose_estimator.hpp), so within one evaluation they are fixed.
+/// Analytic costs read the pose and ∂(R, t)/∂x from a PoseLinearization shared through an
+/// EvaluationCallback when its parameters match, and compute their own otherwise (so
+/// ceres::GradientChecker, which bypasses callbacks, still checks them).
+
+#include <ceres/cost_function.h>
+#include <ceres/jet.h>
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "dinemo/ceres/parameterization.hpp"
+#include "dinemo/core/camera.hpp"
+#include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/likelihood/vmf.hpp"
+#include "dinemo/render/rasterizer.hpp"
+
+namespace dinemo::ceres_pose {
+
+/// Points this close to the camera plane (or behind it) are treated as invisible.
+inline constexpr double kMinDepth = 1e-3;
+
+template <typename Param>
+class VertexFeatureCost final : public ceres::CostFunction {
+ public:
+  /// `feature` (D floats) and everything pointed to must outlive the cost.
+  VertexFeatureCost(const BilinearSampler<float>* sampler, const PinholeCamera<double>& camera,
+                    const Eigen::Vector3d& X_obj, const float* feature, const std::uint8_t* visible,
+                    double weight, const PoseLinearization<Param>* shared = nullptr)
+      : sampler_(sampler), camera_(camera), X_(X_obj), feature_(feature), visible_(visible),
+        weight_(weight), shared_(shared), df_(static_cast<std::size_t>(3 * sampler->dim())) {
+    set_num_residuals(sampler->dim());
+    for (int b = 0; b < Param::kNumBlocks; ++b)
+      mutable_parameter_block_sizes()->push_back(Param::kBlockSizes[b]);
+  }
+
+  bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {
+    constexpr int N = Param::kNumParams;
+    const int D = sampler_->dim();
+    PoseLinearization<Param> local;
+    const PoseLinearization<Param>* lin = shared_;
+    if (!lin || !lin->Matches(x)) {
+      local.Compute(x);
+      lin = &local;
+    }
+    const Eigen::Vector3d P = lin->R * X_ + lin->t;
+    if (!*visible_ || !(P.z() > kMinDepth)) {
+      std::fill(residuals, residuals + D, 0.0);
+      if (jacobians)
+        for (int b = 0; b < Param::kNumBlocks; ++b)
+          if (jacobians[b]) std::fill(jacobians[b], jacobians[b] + D * Param::kBlockSizes[b], 0.0);
+      return true;
+    }
+    const double iz = 1.0 / P.z();
+    const double u = camera_.fx * P.x() * iz + camera_.cx, v = camera_.fy * P.y() * iz + camera_.cy;
+    double* f = df_.data();
+    double* du = f + D;
+    double* dv = f + 2 * D;
+    sampler_->Evaluate(u, v, f, jacobians ? du : nullptr, jacobians ? dv : nullptr);
+    for (int k = 0; k < D; ++k) residuals[k] = weight_ * (f[k] - feature_[k]);
+    if (!jacobians) return true;
+    // ∂(u, v)/∂x = ∂π/∂P ∂P/∂x (2 × N).
+    Eigen::Matrix<double, 2, 3> dpi;
+    dpi << camera_.fx * iz, 0, -camera_.fx * P.x() * iz * iz, 0, camera_.fy * iz,
+        -camera_.fy * P.y() * iz * iz;
+    const Eigen::Matrix<double, 2, N> duv = dpi * lin->PointJacobian(X_);
+    int col0 = 0;
+    for (int b = 0; b < Param::kNumBlocks; ++b) {
+      const int nb = Param::kBlockSizes[b];
+      if (jacobians[b]) {
+        for (int k = 0; k < D; ++k)
+          for (int i = 0; i < nb; ++i)
+            jacobians[b][k * nb + i] = weight_ * (du[k] * duv(0, col0 + i) + dv[k] * duv(1, col0 + i));
+      }
+      col0 += nb;
+    }
+    return true;
+  }
+
+ private:
+  const BilinearSampler<float>* sampler_;
+  PinholeCamera<double> camera_;
+  Eigen::Vector3d X_;
+  const float* feature_;
+  const std::uint8_t* visible_;
+  double weight_;
+  const PoseLinearization<Param>* shared_;
+  mutable std::vector<double> df_;  // f, ∂f/∂u, ∂f/∂v (one residual block is never evaluated concurrently)
+};
+
+/// Autodiff twin of VertexFeatureCost: use with
+/// ceres::AutoDiffCostFunction<VertexFeatureFunctor<P>, ceres::DYNAMIC, sizes...>(f, D).
+template <typename Param>
+struct VertexFeatureFunctor {
+  const BilinearSampler<float>* sampler;
+  PinholeCamera<double> camera;
+  Eigen::Vector3d X;
+  const float* feature;
+  const std::uint8_t* visible;
+  double weight = 1.0;
+  mutable std::vector<double> scratch;
+
+  template <typename T>
+  bool Eval(T const* const* x, T* residuals) const {
+    const int D = sampler->dim();
+    Mat3<T> R;
+    Vec3<T> t;
+    Param::Pose(x, R, t);
+    const Vec3<T> P = R * X.cast<T>() + t;
+    if (!*visible || !(P.z() > T(kMinDepth))) {
+      for (int k = 0; k < D; ++k) residuals[k] = T(0);
+      return true;
+    }
+    const T u = T(camera.fx) * P.x() / P.z() + T(camera.cx);
+    const T v = T(camera.fy) * P.y() / P.z() + T(camera.cy);
+    if constexpr (std::is_same_v<T, double>) {
+      sampler->Evaluate(u, v, residuals);
+    } else {
+      scratch.resize(static_cast<std::size_t>(3 * D));
+      sampler->Evaluate(u, v, residuals, scratch.data());
+    }
+    for (int k = 0; k < D; ++k) residuals[k] = T(weight) * (residuals[k] - T(double(feature[k])));
+    return true;
+  }
+  template <typename T>
+  bool operator()(const T* x0, T* residuals) const {
+    const T* xs[1] = {x0};
+    return Eval(xs, residuals);
+  }
+  template <typename T>
+  bool operator()(const T* x0, const T* x1, T* residuals) const {
+    const T* xs[2] = {x0, x1};
+    return Eval(xs, residuals);
+  }
+};
+
+
+/// The shared, per-iteration state of DenseCost: which face covers each pixel.
+struct DenseState {
+  const LikelihoodImage* image = nullptr;
+  const RasterBuffers* raster = nullptr;
+};
+
+template <typename Param, int Dim = Eigen::Dynamic>
+class DenseCost final : public ceres::CostFunction {
+ public:
+  DenseCost(const DenseState* state, const NeuralMesh<float, Dim>* nmesh,
+            const PinholeCamera<double>& camera, int pixel, double weight,
+            const PoseLinearization<Param>* shared = nullptr)
+      : state_(state), nmesh_(nmesh), camera_(camera), pixel_(pixel), weight_(weight), shared_(shared) {
+    set_num_residuals(1);
+    for (int b = 0; b < Param::kNumBlocks; ++b)
+      mutable_parameter_block_sizes()->push_back(Param::kBlockSizes[b]);
+  }
+
+  bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {
+    constexpr int N = Param::kNumParams;
+    const LikelihoodImage& img = *state_->image;
+    const auto p = static_cast<std::size_t>(pixel_);
+    const std::int32_t f = state_->raster->face_id[p];
+    const auto zero_jac = [&] {
+      if (jacobians)
+        for (int b = 0; b < Param::kNumBlocks; ++b)
+          if (jacobians[b]) std::fill(jacobians[b], jacobians[b] + Param::kBlockSizes[b], 0.0);
+    };
+    if (f < 0) {
+      residuals[0] = weight_ * (1.0 - Score(img, p, false, 0.0, nullptr));
+      zero_jac();
+      return true;
+    }
+    PoseLinearization<Param> local;
+    const PoseLinearization<Param>* lin = shared_;
+    if (!lin || !lin->Matches(x)) {
+      local.Compute(x);
+      lin = &local;
+    }
+    const auto& F = img.features;
+    const Eigen::Map<const Eigen::VectorXf> fv(F.data + p * F.dim, F.dim);
+    Eigen::Vector3d X[3], P[3];
+    double g[3];
+    for (int j = 0; j < 3; ++j) {
+      const std::int32_t vi = nmesh_->mesh.faces(f, j);
+      X[j] = nmesh_->mesh.vertices.row(vi).transpose().template cast<double>();
+      P[j] = lin->R * X[j] + lin->t;
+      g[j] = fv.dot(nmesh_->vertex_features.row(vi).transpose());
+    }
+    const int r = pixel_ / F.width, c = pixel_ % F.width;
+    double b[3];
+    Eigen::Matrix<double, 3, 9> db_dP;
+    RayBarycentricsJacobian(PixelRay<double>(camera_, c + 0.5, r + 0.5), P, b, db_dP);
+    const double o = b[0] * g[0] + b[1] * g[1] + b[2] * g[2];
+    double ds_do = 0.0;
+    residuals[0] = weight_ * (1.0 - Score(img, p, true, o, &ds_do));
+    if (!jacobians) return true;
+    if (ds_do == 0.0) {
+      zero_jac();
+      return true;
+    }
+    const Eigen::Matrix<double, 1, 9> do_dP = g[0] * db_dP.row(0) + g[1] * db_dP.row(1) + g[2] * db_dP.row(2);
+    Eigen::Matrix<double, 1, N> dr = Eigen::Matrix<double, 1, N>::Zero();
+    for (int j = 0; j < 3; ++j) dr += do_dP.segment<3>(3 * j) * lin->PointJacobian(X[j]);
+    dr *= -weight_ * ds_do;
+    int col0 = 0;
+    for (int bl = 0; bl < Param::kNumBlocks; ++bl) {
+      if (jacobians[bl])
+        for (int i = 0; i < Param::kBlockSizes[bl]; ++i) jacobians[bl][i] = dr(col0 + i);
+      col0 += Param::kBlockSizes[bl];
+    }
+    return true;
+  }
+
+  /// s_p and ∂s/∂o (see the file comment).
+  static double Score(const LikelihoodImage& img, std::size_t p, bool covered, double o, double* ds_do) {
+    const double c = img.clutter[p];
+    if (ds_do) *ds_do = 0.0;
+    if (img.options.variant == LikelihoodVariant::kNemo) {
+      const double oo = covered ? o : 0.0;
+      if (oo > c) {
+        if (ds_do && covered) *ds_do = 1.0;
+        return oo;
+      }
+      return c;
+    }
+    const bool in_z = img.HasMask() ? img.fg[p] != 0 : covered;
+    if (!in_z) return c;
+    if (!covered) return 0.0;
+    if (ds_do) *ds_do = 1.0;
+    return o;
+  }
+
+ private:
+  const DenseState* state_;
+  const NeuralMesh<float, Dim>* nmesh_;
+  PinholeCamera<double> camera_;
+  int pixel_;
+  double weight_;
+  const PoseLinearization<Param>* shared_;
+};
+
+}  // namespace dinemo::ceres_pose

@@ -1,0 +1,378 @@
+#pragma once
+/// \file
+/// PoseEstimator: 144-pose (configurable) initialisation scored with the likelihood, then
+/// refinement of the best hypotheses with Ceres (or NeMo's Adam baseline), and a pose covariance.
+///
+/// Per image: clutter scores once; every hypothesis is rasterised into one reused RasterBuffers
+/// and scored (EvaluateLoss); the best `num_refine` are refined; the one with the lowest final
+/// likelihood loss wins. Refinement re-rasterises at the current pose after every Ceres
+/// iteration (RefinementCallback) to update faces and visibility, which are never differentiated.
+
+#include <ceres/autodiff_cost_function.h>
+#include <ceres/covariance.h>
+#include <ceres/evaluation_callback.h>
+#include <ceres/iteration_callback.h>
+#include <ceres/loss_function.h>
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+
+#include <Eigen/Core>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <limits>
+#include <numbers>
+#include <optional>
+#include <string_view>
+#include <type_traits>
+#include <vector>
+
+#include "dinemo/ceres/cost_functions.hpp"
+#include "dinemo/ceres/parameterization.hpp"
+#include "dinemo/core/error.hpp"
+#include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/core/viewpoint.hpp"
+#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/likelihood/init_grid.hpp"
+#include "dinemo/likelihood/vmf.hpp"
+#include "dinemo/render/rasterizer.hpp"
+
+namespace dinemo {
+
+enum class Optimizer { kCeres, kAdam };
+enum class RefinementCost { kDense, kVertexFeature };
+enum class PoseParameterization { kPascal3D, kSe3 };
+enum class RobustLoss { kNone, kHuber, kCauchy };
+
+struct PoseEstimate {
+  Rigid3d T_cam_obj;
+  Pascal3DViewpointd viewpoint;
+  double loss = 0.0;   ///< final likelihood loss L (vmf.hpp; lower is better)
+  double score = 0.0;  ///< −loss (higher is better)
+  /// Standard deviations of azimuth, elevation, theta in degrees from ceres::Covariance of the
+  /// PASCAL3D+ parameters, scaled by the residual variance 2·cost/(m − n); NaN when not computed
+  /// or rank-deficient.
+  Eigen::Vector3d covariance = Eigen::Vector3d::Constant(std::nan(""));
+  int iterations = 0;  ///< refinement iterations (Ceres) or steps (Adam) of the winning hypothesis
+  double milliseconds = 0.0;
+};
+
+/// NeMo's Adam on (camera centre C, theta): lr 0.05, betas (0.4, 0.6), 300 steps, lr × 0.2 every 100.
+struct AdamOptions {
+  double lr = 0.05;
+  double beta1 = 0.4;
+  double beta2 = 0.6;
+  double epsilon = 1e-8;
+  int steps = 300;
+  int decay_every = 100;
+  double decay = 0.2;
+
+  void Check(std::string_view source = "AdamOptions") const {
+    DINEMO_CHECK(lr > 0 && std::isfinite(lr), source, ".lr must be > 0");
+    DINEMO_CHECK(beta1 >= 0 && beta1 < 1 && beta2 >= 0 && beta2 < 1, source, ".beta1/.beta2 must be in [0, 1)");
+    DINEMO_CHECK(steps >= 0 && decay_every > 0 && decay > 0, source,
+                 ": steps >= 0, decay_every > 0 and decay > 0 required");
+  }
+};
+
+/// PoseEstimator<Scalar, Dim>: Scalar is the feature type (float: FeatureMap<float>,
+/// NeuralMesh<float, Dim>); geometry and optimisation run in double.
+template <typename Scalar = float, int Dim = Eigen::Dynamic>
+class PoseEstimator {
+  static_assert(std::is_same_v<Scalar, float>, "PoseEstimator: features are float");
+
+ public:
+  struct Options {
+    LikelihoodOptions likelihood;
+    ViewpointGridOptions grid;
+    int num_refine = 1;  ///< best hypotheses refined (the lowest final loss wins)
+    Optimizer optimizer = Optimizer::kCeres;
+    RefinementCost cost = RefinementCost::kDense;
+    PoseParameterization parameterization = PoseParameterization::kPascal3D;
+    RobustLoss robust_loss = RobustLoss::kNone;
+    double robust_scale = 0.5;     ///< Huber/Cauchy scale on the residual
+    int max_iterations = 20;       ///< Ceres iterations per hypothesis
+    bool autodiff = false;         ///< vertex cost: autodiff twin instead of the analytic cost
+    bool compute_covariance = true;
+    int num_threads = 1;           ///< rasteriser threads (Ceres runs single-threaded)
+    double visibility_rel_tol = 0.01;  ///< VisibleVerticesByDepth tolerance for the vertex cost
+    AdamOptions adam;
+
+    void Check(std::string_view source = "PoseEstimator::Options") const {
+      likelihood.Check();
+      grid.Check();
+      adam.Check();
+      DINEMO_CHECK(num_refine >= 1, source, ".num_refine must be >= 1, got ", num_refine);
+      DINEMO_CHECK(max_iterations >= 0, source, ".max_iterations must be >= 0");
+      DINEMO_CHECK(robust_scale > 0 && std::isfinite(robust_scale), source, ".robust_scale must be > 0");
+      DINEMO_CHECK(num_threads >= 0, source, ".num_threads must be >= 0");
+      DINEMO_CHECK(visibility_rel_tol >= 0, source, ".visibility_rel_tol must be >= 0");
+    }
+  };
+
+  explicit PoseEstimator(Options options = {}) : options_(std::move(options)) {
+    options_.Check();
+    grid_ = ViewpointGrid(options_.grid);
+    raster_options_.num_threads = options_.num_threads;
+  }
+  [[nodiscard]] const Options& options() const { return options_; }
+
+  /// `mask`: H·W, nonzero = object (DINeMo's fixed Z); ignored by the kNemo likelihood.
+  PoseEstimate Estimate(const NeuralMesh<Scalar, Dim>& nmesh, const FeatureMap<Scalar>& features,
+                        const PinholeCamera<double>& camera,
+                        const std::vector<std::uint8_t>* mask = nullptr) {
+    const auto t0 = std::chrono::steady_clock::now();
+    camera.Check("PoseEstimator::Estimate camera");
+    DINEMO_CHECK(camera.width == features.width() && camera.height == features.height(),
+                 "PoseEstimator::Estimate: camera is ", camera.width, "x", camera.height,
+                 " but the feature map is ", features.width(), "x", features.height());
+    DINEMO_CHECK(nmesh.FeatureDim() == features.dim(), "PoseEstimator::Estimate: neural mesh has D = ",
+                 nmesh.FeatureDim(), " but the feature map has D = ", features.dim());
+    nmesh_ = &nmesh;
+    camera_ = camera;
+    camera_f_ = camera.Cast<float>();
+    image_.template Prepare<Dim>(features.View(), nmesh.background_features, options_.likelihood, mask);
+    ScoreViewpoints<Dim>(image_, nmesh, grid_, static_cast<std::size_t>(options_.num_refine),
+                         [&](const Rigid3d& T, RasterBuffers& out) { Rasterize(T, out); }, raster_, best_);
+    PoseEstimate result;
+    result.loss = std::numeric_limits<double>::infinity();
+    for (const auto& hypothesis : best_) {
+      PoseEstimate e;
+      const Rigid3d T0 = ViewpointToPose(hypothesis.viewpoint);
+      if (options_.optimizer == Optimizer::kAdam) {
+        e = RefineAdam(T0);
+      } else if (options_.parameterization == PoseParameterization::kPascal3D) {
+        e = RefineCeres<ceres_pose::Pascal3DParameterization>(T0);
+      } else {
+        e = RefineCeres<ceres_pose::Se3Parameterization>(T0);
+      }
+      if (e.loss < result.loss) result = e;
+    }
+    if (options_.compute_covariance) result.covariance = Covariance(result.T_cam_obj);
+    result.viewpoint = PoseToViewpoint(result.T_cam_obj);
+    result.score = -result.loss;
+    result.milliseconds =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return result;
+  }
+
+  /// The likelihood loss of a pose (rasterised here).
+  double Loss(const Rigid3d& T_cam_obj) {
+    Rasterize(T_cam_obj, raster_);
+    return EvaluateLoss<Dim>(image_, raster_, *nmesh_);
+  }
+
+ private:
+  void Rasterize(const Rigid3d& T, RasterBuffers& out) {
+    dinemo::Rasterize<float>(nmesh_->mesh, T.Cast<float>(), camera_f_, raster_options_, out);
+  }
+
+  // Re-rasterises at the current parameters after every iteration (faces, visibility).
+  template <typename Param>
+  struct RefinementCallback final : ceres::IterationCallback {
+    PoseEstimator* self;
+    double* const* blocks;
+    ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+      self->UpdateAssignment(ceres_pose::ToPose<Param>(blocks));
+      return ceres::SOLVER_CONTINUE;
+    }
+  };
+  // Computes the shared pose linearisation once per evaluation point.
+  template <typename Param>
+  struct LinearizationCallback final : ceres::EvaluationCallback {
+    ceres_pose::PoseLinearization<Param>* lin;
+    double* const* blocks;
+    void PrepareForEvaluation(bool, bool new_point) override {
+      if (new_point || !lin->valid) lin->Compute(blocks);
+    }
+  };
+
+  void UpdateAssignment(const Rigid3d& T) {
+    Rasterize(T, refine_raster_);
+    if (options_.cost == RefinementCost::kVertexFeature)
+      VisibleVerticesByDepth<float>(refine_raster_, nmesh_->mesh, T.Cast<float>(), camera_f_,
+                                    options_.visibility_rel_tol, visible_);
+  }
+
+  ceres::LossFunction* NewLoss() const {
+    switch (options_.robust_loss) {
+      case RobustLoss::kHuber: return new ceres::HuberLoss(options_.robust_scale);
+      case RobustLoss::kCauchy: return new ceres::CauchyLoss(options_.robust_scale);
+      default: return nullptr;
+    }
+  }
+
+  /// Adds the residual blocks of the chosen cost on `blocks`.
+  template <typename Param>
+  void AddResiduals(ceres::Problem& problem, double* const* blocks,
+                    const ceres_pose::PoseLinearization<Param>* lin) {
+    std::vector<double*> pb(blocks, blocks + Param::kNumBlocks);
+    if (options_.cost == RefinementCost::kDense) {
+      dense_state_ = {&image_, &refine_raster_};
+      const int n = static_cast<int>(image_.features.NumPixels());
+      const bool mask_only = image_.HasMask();
+      for (int p = 0; p < n; ++p) {
+        if (mask_only && !image_.fg[static_cast<std::size_t>(p)]) continue;  // constant residual
+        problem.AddResidualBlock(new ceres_pose::DenseCost<Param, Dim>(&dense_state_, nmesh_, camera_, p, 1.0, lin),
+                                 NewLoss(), pb);
+      }
+    } else {
+      const int D = static_cast<int>(nmesh_->FeatureDim());
+      for (Eigen::Index i = 0; i < nmesh_->NumVertices(); ++i) {
+        const Eigen::Vector3d X = nmesh_->mesh.vertices.row(i).transpose().template cast<double>();
+        const float* f = nmesh_->vertex_features.row(i).data();
+        const std::uint8_t* vis = &visible_[static_cast<std::size_t>(i)];
+        ceres::CostFunction* cost;
+        if (options_.autodiff) {
+          auto* functor = new ceres_pose::VertexFeatureFunctor<Param>{&*sampler_, camera_, X, f, vis, 1.0, {}};
+          if constexpr (Param::kNumBlocks == 1)
+            cost = new ceres::AutoDiffCostFunction<ceres_pose::VertexFeatureFunctor<Param>, ceres::DYNAMIC, 4>(functor, D);
+          else
+            cost = new ceres::AutoDiffCostFunction<ceres_pose::VertexFeatureFunctor<Param>, ceres::DYNAMIC, 4, 3>(functor, D);
+        } else {
+          cost = new ceres_pose::VertexFeatureCost<Param>(&*sampler_, camera_, X, f, vis, 1.0, lin);
+        }
+        problem.AddResidualBlock(cost, NewLoss(), pb);
+      }
+    }
+    for (int b = 0; b < Param::kNumBlocks; ++b)
+      if (ceres::Manifold* m = Param::NewManifold(b)) problem.SetManifold(blocks[b], m);
+  }
+
+  template <typename Param>
+  PoseEstimate RefineCeres(const Rigid3d& T0) {
+    std::array<double, 4> b0{};
+    std::array<double, 3> b1{};
+    Param::FromPose(T0, b0.data(), b1.data());
+    double* blocks[2] = {b0.data(), b1.data()};
+    sampler_.emplace(image_.features);
+    UpdateAssignment(T0);
+    ceres_pose::PoseLinearization<Param> lin;
+    LinearizationCallback<Param> eval_cb;
+    eval_cb.lin = &lin;
+    eval_cb.blocks = blocks;
+    ceres::Problem::Options popts;
+    popts.evaluation_callback = &eval_cb;
+    ceres::Problem problem(popts);
+    AddResiduals<Param>(problem, blocks, &lin);
+    RefinementCallback<Param> iter_cb;
+    iter_cb.self = this;
+    iter_cb.blocks = blocks;
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_QR;
+    so.max_num_iterations = options_.max_iterations;
+    so.num_threads = 1;
+    so.update_state_every_iteration = true;
+    so.callbacks.push_back(&iter_cb);
+    so.logging_type = ceres::SILENT;
+    so.minimizer_progress_to_stdout = false;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, &problem, &summary);
+    PoseEstimate e;
+    e.T_cam_obj = ceres_pose::ToPose<Param>(blocks);
+    e.loss = Loss(e.T_cam_obj);
+    e.iterations = static_cast<int>(summary.iterations.size());
+    return e;
+  }
+
+  /// NeMo's Adam on (C, θ) with the exact loss and its gradient, re-rasterising every step.
+  PoseEstimate RefineAdam(const Rigid3d& T0) {
+    const auto& a = options_.adam;
+    const Pascal3DViewpointd vp0 = PoseToViewpoint(T0);
+    Eigen::Vector4d x;  // C_x, C_y, C_z, θ
+    x << ViewpointCameraCentre(vp0), vp0.theta;
+    Eigen::Vector4d m = Eigen::Vector4d::Zero(), v = Eigen::Vector4d::Zero();
+    double lr = a.lr;
+    for (int step = 0; step < a.steps; ++step) {
+      if (step > 0 && step % a.decay_every == 0) lr *= a.decay;
+      using J = ceres::Jet<double, 4>;
+      const J C0(x[0], 0), C1(x[1], 1), C2(x[2], 2), th(x[3], 3);
+      ceres_pose::Mat3<J> R;
+      ceres_pose::Vec3<J> t;
+      using std::atan2;
+      using std::hypot;
+      using std::sqrt;
+      const J d = sqrt(C0 * C0 + C1 * C1 + C2 * C2);
+      ceres_pose::ViewpointPoseMatrices(atan2(C0, -C1), atan2(C2, sqrt(C0 * C0 + C1 * C1)), th, d, R, t);
+      Eigen::Matrix3d Rd;
+      Eigen::Vector3d td;
+      for (int i = 0; i < 3; ++i) {
+        td[i] = t[i].a;
+        for (int j = 0; j < 3; ++j) Rd(i, j) = R(i, j).a;
+      }
+      const Rigid3d T(Rd, td);
+      Rasterize(T, raster_);
+      Eigen::Matrix<double, 6, 1> g6;
+      EvaluateLossAndGradient<Dim>(image_, raster_, *nmesh_, T, camera_, &g6);
+      // Left perturbation of the pose per parameter: φ_k = vee(∂R/∂x_k Rᵀ), ρ_k = ∂t/∂x_k − φ_k × t.
+      Eigen::Vector4d g = Eigen::Vector4d::Zero();
+      for (int k = 0; k < 4; ++k) {
+        Eigen::Matrix3d dR;
+        Eigen::Vector3d dt;
+        for (int i = 0; i < 3; ++i) {
+          dt[i] = t[i].v[k];
+          for (int j = 0; j < 3; ++j) dR(i, j) = R(i, j).v[k];
+        }
+        const Eigen::Matrix3d W = dR * Rd.transpose();
+        const Eigen::Vector3d phi(W(2, 1), W(0, 2), W(1, 0));
+        const Eigen::Vector3d rho = dt - phi.cross(td);
+        g[k] = g6.head<3>().dot(rho) + g6.tail<3>().dot(phi);
+      }
+      m = a.beta1 * m + (1 - a.beta1) * g;
+      v = a.beta2 * v + (1 - a.beta2) * g.cwiseProduct(g);
+      const double bc1 = 1 - std::pow(a.beta1, step + 1), bc2 = 1 - std::pow(a.beta2, step + 1);
+      x -= lr * (m / bc1).cwiseQuotient(((v / bc2).cwiseSqrt().array() + a.epsilon).matrix());
+    }
+    const double d = x.head<3>().norm();
+    const Pascal3DViewpointd vp{std::atan2(x[0], -x[1]), std::atan2(x[2], std::hypot(x[0], x[1])), x[3], d};
+    PoseEstimate e;
+    e.T_cam_obj = ViewpointToPose(vp);
+    e.loss = Loss(e.T_cam_obj);
+    e.iterations = a.steps;
+    return e;
+  }
+
+  /// Std of azimuth/elevation/theta (degrees) from ceres::Covariance of the PASCAL3D+ parameters
+  /// at T, with the refinement cost (faces and visibility of T).
+  Eigen::Vector3d Covariance(const Rigid3d& T) {
+    using Param = ceres_pose::Pascal3DParameterization;
+    std::array<double, 4> b0{};
+    Param::FromPose(T, b0.data(), nullptr);
+    double* blocks[2] = {b0.data(), nullptr};
+    sampler_.emplace(image_.features);
+    UpdateAssignment(T);
+    ceres::Problem problem;
+    AddResiduals<Param>(problem, blocks, nullptr);
+    double cost = 0.0;
+    problem.Evaluate(ceres::Problem::EvaluateOptions{}, &cost, nullptr, nullptr, nullptr);
+    ceres::Covariance::Options co;
+    co.algorithm_type = ceres::DENSE_SVD;
+    co.null_space_rank = -1;
+    ceres::Covariance cov(co);
+    std::vector<std::pair<const double*, const double*>> pairs{{b0.data(), b0.data()}};
+    Eigen::Vector3d out = Eigen::Vector3d::Constant(std::nan(""));
+    if (!cov.Compute(pairs, &problem)) return out;
+    Eigen::Matrix<double, 4, 4, Eigen::RowMajor> c;
+    cov.GetCovarianceBlock(b0.data(), b0.data(), c.data());
+    const int m = problem.NumResiduals();
+    const double sigma2 = m > 4 ? 2.0 * cost / (m - 4) : std::nan("");
+    for (int k = 0; k < 3; ++k) out[k] = std::sqrt(c(k, k) * sigma2) * 180.0 / std::numbers::pi;
+    return out;
+  }
+
+  Options options_;
+  std::vector<Pascal3DViewpointd> grid_;
+  RasterOptions raster_options_;
+  const NeuralMesh<Scalar, Dim>* nmesh_ = nullptr;
+  PinholeCamera<double> camera_;
+  PinholeCamera<float> camera_f_;
+  LikelihoodImage image_;
+  RasterBuffers raster_, refine_raster_;
+  std::vector<ScoredViewpoint> best_;
+  std::vector<std::uint8_t> visible_;
+  std::optional<BilinearSampler<float>> sampler_;
+  ceres_pose::DenseState dense_state_;
+};
+
+}  // namespace dinemo

@@ -1,0 +1,227 @@
+// Ceres refinement: every cost function passes ceres::GradientChecker (both parameterisations),
+// the analytic vertex cost equals its autodiff twin, and PoseEstimator recovers seeded poses.
+#include <ceres/autodiff_cost_function.h>
+#include <ceres/gradient_checker.h>
+#include <ceres/manifold.h>
+// glog (through Ceres) defines CHECK; Catch's must win, so Ceres comes first.
+#undef CHECK
+#include <catch2/catch.hpp>
+
+#include <memory>
+#include <numbers>
+#include <random>
+
+#include "../likelihood/synthetic_scene.hpp"
+#include "dinemo/ceres.hpp"
+#include "dinemo/core/rotation_metrics.hpp"
+
+using namespace dinemo;
+using namespace dinemo::ceres_pose;
+
+namespace {
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+struct Fixture {
+  NeuralMesh<float> nm = test::RandomNeuralMesh(16, 6, 31);
+  PinholeCamerad cam = test::CarFeatureCamera();
+  Pascal3DViewpointd truth{1.1, 0.25, -0.15, 5.0};
+  test::SyntheticImage img = test::RenderSyntheticImage(nm, ViewpointToPose(truth), cam, 0.1, 32);
+  // Evaluation pose a few degrees off the truth.
+  Rigid3d T_eval = ViewpointToPose(Pascal3DViewpointd{1.1 + 3 * kDeg, 0.25 - 2 * kDeg, -0.15 + 2 * kDeg, 5.2});
+};
+
+template <typename Param>
+void ParamsOf(const Rigid3d& T, std::array<double, 4>& b0, std::array<double, 3>& b1) {
+  Param::FromPose(T, b0.data(), b1.data());
+}
+
+template <typename Param>
+bool Check(const ceres::CostFunction& cost, double* const* blocks, double tol, std::string* log) {
+  std::vector<std::unique_ptr<ceres::Manifold>> owned;
+  std::vector<const ceres::Manifold*> manifolds;
+  for (int b = 0; b < Param::kNumBlocks; ++b) {
+    owned.emplace_back(Param::NewManifold(b));
+    manifolds.push_back(owned.back().get());
+  }
+  // GradientChecker uses Ridders' method, whose default first step (1% of the parameter) crosses
+  // the kinks of bilinear sampling (grid lines through pixel centres); start much smaller.
+  ceres::NumericDiffOptions nd;
+  nd.ridders_relative_initial_step_size = 1e-5;
+  ceres::GradientChecker checker(&cost, &manifolds, nd);
+  ceres::GradientChecker::ProbeResults results;
+  const bool ok = checker.Probe(blocks, tol, &results);
+  if (!ok) *log = results.error_log;
+  return ok;
+}
+}  // namespace
+
+TEMPLATE_TEST_CASE("vertex featuremetric cost passes GradientChecker and equals autodiff", "[ceres][cost]",
+                   Pascal3DParameterization, Se3Parameterization) {
+  using Param = TestType;
+  Fixture fx;
+  BilinearSampler<float> sampler(fx.img.features);
+  std::array<double, 4> b0;
+  std::array<double, 3> b1;
+  ParamsOf<Param>(fx.T_eval, b0, b1);
+  double* blocks[2] = {b0.data(), b1.data()};
+  const std::uint8_t visible = 1;
+  const int D = static_cast<int>(fx.nm.FeatureDim());
+  int checked = 0;
+  for (Eigen::Index i = 0; i < fx.nm.NumVertices(); i += 41) {
+    const Eigen::Vector3d X = fx.nm.mesh.Vertex(i).cast<double>();
+    const float* f = fx.nm.vertex_features.row(i).data();
+    // Bilinear sampling is C⁰ across grid lines through pixel centres: skip projections so close
+    // to one that the finite differences straddle it.
+    const Eigen::Vector2d uv = fx.cam.Project<double>(fx.T_eval * X) - Eigen::Vector2d(0.5, 0.5);
+    if ((uv - uv.array().round().matrix()).cwiseAbs().minCoeff() < 0.02) continue;
+    VertexFeatureCost<Param> analytic(&sampler, fx.cam, X, f, &visible, 1.0);
+    std::string log;
+    const bool ok = Check<Param>(analytic, blocks, 1e-5, &log);
+    INFO(log);
+    CHECK(ok);
+    // Autodiff twin: same residuals and Jacobians.
+    auto* functor = new VertexFeatureFunctor<Param>{&sampler, fx.cam, X, f, &visible, 1.0, {}};
+    std::unique_ptr<ceres::CostFunction> ad;
+    if constexpr (Param::kNumBlocks == 1)
+      ad.reset(new ceres::AutoDiffCostFunction<VertexFeatureFunctor<Param>, ceres::DYNAMIC, 4>(functor, D));
+    else
+      ad.reset(new ceres::AutoDiffCostFunction<VertexFeatureFunctor<Param>, ceres::DYNAMIC, 4, 3>(functor, D));
+    std::vector<double> ra(D), rb(D), ja0(D * 4), ja1(D * 3), jb0(D * 4), jb1(D * 3);
+    double* ja[2] = {ja0.data(), ja1.data()};
+    double* jb[2] = {jb0.data(), jb1.data()};
+    REQUIRE(analytic.Evaluate(blocks, ra.data(), ja));
+    REQUIRE(ad->Evaluate(blocks, rb.data(), jb));
+    for (int k = 0; k < D; ++k) CHECK(ra[k] == Approx(rb[k]).margin(1e-12));
+    for (int k = 0; k < D * 4; ++k) CHECK(ja0[k] == Approx(jb0[k]).margin(1e-9));
+    if (Param::kNumBlocks == 2)
+      for (int k = 0; k < D * 3; ++k) CHECK(ja1[k] == Approx(jb1[k]).margin(1e-9));
+    ++checked;
+  }
+  CHECK(checked > 20);
+  // Invisible vertex: zero residual, zero Jacobian.
+  const std::uint8_t hidden = 0;
+  VertexFeatureCost<Param> off(&sampler, fx.cam, fx.nm.mesh.Vertex(0).cast<double>(),
+                               fx.nm.vertex_features.row(0).data(), &hidden, 1.0);
+  std::vector<double> r(D), j0(D * 4, 1.0), j1(D * 3, 1.0);
+  double* j[2] = {j0.data(), j1.data()};
+  off.Evaluate(blocks, r.data(), j);
+  CHECK(Eigen::Map<Eigen::VectorXd>(r.data(), D).norm() == 0.0);
+  CHECK(Eigen::Map<Eigen::VectorXd>(j0.data(), D * 4).norm() == 0.0);
+}
+
+TEMPLATE_TEST_CASE("dense render-and-compare cost passes GradientChecker", "[ceres][cost]",
+                   Pascal3DParameterization, Se3Parameterization) {
+  using Param = TestType;
+  Fixture fx;
+  RasterBuffers raster;
+  Rasterize<float>(fx.nm.mesh, fx.T_eval.Cast<float>(), fx.cam.Cast<float>(), RasterOptions{}, raster);
+  std::array<double, 4> b0;
+  std::array<double, 3> b1;
+  ParamsOf<Param>(fx.T_eval, b0, b1);
+  double* blocks[2] = {b0.data(), b1.data()};
+  for (const auto variant : {LikelihoodVariant::kNemo, LikelihoodVariant::kDinemo}) {
+    LikelihoodImage image;
+    image.Prepare<Eigen::Dynamic>(fx.img.features.View(), fx.nm.background_features, {variant, 1.0}, &fx.img.mask);
+    DenseState state{&image, &raster};
+    int active = 0;
+    for (int p = 0; p < static_cast<int>(raster.face_id.size()); p += 7) {
+      if (raster.face_id[static_cast<std::size_t>(p)] < 0) continue;
+      DenseCost<Param> cost(&state, &fx.nm, fx.cam, p, 1.0);
+      double r;
+      std::array<double, 4> j0{};
+      std::array<double, 3> j1{};
+      double* j[2] = {j0.data(), j1.data()};
+      cost.Evaluate(blocks, &r, j);
+      if (Eigen::Map<Eigen::Vector4d>(j0.data()).norm() == 0.0) continue;  // relu inactive
+      ++active;
+      std::string log;
+      const bool ok = Check<Param>(cost, blocks, 1e-5, &log);
+      INFO(log);
+      CHECK(ok);
+    }
+    CHECK(active > 20);
+  }
+}
+
+TEST_CASE("Options::Check rejects bad options", "[ceres][estimator]") {
+  PoseEstimator<>::Options o;
+  o.num_refine = 0;
+  CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+  o = {};
+  o.adam.beta1 = 1.0;
+  CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+  o = {};
+  o.likelihood.kappa = -1;
+  CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+}
+
+namespace {
+// Rotation errors (degrees) of the estimator on `n` seeded images at random PASCAL3D+-like poses.
+std::vector<double> RunEstimator(PoseEstimator<>& est, int n, bool with_mask, unsigned seed,
+                                 std::vector<PoseEstimate>* estimates = nullptr) {
+  const auto nm = test::RandomNeuralMesh(24, 8, seed);
+  const auto cam = test::CarFeatureCamera();
+  std::mt19937 rng(seed + 100);
+  std::uniform_real_distribution<double> az(0, 2 * std::numbers::pi), el(-5 * kDeg, 40 * kDeg),
+      th(-15 * kDeg, 15 * kDeg), dist(4.6, 5.4);
+  std::vector<double> errors;
+  for (int i = 0; i < n; ++i) {
+    const Pascal3DViewpointd vp{az(rng), el(rng), th(rng), dist(rng)};
+    const auto img = test::RenderSyntheticImage(nm, ViewpointToPose(vp), cam, 0.15, seed + 7 * i);
+    const PoseEstimate e = est.Estimate(nm, img.features, cam, with_mask ? &img.mask : nullptr);
+    errors.push_back(GeodesicError(ViewpointRotation(vp), ViewpointRotation(e.viewpoint)) / kDeg);
+    if (estimates) estimates->push_back(e);
+  }
+  return errors;
+}
+}  // namespace
+
+TEST_CASE("PoseEstimator recovers seeded poses (dense cost, both likelihoods)", "[ceres][estimator]") {
+  for (const auto variant : {LikelihoodVariant::kDinemo, LikelihoodVariant::kNemo}) {
+    PoseEstimator<>::Options o;
+    o.likelihood.variant = variant;
+    PoseEstimator<> est(o);
+    std::vector<PoseEstimate> estimates;
+    const auto errors = RunEstimator(est, 6, true, 41, &estimates);
+    int good = 0;
+    for (double e : errors) good += e < 10.0;
+    INFO("variant " << static_cast<int>(variant) << " errors: " << Catch::Detail::stringify(errors));
+    CHECK(good >= 5);
+    for (const auto& e : estimates) {
+      CHECK(e.iterations > 0);
+      CHECK(std::isfinite(e.score));
+      CHECK((e.covariance.array() >= 0).all());
+    }
+  }
+}
+
+TEST_CASE("PoseEstimator: vertex cost, SE(3), autodiff, robust loss and Adam agree", "[ceres][estimator]") {
+  struct Case { const char* name; PoseEstimator<>::Options o; };
+  std::vector<Case> cases;
+  {
+    PoseEstimator<>::Options o;
+    o.cost = RefinementCost::kVertexFeature;
+    cases.push_back({"vertex", o});
+    o.autodiff = true;
+    o.parameterization = PoseParameterization::kSe3;
+    cases.push_back({"vertex-autodiff-se3", o});
+  }
+  {
+    PoseEstimator<>::Options o;
+    o.parameterization = PoseParameterization::kSe3;
+    o.robust_loss = RobustLoss::kCauchy;
+    cases.push_back({"dense-se3-cauchy", o});
+    PoseEstimator<>::Options a;
+    a.optimizer = Optimizer::kAdam;
+    a.compute_covariance = false;
+    cases.push_back({"adam", a});
+  }
+  for (auto& c : cases) {
+    PoseEstimator<> est(c.o);
+    const auto errors = RunEstimator(est, 4, true, 51);
+    int good = 0;
+    for (double e : errors) good += e < 10.0;
+    INFO(c.name << " errors: " << Catch::Detail::stringify(errors));
+    CHECK(good >= 3);
+  }
+}
