@@ -7,6 +7,14 @@ if(TARGET dinemo::io)
   list(APPEND _defs DINEMO_TEST_WITH_IO=1)
 endif()
 dinemo_add_test(test_render
-  SOURCES test_rasterizer.cpp
+  SOURCES test_rasterizer.cpp test_interpolate.cpp
   LIBS ${_libs})
 target_compile_definitions(test_render PRIVATE ${_defs})
+
+add_subdirectory(mesa)
+if(TARGET dinemo_mesa_ref)
+  dinemo_add_test(test_render_mesa
+    SOURCES test_conformance_mesa.cpp
+    LIBS dinemo_mesa_ref ${_libs})
+  target_compile_definitions(test_render_mesa PRIVATE ${_defs})
+endif()
