@@ -3,6 +3,7 @@
 /// Indexed triangle mesh, generic over the coordinate Scalar.
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>  // cross() is declared in Core but defined here
 #include <cmath>
 #include <cstdint>
 #include <string>
