@@ -4,7 +4,7 @@ if(TARGET dinemo::io)
   list(APPEND _libs dinemo::io)
   list(APPEND _defs DINEMO_TEST_WITH_IO=1)
 endif()
-dinemo_add_test(test_features SOURCES test_classical_extractor.cpp LIBS ${_libs})
+dinemo_add_test(test_features SOURCES test_classical_extractor.cpp test_npy_features.cpp LIBS ${_libs})
 target_compile_definitions(test_features PRIVATE ${_defs})
 
 # The concept gives a readable error: compile a TU whose type lacks Stride() and check the
