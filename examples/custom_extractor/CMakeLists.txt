@@ -1,0 +1,6 @@
+add_executable(example_custom_extractor main.cpp)
+target_link_libraries(example_custom_extractor PRIVATE dinemo::dinemo)
+dinemo_strict_warnings(example_custom_extractor)
+if(DINEMO_BUILD_TESTS)
+  add_test(NAME example_custom_extractor COMMAND example_custom_extractor)
+endif()
