@@ -1,0 +1,5 @@
+if(NOT TARGET dinemo::ceres)
+  return()
+endif()
+dinemo_add_bench(bench_pose SOURCES bench_pose.cpp LIBS dinemo::ceres)
+target_include_directories(bench_pose PRIVATE ${PROJECT_SOURCE_DIR}/tests)
