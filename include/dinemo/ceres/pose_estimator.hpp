@@ -92,7 +92,7 @@ class PoseEstimator {
     PoseParameterization parameterization = PoseParameterization::kPascal3D;
     RobustLoss robust_loss = RobustLoss::kNone;
     double robust_scale = 0.5;     ///< Huber/Cauchy scale on the residual
-    int max_iterations = 20;       ///< Ceres iterations per hypothesis
+    int max_iterations = 50;       ///< Ceres iterations per hypothesis
     bool autodiff = false;         ///< vertex cost: autodiff twin instead of the analytic cost
     bool compute_covariance = true;
     int num_threads = 1;           ///< rasteriser threads (Ceres runs single-threaded)
@@ -146,6 +146,11 @@ class PoseEstimator {
         e = RefineCeres<ceres_pose::Pascal3DParameterization>(T0);
       } else {
         e = RefineCeres<ceres_pose::Se3Parameterization>(T0);
+      }
+      // Never worse than the hypothesis itself (the refined cost is a surrogate of the loss).
+      if (hypothesis.loss < e.loss) {
+        e.T_cam_obj = T0;
+        e.loss = hypothesis.loss;
       }
       if (e.loss < result.loss) result = e;
     }
