@@ -76,7 +76,7 @@ BENCHMARK(BM_TrainStepAdam)
     ->Args({512, 1, 0})->Args({512, 2, 0})
     ->Args({2560, 1, 0})->Args({2560, 2, 0})
     ->Args({512, 2, 1})
-    ->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
 // NeMo's variant: no bank gradient, momentum update of the bank, FIFO clutter queue.
 void BM_TrainStepMomentum(benchmark::State& state) {
@@ -98,7 +98,7 @@ void BM_TrainStepMomentum(benchmark::State& state) {
 BENCHMARK(BM_TrainStepMomentum)
     ->ArgNames({"K", "threads"})
     ->Args({2560, 1})->Args({2560, 2})
-    ->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
 std::vector<std::uint8_t> TestImage(int h, int w) {
   std::vector<std::uint8_t> px(static_cast<std::size_t>(h) * w * 3);
