@@ -3,16 +3,49 @@
 #include <tiny_obj_loader.h>
 
 #include <climits>
+#include <cmath>
+#include <string_view>
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/mesh_io.hpp"
+#include "internal.hpp"
 
 namespace dinemo::io {
 namespace fs = std::filesystem;
 
+namespace {
+// tinyobjloader turns unparsable coordinates ("nan", "1e999", "x") into numbers silently; check
+// the "v" lines first so such files are refused with the line number.
+void CheckVertexLines(std::string_view text, const std::string& source) {
+  std::size_t pos = 0;
+  int line_no = 0;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    std::string_view line = text.substr(pos, end - pos);
+    pos = end + 1;
+    ++line_no;
+    while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
+    if (line.size() < 2 || line[0] != 'v' || (line[1] != ' ' && line[1] != '\t')) continue;
+    line.remove_prefix(2);
+    for (int k = 0; k < 3; ++k) {
+      while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
+      std::size_t j = 0;
+      while (j < line.size() && line[j] != ' ' && line[j] != '\t' && line[j] != '\r') ++j;
+      const auto v = detail::ParseDouble(line.substr(0, j));
+      DINEMO_CHECK(v.has_value(), source, ":", line_no, ": vertex coordinate ", k, " '",
+                   std::string(line.substr(0, std::min<std::size_t>(j, 32))), "' is not a number");
+      DINEMO_CHECK(std::isfinite(*v), source, ":", line_no, ": vertex coordinate ", k, " is not finite");
+      line.remove_prefix(j);
+    }
+  }
+}
+}  // namespace
+
 TriangleMesh<double> ReadObj(const fs::path& path) {
   const std::string text = ReadFileText(path);
+  CheckVertexLines(text, path.string());
   tinyobj::ObjReaderConfig config;
   config.triangulate = true;
   config.vertex_color = false;

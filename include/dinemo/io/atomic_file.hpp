@@ -11,6 +11,8 @@
 #include <string_view>
 #include <vector>
 
+#include "dinemo/core/error.hpp"
+
 namespace dinemo::io {
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder is written, flushed

@@ -1,0 +1,114 @@
+#include <catch2/catch.hpp>
+
+#include <numbers>
+
+#include "dinemo/io/annotation_io.hpp"
+#include "dinemo/io/npy.hpp"
+#include "io_test_support.hpp"
+
+using namespace dinemo::io;
+namespace fs = std::filesystem;
+
+TEST_CASE("NeMo annotation: JSON fields and the .npz twin agree", "[io][annotation][data]") {
+  if (!dinemo::test::HaveData("pascal3d-sample/car_annotation.json") ||
+      !dinemo::test::HaveData("pascal3d-sample/car_annotation.npz"))
+    return;
+  const auto js = ReadNemoAnnotationJson(dinemo::test::DataDir() / "pascal3d-sample/car_annotation.json");
+  const auto nz = ReadNemoAnnotationNpz(dinemo::test::DataDir() / "pascal3d-sample/car_annotation.npz");
+  // Values from SOURCE.txt / the JSON itself.
+  CHECK(js.name == "n02958343_2202");
+  CHECK(js.azimuth == Approx(4.652060109480217).epsilon(1e-15));
+  CHECK(js.elevation == Approx(-0.08167320766498072).epsilon(1e-15));
+  CHECK(js.distance == Approx(5.895104611896633).epsilon(1e-15));
+  CHECK(js.viewport == 3000);
+  CHECK(js.focal == 1);
+  CHECK(js.width == 500);
+  CHECK(js.height == 334);
+  CHECK(js.cad_index == 9);
+  CHECK(js.px == Approx(256.6990824671948));
+  CHECK(js.bbox[2] == Approx(490.06442831215963));
+  CHECK(js.cropped_keypoints.size() == 12);
+  CHECK(js.keypoint_visible.size() == 12);
+  CHECK(js.padding[1][1] == 62);
+  // The twin: every viewpoint/camera field identical (both are float64 in the files).
+  CHECK(nz.name == js.name);
+  CHECK(nz.azimuth == js.azimuth);
+  CHECK(nz.elevation == js.elevation);
+  CHECK(nz.theta == js.theta);
+  CHECK(nz.distance == js.distance);
+  CHECK(nz.focal == js.focal);
+  CHECK(nz.viewport == js.viewport);
+  CHECK(nz.px == js.px);
+  CHECK(nz.py == js.py);
+  CHECK(nz.bbox == js.bbox);
+  CHECK(nz.box_obj == js.box_obj);
+  CHECK(nz.width == js.width);
+  CHECK(nz.height == js.height);
+  CHECK(nz.cad_index == js.cad_index);
+  CHECK(nz.resize_rate == js.resize_rate);
+  CHECK(nz.padding == js.padding);
+  CHECK(nz.keypoint_visible == js.keypoint_visible);
+  REQUIRE(nz.cropped_keypoints.size() == js.cropped_keypoints.size());
+  for (std::size_t k = 0; k < js.cropped_keypoints.size(); ++k) CHECK(nz.cropped_keypoints[k] == js.cropped_keypoints[k]);
+  const auto members = ReadNpz(dinemo::test::DataDir() / "pascal3d-sample/car_annotation.npz");
+  CHECK(members.size() == 19);
+  CHECK(members.at("padding").dtype == "<i8");
+}
+
+TEST_CASE("NeMo annotation JSON: lenient on unknown keys, strict on required ones", "[io][annotation]") {
+  const auto dir = dinemo::test::ScratchDir("ann_json");
+  dinemo::test::WriteText(dir / "a.json",
+                          R"({"azimuth": 1.5, "elevation": 0.25, "theta": -0.5, "distance": 4,
+                              "principal": [10, 20], "something_new": {"x": [1, 2]}, "class": "bus"})");
+  const auto a = ReadNemoAnnotationJson(dir / "a.json");
+  CHECK(a.azimuth == 1.5);
+  CHECK(a.theta == -0.5);
+  CHECK(a.viewport == 3000);
+  CHECK(a.cls == "bus");
+  CHECK(a.Viewpoint().distance == 4);
+  dinemo::test::WriteText(dir / "b.json", R"({"azimuth": 1.5, "elevation": 0.25, "distance": 4, "principal": [1, 2]})");
+  CHECK_THROWS_WITH(ReadNemoAnnotationJson(dir / "b.json"), Catch::Contains("b.json") && Catch::Contains("theta"));
+  dinemo::test::WriteText(dir / "c.json", R"({"azimuth": "x", "elevation": 0, "theta": 0, "distance": 4, "principal": [1, 2]})");
+  CHECK_THROWS_WITH(ReadNemoAnnotationJson(dir / "c.json"), Catch::Contains("azimuth"));
+  dinemo::test::WriteText(dir / "d.json", "[1, 2");
+  CHECK_THROWS_WITH(ReadNemoAnnotationJson(dir / "d.json"), Catch::Contains("JSON"));
+}
+
+TEST_CASE("PASCAL3D+ .mat written by scipy: objects, degrees to radians, coarse fallback", "[io][annotation][mat]") {
+  if (!dinemo::test::HavePython(/*scipy=*/true)) return;
+  const auto dir = dinemo::test::ScratchDir("ann_mat");
+  const auto r = dinemo::test::RunPython("write_pascal3d_mat.py", dinemo::test::Quote((dir / "car.mat").string()));
+  INFO(r.output);
+  REQUIRE(r.status == 0);
+  const auto objs = ReadPascal3DMat(dir / "car.mat");
+  REQUIRE(objs.size() == 3);
+  constexpr double d2r = std::numbers::pi / 180.0;
+  const auto& o = objs[0];
+  CHECK(o.cls == "car");
+  CHECK(o.has_viewpoint);
+  CHECK(o.azimuth == Approx(266.5 * d2r).epsilon(1e-14));   // fine value, not the coarse 270
+  CHECK(o.elevation == Approx(-4.68 * d2r).epsilon(1e-14));
+  CHECK(o.theta == Approx(-0.0178 * d2r).epsilon(1e-14));
+  CHECK(o.distance == 5.8951);
+  CHECK(o.focal == 1.0);
+  CHECK(o.viewport == 3000.0);
+  CHECK(o.px == 256.699);
+  CHECK(o.py == 165.546);
+  CHECK(o.bbox == std::array<double, 4>{10.5, 20.0, 300.0, 200.25});
+  CHECK_FALSE(o.truncated);
+  CHECK(o.occluded);
+  CHECK_FALSE(o.difficult);
+  CHECK(o.cad_index == 9);
+  const auto& c = objs[1];  // empty fine angles -> coarse
+  CHECK(c.azimuth == Approx(45.0 * d2r).epsilon(1e-14));
+  CHECK(c.elevation == Approx(15.0 * d2r).epsilon(1e-14));
+  CHECK(c.theta == Approx(10.0 * d2r).epsilon(1e-14));
+  CHECK(c.truncated);
+  CHECK(c.difficult);
+  CHECK(objs[2].cls == "person");
+  CHECK_FALSE(objs[2].has_viewpoint);
+
+  dinemo::test::WriteText(dir / "junk.mat", "MATLAB 5.0 MAT-file, but not really");
+  CHECK_THROWS_WITH(ReadPascal3DMat(dir / "junk.mat"), Catch::Contains("junk.mat"));
+  CHECK_THROWS_WITH(ReadPascal3DMat(dir / "missing.mat"), Catch::Contains("missing.mat"));
+}

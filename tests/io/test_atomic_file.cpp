@@ -1,0 +1,57 @@
+#include <catch2/catch.hpp>
+
+#include "dinemo/io/atomic_file.hpp"
+#include "io_test_support.hpp"
+
+namespace fs = std::filesystem;
+using dinemo::io::WriteFileAtomic;
+
+namespace {
+std::size_t FilesIn(const fs::path& dir) {
+  std::size_t n = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++n;
+  return n;
+}
+}  // namespace
+
+TEST_CASE("WriteFileAtomic writes, overwrites and leaves no temporary", "[io][atomic]") {
+  const auto dir = dinemo::test::ScratchDir("atomic_ok");
+  const auto p = dir / "a.txt";
+  WriteFileAtomic(p, std::string_view("first"));
+  CHECK(dinemo::test::ReadAll(p) == "first");
+  WriteFileAtomic(p, std::string_view("second, longer"));
+  CHECK(dinemo::test::ReadAll(p) == "second, longer");
+  WriteFileAtomic(dir / "empty.bin", std::string_view());
+  CHECK(fs::file_size(dir / "empty.bin") == 0);
+  CHECK(FilesIn(dir) == 2);
+  CHECK(dinemo::io::ReadFileText(p) == "second, longer");
+}
+
+TEST_CASE("WriteFileAtomic keeps the old file when the writer fails", "[io][atomic]") {
+  const auto dir = dinemo::test::ScratchDir("atomic_fail");
+  const auto p = dir / "keep.txt";
+  WriteFileAtomic(p, std::string_view("old"));
+  auto failing = [](const fs::path& tmp) {
+    dinemo::test::WriteText(tmp, "half");
+    throw std::runtime_error("disk full (simulated)");
+  };
+  CHECK_THROWS_AS(WriteFileAtomic(p, failing), dinemo::Error);
+  CHECK(dinemo::test::ReadAll(p) == "old");
+  CHECK(FilesIn(dir) == 1);  // the temporary is gone
+  // A writer that creates nothing is an error too.
+  CHECK_THROWS_AS(WriteFileAtomic(dir / "none.txt", [](const fs::path&) {}), dinemo::Error);
+  CHECK(FilesIn(dir) == 1);
+}
+
+TEST_CASE("WriteFileAtomic and ReadFileBytes name the file in errors", "[io][atomic]") {
+  const auto dir = dinemo::test::ScratchDir("atomic_err");
+  try {
+    WriteFileAtomic(dir / "no_such_folder" / "x.txt", std::string_view("x"));
+    FAIL("expected an error");
+  } catch (const dinemo::Error& e) {
+    CHECK_THAT(e.what(), Catch::Contains("no_such_folder"));
+  }
+  CHECK_THROWS_WITH(dinemo::io::ReadFileBytes(dir / "missing.bin"), Catch::Contains("missing.bin"));
+  WriteFileAtomic(dir / "big.bin", std::string(100, 'x'));
+  CHECK_THROWS_WITH(dinemo::io::ReadFileBytes(dir / "big.bin", 10), Catch::Contains("limit"));
+}

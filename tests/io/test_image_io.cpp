@@ -1,0 +1,67 @@
+#include <catch2/catch.hpp>
+
+#include <random>
+
+#include "dinemo/io/image_io.hpp"
+#include "io_test_support.hpp"
+
+using namespace dinemo::io;
+
+namespace {
+Image Gradient(int w, int h, int c) {
+  Image img{w, h, c, {}};
+  img.pixels.resize(static_cast<std::size_t>(w) * h * c);
+  for (int r = 0; r < h; ++r)
+    for (int x = 0; x < w; ++x)
+      for (int k = 0; k < c; ++k)
+        img.pixels[(static_cast<std::size_t>(r) * w + x) * c + k] = static_cast<std::uint8_t>((r * 7 + x * 3 + k * 50) % 256);
+  return img;
+}
+}  // namespace
+
+TEST_CASE("PNG round trip is lossless for 1-4 channels", "[io][image]") {
+  const auto dir = dinemo::test::ScratchDir("png_rt");
+  for (int c = 1; c <= 4; ++c) {
+    const Image img = Gradient(37, 19, c);
+    const auto p = dir / dinemo::test::Cat("g", std::to_string(c), ".png");
+    WritePng(p, img);
+    const Image back = ReadImage(p);
+    CHECK(back.width == 37);
+    CHECK(back.height == 19);
+    CHECK(back.channels == c);
+    CHECK(back.pixels == img.pixels);
+  }
+  // Channel conversion on read: grey -> RGB replicates the value.
+  const Image rgb = ReadImage(dir / "g1.png", 3);
+  CHECK(rgb.channels == 3);
+  CHECK(rgb.pixels[3 * 5 + 2] == Gradient(37, 19, 1).pixels[5]);
+  CHECK(rgb.View().width == 37);
+  CHECK_THROWS_AS(ReadImage(dir / "g1.png").View(), dinemo::Error);
+}
+
+TEST_CASE("JPEG round trip stays close and reads the shared car photo", "[io][image]") {
+  const auto dir = dinemo::test::ScratchDir("jpeg_rt");
+  const Image img = Gradient(64, 48, 3);
+  WriteJpeg(dir / "g.jpg", img, 95);
+  const Image back = ReadImage(dir / "g.jpg");
+  REQUIRE(back.pixels.size() == img.pixels.size());
+  double err = 0;
+  for (std::size_t i = 0; i < img.pixels.size(); ++i) err += std::abs(int(back.pixels[i]) - int(img.pixels[i]));
+  CHECK(err / static_cast<double>(img.pixels.size()) < 6.0);
+  CHECK_THROWS_WITH(WriteJpeg(dir / "q.jpg", img, 0), Catch::Contains("quality"));
+  if (dinemo::test::HaveData("pascal3d-sample/car_image.JPEG")) {
+    const Image car = ReadImage(dinemo::test::DataDir() / "pascal3d-sample/car_image.JPEG");
+    CHECK(car.width == 672);  // NeMo car crop, SOURCE.txt
+    CHECK(car.height == 256);
+    CHECK(car.channels == 3);
+  }
+}
+
+TEST_CASE("Image errors name the file", "[io][image]") {
+  const auto dir = dinemo::test::ScratchDir("img_err");
+  dinemo::test::WriteText(dir / "not.png", "this is not an image");
+  CHECK_THROWS_WITH(ReadImage(dir / "not.png"), Catch::Contains("not.png"));
+  Image bad{4, 4, 3, std::vector<std::uint8_t>(5)};
+  CHECK_THROWS_WITH(WritePng(dir / "bad.png", bad), Catch::Contains("bad.png"));
+  CHECK_FALSE(std::filesystem::exists(dir / "bad.png"));
+}

@@ -1,0 +1,28 @@
+# cmake -P script (a CTest FIXTURES_SETUP): installs the node oracles of tests/oracles/package.json
+# into DEST (DINEMO_NODE_ORACLES_DIR) with `npm ci`, skipping the work when the lock file is
+# unchanged. Without node/npm it prints a loud skip and succeeds; the tests then skip loudly.
+find_program(_npm npm)
+find_program(_node node)
+if(NOT _npm OR NOT _node)
+  message(WARNING "*** SKIPPED: node/npm not found; node oracle tests will skip ***")
+  return()
+endif()
+file(MAKE_DIRECTORY "${DEST}")
+set(_stamp "${DEST}/.dinemo-npm-stamp")
+file(SHA256 "${SRC}/package-lock.json" _lock_hash)
+if(EXISTS "${_stamp}" AND EXISTS "${DEST}/node_modules")
+  file(READ "${_stamp}" _old)
+  if(_old STREQUAL _lock_hash)
+    message(STATUS "node oracles up to date in ${DEST}")
+    return()
+  endif()
+endif()
+configure_file("${SRC}/package.json" "${DEST}/package.json" COPYONLY)
+configure_file("${SRC}/package-lock.json" "${DEST}/package-lock.json" COPYONLY)
+execute_process(COMMAND "${_npm}" ci --no-audit --no-fund --prefer-offline
+  WORKING_DIRECTORY "${DEST}" RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "npm ci failed in ${DEST} (${rc}):\n${out}\n${err}")
+endif()
+file(WRITE "${_stamp}" "${_lock_hash}")
+message(STATUS "node oracles installed in ${DEST}")
