@@ -84,11 +84,12 @@ struct Encoded {
   std::string bin;
 };
 
-Encoded Encode(const NeuralMesh<float>& nm) {
+// A plain mesh (no features, no dinemo extras) when `features` is false.
+Encoded Encode(const NeuralMesh<float>& nm, bool features = true) {
   const auto nv = static_cast<std::size_t>(nm.NumVertices());
   const auto nf = static_cast<std::size_t>(nm.mesh.NumFaces());
-  const auto dim = static_cast<std::size_t>(nm.FeatureDim());
-  const auto nbg = static_cast<std::size_t>(nm.NumBackground());
+  const auto dim = features ? static_cast<std::size_t>(nm.FeatureDim()) : std::size_t{0};
+  const auto nbg = features ? static_cast<std::size_t>(nm.NumBackground()) : std::size_t{0};
   const std::size_t blocks = (dim + 3) / 4;
 
   Encoded e;
@@ -138,14 +139,20 @@ Encoded Encode(const NeuralMesh<float>& nm) {
     extras["background_accessor"] = acc;
   }
 
+  json asset = {{"version", "2.0"}, {"generator", "dinemo::io::SaveNeuralMesh"}};
+  json mesh = {{"primitives", json::array({{{"attributes", attributes}, {"indices", idx_acc}, {"mode", 4}}})}};
+  if (features) {
+    asset["extras"] = {{"dinemo_neural_mesh", {{"mesh", 0}, {"version", kFormatVersion}}}};
+    mesh["extras"] = {{"dinemo", extras}};
+  } else {
+    asset["generator"] = "dinemo::io::WriteGltf";
+  }
   e.doc = {
-      {"asset", {{"version", "2.0"}, {"generator", "dinemo::io::SaveNeuralMesh"},
-                 {"extras", {{"dinemo_neural_mesh", {{"mesh", 0}, {"version", kFormatVersion}}}}}}},
+      {"asset", asset},
       {"scene", 0},
       {"scenes", json::array({{{"nodes", json::array({0})}}})},
       {"nodes", json::array({{{"mesh", 0}, {"name", nm.category.empty() ? "neural_mesh" : nm.category}}})},
-      {"meshes", json::array({{{"primitives", json::array({{{"attributes", attributes}, {"indices", idx_acc}, {"mode", 4}}})},
-                               {"extras", {{"dinemo", extras}}}}})},
+      {"meshes", json::array({mesh})},
       {"accessors", accessors},
       {"bufferViews", views},
       {"buffers", json::array({{{"byteLength", e.bin.size()}}})},
@@ -185,6 +192,8 @@ std::size_t SizeField(const json& obj, const char* key, const std::string& sourc
   return v.get<std::size_t>();
 }
 
+void WriteEncoded(const fs::path& path, Encoded e, const NeuralMeshWriteOptions& options);
+
 }  // namespace
 
 void SaveNeuralMesh(const fs::path& path, const NeuralMesh<float>& nm, const NeuralMeshWriteOptions& options) {
@@ -193,7 +202,21 @@ void SaveNeuralMesh(const fs::path& path, const NeuralMesh<float>& nm, const Neu
   nm.Check(source);
   DINEMO_CHECK(nm.NumVertices() > 0 && nm.mesh.NumFaces() > 0, source,
                ": a neural mesh needs at least one vertex and one face");
-  Encoded e = Encode(nm);
+  WriteEncoded(path, Encode(nm), options);
+}
+
+void WriteGltf(const fs::path& path, const TriangleMesh<double>& mesh, const NeuralMeshWriteOptions& options) {
+  const std::string source = path.string();
+  mesh.Check(source);
+  DINEMO_CHECK(mesh.NumVertices() > 0 && mesh.NumFaces() > 0, source,
+               ": a glTF mesh needs at least one vertex and one face");
+  NeuralMesh<float> nm;
+  nm.mesh = mesh.Cast<float>();
+  WriteEncoded(path, Encode(nm, /*features=*/false), options);
+}
+
+namespace {
+void WriteEncoded(const fs::path& path, Encoded e, const NeuralMeshWriteOptions& options) {
   if (detail::LowerExtension(path) != ".gltf") {
     WriteFileAtomic(path, Glb(e.doc, std::move(e.bin)));
     return;
@@ -207,6 +230,7 @@ void SaveNeuralMesh(const fs::path& path, const NeuralMesh<float>& nm, const Neu
   }
   WriteFileAtomic(path, e.doc.dump(1) + "\n");
 }
+}  // namespace
 
 NeuralMesh<float> LoadNeuralMesh(const fs::path& path) {
   const std::string source = path.string();

@@ -1,4 +1,4 @@
-// OFF reader/writer and the extension dispatch of ReadMesh.
+// OFF reader/writer and the extension dispatch of ReadMesh / WriteMesh.
 #include <climits>
 #include <string>
 #include <vector>
@@ -6,6 +6,7 @@
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/mesh_io.hpp"
+#include "dinemo/io/neural_mesh_io.hpp"
 #include "internal.hpp"
 
 namespace dinemo::io {
@@ -203,6 +204,13 @@ TriangleMesh<double> ReadMesh(const fs::path& path) {
   if (ext == ".obj") return ReadObj(path);
   if (ext == ".gltf" || ext == ".glb") return ReadGltf(path);
   Fail(path.string(), ": unknown mesh extension '", ext, "' (expected .off, .obj, .gltf or .glb)");
+}
+
+void WriteMesh(const fs::path& path, const TriangleMesh<double>& mesh) {
+  const std::string ext = detail::LowerExtension(path);
+  if (ext == ".off") return WriteOff(path, mesh);
+  if (ext == ".gltf" || ext == ".glb") return WriteGltf(path, mesh);
+  Fail(path.string(), ": cannot write mesh extension '", ext, "' (expected .off, .gltf or .glb)");
 }
 
 }  // namespace dinemo::io

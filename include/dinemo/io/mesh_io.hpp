@@ -32,4 +32,7 @@ void WriteOff(const std::filesystem::path& path, const TriangleMesh<double>& mes
 /// Dispatches on the extension (case-insensitive): .off, .obj, .gltf, .glb.
 [[nodiscard]] TriangleMesh<double> ReadMesh(const std::filesystem::path& path);
 
+/// Writes by extension: .off (WriteOff) or .gltf / .glb (WriteGltf: positions and indices only).
+void WriteMesh(const std::filesystem::path& path, const TriangleMesh<double>& mesh);
+
 }  // namespace dinemo::io

@@ -23,6 +23,11 @@ struct NeuralMeshWriteOptions {
 void SaveNeuralMesh(const std::filesystem::path& path, const NeuralMesh<float>& nm,
                     const NeuralMeshWriteOptions& options = {});
 
+/// Writes a plain triangle mesh (positions as float, uint32 indices; no features) as glTF 2.0 with
+/// the same file rules as SaveNeuralMesh. Atomic.
+void WriteGltf(const std::filesystem::path& path, const TriangleMesh<double>& mesh,
+               const NeuralMeshWriteOptions& options = {});
+
 /// Loads a neural mesh written by SaveNeuralMesh (.glb or .gltf). Throws dinemo::Error naming the
 /// file for anything missing, inconsistent or out of bounds; the result has passed Check().
 [[nodiscard]] NeuralMesh<float> LoadNeuralMesh(const std::filesystem::path& path);
