@@ -12,7 +12,11 @@
 #include "dinemo/eval/dataset.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/synth/feature_dataset.hpp"
+#include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/mesh_io.hpp"
+#include "dinemo/io/npy.hpp"
 #include "dinemo/synth/occluder.hpp"
+#include "dinemo/synth/synth_cars.hpp"
 
 namespace dinemo::cli {
 
@@ -33,7 +37,10 @@ inline std::vector<synth::OcclusionLevel> ParseLevels(const std::string& text) {
 
 inline std::string LevelsText(const std::vector<synth::OcclusionLevel>& levels) {
   std::string s;
-  for (auto l : levels) s += (s.empty() ? "" : ",") + synth::LevelName(l);
+  for (auto l : levels) {
+    if (!s.empty()) s += ',';
+    s += synth::LevelName(l);
+  }
   return s;
 }
 
@@ -81,6 +88,81 @@ inline std::vector<DatasetRecord> WriteSynthFeatureDataset(const std::filesystem
       {"crop_width", "", static_cast<double>(o.crop_width), true},
       {"stride", "", static_cast<double>(o.stride), true},
       {"focal", "", o.focal, true},
+  };
+  io::WriteDatasetMetadata(folder / "dataset.json", meta);
+  return records;
+}
+
+/// The SynthCars reference instance: reference_car.off, reference_car_colours.npy (N×3 float32,
+/// linear RGB), reference_car_parts.npy (F uint8, synth::CarPart), reference_car_keypoints.npy
+/// (12×3 float64, kCarKeypointNames order).
+inline void WriteReferenceCar(const std::filesystem::path& folder, const synth::CarModel& car) {
+  io::WriteOff(folder / "reference_car.off", car.mesh);
+  const std::vector<float> col(car.colours.data(), car.colours.data() + car.colours.size());
+  io::WriteNpy<float>(folder / "reference_car_colours.npy", col, {static_cast<std::size_t>(car.colours.rows()), 3});
+  std::vector<std::uint8_t> parts;
+  for (auto p : car.face_part) parts.push_back(static_cast<std::uint8_t>(p));
+  io::WriteNpy<std::uint8_t>(folder / "reference_car_parts.npy", parts, {parts.size()});
+  std::vector<double> kp;
+  for (const auto& k : car.keypoints) kp.insert(kp.end(), {k.x(), k.y(), k.z()});
+  io::WriteNpy<double>(folder / "reference_car_keypoints.npy", kp, {12, 3});
+}
+
+/// Writes `count` scenes × `levels` SynthCars records, the reference car and `num_pairs` pair
+/// files pairs/NNNN.json (listed in pairs.txt). Returns the records.
+inline std::vector<DatasetRecord> WriteSynthCarDataset(const std::filesystem::path& folder,
+                                                       const synth::SynthCarOptions& options, int count,
+                                                       const std::vector<synth::OcclusionLevel>& levels,
+                                                       int num_pairs) {
+  DINEMO_CHECK(count >= 1, "synth-cars: --count must be >= 1, got ", count);
+  DINEMO_CHECK(!levels.empty(), "synth-cars: no occlusion level");
+  DINEMO_CHECK(num_pairs >= 0, "synth-cars: --pairs must be >= 0, got ", num_pairs);
+  std::filesystem::create_directories(folder);
+  const synth::SynthCarGenerator gen(options);
+  WriteReferenceCar(folder, gen.ReferenceCar());
+  std::vector<DatasetRecord> records;
+  const std::size_t total = static_cast<std::size_t>(count) * levels.size();
+  for (int scene = 0; scene < count; ++scene) {
+    for (auto level : levels) {
+      auto sample = gen.Generate(scene, level);
+      sample.record.id = RecordName(records.size(), total);
+      io::Image im{options.image_width, options.image_height, 3, std::move(sample.rgb)};
+      io::WriteImageRecordFiles(folder, sample.record.id, im, sample.mask, sample.record);
+      records.push_back(std::move(sample.record));
+    }
+  }
+  io::WriteDatasetAnnotations(folder / "annotations.jsonl", records);
+  synth::Rng rng(options.seed, 1);  // stream 1: pairs (scene streams start at 16)
+  const auto pairs = synth::MakeKeypointPairs(records, num_pairs, rng);
+  std::string list;
+  if (!pairs.empty()) std::filesystem::create_directories(folder / "pairs");
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    auto p = pairs[i];
+    p.id = RecordName(i, pairs.size());
+    io::WriteKeypointPair(folder / "pairs" / (p.id + ".json"), p);
+    list += "pairs/" + p.id + ".json\n";
+  }
+  io::WriteFileAtomic(folder / "pairs.txt", list);
+  const auto& o = options;
+  const std::vector<io::MetadataField> meta = {
+      {"generator", "dinemo synth-cars"},
+      {"seed", "", static_cast<double>(o.seed), true},
+      {"count", "", static_cast<double>(count), true},
+      {"levels", LevelsText(levels)},
+      {"pairs", "", static_cast<double>(pairs.size()), true},
+      {"image_height", "", static_cast<double>(o.image_height), true},
+      {"image_width", "", static_cast<double>(o.image_width), true},
+      {"focal", "", o.focal, true},
+      {"shape_variation", "", o.shape_variation, true},
+      {"pixel_noise", "", o.pixel_noise, true},
+      {"keypoint_names", [] {
+         std::string s;
+         for (auto n : synth::kCarKeypointNames) {
+           if (!s.empty()) s += ',';
+           s += n;
+         }
+         return s;
+       }()},
   };
   io::WriteDatasetMetadata(folder / "dataset.json", meta);
   return records;

@@ -13,7 +13,8 @@
 
 namespace dinemo::io {
 namespace fs = std::filesystem;
-using nlohmann::json;
+// Ordered: keypoint objects keep the order they were written in.
+using json = nlohmann::ordered_json;
 using ojson = nlohmann::ordered_json;
 
 namespace {
@@ -157,6 +158,7 @@ DatasetRecord ParseDatasetRecord(std::string_view line, std::string_view source,
   r.keypoints = Keypoints(doc, source);
   r.occlusion = OptionalNumber(doc, "occlusion", source, -1.0);
   if (const json* j = Find(doc, "scene")) r.scene = Integer(*j, "scene", source);
+  if (Find(doc, "bbox")) r.bbox = Box(doc, "bbox", source);
   r.Check(source);
   return r;
 }
@@ -185,6 +187,7 @@ std::string SerializeDatasetRecord(const DatasetRecord& r) {
   }
   if (r.occlusion >= 0) j["occlusion"] = r.occlusion;
   if (r.scene >= 0) j["scene"] = r.scene;
+  if (r.bbox) j["bbox"] = *r.bbox;
   return j.dump();
 }
 

@@ -14,6 +14,7 @@
 #include <array>
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -51,6 +52,8 @@ struct DatasetRecord {
   std::vector<DatasetKeypoint> keypoints;   ///< empty when the dataset has none
   double occlusion = -1;                    ///< measured occluded fraction ("occlusion"), −1 unknown
   int scene = -1;                           ///< index of the scene the record renders, −1 unknown
+  /// Object box x1, y1, x2, y2 in record pixels ("bbox"; SPair's PCK reference), if known.
+  std::optional<std::array<double, 4>> bbox;
 
   [[nodiscard]] PinholeCamerad Camera() const { return {fx, fy, cx, cy, width, height}; }
   [[nodiscard]] Rigid3d T_cam_obj() const { return ViewpointToPose(viewpoint); }
@@ -81,7 +84,7 @@ struct DatasetRecord {
            a.viewpoint.theta == b.viewpoint.theta && a.viewpoint.distance == b.viewpoint.distance &&
            a.fx == b.fx && a.fy == b.fy && a.cx == b.cx && a.cy == b.cy && a.width == b.width &&
            a.height == b.height && a.level == b.level && a.keypoints == b.keypoints &&
-           a.occlusion == b.occlusion && a.scene == b.scene;
+           a.occlusion == b.occlusion && a.scene == b.scene && a.bbox == b.bbox;
   }
 };
 

@@ -49,7 +49,10 @@ enum class OcclusionLevel : int { kL0 = 0, kL1 = 1, kL2 = 2, kL3 = 3 };
 }
 
 [[nodiscard]] inline std::string LevelName(OcclusionLevel level) {
-  return "L" + std::to_string(static_cast<int>(level));
+  // Built char by char: GCC 12 warns falsely (-Wrestrict) about "L" + std::string.
+  std::string s(2, 'L');
+  s[1] = static_cast<char>('0' + static_cast<int>(level));
+  return s;
 }
 
 struct OccluderOptions {
