@@ -120,100 +120,116 @@ void CheckClose(const A& got, const Eigen::MatrixXd& want, double rel, const std
   CHECK(worst <= rel);
 }
 
-bool RunOracle(const fs::path& dir) {
-  const std::string cmd = dinemo::test::Python() + " \"" +
-                          (dinemo::test::SourceDir() / "tests/oracles/torch_part_contrastive.py").string() +
-                          "\" \"" + dir.string() + "\"";
-  return std::system(cmd.c_str()) == 0;
-}
 
 }  // namespace
 
+namespace {
+const AdamOptions kAdam{0.01, 0.9, 0.999, 1e-8, 0.0};
+constexpr int kAdamSteps = 3;
+
+// Writes the inputs of one oracle case (with or without a head) to `dir`.
+void WriteOracleCase(const fs::path& dir, const Batch<double>& b, bool head) {
+  const auto opt = TestOptions();
+  {
+    std::ofstream meta(dir / "meta.txt");
+    meta.precision(17);
+    meta << "temperature " << opt.temperature << "\nexclusion_radius_px " << opt.exclusion_radius_px
+         << "\nclutter_log_scale " << opt.clutter_log_scale << "\nclutter_weight " << opt.clutter_weight
+         << "\nhas_head " << (head ? 1 : 0) << "\nnum_samples " << b.samples.size()
+         << "\nadam_lr " << kAdam.learning_rate << "\nadam_beta1 " << kAdam.beta1 << "\nadam_beta2 "
+         << kAdam.beta2 << "\nadam_eps " << kAdam.epsilon << "\nadam_steps " << kAdamSteps
+         << "\nmomentum 0.9\n";
+  }
+  WriteMatrix(dir / "vertex_bank.f64", b.params.vertex_bank);
+  WriteMatrix(dir / "background_bank.f64", b.params.background_bank);
+  if (head) {
+    WriteMatrix(dir / "head_weight.f64", b.params.head_weight);
+    WriteArray(dir / "head_bias.f64", {b.params.head_bias.size()},
+               std::vector<double>(b.params.head_bias.data(), b.params.head_bias.data() + b.params.head_bias.size()));
+  }
+  for (std::size_t s = 0; s < b.samples.size(); ++s) {
+    const auto& fm = b.maps[s];
+    std::string p = "s";  // (not a chain of operator+: GCC 12 -Wrestrict false positive)
+    p += std::to_string(s);
+    p += '_';
+    WriteArray(dir / (p + "features.f64"), {fm.height(), fm.width(), fm.dim()},
+               std::vector<double>(fm.data(), fm.data() + fm.values().size()));
+    WriteArray(dir / (p + "stride.f64"), {1}, {8.0});
+    WriteArray(dir / (p + "xy.f64"), {static_cast<std::int64_t>(b.xy[s].size() / 2), 2},
+               std::vector<double>(b.xy[s].begin(), b.xy[s].end()));
+    WriteArray(dir / (p + "visible.f64"), {static_cast<std::int64_t>(b.visible[s].size())},
+               std::vector<double>(b.visible[s].begin(), b.visible[s].end()));
+    WriteArray(dir / (p + "bg.f64"), {static_cast<std::int64_t>(b.bg[s].size())},
+               std::vector<double>(b.bg[s].begin(), b.bg[s].end()));
+  }
+}
+
+void CheckAgainstOracle(const fs::path& dir, Batch<double> b, bool head) {
+  PartContrastiveLoss<double> loss(TestOptions());
+  ContrastiveGradients<double> g;
+  const LossTerms t = loss.Evaluate(b.params, b.samples, &g);
+  CHECK(t.num_dropped > 0);  // the batch exercises the out-of-map rule
+  const Eigen::MatrixXd terms = ReadArray(dir / "out_terms.f64");
+  CHECK(t.loss == Approx(terms(0, 0)).epsilon(1e-5));
+  CHECK(t.cross_entropy == Approx(terms(1, 0)).epsilon(1e-5));
+  CHECK(t.clutter_similarity == Approx(terms(2, 0)).epsilon(1e-5));
+  CheckClose(g.vertex_bank, ReadArray(dir / "out_grad_vertex_bank.f64"), 1e-5, "d/d vertex bank");
+  CheckClose(g.background_bank, ReadArray(dir / "out_grad_background_bank.f64"), 1e-5, "d/d background bank");
+  if (head) {
+    CheckClose(g.head_weight, ReadArray(dir / "out_grad_head_weight.f64"), 1e-5, "d/d head weight");
+    CheckClose(g.head_bias, ReadArray(dir / "out_grad_head_bias.f64"), 1e-5, "d/d head bias");
+  }
+
+  // Momentum update from the initial parameters (before Adam moves them).
+  {
+    auto p = b.params;
+    MomentumBankUpdate<double> momentum(MomentumOptions{0.9});
+    momentum.Update(p, b.samples, loss);
+    CheckClose(p.vertex_bank, ReadArray(dir / "out_momentum_vertex.f64"), 1e-5, "momentum vertex bank");
+    // FIFO: 4 + 5 + 6 = 15 background features into 12 rows: wrapped to row 3, and the last
+    // sample's last feature sits in row 2.
+    CHECK(momentum.next_background_row() == 3);
+    RowMatrix<double> pos, bgf;
+    std::vector<Eigen::Index> ids;
+    loss.Project(b.params, b.samples.back(), pos, ids, bgf);
+    CHECK((p.background_bank.row(2) - bgf.row(bgf.rows() - 1)).norm() < 1e-12);
+  }
+
+  AdamOptimizer<double> optimizer(kAdam);
+  for (int step = 0; step < kAdamSteps; ++step) {
+    loss.Evaluate(b.params, b.samples, &g);
+    optimizer.Step(b.params, g);
+  }
+  CHECK(optimizer.StepCount() == kAdamSteps);
+  CheckClose(b.params.vertex_bank, ReadArray(dir / "out_adam_vertex_bank.f64"), 1e-5, "Adam vertex bank");
+  CheckClose(b.params.background_bank, ReadArray(dir / "out_adam_background_bank.f64"), 1e-5, "Adam background bank");
+  if (head) {
+    CheckClose(b.params.head_weight, ReadArray(dir / "out_adam_head_weight.f64"), 1e-5, "Adam head weight");
+    CheckClose(b.params.head_bias, ReadArray(dir / "out_adam_head_bias.f64"), 1e-5, "Adam head bias");
+  }
+}
+}  // namespace
+
 TEST_CASE("part-contrastive loss, gradients, Adam and momentum match PyTorch autograd", "[train][oracle]") {
-  for (const int d_in : {0, 10}) {
-    DYNAMIC_SECTION((d_in ? "with a projection head" : "without a head")) {
-      auto b = MakeBatch<double>(3, 40, 12, 8, d_in, 11u + static_cast<unsigned>(d_in));
-      const auto opt = TestOptions();
-      const AdamOptions adam{0.01, 0.9, 0.999, 1e-8, 0.0};
-      const int adam_steps = 3;
-      const fs::path dir = dinemo::test::ScratchDir(d_in ? "torch_contrastive_head" : "torch_contrastive");
-      {
-        std::ofstream meta(dir / "meta.txt");
-        meta.precision(17);
-        meta << "temperature " << opt.temperature << "\nexclusion_radius_px " << opt.exclusion_radius_px
-             << "\nclutter_log_scale " << opt.clutter_log_scale << "\nclutter_weight " << opt.clutter_weight
-             << "\nhas_head " << (d_in ? 1 : 0) << "\nnum_samples " << b.samples.size()
-             << "\nadam_lr " << adam.learning_rate << "\nadam_beta1 " << adam.beta1 << "\nadam_beta2 "
-             << adam.beta2 << "\nadam_eps " << adam.epsilon << "\nadam_steps " << adam_steps
-             << "\nmomentum 0.9\n";
-      }
-      WriteMatrix(dir / "vertex_bank.f64", b.params.vertex_bank);
-      WriteMatrix(dir / "background_bank.f64", b.params.background_bank);
-      if (d_in) {
-        WriteMatrix(dir / "head_weight.f64", b.params.head_weight);
-        WriteArray(dir / "head_bias.f64", {b.params.head_bias.size()},
-                   std::vector<double>(b.params.head_bias.data(), b.params.head_bias.data() + b.params.head_bias.size()));
-      }
-      for (std::size_t s = 0; s < b.samples.size(); ++s) {
-        const auto& fm = b.maps[s];
-        std::string p = "s";  // (not a chain of operator+: GCC 12 -Wrestrict false positive)
-        p += std::to_string(s);
-        p += '_';
-        WriteArray(dir / (p + "features.f64"), {fm.height(), fm.width(), fm.dim()},
-                   std::vector<double>(fm.data(), fm.data() + fm.values().size()));
-        WriteArray(dir / (p + "stride.f64"), {1}, {8.0});
-        WriteArray(dir / (p + "xy.f64"), {static_cast<std::int64_t>(b.xy[s].size() / 2), 2},
-                   std::vector<double>(b.xy[s].begin(), b.xy[s].end()));
-        WriteArray(dir / (p + "visible.f64"), {static_cast<std::int64_t>(b.visible[s].size())},
-                   std::vector<double>(b.visible[s].begin(), b.visible[s].end()));
-        WriteArray(dir / (p + "bg.f64"), {static_cast<std::int64_t>(b.bg[s].size())},
-                   std::vector<double>(b.bg[s].begin(), b.bg[s].end()));
-      }
-      REQUIRE(RunOracle(dir));
-
-      PartContrastiveLoss<double> loss(opt);
-      ContrastiveGradients<double> g;
-      const LossTerms t = loss.Evaluate(b.params, b.samples, &g);
-      CHECK(t.num_dropped > 0);  // the batch exercises the out-of-map rule
-      const Eigen::MatrixXd terms = ReadArray(dir / "out_terms.f64");
-      CHECK(t.loss == Approx(terms(0, 0)).epsilon(1e-5));
-      CHECK(t.cross_entropy == Approx(terms(1, 0)).epsilon(1e-5));
-      CHECK(t.clutter_similarity == Approx(terms(2, 0)).epsilon(1e-5));
-      CheckClose(g.vertex_bank, ReadArray(dir / "out_grad_vertex_bank.f64"), 1e-5, "d/d vertex bank");
-      CheckClose(g.background_bank, ReadArray(dir / "out_grad_background_bank.f64"), 1e-5, "d/d background bank");
-      if (d_in) {
-        CheckClose(g.head_weight, ReadArray(dir / "out_grad_head_weight.f64"), 1e-5, "d/d head weight");
-        CheckClose(g.head_bias, ReadArray(dir / "out_grad_head_bias.f64"), 1e-5, "d/d head bias");
-      }
-
-      // Momentum update from the initial parameters (before Adam moves them).
-      {
-        auto p = b.params;
-        MomentumBankUpdate<double> momentum(MomentumOptions{0.9});
-        momentum.Update(p, b.samples, loss);
-        CheckClose(p.vertex_bank, ReadArray(dir / "out_momentum_vertex.f64"), 1e-5, "momentum vertex bank");
-        // FIFO: 4 + 5 + 6 = 15 background features into 12 rows: wrapped to row 3, and the
-        // last sample's last feature sits in row 2.
-        CHECK(momentum.next_background_row() == 3);
-        RowMatrix<double> pos, bgf;
-        std::vector<Eigen::Index> ids;
-        loss.Project(b.params, b.samples.back(), pos, ids, bgf);
-        CHECK((p.background_bank.row(2) - bgf.row(bgf.rows() - 1)).norm() < 1e-12);
-      }
-
-      AdamOptimizer<double> optimizer(adam);
-      for (int step = 0; step < adam_steps; ++step) {
-        loss.Evaluate(b.params, b.samples, &g);
-        optimizer.Step(b.params, g);
-      }
-      CHECK(optimizer.StepCount() == adam_steps);
-      CheckClose(b.params.vertex_bank, ReadArray(dir / "out_adam_vertex_bank.f64"), 1e-5, "Adam vertex bank");
-      CheckClose(b.params.background_bank, ReadArray(dir / "out_adam_background_bank.f64"), 1e-5, "Adam background bank");
-      if (d_in) {
-        CheckClose(b.params.head_weight, ReadArray(dir / "out_adam_head_weight.f64"), 1e-5, "Adam head weight");
-        CheckClose(b.params.head_bias, ReadArray(dir / "out_adam_head_bias.f64"), 1e-5, "Adam head bias");
-      }
-    }
+  // Both cases go to one python process (torch's import dominates the run time).
+  const auto plain = MakeBatch<double>(3, 40, 12, 8, 0, 11u);
+  const auto head = MakeBatch<double>(3, 40, 12, 8, 10, 21u);
+  const fs::path dir_plain = dinemo::test::ScratchDir("torch_contrastive");
+  const fs::path dir_head = dinemo::test::ScratchDir("torch_contrastive_head");
+  WriteOracleCase(dir_plain, plain, false);
+  WriteOracleCase(dir_head, head, true);
+  const std::string cmd = dinemo::test::Python() + " \"" +
+                          (dinemo::test::SourceDir() / "tests/oracles/torch_part_contrastive.py").string() +
+                          "\" \"" + dir_plain.string() + "\" \"" + dir_head.string() + "\"";
+  REQUIRE(std::system(cmd.c_str()) == 0);
+  // (No SECTIONs: Catch would rerun the setup, and python, once per section.)
+  {
+    INFO("without a head");
+    CheckAgainstOracle(dir_plain, plain, false);
+  }
+  {
+    INFO("with a projection head");
+    CheckAgainstOracle(dir_head, head, true);
   }
 }
 
