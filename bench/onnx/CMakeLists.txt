@@ -22,6 +22,10 @@ if(NOT _ort_modules AND DINEMO_NODE_ORACLES_DIR)
   set(_ort_modules "${DINEMO_NODE_ORACLES_DIR}/node_modules")
 endif()
 dinemo_add_bench(bench_onnx SOURCES bench_onnx.cpp LIBS dinemo::onnx)
+if(TARGET dinemo::ceres)
+  target_link_libraries(bench_onnx PRIVATE dinemo::ceres)
+  target_compile_definitions(bench_onnx PRIVATE DINEMO_BENCH_WITH_CERES=1)
+endif()
 target_compile_definitions(bench_onnx PRIVATE
   DINEMO_BENCH_ONNX_MODELS="${_models}"
   DINEMO_NODE_DEFAULT="${DINEMO_NODE_EXECUTABLE}"

@@ -8,6 +8,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -18,6 +19,12 @@
 #include <vector>
 
 #include "dinemo/onnx/onnx_extractor.hpp"
+#if DINEMO_BENCH_WITH_CERES
+#include <chrono>
+
+#include "dinemo/ceres/pose_estimator.hpp"
+#include "dinemo/core/cuboid_template.hpp"
+#endif
 
 namespace {
 
@@ -59,8 +66,13 @@ void BM_OpenCvDnnVitS14(benchmark::State& state) {
   OnnxExtractor ex(o);
   const std::vector<float> blob = RandomBlob(size);
   for (int i = 0; i < 2; ++i) benchmark::DoNotOptimize(ex.Forward(blob, size, size));  // warm-up
+  std::clock_t c0 = std::clock();
   for (auto _ : state) benchmark::DoNotOptimize(ex.Forward(blob, size, size));
   state.counters["threads"] = threads;
+  // Process CPU time of all threads per forward (OpenCV's pool included), comparable with
+  // onnxruntime's proc_cpu_ms on a loaded machine where wall time is not.
+  state.counters["proc_cpu_ms"] = 1e3 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC /
+                                  static_cast<double>(state.iterations());
 }
 
 // Writes a float32 .npy of `blob` shaped (1, 3, S, S) for the node process.
@@ -105,16 +117,25 @@ void BM_OnnxRuntimeNodeVitS14(benchmark::State& state) {
     state.SkipWithError(("node run failed: " + cmd).c_str());
     return;
   }
-  std::vector<double> ms;
-  std::stringstream ss(json.substr(open + 10));
-  for (double v; ss >> v;) {
-    ms.push_back(v);
-    if (ss.peek() == ',') ss.ignore();
-    else break;
-  }
+  auto parse = [&](const std::string& key) {
+    std::vector<double> v;
+    const auto at = json.find("\"" + key + "\":[");
+    if (at == std::string::npos) return v;
+    std::stringstream ss(json.substr(at + key.size() + 4));
+    for (double x; ss >> x;) {
+      v.push_back(x);
+      if (ss.peek() == ',') ss.ignore();
+      else break;
+    }
+    return v;
+  };
+  const std::vector<double> ms = parse("run_ms"), cpu = parse("cpu_ms");
   std::size_t i = 0;
   for (auto _ : state) state.SetIterationTime(ms[i++ % ms.size()] / 1e3);
+  double cpu_sum = 0;
+  for (double c : cpu) cpu_sum += c;
   state.counters["threads"] = threads;
+  state.counters["proc_cpu_ms"] = cpu.empty() ? 0.0 : cpu_sum / static_cast<double>(cpu.size());
 }
 
 void BM_PreprocessFast(benchmark::State& state) {
@@ -135,6 +156,53 @@ void BM_PreprocessNaive(benchmark::State& state) {
   p.input_height = p.input_width = size;
   for (auto _ : state) benchmark::DoNotOptimize(PreprocessNaive({px, 480, 640}, p));
 }
+
+#if DINEMO_BENCH_WITH_CERES
+// dinemo's full per-image time: ViT-S/14 on OpenCV DNN (image → features) then PoseEstimator
+// (144-pose init + Ceres refinement + covariance) on NeMo's car cuboid with seeded unit features
+// (D = 384). Counters split the wall time into backbone_ms and pose_ms. Args: {size, threads}.
+void BM_FullImageVitS14(benchmark::State& state) {
+  const int size = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
+  if (!HaveModel(state, size)) return;
+  OnnxExtractorOptions o;
+  o.net.model_path = ModelPath(size).string();
+  o.net.threads = threads;
+  o.preprocess.input_height = o.preprocess.input_width = size;
+  OnnxExtractor ex(o);
+  std::vector<std::uint8_t> px(static_cast<std::size_t>(480) * 640 * 3);
+  std::mt19937 rng(3);
+  for (auto& v : px) v = static_cast<std::uint8_t>(rng());
+  dinemo::NeuralMesh<float> nm;
+  nm.mesh = dinemo::BuildCuboidTemplate<float>(dinemo::CarBox());
+  std::normal_distribution<float> n(0.0f, 1.0f);
+  nm.vertex_features.resize(nm.mesh.NumVertices(), ex.Dim());
+  nm.background_features.resize(8, ex.Dim());
+  for (Eigen::Index i = 0; i < nm.vertex_features.size(); ++i) nm.vertex_features.data()[i] = n(rng);
+  for (Eigen::Index i = 0; i < nm.background_features.size(); ++i) nm.background_features.data()[i] = n(rng);
+  nm.Normalize();
+  // NeMo's crop camera (focal 3000 px) on the 640×480 image, stretched to the network input.
+  const double sx = static_cast<double>(size) / 640, sy = static_cast<double>(size) / 480;
+  const dinemo::PinholeCamera<double> cam{3000 * sx, 3000 * sy, 320 * sx, 240 * sy, size, size};
+  dinemo::PoseEstimator<float>::Options po;
+  po.num_threads = threads;
+  dinemo::PoseEstimator<float> est(po);
+  double backbone = 0, pose = 0;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto f = ex.Extract({px, 480, 640});
+    const auto t1 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(est.Estimate(nm, f, cam.FeatureMap(14)));
+    const auto t2 = std::chrono::steady_clock::now();
+    backbone += std::chrono::duration<double, std::milli>(t1 - t0).count();
+    pose += std::chrono::duration<double, std::milli>(t2 - t1).count();
+  }
+  state.counters["backbone_ms"] = backbone / static_cast<double>(state.iterations());
+  state.counters["pose_ms"] = pose / static_cast<double>(state.iterations());
+  state.counters["threads"] = threads;
+}
+BENCHMARK(BM_FullImageVitS14)->ArgsProduct({{224, 448}, {1, 2}})->Unit(benchmark::kMillisecond)
+    ->Iterations(3)->UseRealTime();
+#endif
 
 }  // namespace
 

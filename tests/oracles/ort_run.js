@@ -4,7 +4,8 @@
 //
 //   node ort_run.js --model m.onnx --input x.npy --output y.npy [--threads 2] [--output-name features]
 //   node ort_run.js --model m.onnx --input x.npy --bench 20 [--warmup 3] [--threads 1]
-//       -> prints {"load_ms": ..., "run_ms": [...]} (per-run wall times measured around session.run)
+//       -> prints {"load_ms": ..., "run_ms": [...], "cpu_ms": [...]} (per-run wall time around
+//          session.run, and the process CPU time of all threads in the same interval)
 //
 // Module lookup: NODE_PATH (the npm folder of tests/oracles/package.json) or a node_modules next to it.
 'use strict';
@@ -89,13 +90,16 @@ async function main() {
   if (!session.outputNames.includes(outName)) die(`${a.model}: no output ${outName} (has ${session.outputNames})`);
   if (a.bench) {
     for (let i = 0; i < a.warmup; ++i) await session.run(feeds);
-    const runs = [];
+    const runs = [], cpu = [];
     for (let i = 0; i < a.bench; ++i) {
+      const c = process.cpuUsage();
       const s = process.hrtime.bigint();
       await session.run(feeds);
       runs.push(Number(process.hrtime.bigint() - s) / 1e6);
+      const d = process.cpuUsage(c);
+      cpu.push((d.user + d.system) / 1e3);  // all threads of the process, ms
     }
-    process.stdout.write(JSON.stringify({load_ms: loadMs, threads: a.threads, run_ms: runs}) + '\n');
+    process.stdout.write(JSON.stringify({load_ms: loadMs, threads: a.threads, run_ms: runs, cpu_ms: cpu}) + '\n');
     return;
   }
   const out = (await session.run(feeds))[outName];
