@@ -4,3 +4,4 @@
 #include "dinemo/render/interpolate.hpp"
 #include "dinemo/render/pose_jacobian.hpp"
 #include "dinemo/render/rasterizer.hpp"
+#include "dinemo/render/shading.hpp"

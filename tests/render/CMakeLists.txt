@@ -7,7 +7,7 @@ if(TARGET dinemo::io)
   list(APPEND _defs DINEMO_TEST_WITH_IO=1)
 endif()
 dinemo_add_test(test_render
-  SOURCES test_rasterizer.cpp test_interpolate.cpp
+  SOURCES test_rasterizer.cpp test_interpolate.cpp test_shading.cpp
   LIBS ${_libs})
 target_compile_definitions(test_render PRIVATE ${_defs})
 

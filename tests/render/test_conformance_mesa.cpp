@@ -38,7 +38,7 @@ double EdgeDistance(const TriangleMesh<double>& mesh, int f, const Rigid3d& pose
 }
 
 struct Stats {
-  std::size_t pixels = 0, disagree = 0, off_edge = 0, depth_checked = 0, depth_bad = 0;
+  std::size_t pixels = 0, disagree = 0, off_edge = 0, depth_checked = 0, depth_bad = 0, depth_edge = 0;
   double worst_frame = 1.0, worst_edge_distance = 0, worst_depth = 0;
 };
 
@@ -84,7 +84,16 @@ Stats Compare(const std::string& name, const TriangleMesh<double>& mesh, const P
             ++st.depth_checked;
             const double rel = std::abs(ours.depth[p] - depth[p]) / depth[p];
             st.worst_depth = std::max(st.worst_depth, rel);
-            st.depth_bad += rel > 1e-4;
+            if (rel > 1e-4) {
+              // Samples on the very edge of a sliver: both renderers extrapolate a steep depth plane
+              // (llvmpipe from float, dinemo from double positions). Counted, bounded below.
+              const double e = EdgeDistance(mesh, a, pose, cam, Eigen::Vector2d(c + 0.5, r + 0.5));
+              if (e < 1.0 / 64) {
+                ++st.depth_edge;
+              } else {
+                ++st.depth_bad;
+              }
+            }
           }
           continue;
         }
@@ -104,11 +113,11 @@ Stats Compare(const std::string& name, const TriangleMesh<double>& mesh, const P
   }
   std::printf("[conformance] %-8s %4dx%-4d %zu faces: agree %.6f%% (worst frame %.5f%%), "
               "%zu disagreeing px, worst edge distance %.4f px, %zu off-edge; depth worst rel %.2e "
-              "over %zu px\n",
+              "over %zu px, %zu on-edge sliver px above 1e-4, %zu off-edge\n",
               name.c_str(), cam.width, cam.height, static_cast<std::size_t>(mesh.NumFaces()),
               100.0 * (1.0 - static_cast<double>(st.disagree) / static_cast<double>(st.pixels)),
               100.0 * st.worst_frame, st.disagree, st.worst_edge_distance, st.off_edge,
-              st.worst_depth, st.depth_checked);
+              st.worst_depth, st.depth_checked, st.depth_edge, st.depth_bad);
   return st;
 }
 
@@ -116,6 +125,7 @@ void RequireConformant(const Stats& st) {
   CHECK(static_cast<double>(st.disagree) <= 1e-3 * static_cast<double>(st.pixels));
   CHECK(st.off_edge == 0);
   CHECK(st.depth_bad == 0);
+  CHECK(static_cast<double>(st.depth_edge) <= 1e-5 * static_cast<double>(st.depth_checked));
   CHECK(st.depth_checked > st.pixels / 20);  // the object is actually in view
 }
 

@@ -10,6 +10,8 @@
 /// - Top-left fill rule in image coordinates (y down): a sample exactly on an edge belongs to the
 ///   triangle when the edge is a left edge or a horizontal top edge. Two triangles sharing an edge
 ///   never both cover a pixel and never leave a gap between them.
+/// - Coverage uses the snapped triangle; depth (1/z, affine in the image) and the perspective-
+///   correct barycentrics use the unsnapped projected vertices, as GPUs do.
 /// - Depth test "less" on camera-space z (compared as 1/z); ties keep the lower face index (faces
 ///   are drawn in index order and a tie does not replace).
 /// - Triangles are clipped in camera space against z = near and a guard band of ±2^19 pixels (so
@@ -73,6 +75,7 @@ struct ProjectedVertex {
   double x = 0, y = 0, z = 0;    // camera frame
   std::int32_t X = 0, Y = 0;     // snapped image position, 1/256 px
   double inv_z = 0;              // 1 / z
+  double u = 0, v = 0;           // unsnapped image position, px
   std::uint8_t simple = 0;       // finite, z >= near, inside the guard band: no clipping needed
   std::uint8_t finite = 0;
 };
@@ -81,6 +84,7 @@ struct ProjectedVertex {
 struct ScreenTriangle {
   std::int32_t X[3], Y[3];   // snapped vertices, 1/256 px
   double inv_z[3];           // 1 / camera z per vertex
+  double u[3], v[3];         // unsnapped image positions, px (depth plane and barycentrics)
   std::int32_t face;         // mesh face index
   std::int32_t clip;         // index into RasterScratch::clip_bary, −1 when not clipped
   std::int32_t c0, c1, r0, r1;  // inclusive pixel box, clamped to the image; empty when c0 > c1
@@ -97,7 +101,6 @@ struct ClipBary {
 struct EdgeSetup {
   std::int64_t a[3], b[3], c[3];
   std::int64_t bias[3];
-  double inv_area;  // 1 / (E_0 + E_1 + E_2) (unbiased sum: twice the area in 1/256² px²)
 };
 
 inline EdgeSetup SetupEdges(const ScreenTriangle& t) {
@@ -113,31 +116,85 @@ inline EdgeSetup SetupEdges(const ScreenTriangle& t) {
     e.bias[i] = top_left ? 0 : 1;
     e.c[i] = -(e.a[i] * X[j] + e.b[i] * Y[j]) - e.bias[i];
   }
-  e.inv_area = 1.0 / static_cast<double>(s * area);
   return e;
 }
 
 /// Sample position of pixel column c / row r in 1/256 px.
 inline std::int64_t SampleCoord(int c) { return std::int64_t{c} * kSubpixel + kSubpixel / 2; }
 
-/// 1/z at a covered sample from the biased edge values (the depth-test key; larger is nearer).
-inline float SampleInvDepth(const EdgeSetup& e, const ScreenTriangle& t, std::int64_t e0,
-                            std::int64_t e1, std::int64_t e2) {
-  const double s = static_cast<double>(e0 + e.bias[0]) * t.inv_z[0] +
-                   static_cast<double>(e1 + e.bias[1]) * t.inv_z[1] +
-                   static_cast<double>(e2 + e.bias[2]) * t.inv_z[2];
-  return static_cast<float>(s * e.inv_area);
+/// 1/z as an affine function of the (unsnapped) image position: coverage uses the snapped
+/// triangle, depth and barycentrics the exact one (as GPUs do), so a sliver's depth does not move
+/// with the 1/512 px snapping. Not clamped: a sample that snapping let in just outside the exact
+/// triangle gets the plane's extrapolation, like on a GPU.
+struct DepthPlane {
+  double u0, v0, iz0, du, dv;
+};
+
+/// Whether the unsnapped triangle is usable for attributes: same orientation as the snapped one
+/// and an area within a factor 2 of it. Otherwise (a sliver that snapping inflated or collapsed,
+/// e.g. collinear vertices) the snapped geometry is used, which is never degenerate for a
+/// triangle that covers a sample.
+inline bool UseUnsnapped(const ScreenTriangle& t) {
+  const std::int64_t X0 = t.X[0], X1 = t.X[1], X2 = t.X[2], Y0 = t.Y[0], Y1 = t.Y[1], Y2 = t.Y[2];
+  const double snapped = static_cast<double>((X1 - X0) * (Y2 - Y0) - (Y1 - Y0) * (X2 - X0)) /
+                         static_cast<double>(kSubpixel * kSubpixel);
+  const double exact = (t.u[1] - t.u[0]) * (t.v[2] - t.v[0]) - (t.v[1] - t.v[0]) * (t.u[2] - t.u[0]);
+  const double ratio = exact / snapped;
+  return ratio >= 0.5 && ratio <= 2.0;
 }
 
-/// Perspective-correct barycentrics of pixel (r, c) w.r.t. the original face vertices.
+inline DepthPlane SetupDepthPlane(const ScreenTriangle& t) {
+  DepthPlane d;
+  double u[3], v[3];
+  const bool exact = UseUnsnapped(t);
+  for (int k = 0; k < 3; ++k) {
+    u[k] = exact ? t.u[k] : static_cast<double>(t.X[k]) / static_cast<double>(kSubpixel);
+    v[k] = exact ? t.v[k] : static_cast<double>(t.Y[k]) / static_cast<double>(kSubpixel);
+  }
+  d.u0 = u[0];
+  d.v0 = v[0];
+  d.iz0 = t.inv_z[0];
+  const double u1 = u[1] - u[0], v1 = v[1] - v[0], u2 = u[2] - u[0], v2 = v[2] - v[0];
+  const double w1 = t.inv_z[1] - t.inv_z[0], w2 = t.inv_z[2] - t.inv_z[0];
+  const double det = u1 * v2 - v1 * u2;
+  if (det != 0.0 && std::isfinite(det)) {
+    d.du = (w1 * v2 - w2 * v1) / det;
+    d.dv = (u1 * w2 - u2 * w1) / det;
+  } else {
+    d.du = d.dv = 0.0;
+    d.iz0 = std::max({t.inv_z[0], t.inv_z[1], t.inv_z[2]});
+  }
+  return d;
+}
+
+/// 1/z at the centre of pixel (r, c) (the depth-test key; larger is nearer).
+inline float SampleInvDepth(const DepthPlane& d, int r, int c) {
+  const double iz = d.iz0 + d.du * ((c + 0.5) - d.u0) + d.dv * ((r + 0.5) - d.v0);
+  return static_cast<float>(iz);
+}
+
+/// Perspective-correct barycentrics of pixel (r, c) w.r.t. the original face vertices, from the
+/// unsnapped triangle (the snapped edge functions when that one is degenerate).
 inline void SampleBarycentrics(const ScreenTriangle& t, const std::vector<ClipBary>& clip_bary,
                                int r, int c, float* out) {
-  const EdgeSetup e = SetupEdges(t);
-  const std::int64_t X = SampleCoord(c), Y = SampleCoord(r);
+  const double uc = c + 0.5, vc = r + 0.5;
   double q[3], sum = 0;
-  for (int i = 0; i < 3; ++i) {
-    q[i] = static_cast<double>(e.a[i] * X + e.b[i] * Y + e.c[i] + e.bias[i]) * t.inv_z[i];
-    sum += q[i];
+  const bool exact = UseUnsnapped(t);
+  if (exact) {
+    for (int i = 0; i < 3; ++i) {
+      const int j = (i + 1) % 3, k = (i + 2) % 3;
+      q[i] = ((t.u[k] - t.u[j]) * (vc - t.v[j]) - (t.v[k] - t.v[j]) * (uc - t.u[j])) * t.inv_z[i];
+      sum += q[i];
+    }
+  }
+  if (!exact || !(std::abs(sum) > 0.0) || !std::isfinite(sum)) {
+    const EdgeSetup e = SetupEdges(t);
+    const std::int64_t X = SampleCoord(c), Y = SampleCoord(r);
+    sum = 0;
+    for (int i = 0; i < 3; ++i) {
+      q[i] = static_cast<double>(e.a[i] * X + e.b[i] * Y + e.c[i] + e.bias[i]) * t.inv_z[i];
+      sum += q[i];
+    }
   }
   for (double& v : q) v /= sum;
   if (t.clip < 0) {
@@ -162,6 +219,8 @@ inline void ProjectSnap(const Camera& cam, ProjectedVertex& v) {
   const double u = cam.fx * v.x * inv_z + cam.cx;
   const double w = cam.fy * v.y * inv_z + cam.cy;
   v.inv_z = inv_z;
+  v.u = u;
+  v.v = w;
   v.X = static_cast<std::int32_t>(std::nearbyint(u * static_cast<double>(kSubpixel)));
   v.Y = static_cast<std::int32_t>(std::nearbyint(w * static_cast<double>(kSubpixel)));
 }
@@ -284,6 +343,8 @@ inline void ClipFace(const ProjectedVertex* const pv[3], std::int32_t face, cons
         q[i].X = pv[k]->X;
         q[i].Y = pv[k]->Y;
         q[i].inv_z = pv[k]->inv_z;
+        q[i].u = pv[k]->u;
+        q[i].v = pv[k]->v;
       }
     }
   }
@@ -295,6 +356,8 @@ inline void ClipFace(const ProjectedVertex* const pv[3], std::int32_t face, cons
       t.X[k] = q[idx[k]].X;
       t.Y[k] = q[idx[k]].Y;
       t.inv_z[k] = q[idx[k]].inv_z;
+      t.u[k] = q[idx[k]].u;
+      t.v[k] = q[idx[k]].v;
       for (int o = 0; o < 3; ++o) cb.w[k][o] = poly[idx[k]].w[o];
     }
     t.face = face;
@@ -398,6 +461,7 @@ inline void ResolveRows(RasterBuffers& out, const std::vector<ScreenTriangle>& t
 inline void RasterTriangleRows(const ScreenTriangle& t, std::int32_t id, int r0, int r1, int W,
                                std::int32_t* __restrict ids, float* __restrict inv_depth) {
   const EdgeSetup e = SetupEdges(t);
+  const DepthPlane dp = SetupDepthPlane(t);
   const int ra = std::max(r0, static_cast<int>(t.r0)), rb = std::min(r1, static_cast<int>(t.r1));
   const std::int64_t X0 = SampleCoord(t.c0);
   const std::int64_t dx0 = e.a[0] * kSubpixel, dx1 = e.a[1] * kSubpixel, dx2 = e.a[2] * kSubpixel;
@@ -411,7 +475,7 @@ inline void RasterTriangleRows(const ScreenTriangle& t, std::int32_t id, int r0,
     const std::size_t base = static_cast<std::size_t>(r) * static_cast<std::size_t>(W);
     for (int c = t.c0; c <= t.c1; ++c, e0 += dx0, e1 += dx1, e2 += dx2) {
       if ((e0 | e1 | e2) < 0) continue;
-      const float iz = SampleInvDepth(e, t, e0, e1, e2);
+      const float iz = SampleInvDepth(dp, r, c);
       const std::size_t p = base + static_cast<std::size_t>(c);
       if (iz > inv_depth[p]) {
         inv_depth[p] = iz;
@@ -476,6 +540,8 @@ void Rasterize(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& T_cam_obj
           tri.X[k] = pv[k]->X;
           tri.Y[k] = pv[k]->Y;
           tri.inv_z[k] = pv[k]->inv_z;
+          tri.u[k] = pv[k]->u;
+          tri.v[k] = pv[k]->v;
         }
         tri.face = static_cast<std::int32_t>(f);
         tri.clip = -1;
@@ -569,6 +635,8 @@ void RasterizeReference(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& 
         tri.X[k] = v[k]->X;
         tri.Y[k] = v[k]->Y;
         tri.inv_z[k] = v[k]->inv_z;
+        tri.u[k] = v[k]->u;
+        tri.v[k] = v[k]->v;
       }
       tri.face = static_cast<std::int32_t>(f);
       tri.clip = -1;
@@ -588,6 +656,7 @@ void RasterizeReference(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& 
   for (std::size_t id = 0; id < tris.size(); ++id) {
     const detail::ScreenTriangle& tri = tris[id];
     const detail::EdgeSetup e = detail::SetupEdges(tri);
+    const detail::DepthPlane dp = detail::SetupDepthPlane(tri);
     for (int r = tri.r0; r <= tri.r1; ++r) {
       for (int c = tri.c0; c <= tri.c1; ++c) {
         const std::int64_t X = detail::SampleCoord(c), Y = detail::SampleCoord(r);
@@ -595,7 +664,7 @@ void RasterizeReference(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& 
         const std::int64_t e1 = e.a[1] * X + e.b[1] * Y + e.c[1];
         const std::int64_t e2 = e.a[2] * X + e.b[2] * Y + e.c[2];
         if (e0 < 0 || e1 < 0 || e2 < 0) continue;
-        const float iz = detail::SampleInvDepth(e, tri, e0, e1, e2);
+        const float iz = detail::SampleInvDepth(dp, r, c);
         const std::size_t p = static_cast<std::size_t>(r) * static_cast<std::size_t>(W) +
                               static_cast<std::size_t>(c);
         if (iz > out.depth[p]) {
