@@ -18,11 +18,12 @@ set_tests_properties(onnx_models PROPERTIES FIXTURES_SETUP dinemo_onnx_models SK
 find_program(DINEMO_NODE_EXECUTABLE node)
 set(DINEMO_ORT_NODE_MODULES "" CACHE PATH "node_modules folder holding onnxruntime-node (optional)")
 set(_ort_modules "${DINEMO_ORT_NODE_MODULES}")
-set(_fixtures dinemo_onnx_models)
 if(NOT _ort_modules AND DINEMO_NODE_ORACLES_DIR)
   set(_ort_modules "${DINEMO_NODE_ORACLES_DIR}/node_modules")
+  # The model fixture pulls in npm's, so every test needing the models also gets onnxruntime
+  # (one fixture name per test: catch_discover_tests cannot pass a list-valued property).
   if(DINEMO_NODE_ORACLES_FIXTURE)
-    list(APPEND _fixtures ${DINEMO_NODE_ORACLES_FIXTURE})
+    set_tests_properties(onnx_models PROPERTIES FIXTURES_REQUIRED ${DINEMO_NODE_ORACLES_FIXTURE})
   endif()
 endif()
 
@@ -35,9 +36,8 @@ target_compile_definitions(test_onnx PRIVATE
   DINEMO_ONNX_MODELS_DEFAULT="${_models}"
   DINEMO_NODE_DEFAULT="${DINEMO_NODE_EXECUTABLE}"
   DINEMO_ORT_NODE_PATH_DEFAULT="${_ort_modules}")
-string(REPLACE ";" "\\;" _fixtures_escaped "${_fixtures}")
 catch_discover_tests(test_onnx WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
   PROPERTIES
     ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp"
-    FIXTURES_REQUIRED "${_fixtures_escaped}"
+    FIXTURES_REQUIRED dinemo_onnx_models
     LABELS onnx)

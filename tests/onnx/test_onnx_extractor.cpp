@@ -86,7 +86,7 @@ TEST_CASE("OpenCV DNN runs the DINOv2 rewrite like PyTorch (max abs err <= 1e-4)
   }
 }
 
-TEST_CASE("OpenCV DNN agrees with onnxruntime; the standard export is the same function", "[onnx][ort]") {
+TEST_CASE("OpenCV DNN agrees with onnxruntime, and the standard export is the same function", "[onnx][ort]") {
   for (const auto& c : kCases) {
     if (!HaveModel(c.stem + "_standard.onnx")) return;
     SECTION(c.stem) {
