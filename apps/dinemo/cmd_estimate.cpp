@@ -1,0 +1,165 @@
+// dinemo estimate: render-and-compare pose estimation for one image or a dataset.
+#include <iostream>
+#include <optional>
+
+#include "cli_util.hpp"
+#include "command.hpp"
+#include "progress.hpp"
+#include "dinemo/ceres/pose_estimator.hpp"
+#include "dinemo/features/classical_extractor.hpp"
+#include "dinemo/features/mask.hpp"
+#include "dinemo/io/dataset_io.hpp"
+#include "dinemo/io/image_io.hpp"
+#include "dinemo/io/neural_mesh_io.hpp"
+#include "dinemo/io/npy.hpp"
+#include "dinemo/io/predictions_io.hpp"
+
+namespace {
+namespace fs = std::filesystem;
+using Estimator = dinemo::PoseEstimator<float, Eigen::Dynamic>;
+
+struct Args {
+  std::string mesh, features, image, mask, camera, dataset, out;
+  bool channels_first = false, no_mask = false;
+  std::string likelihood = "dinemo", optimizer = "ceres";
+  int threads = 1, refine = 1, limit = 0;
+};
+
+// One image's inputs at feature resolution.
+struct Input {
+  dinemo::FeatureMap<float> features;
+  dinemo::PinholeCamerad camera;  // of the feature map
+  std::optional<std::vector<std::uint8_t>> mask;
+};
+
+dinemo::ClassicalExtractor& Extractor() {
+  static dinemo::ClassicalExtractor extractor;
+  return extractor;
+}
+
+// Features from a .npy (camera already in feature pixels) or from an image through the built-in
+// extractor (camera in image pixels, mapped to the feature map).
+Input Load(const fs::path& features, const fs::path& image, const fs::path& mask,
+           const dinemo::PinholeCamerad& camera, bool channels_first) {
+  Input in;
+  if (!image.empty()) {
+    const auto img = dinemo::io::ReadImage(image, 3);
+    DINEMO_CHECK(img.width == camera.width && img.height == camera.height, image.string(), ": image is ",
+                 img.width, "x", img.height, " but the camera says ", camera.width, "x", camera.height);
+    in.features = Extractor().Extract(img.View());
+    in.camera = camera.FeatureMap(Extractor().Stride());
+  } else {
+    in.features = dinemo::io::ReadFeatureMapNpy(features, channels_first);
+    in.camera = camera;
+    in.camera.width = in.features.width();
+    in.camera.height = in.features.height();
+    if (camera.width > 0) {
+      DINEMO_CHECK(camera.width == in.features.width() && camera.height == in.features.height(), features.string(),
+                   ": feature map is ", in.features.width(), "x", in.features.height(), " but the record says ",
+                   camera.width, "x", camera.height);
+    }
+  }
+  in.features.Check(image.empty() ? features.string() : image.string());
+  if (!mask.empty()) {
+    const auto m = dinemo::io::ReadImage(mask, 1);
+    in.mask = dinemo::MaskToFeatureMap(m.pixels, m.width, m.height, in.features.width(), in.features.height());
+  }
+  return in;
+}
+
+Estimator::Options MakeOptions(const Args& a) {
+  Estimator::Options o;
+  if (a.likelihood == "nemo") o.likelihood.variant = dinemo::LikelihoodVariant::kNemo;
+  else if (a.likelihood == "dinemo") o.likelihood.variant = dinemo::LikelihoodVariant::kDinemo;
+  else dinemo::Fail("estimate --likelihood: expected nemo or dinemo, got '", a.likelihood, "'");
+  if (a.optimizer == "ceres") o.optimizer = dinemo::Optimizer::kCeres;
+  else if (a.optimizer == "adam") o.optimizer = dinemo::Optimizer::kAdam;
+  else dinemo::Fail("estimate --optimizer: expected ceres or adam, got '", a.optimizer, "'");
+  o.num_threads = a.threads;
+  o.num_refine = a.refine;
+  return o;
+}
+
+dinemo::io::PosePrediction ToPrediction(const std::string& id, const dinemo::PoseEstimate& e) {
+  return {id, e.viewpoint, e.score, {e.covariance[0], e.covariance[1], e.covariance[2]}, e.iterations, e.milliseconds};
+}
+
+void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm) {
+  const auto c = dinemo::cli::ParseDoubles(a.camera, 4, "estimate --camera");
+  // For a .npy the size comes from the map; for an image from the image.
+  dinemo::PinholeCamerad cam{c[0], c[1], c[2], c[3], 0, 0};
+  if (!a.image.empty()) {
+    const auto img = dinemo::io::ReadImage(a.image, 3);
+    cam.width = img.width;
+    cam.height = img.height;
+  }
+  const Input in = Load(a.features, a.image, a.no_mask ? "" : a.mask, cam, a.channels_first);
+  const auto est = estimator.Estimate(nm, in.features, in.camera, in.mask ? &*in.mask : nullptr);
+  const auto p = ToPrediction(fs::path(a.image.empty() ? a.features : a.image).stem().string(), est);
+  if (a.out.empty()) std::cout << dinemo::io::SerializePrediction(p) << "\n";
+  else dinemo::io::WritePredictions(a.out, std::span(&p, 1));
+}
+
+void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm) {
+  const fs::path dir(a.dataset);
+  const auto ds = dinemo::io::ReadDataset(dir);
+  std::vector<dinemo::io::PosePrediction> out;
+  const std::size_t n = a.limit > 0 ? std::min<std::size_t>(ds.records.size(), a.limit) : ds.records.size();
+  dinemo::cli::ProgressBar bar("estimate", n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto& r = ds.records[i];
+    const fs::path features = r.features.empty() ? fs::path() : ds.Resolve(r.features);
+    const fs::path image = r.features.empty() ? ds.Resolve(r.image) : fs::path();
+    const fs::path mask = (a.no_mask || r.mask.empty()) ? fs::path() : ds.Resolve(r.mask);
+    const Input in = Load(features, image, mask, r.Camera(), false);
+    const auto est = estimator.Estimate(nm, in.features, in.camera, in.mask ? &*in.mask : nullptr);
+    out.push_back(ToPrediction(r.id, est));
+    bar.Update(i + 1);
+  }
+  bar.Finish();
+  const fs::path dst = a.out.empty() ? dir / "predictions.jsonl" : fs::path(a.out);
+  dinemo::io::WritePredictions(dst, out);
+  double ms = 0;
+  for (const auto& p : out) ms += p.time_ms;
+  std::cout << "estimated " << out.size() << " poses (" << (out.empty() ? 0.0 : ms / out.size())
+            << " ms/image) -> " << dst.string() << "\n";
+}
+
+void Run(const Args& a) {
+  const bool batch = !a.dataset.empty();
+  DINEMO_CHECK(batch != (!a.features.empty() || !a.image.empty()),
+               "estimate: give either --dataset DIR or one of --features F.npy / --image IMG");
+  DINEMO_CHECK(a.features.empty() || a.image.empty(), "estimate: give --features or --image, not both");
+  DINEMO_CHECK(batch || !a.camera.empty(), "estimate: --camera fx,fy,cx,cy is required for one image");
+  std::string mesh = a.mesh;
+  if (mesh.empty() && batch) mesh = (fs::path(a.dataset) / "neural_mesh.glb").string();
+  DINEMO_CHECK(!mesh.empty(), "estimate: --mesh N.glb is required");
+  const auto nm = dinemo::io::LoadNeuralMesh(mesh);
+  Estimator estimator(MakeOptions(a));
+  if (batch) RunDataset(a, estimator, nm);
+  else RunOne(a, estimator, nm);
+}
+
+void Setup(CLI::App& sub) {
+  auto a = std::make_shared<Args>();
+  sub.add_option("--mesh", a->mesh, "Neural mesh (.glb); default DIR/neural_mesh.glb with --dataset");
+  sub.add_option("--features", a->features, "Feature map .npy, (H, W, D) or (D, H, W) with --channels-first")
+      ->check(CLI::ExistingFile);
+  sub.add_flag("--channels-first", a->channels_first, "The .npy is (D, H, W)");
+  sub.add_option("--image", a->image, "Image (PNG/JPEG): features from the built-in extractor (stride 8)")
+      ->check(CLI::ExistingFile);
+  sub.add_option("--mask", a->mask, "Object mask PNG (feature or image resolution)")->check(CLI::ExistingFile);
+  sub.add_option("--camera", a->camera, "fx,fy,cx,cy in the pixels of --features (or of --image)");
+  sub.add_option("--dataset", a->dataset, "Dataset folder with annotations.jsonl")->check(CLI::ExistingDirectory);
+  sub.add_option("--out", a->out, "Predictions .jsonl (default: stdout, or DIR/predictions.jsonl)");
+  sub.add_flag("--no-mask", a->no_mask, "Ignore masks");
+  sub.add_option("--likelihood", a->likelihood, "nemo | dinemo")->capture_default_str();
+  sub.add_option("--optimizer", a->optimizer, "ceres | adam (NeMo's 300-step baseline)")->capture_default_str();
+  sub.add_option("--threads", a->threads, "Rasteriser threads")->check(CLI::Range(0, 256))->capture_default_str();
+  sub.add_option("--refine", a->refine, "Best grid hypotheses refined")->check(CLI::Range(1, 144))->capture_default_str();
+  sub.add_option("--limit", a->limit, "Only the first N records of --dataset")->check(CLI::NonNegativeNumber);
+  sub.callback([a] { Run(*a); });
+}
+
+const dinemo::cli::Registrar kRegistrar{"estimate", "Estimate object poses by render-and-compare", &Setup};
+}  // namespace

@@ -1,0 +1,121 @@
+// dinemo evaluate: Acc@pi/6, Acc@pi/18 and MedErr per occlusion level, CSVs and a gnuplot plot.
+#include <cstdio>
+#include <cstdlib>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
+#include "cli_util.hpp"
+#include "command.hpp"
+#include "dinemo/eval/pose_evaluation.hpp"
+#include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/predictions_io.hpp"
+
+namespace {
+namespace fs = std::filesystem;
+
+struct Args {
+  std::string predictions, annotations, out;
+  int level = 0;
+  bool no_plot = false;
+};
+
+std::string Table(const dinemo::PoseEvaluation& ev) {
+  std::ostringstream os;
+  os << std::fixed << std::setprecision(1);
+  os << "| level | images | Acc@pi/6 | Acc@pi/18 | MedErr (deg) | failed |\n|---|---|---|---|---|---|\n";
+  const auto row = [&](const std::string& name, const dinemo::PoseAccuracy& a) {
+    os << "| " << name << " | " << a.count << " | " << 100 * a.acc_pi_6 << " | " << 100 * a.acc_pi_18 << " | "
+       << a.median_deg << " | " << a.failed << " |\n";
+  };
+  for (const auto& [level, acc] : ev.per_level) row("L" + std::to_string(level), acc);
+  row("all", ev.overall);
+  return os.str();
+}
+
+void Run(const Args& a) {
+  const auto gt = dinemo::io::ReadGroundTruth(a.annotations, a.level);
+  const auto preds = dinemo::io::ReadPredictions(a.predictions);
+  std::vector<dinemo::PoseRecord> pred_records;
+  for (const auto& p : preds) pred_records.push_back(p.ToPoseRecord());
+  const auto ev = dinemo::EvaluatePoses(gt, pred_records);
+  const std::string table = Table(ev);
+  std::cout << table;
+  if (ev.missing) std::cout << ev.missing << " image(s) had no prediction and count as failed\n";
+  if (a.out.empty()) return;
+
+  const fs::path dir(a.out);
+  fs::create_directories(dir);
+  dinemo::io::WriteFileAtomic(dir / "metrics.md", table);
+  std::ostringstream metrics;
+  metrics << "level,images,acc_pi_6,acc_pi_18,median_deg,failed\n";
+  const auto csv_row = [&](const std::string& name, const dinemo::PoseAccuracy& acc) {
+    metrics << name << "," << acc.count << "," << acc.acc_pi_6 << "," << acc.acc_pi_18 << "," << acc.median_deg
+            << "," << acc.failed << "\n";
+  };
+  for (const auto& [level, acc] : ev.per_level) csv_row("L" + std::to_string(level), acc);
+  csv_row("all", ev.overall);
+  dinemo::io::WriteFileAtomic(dir / "metrics.csv", metrics.str());
+
+  // Accuracy against threshold, one column per level, for the plot.
+  std::vector<double> thresholds;
+  for (int t = 0; t <= 90; ++t) thresholds.push_back(t);
+  std::ostringstream curve;
+  curve << "threshold_deg";
+  std::vector<std::vector<double>> columns;
+  for (const auto& [level, acc] : ev.per_level) {
+    curve << ",L" << level;
+    std::vector<double> errs;
+    for (std::size_t i = 0; i < ev.errors.size(); ++i)
+      if (ev.levels[i] == level) errs.push_back(ev.errors[i]);
+    columns.push_back(dinemo::AccuracyCurve(errs, thresholds));
+  }
+  curve << "\n";
+  for (std::size_t t = 0; t < thresholds.size(); ++t) {
+    curve << thresholds[t];
+    for (const auto& c : columns) curve << "," << c[t];
+    curve << "\n";
+  }
+  const fs::path csv = dir / "accuracy_curve.csv";
+  dinemo::io::WriteFileAtomic(csv, curve.str());
+  if (a.no_plot) return;
+  // gnuplot draws the PNG from the CSV; written to a temporary name, then renamed (atomic).
+  const fs::path png = dir / "accuracy.png";
+  const fs::path tmp = dir / ".accuracy.png.tmp";
+  std::ostringstream script;
+  script << "set terminal pngcairo size 720,480; set output '" << tmp.string() << "';"
+         << "set datafile separator ','; set key bottom right; set grid;"
+         << "set xlabel 'rotation error threshold (degrees)'; set ylabel 'accuracy';"
+         << "set yrange [0:1]; set xrange [0:90];"
+         << "set arrow from 30,0 to 30,1 nohead dt 2; set arrow from 10,0 to 10,1 nohead dt 2;"
+         << "plot for [c=2:" << (columns.size() + 1) << "] '" << csv.string()
+         << "' using 1:c with lines lw 2 title columnheader(c)";
+  const fs::path gp = dir / ".accuracy.gp";
+  dinemo::io::WriteFileAtomic(gp, script.str());
+  const std::string cmd = "gnuplot '" + gp.string() + "' 2>&1";
+  const int rc = std::system(cmd.c_str());
+  fs::remove(gp);
+  DINEMO_CHECK(rc == 0 && fs::exists(tmp), "evaluate: gnuplot failed to draw ", png.string(),
+               " (is gnuplot installed? use --no-plot to skip the plot)");
+  fs::rename(tmp, png);
+  std::cout << "wrote " << (dir / "metrics.csv").string() << ", " << csv.string() << ", " << png.string() << "\n";
+}
+
+void Setup(CLI::App& sub) {
+  auto a = std::make_shared<Args>();
+  sub.add_option("--predictions", a->predictions, "predictions.jsonl from dinemo estimate")
+      ->required()
+      ->check(CLI::ExistingFile);
+  sub.add_option("--annotations", a->annotations,
+                 "annotations.jsonl, a dataset folder, or a folder of PASCAL3D+ .mat / NeMo .npz / .json files")
+      ->required()
+      ->check(CLI::ExistingPath);
+  sub.add_option("--level", a->level, "Occlusion level of .mat/.npz/.json annotations")->check(CLI::Range(0, 3));
+  sub.add_option("--out", a->out, "Folder for metrics.csv, accuracy_curve.csv and accuracy.png");
+  sub.add_flag("--no-plot", a->no_plot, "Do not draw accuracy.png");
+  sub.callback([a] { Run(*a); });
+}
+
+const dinemo::cli::Registrar kRegistrar{"evaluate", "Score predictions: Acc@pi/6, Acc@pi/18, MedErr per level",
+                                        &Setup};
+}  // namespace

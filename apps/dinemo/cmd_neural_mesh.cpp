@@ -1,0 +1,55 @@
+// dinemo neural-mesh: assemble a neural mesh from a mesh and feature arrays.
+#include <iostream>
+
+#include "cli_util.hpp"
+#include "command.hpp"
+#include "dinemo/io/mesh_io.hpp"
+#include "dinemo/io/neural_mesh_io.hpp"
+#include "dinemo/io/npy.hpp"
+
+namespace {
+
+struct Args {
+  std::string mesh, features, background, out, category = "object";
+  bool normalize = false;
+};
+
+dinemo::FeatureMatrix<float, Eigen::Dynamic> ReadMatrix(const std::string& path, const char* what) {
+  std::vector<std::size_t> shape;
+  const auto values = dinemo::io::ReadNpyAs<float>(path, &shape);
+  DINEMO_CHECK(shape.size() == 2, path, ": ", what, " must be a 2-D array (rows x D), got ", shape.size(),
+               " dimensions");
+  dinemo::FeatureMatrix<float, Eigen::Dynamic> m(static_cast<Eigen::Index>(shape[0]),
+                                                 static_cast<Eigen::Index>(shape[1]));
+  std::copy(values.begin(), values.end(), m.data());
+  return m;
+}
+
+void Run(const Args& a) {
+  dinemo::NeuralMesh<float> nm;
+  nm.mesh = dinemo::io::ReadMesh(a.mesh).Cast<float>();
+  nm.vertex_features = ReadMatrix(a.features, "vertex features");
+  if (!a.background.empty()) nm.background_features = ReadMatrix(a.background, "background features");
+  else nm.background_features.resize(0, nm.vertex_features.cols());
+  nm.category = a.category;
+  if (a.normalize) nm.Normalize();
+  nm.Check(a.features);
+  dinemo::io::SaveNeuralMesh(a.out, nm);
+  std::cout << "neural mesh '" << nm.category << "': " << nm.NumVertices() << " vertices, D = "
+            << nm.FeatureDim() << ", " << nm.NumBackground() << " background features -> " << a.out << "\n";
+}
+
+void Setup(CLI::App& sub) {
+  auto a = std::make_shared<Args>();
+  sub.add_option("--mesh", a->mesh, "Template mesh (.off .obj .gltf .glb)")->required()->check(CLI::ExistingFile);
+  sub.add_option("--features", a->features, "Vertex features, N x D .npy")->required()->check(CLI::ExistingFile);
+  sub.add_option("--background", a->background, "Background features, K x D .npy")->check(CLI::ExistingFile);
+  sub.add_option("--category", a->category, "Category name")->capture_default_str();
+  sub.add_flag("--normalize", a->normalize, "L2-normalise the feature rows (otherwise they must be unit)");
+  sub.add_option("--out", a->out, "Output neural mesh (.glb or .gltf)")->required();
+  sub.callback([a] { Run(*a); });
+}
+
+const dinemo::cli::Registrar kRegistrar{"neural-mesh", "Assemble a neural mesh (.glb) from a mesh and .npy features",
+                                        &Setup};
+}  // namespace

@@ -1,0 +1,49 @@
+#pragma once
+// A one-line progress bar on stderr for batch commands (silent when stderr is not a terminal
+// unless forced, so logs stay clean).
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <string>
+
+namespace dinemo::cli {
+
+class ProgressBar {
+ public:
+  ProgressBar(std::string label, std::size_t total)
+      : label_(std::move(label)), total_(total), tty_(isatty(fileno(stderr)) != 0),
+        start_(std::chrono::steady_clock::now()) {}
+  ~ProgressBar() { Finish(); }
+
+  void Update(std::size_t done) {
+    done_ = done;
+    const bool last = done == total_;
+    const auto now = std::chrono::steady_clock::now();
+    if (!tty_ && !last) return;
+    if (!last && now - last_draw_ < std::chrono::milliseconds(100)) return;
+    last_draw_ = now;
+    const int width = 30;
+    const int filled = total_ ? static_cast<int>(width * done / total_) : width;
+    const double s = std::chrono::duration<double>(now - start_).count();
+    std::fprintf(stderr, "%s%s [%s%s] %zu/%zu %.1fs", tty_ ? "\r" : "", label_.c_str(),
+                 std::string(static_cast<std::size_t>(filled), '#').c_str(),
+                 std::string(static_cast<std::size_t>(width - filled), ' ').c_str(), done, total_, s);
+    if (!tty_) std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  }
+  void Finish() {
+    if (finished_) return;
+    finished_ = true;
+    if (tty_) std::fprintf(stderr, "\n");
+  }
+
+ private:
+  std::string label_;
+  std::size_t total_ = 0, done_ = 0;
+  bool tty_ = false, finished_ = false;
+  std::chrono::steady_clock::time_point start_, last_draw_{};
+};
+
+}  // namespace dinemo::cli

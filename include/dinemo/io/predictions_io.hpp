@@ -1,0 +1,46 @@
+#pragma once
+/// \file
+/// Pose predictions as JSON lines (`predictions.jsonl`), and ground truth for `dinemo evaluate`
+/// from any supported annotation source.
+///
+/// One line per image: {"id", "azimuth", "elevation", "theta" (DEGREES), "distance", "score",
+/// "covariance": [std azimuth, std elevation, std theta] (degrees, null when unknown),
+/// "iterations", "time_ms"}. Failed predictions carry null angles. Readers ignore unknown keys.
+
+#include <array>
+#include <filesystem>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "dinemo/eval/pose_evaluation.hpp"
+
+namespace dinemo::io {
+
+struct PosePrediction {
+  std::string id;
+  Pascal3DViewpointd viewpoint;  ///< radians in memory; degrees in the file
+  double score = 0;
+  std::array<double, 3> covariance_deg{};  ///< NaN when unknown
+  int iterations = 0;
+  double time_ms = 0;
+
+  [[nodiscard]] PoseRecord ToPoseRecord() const { return {id, viewpoint, 0}; }
+};
+
+/// One JSON line (no newline); non-finite numbers become null.
+[[nodiscard]] std::string SerializePrediction(const PosePrediction& p);
+/// Parses one line; null angles become NaN (a failed prediction). Errors name `source`.
+[[nodiscard]] PosePrediction ParsePrediction(std::string_view line, std::string_view source);
+/// Reads a predictions.jsonl file (blank lines skipped).
+[[nodiscard]] std::vector<PosePrediction> ReadPredictions(const std::filesystem::path& path);
+/// Writes all predictions atomically.
+void WritePredictions(const std::filesystem::path& path, std::span<const PosePrediction> predictions);
+
+/// Ground truth for evaluation from `path`:
+///  - an `annotations.jsonl` file, or a dataset folder holding one (ids and levels from the records);
+///  - a folder of PASCAL3D+ `.mat` files (first object with a viewpoint; id = file stem), NeMo `.npz`
+///    or NeMo `.json` annotations (id = file stem); `level` is given by the caller (0 default).
+[[nodiscard]] std::vector<PoseRecord> ReadGroundTruth(const std::filesystem::path& path, int level = 0);
+
+}  // namespace dinemo::io

@@ -1,0 +1,134 @@
+// predictions.jsonl and the ground-truth sources of `dinemo evaluate`.
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <sstream>
+
+#include "dinemo/core/error.hpp"
+#include "dinemo/io/annotation_io.hpp"
+#include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/dataset_io.hpp"
+#include "dinemo/io/predictions_io.hpp"
+#include "internal.hpp"
+
+namespace dinemo::io {
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace {
+constexpr double kDeg = 180.0 / std::numbers::pi;
+
+json Number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+double NumberOrNan(const json& obj, const char* key, std::string_view source, bool required) {
+  const auto it = obj.find(key);
+  if (it == obj.end()) {
+    DINEMO_CHECK(!required, source, ": missing field '", key, "'");
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  if (it->is_null()) return std::numeric_limits<double>::quiet_NaN();
+  DINEMO_CHECK(it->is_number(), source, ": field '", key, "' must be a number or null");
+  return it->get<double>();
+}
+}  // namespace
+
+std::string SerializePrediction(const PosePrediction& p) {
+  json j = {{"id", p.id},
+            {"azimuth", Number(p.viewpoint.azimuth * kDeg)},
+            {"elevation", Number(p.viewpoint.elevation * kDeg)},
+            {"theta", Number(p.viewpoint.theta * kDeg)},
+            {"distance", Number(p.viewpoint.distance)},
+            {"score", Number(p.score)},
+            {"covariance", json::array({Number(p.covariance_deg[0]), Number(p.covariance_deg[1]),
+                                        Number(p.covariance_deg[2])})},
+            {"iterations", p.iterations},
+            {"time_ms", Number(p.time_ms)}};
+  return j.dump();
+}
+
+PosePrediction ParsePrediction(std::string_view line, std::string_view source) {
+  json j;
+  try {
+    j = json::parse(line);
+  } catch (const json::exception& e) {
+    Fail(source, ": not a JSON object (", e.what(), ")");
+  }
+  DINEMO_CHECK(j.is_object(), source, ": not a JSON object");
+  PosePrediction p;
+  const auto id = j.find("id");
+  DINEMO_CHECK(id != j.end() && (id->is_string() || id->is_number_integer()), source,
+               ": field 'id' must be a string or an integer");
+  p.id = id->is_string() ? id->get<std::string>() : std::to_string(id->get<long long>());
+  p.viewpoint.azimuth = NumberOrNan(j, "azimuth", source, true) / kDeg;
+  p.viewpoint.elevation = NumberOrNan(j, "elevation", source, true) / kDeg;
+  p.viewpoint.theta = NumberOrNan(j, "theta", source, true) / kDeg;
+  p.viewpoint.distance = NumberOrNan(j, "distance", source, false);
+  p.score = NumberOrNan(j, "score", source, false);
+  p.time_ms = NumberOrNan(j, "time_ms", source, false);
+  p.covariance_deg.fill(std::numeric_limits<double>::quiet_NaN());
+  if (const auto c = j.find("covariance"); c != j.end() && c->is_array() && c->size() == 3) {
+    for (std::size_t k = 0; k < 3; ++k)
+      p.covariance_deg[k] = (*c)[k].is_number() ? (*c)[k].get<double>() : std::numeric_limits<double>::quiet_NaN();
+  }
+  if (const auto it = j.find("iterations"); it != j.end() && it->is_number_integer()) p.iterations = it->get<int>();
+  return p;
+}
+
+std::vector<PosePrediction> ReadPredictions(const fs::path& path) {
+  std::istringstream in(ReadFileText(path));
+  std::vector<PosePrediction> out;
+  std::string line;
+  for (int n = 1; std::getline(in, line); ++n) {
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    out.push_back(ParsePrediction(line, path.string() + ":" + std::to_string(n)));
+  }
+  return out;
+}
+
+void WritePredictions(const fs::path& path, std::span<const PosePrediction> predictions) {
+  std::string text;
+  for (const auto& p : predictions) text += SerializePrediction(p) + "\n";
+  WriteFileAtomic(path, text);
+}
+
+std::vector<PoseRecord> ReadGroundTruth(const fs::path& path, int level) {
+  DINEMO_CHECK(fs::exists(path), path.string(), ": no such file or folder");
+  std::vector<PoseRecord> out;
+  const auto from_jsonl = [&](const fs::path& file) {
+    for (const auto& r : ReadDatasetAnnotations(file)) out.push_back(r.ToPoseRecord());
+  };
+  if (fs::is_regular_file(path)) {
+    DINEMO_CHECK(detail::LowerExtension(path) == ".jsonl", path.string(),
+                 ": expected an annotations .jsonl file or a folder of annotations");
+    from_jsonl(path);
+    return out;
+  }
+  if (fs::exists(path / "annotations.jsonl")) {
+    from_jsonl(path / "annotations.jsonl");
+    return out;
+  }
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(path))
+    if (e.is_regular_file()) files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  for (const auto& f : files) {
+    const std::string ext = detail::LowerExtension(f);
+    if (ext == ".mat") {
+      const auto objects = ReadPascal3DMat(f);
+      const auto it = std::find_if(objects.begin(), objects.end(), [](const auto& o) { return o.has_viewpoint; });
+      DINEMO_CHECK(it != objects.end(), f.string(), ": no object with a viewpoint");
+      out.push_back({f.stem().string(), it->Viewpoint(), level});
+    } else if (ext == ".npz") {
+      out.push_back({f.stem().string(), ReadNemoAnnotationNpz(f).Viewpoint(), level});
+    } else if (ext == ".json") {
+      out.push_back({f.stem().string(), ReadNemoAnnotationJson(f).Viewpoint(), level});
+    }
+  }
+  DINEMO_CHECK(!out.empty(), path.string(), ": no annotations.jsonl and no .mat/.npz/.json annotation files");
+  return out;
+}
+
+}  // namespace dinemo::io
