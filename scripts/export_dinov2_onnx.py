@@ -198,7 +198,7 @@ def random_init(model: DinoVisionTransformer, seed: int) -> None:
                 p.copy_(0.2 * torch.randn(p.shape, generator=g))
 
 
-def load_checkpoint(path: str, registers: int):
+def load_checkpoint(path: str, registers: int, heads_override: int | None = None):
     sd = torch.load(path, map_location="cpu")
     for key in ("model", "teacher", "state_dict"):
         if isinstance(sd, dict) and key in sd and isinstance(sd[key], dict):
@@ -212,9 +212,9 @@ def load_checkpoint(path: str, registers: int):
         sys.exit(f"{path}: not an official DINOv2 state dict (missing {e})")
     if "blocks.0.attn.qkv.weight" not in sd:
         sys.exit(f"{path}: chunked/ other block layout not supported (need blocks.<i>.attn.qkv.weight)")
-    heads = {384: 6, 768: 12, 1024: 16}.get(dim)
+    heads = heads_override or {384: 6, 768: 12, 1024: 16}.get(dim)
     if heads is None:
-        sys.exit(f"{path}: embed dim {dim} is not ViT-S/B/L; the head count is unknown")
+        sys.exit(f"{path}: embed dim {dim} is not ViT-S/B/L; give --heads")
     regs = sd["register_tokens"].shape[1] if "register_tokens" in sd else 0
     model = DinoVisionTransformer(dim, depth, heads, pos, regs or registers)
     missing, unexpected = model.load_state_dict(sd, strict=False)
@@ -362,7 +362,7 @@ def main(argv=None) -> int:
     ap.add_argument("--arch", choices=sorted(ARCHS), default="vits14")
     ap.add_argument("--embed-dim", type=int, help="override the architecture's width")
     ap.add_argument("--depth", type=int, help="override the number of blocks")
-    ap.add_argument("--heads", type=int, help="override the number of heads")
+    ap.add_argument("--heads", type=int, help="override the number of heads (also for checkpoints)")
     ap.add_argument("--registers", type=int, default=0, help="register tokens (random weights only)")
     ap.add_argument("--pos-patches", type=int, default=37, help="positional table side (random weights)")
     ap.add_argument("--checkpoint", help="official DINOv2 state dict (.pth); else seeded random weights")
@@ -382,7 +382,7 @@ def main(argv=None) -> int:
     sizes = args.size or [(224, 224)]
 
     if args.checkpoint:
-        model = load_checkpoint(args.checkpoint, args.registers)
+        model = load_checkpoint(args.checkpoint, args.registers, args.heads)
     else:
         dim, depth, heads = ARCHS[args.arch]
         dim = args.embed_dim or dim

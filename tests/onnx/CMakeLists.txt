@@ -41,3 +41,7 @@ catch_discover_tests(test_onnx WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
     ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp"
     FIXTURES_REQUIRED dinemo_onnx_models
     LABELS onnx)
+
+# The export script's PyTorch side: official key layout, checkpoint loading, positional resize.
+add_test(NAME onnx_export_script COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_export_script.py)
+set_tests_properties(onnx_export_script PROPERTIES SKIP_RETURN_CODE 77 LABELS onnx TIMEOUT 300)
