@@ -2,7 +2,7 @@
 //  - car setting (32×84, D = 128, 1024-vertex cuboid, 144 hypotheses + refinement), per image;
 //  - SD-DINO-sized features (64×64, D = 768) against one Eigen GEMM of
 //    (foreground pixels × D)·(D × vertices) measured in the same run;
-//  - Ceres vs NeMo's 300-step Adam from the same initialisation.
+//  - Ceres vs NeMo's 300-step Adam from the same initialisation (refinement time = Estimate − InitOnly).
 #include <benchmark/benchmark.h>
 
 #include "dinemo/ceres.hpp"
@@ -30,21 +30,35 @@ const Setting& SdDino() {
   return s;
 }
 
-void Estimate(benchmark::State& state, const Setting& s, Optimizer opt, RefinementCost cost, int threads) {
+PoseEstimator<>::Options BaseOptions(RefinementCost cost, int threads) {
   PoseEstimator<>::Options o;
-  o.optimizer = opt;
   o.cost = cost;
   o.num_threads = threads;
   o.compute_covariance = false;
+  if (cost != RefinementCost::kVertexScore) o.init_scoring = InitScoring::kDense;  // the previous pipeline
+  return o;
+}
+void Run(benchmark::State& state, const Setting& s, const PoseEstimator<>::Options& o) {
   PoseEstimator<> est(o);
   for (auto _ : state) benchmark::DoNotOptimize(est.Estimate(s.nm, s.img.features, s.cam, &s.img.mask));
 }
-void InitOnly(benchmark::State& state, const Setting& s) {
-  PoseEstimator<>::Options o;
+void Estimate(benchmark::State& state, const Setting& s, Optimizer opt, RefinementCost cost, int threads) {
+  auto o = BaseOptions(cost, threads);
+  o.optimizer = opt;
+  Run(state, s, o);
+}
+// The same hypotheses without refinement: Estimate − InitOnly is the refinement's time.
+void InitOnly(benchmark::State& state, const Setting& s, RefinementCost cost) {
+  auto o = BaseOptions(cost, 1);
   o.max_iterations = 0;
-  o.compute_covariance = false;
-  PoseEstimator<> est(o);
-  for (auto _ : state) benchmark::DoNotOptimize(est.Estimate(s.nm, s.img.features, s.cam, &s.img.mask));
+  o.level_iterations = 0;
+  Run(state, s, o);
+}
+// Adam with the vertex-score initialisation (the Ceres run's hypotheses).
+void AdamSameInit(benchmark::State& state, const Setting& s) {
+  auto o = BaseOptions(RefinementCost::kVertexScore, 1);
+  o.optimizer = Optimizer::kAdam;
+  Run(state, s, o);
 }
 void Raster144(benchmark::State& state, const Setting& s) {
   RasterBuffers rb;
@@ -65,12 +79,16 @@ void Gemm(benchmark::State& state, const Setting& s) {
 }
 }  // namespace
 
+// Default pipeline: vertex-score grid ranking + coarse-to-fine vertex-score Ceres refinement.
+BENCHMARK_CAPTURE(Estimate, car_default_1t, Car(), Optimizer::kCeres, RefinementCost::kVertexScore, 1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(Estimate, car_default_2t, Car(), Optimizer::kCeres, RefinementCost::kVertexScore, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(InitOnly, car_default_init_only, Car(), RefinementCost::kVertexScore)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(AdamSameInit, car_adam300_same_init, Car())->Unit(benchmark::kMillisecond);
+// The previous pipeline (rasterise all 144 hypotheses, dense / featuremetric refinement).
 BENCHMARK_CAPTURE(Estimate, car_dense_ceres_1t, Car(), Optimizer::kCeres, RefinementCost::kDense, 1)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(Estimate, car_dense_ceres_2t, Car(), Optimizer::kCeres, RefinementCost::kDense, 2)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(Estimate, car_vertex_ceres_1t, Car(), Optimizer::kCeres, RefinementCost::kVertexFeature, 1)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(Estimate, car_adam300_1t, Car(), Optimizer::kAdam, RefinementCost::kDense, 1)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(InitOnly, car_144_init_only, Car())->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(Estimate, car_vertex_feature_ceres_1t, Car(), Optimizer::kCeres, RefinementCost::kVertexFeature, 1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(InitOnly, car_144_dense_init_only, Car(), RefinementCost::kDense)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Raster144, car_144_rasterisations, Car())->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(Estimate, sddino_dense_ceres_1t, SdDino(), Optimizer::kCeres, RefinementCost::kDense, 1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(Estimate, sddino_default_1t, SdDino(), Optimizer::kCeres, RefinementCost::kVertexScore, 1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Gemm, sddino_gemm_fg_x_vertices, SdDino())->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

@@ -13,6 +13,12 @@
 ///      ½Σ(1 − s_p)² is a least-squares surrogate of the loss L: both decrease as every s_p rises,
 ///      and it lets Ceres use Gauss–Newton, robust losses and covariances.
 ///
+/// (iii) VertexScoreCost: one block of N residuals √w_i (K − g(π(T X_i); C_i)), the vertex-projection
+///      score of likelihood/vertex_score.hpp on one pyramid level, with the projected-area weights
+///      w_i fixed per solve (like visibility; differentiating them would let the object shrink away).
+///      ½Σ w_i (K − g_i)² = const − K·S + ½Σ w_i g_i²: for K = 2 (above every gain of a unit feature)
+///      minimising it raises the score S, and Gauss–Newton gets the curvature Σ w ∇g ∇gᵀ.
+///
 /// Visibility and faces are never differentiated: the shared buffers are re-computed between
 /// iterations (RefinementCallback in pose_estimator.hpp), so within one evaluation they are fixed.
 /// Analytic costs read the pose and ∂(R, t)/∂x from a PoseLinearization shared through an
@@ -23,6 +29,8 @@
 #include <ceres/jet.h>
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -30,6 +38,7 @@
 #include "dinemo/core/camera.hpp"
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/likelihood/vertex_score.hpp"
 #include "dinemo/likelihood/vmf.hpp"
 #include "dinemo/render/rasterizer.hpp"
 
@@ -253,6 +262,91 @@ class DenseCost final : public ceres::CostFunction {
   int pixel_;
   double weight_;
   const PoseLinearization<Param>* shared_;
+};
+
+/// Shared state of VertexScoreCost: the level sampled, the geometry and features of the mesh, and
+/// the per-vertex √w (0 = not scored). Changed between solves, never during one.
+struct VertexScoreState {
+  const GainLevel* level = nullptr;
+  const VertexGeometry* geometry = nullptr;
+  const float* features = nullptr;  ///< N×D row-major vertex features C
+  std::vector<double> sqrt_weight;  ///< N
+  double offset = 2.0;              ///< K
+
+  /// √w_i at T_cam_obj on the current level; returns the number of vertices scored.
+  int UpdateWeights(const Rigid3d& T_cam_obj) {
+    const Eigen::Matrix3d R = T_cam_obj.RotationMatrix();
+    const Eigen::Vector3d t = T_cam_obj.translation();
+    const auto N = static_cast<std::size_t>(geometry->size());
+    sqrt_weight.resize(N);
+    int count = 0;
+    for (std::size_t i = 0; i < N; ++i) {
+      const auto ii = static_cast<Eigen::Index>(i);
+      const Eigen::Vector3d P = R * geometry->X.row(ii).transpose() + t;
+      const double w = VertexWeight(geometry->area(ii), P, R * geometry->n.row(ii).transpose(), level->camera);
+      sqrt_weight[i] = std::sqrt(w);
+      count += w > 0;
+    }
+    return count;
+  }
+};
+
+template <typename Param>
+class VertexScoreCost final : public ceres::CostFunction {
+ public:
+  explicit VertexScoreCost(const VertexScoreState* state) : state_(state) {
+    set_num_residuals(static_cast<int>(state->geometry->size()));
+    for (int b = 0; b < Param::kNumBlocks; ++b)
+      mutable_parameter_block_sizes()->push_back(Param::kBlockSizes[b]);
+  }
+
+  bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {
+    constexpr int N = Param::kNumParams;
+    const VertexScoreState& s = *state_;
+    const GainLevel& level = *s.level;
+    const auto& cam = level.camera;
+    const int D = level.M.dim();
+    PoseLinearization<Param> lin;
+    lin.Compute(x);
+    const Eigen::Index nv = s.geometry->size();
+    for (Eigen::Index i = 0; i < nv; ++i) {
+      const double sw = s.sqrt_weight[static_cast<std::size_t>(i)];
+      const Eigen::Vector3d X = s.geometry->X.row(i).transpose();
+      const Eigen::Vector3d P = lin.R * X + lin.t;
+      const auto zero_jac = [&] {
+        if (jacobians)
+          for (int b = 0; b < Param::kNumBlocks; ++b)
+            if (jacobians[b]) std::fill_n(jacobians[b] + i * Param::kBlockSizes[b], Param::kBlockSizes[b], 0.0);
+      };
+      if (sw == 0.0 || !(P.z() > kVertexScoreMinDepth)) {
+        residuals[i] = 0.0;
+        zero_jac();
+        continue;
+      }
+      const double iz = 1.0 / P.z();
+      const double u = cam.fx * P.x() * iz + cam.cx, v = cam.fy * P.y() * iz + cam.cy;
+      double du = 0.0, dv = 0.0;
+      const float* C = s.features + static_cast<std::size_t>(i) * static_cast<std::size_t>(D);
+      const double g = SampleGain(level, C, u, v, jacobians ? &du : nullptr, jacobians ? &dv : nullptr);
+      residuals[i] = sw * (s.offset - g);
+      if (!jacobians) continue;
+      Eigen::Matrix<double, 2, 3> dpi;
+      dpi << cam.fx * iz, 0, -cam.fx * P.x() * iz * iz, 0, cam.fy * iz, -cam.fy * P.y() * iz * iz;
+      const Eigen::Matrix<double, 1, N> dr =
+          (-sw * (Eigen::RowVector2d(du, dv) * dpi)) * lin.PointJacobian(X);
+      int col0 = 0;
+      for (int b = 0; b < Param::kNumBlocks; ++b) {
+        const int nb = Param::kBlockSizes[b];
+        if (jacobians[b])
+          for (int j = 0; j < nb; ++j) jacobians[b][i * nb + j] = dr(col0 + j);
+        col0 += nb;
+      }
+    }
+    return true;
+  }
+
+ private:
+  const VertexScoreState* state_;
 };
 
 }  // namespace dinemo::ceres_pose

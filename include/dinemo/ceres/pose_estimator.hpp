@@ -17,6 +17,8 @@
 #include <ceres/solver.h>
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -35,13 +37,19 @@
 #include "dinemo/core/viewpoint.hpp"
 #include "dinemo/likelihood/feature_map.hpp"
 #include "dinemo/likelihood/init_grid.hpp"
+#include "dinemo/likelihood/vertex_score.hpp"
 #include "dinemo/likelihood/vmf.hpp"
 #include "dinemo/render/rasterizer.hpp"
 
 namespace dinemo {
 
 enum class Optimizer { kCeres, kAdam };
-enum class RefinementCost { kDense, kVertexFeature };
+/// kVertexScore: the vertex-projection score (likelihood/vertex_score.hpp), coarse to fine;
+/// kDense: per-pixel render-and-compare residuals; kVertexFeature: featuremetric F(π(X)) − C.
+enum class RefinementCost { kDense, kVertexFeature, kVertexScore };
+/// How the grid hypotheses are ranked: kVertexScore (the vertex-projection score on a coarse
+/// pyramid level: one GEMM and gathers, no rasterisation) or kDense (rasterise and score each).
+enum class InitScoring { kDense, kVertexScore };
 enum class PoseParameterization { kPascal3D, kSe3 };
 enum class RobustLoss { kNone, kHuber, kCauchy };
 
@@ -86,9 +94,13 @@ class PoseEstimator {
   struct Options {
     LikelihoodOptions likelihood;
     ViewpointGridOptions grid;
-    int num_refine = 1;  ///< best hypotheses refined (the lowest final loss wins)
+    int num_refine = 3;  ///< best hypotheses refined (the lowest final dense loss wins)
     Optimizer optimizer = Optimizer::kCeres;
-    RefinementCost cost = RefinementCost::kDense;
+    RefinementCost cost = RefinementCost::kVertexScore;
+    InitScoring init_scoring = InitScoring::kVertexScore;
+    int pyramid_levels = 3;        ///< vertex score: levels 0 (full) .. pyramid_levels − 1 (coarsest)
+    int init_level = -1;           ///< vertex-score grid ranking level (−1: the coarsest)
+    int level_iterations = 10;     ///< vertex score: Ceres iterations per pyramid level
     PoseParameterization parameterization = PoseParameterization::kPascal3D;
     RobustLoss robust_loss = RobustLoss::kNone;
     double robust_scale = 0.5;     ///< Huber/Cauchy scale on the residual
@@ -105,6 +117,11 @@ class PoseEstimator {
       adam.Check();
       DINEMO_CHECK(num_refine >= 1, source, ".num_refine must be >= 1, got ", num_refine);
       DINEMO_CHECK(max_iterations >= 0, source, ".max_iterations must be >= 0");
+      DINEMO_CHECK(pyramid_levels >= 1 && pyramid_levels <= 8, source, ".pyramid_levels must be in 1..8, got ",
+                   pyramid_levels);
+      DINEMO_CHECK(init_level >= -1 && init_level < pyramid_levels, source,
+                   ".init_level must be -1 or a level below pyramid_levels, got ", init_level);
+      DINEMO_CHECK(level_iterations >= 0, source, ".level_iterations must be >= 0");
       DINEMO_CHECK(robust_scale > 0 && std::isfinite(robust_scale), source, ".robust_scale must be > 0");
       DINEMO_CHECK(num_threads >= 0, source, ".num_threads must be >= 0");
       DINEMO_CHECK(visibility_rel_tol >= 0, source, ".visibility_rel_tol must be >= 0");
@@ -116,6 +133,15 @@ class PoseEstimator {
     grid_ = ViewpointGrid(options_.grid);
     raster_options_.num_threads = options_.num_threads;
   }
+  // Copies share nothing but the options (workspaces are per estimator).
+  PoseEstimator(const PoseEstimator& other) : PoseEstimator(other.options_) {}
+  PoseEstimator& operator=(const PoseEstimator& other) {
+    if (this != &other) *this = PoseEstimator(other.options_);
+    return *this;
+  }
+  PoseEstimator(PoseEstimator&&) noexcept = default;
+  PoseEstimator& operator=(PoseEstimator&&) noexcept = default;
+  ~PoseEstimator() = default;
   [[nodiscard]] const Options& options() const { return options_; }
 
   /// `mask`: H·W, nonzero = object (DINeMo's fixed Z); ignored by the kNemo likelihood.
@@ -133,28 +159,54 @@ class PoseEstimator {
     camera_ = camera;
     camera_f_ = camera.Cast<float>();
     image_.template Prepare<Dim>(features.View(), nmesh.background_features, options_.likelihood, mask);
-    ScoreViewpoints<Dim>(image_, nmesh, grid_, static_cast<std::size_t>(options_.num_refine),
-                         [&](const Rigid3d& T, RasterBuffers& out) { Rasterize(T, out); }, raster_, best_);
+    const bool vertex_score = options_.optimizer == Optimizer::kCeres && options_.cost == RefinementCost::kVertexScore;
+    if (vertex_score || options_.init_scoring == InitScoring::kVertexScore) {
+      // Cheap (one pass over the faces); a Problem is sized by the vertex count.
+      if (geometry_.size() != nmesh.NumVertices()) {
+        vs_->pascal.reset();
+        vs_->se3.reset();
+      }
+      geometry_.Compute(nmesh.mesh);
+      vs_->state.geometry = &geometry_;
+      vs_->state.features = nmesh.vertex_features.data();
+      pyramid_.Build(image_, camera_, options_.pyramid_levels);
+    }
+    const auto k = static_cast<std::size_t>(options_.num_refine);
+    if (options_.init_scoring == InitScoring::kVertexScore) {
+      const int top = pyramid_.NumLevels() - 1;
+      const int l = options_.init_level < 0 ? top : std::min(options_.init_level, top);
+      ScoreViewpointsByVertices<Dim>(pyramid_.level(l), geometry_, nmesh.vertex_features, grid_, k, gains_, best_);
+    } else {
+      ScoreViewpoints<Dim>(image_, nmesh, grid_, k,
+                           [&](const Rigid3d& T, RasterBuffers& out) { Rasterize(T, out); }, raster_, best_);
+    }
     PoseEstimate result;
     result.loss = std::numeric_limits<double>::infinity();
     for (const auto& hypothesis : best_) {
       PoseEstimate e;
       const Rigid3d T0 = ViewpointToPose(hypothesis.viewpoint);
+      // The dense loss of the hypothesis (the vertex-score ranking carries −S instead).
+      const double loss0 = options_.init_scoring == InitScoring::kDense ? hypothesis.loss : Loss(T0);
       if (options_.optimizer == Optimizer::kAdam) {
         e = RefineAdam(T0);
+      } else if (vertex_score) {
+        e = options_.parameterization == PoseParameterization::kPascal3D
+                ? RefineVertexScore<ceres_pose::Pascal3DParameterization>(T0)
+                : RefineVertexScore<ceres_pose::Se3Parameterization>(T0);
       } else if (options_.parameterization == PoseParameterization::kPascal3D) {
         e = RefineCeres<ceres_pose::Pascal3DParameterization>(T0);
       } else {
         e = RefineCeres<ceres_pose::Se3Parameterization>(T0);
       }
       // Never worse than the hypothesis itself (the refined cost is a surrogate of the loss).
-      if (hypothesis.loss < e.loss) {
+      if (loss0 < e.loss) {
         e.T_cam_obj = T0;
-        e.loss = hypothesis.loss;
+        e.loss = loss0;
       }
       if (e.loss < result.loss) result = e;
     }
-    if (options_.compute_covariance) result.covariance = Covariance(result.T_cam_obj);
+    if (options_.compute_covariance)
+      result.covariance = vertex_score ? VertexScoreCovariance(result.T_cam_obj) : Covariance(result.T_cam_obj);
     result.viewpoint = PoseToViewpoint(result.T_cam_obj);
     result.score = -result.loss;
     result.milliseconds =
@@ -281,6 +333,79 @@ class PoseEstimator {
     return e;
   }
 
+  /// The reused vertex-score problem of a parameterisation (built once per mesh).
+  template <typename Param>
+  ceres::Problem& VertexScoreProblem() {
+    auto& problem = std::is_same_v<Param, ceres_pose::Pascal3DParameterization> ? vs_->pascal : vs_->se3;
+    if (!problem) {
+      vs_->state.level = &pyramid_.level(0);
+      vs_->state.sqrt_weight.assign(static_cast<std::size_t>(geometry_.size()), 0.0);
+      problem = std::make_unique<ceres::Problem>();
+      double* blocks[2] = {vs_->b0.data(), vs_->b1.data()};
+      std::vector<double*> pb(blocks, blocks + Param::kNumBlocks);
+      // One block of N residuals: a robust loss would act on its whole norm, so none.
+      problem->AddResidualBlock(new ceres_pose::VertexScoreCost<Param>(&vs_->state), nullptr, pb);
+      for (int b = 0; b < Param::kNumBlocks; ++b)
+        if (ceres::Manifold* m = Param::NewManifold(b)) problem->SetManifold(blocks[b], m);
+    }
+    return *problem;
+  }
+
+  /// Coarse to fine: on each pyramid level (coarsest first) fix the weights at the current pose
+  /// and run Ceres (reused Problem, parameters in member blocks).
+  template <typename Param>
+  PoseEstimate RefineVertexScore(const Rigid3d& T0) {
+    ceres::Problem& problem = VertexScoreProblem<Param>();
+    Param::FromPose(T0, vs_->b0.data(), vs_->b1.data());
+    double* blocks[2] = {vs_->b0.data(), vs_->b1.data()};
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_QR;
+    so.num_threads = 1;
+    so.logging_type = ceres::SILENT;
+    so.minimizer_progress_to_stdout = false;
+    so.max_num_iterations = options_.level_iterations;
+    int iterations = 0;
+    for (int l = pyramid_.NumLevels() - 1; l >= 0; --l) {
+      vs_->state.level = &pyramid_.level(l);
+      if (vs_->state.UpdateWeights(ceres_pose::ToPose<Param>(blocks)) == 0) break;
+      ceres::Solver::Summary summary;
+      ceres::Solve(so, &problem, &summary);
+      iterations += static_cast<int>(summary.iterations.size());
+    }
+    PoseEstimate e;
+    e.T_cam_obj = ceres_pose::ToPose<Param>(blocks);
+    e.loss = Loss(e.T_cam_obj);
+    e.iterations = iterations;
+    return e;
+  }
+
+  /// Covariance of (a, e, θ) from the level-0 vertex-score problem at T.
+  Eigen::Vector3d VertexScoreCovariance(const Rigid3d& T) {
+    using Param = ceres_pose::Pascal3DParameterization;
+    ceres::Problem& problem = VertexScoreProblem<Param>();
+    Param::FromPose(T, vs_->b0.data(), nullptr);
+    vs_->state.level = &pyramid_.level(0);
+    const int m = vs_->state.UpdateWeights(T);
+    double cost = 0.0;
+    problem.Evaluate(ceres::Problem::EvaluateOptions{}, &cost, nullptr, nullptr, nullptr);
+    return CovarianceOf(problem, cost, m);
+  }
+
+  Eigen::Vector3d CovarianceOf(ceres::Problem& problem, double cost, int m) {
+    ceres::Covariance::Options co;
+    co.algorithm_type = ceres::DENSE_SVD;
+    co.null_space_rank = -1;
+    ceres::Covariance cov(co);
+    std::vector<std::pair<const double*, const double*>> pairs{{vs_->b0.data(), vs_->b0.data()}};
+    Eigen::Vector3d out = Eigen::Vector3d::Constant(std::nan(""));
+    if (!cov.Compute(pairs, &problem)) return out;
+    Eigen::Matrix<double, 4, 4, Eigen::RowMajor> c;
+    cov.GetCovarianceBlock(vs_->b0.data(), vs_->b0.data(), c.data());
+    const double sigma2 = m > 4 ? 2.0 * cost / (m - 4) : std::nan("");
+    for (int k = 0; k < 3; ++k) out[k] = std::sqrt(c(k, k) * sigma2) * 180.0 / std::numbers::pi;
+    return out;
+  }
+
   /// NeMo's Adam on (C, θ) with the exact loss and its gradient, re-rasterising every step.
   PoseEstimate RefineAdam(const Rigid3d& T0) {
     const auto& a = options_.adam;
@@ -378,6 +503,19 @@ class PoseEstimator {
   std::vector<std::uint8_t> visible_;
   std::optional<BilinearSampler<float>> sampler_;
   ceres_pose::DenseState dense_state_;
+  // Vertex-score path: geometry of the last mesh, the image's gain pyramid, grid GEMM workspace,
+  // one reused Problem per parameterisation over the member parameter blocks.
+  // The Problems point at the state and blocks, so they live on the heap (stable across moves).
+  struct VertexScoreWorkspace {
+    ceres_pose::VertexScoreState state;
+    std::array<double, 4> b0{};
+    std::array<double, 3> b1{};
+    std::unique_ptr<ceres::Problem> pascal, se3;
+  };
+  VertexGeometry geometry_;
+  VertexGainPyramid pyramid_;
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> gains_;
+  std::unique_ptr<VertexScoreWorkspace> vs_ = std::make_unique<VertexScoreWorkspace>();
 };
 
 }  // namespace dinemo

@@ -1,0 +1,277 @@
+#pragma once
+/// \file
+/// Vertex-projection score: a cheap, smooth stand-in for the dense render-and-compare likelihood,
+/// evaluated on a coarse-to-fine pyramid of the feature map.
+///
+/// The dense loss sums one term per pixel; covering pixel p with the feature C of a surface point
+/// changes that term by the *gain*
+///   g_p(C) = m_p ⟨F_p, C⟩                (kDinemo with a mask: Z fixed, m_p ∈ {0, 1})
+///   g_p(C) = ⟨F_p, C⟩ − c_p              (kDinemo without a mask, Z = silhouette; and kNemo, whose
+///                                          relu is dropped to keep g linear in F)
+/// which is linear in the pixel: g_p(C) = ⟨M_p, C⟩ − b_p with M_p = m_p F_p or F_p, b_p = 0 or c_p.
+/// A visible vertex i covers about w_i = A_i cos θ_i fx fy / z_i² pixels (A_i: a third of the
+/// area of its faces, θ_i the angle between its normal and the ray to the camera, z_i its depth),
+/// so Σ_p (dense term) ≈ const + S with
+///   S(T) = Σ_{i front-facing} w_i · g(π(T X_i); C_i),
+/// g(u, v; C) the bilinear interpolation of g_p(C) (pixel centres at (c + 0.5, r + 0.5), clamped
+/// border, as BilinearSampler). For a convex template (NeMo's cuboid) front-facing means visible;
+/// self-occlusion of other meshes is not modelled here (the estimator re-ranks with the dense loss).
+///
+/// Pyramid: level 0 is the feature map; level l + 1 averages 2×2 blocks of level l (sizes halve,
+/// rounding down, as PinholeCamera::FeatureMap(2)). Averaging M and b is exact for the gain (it is
+/// linear), so level l is the gain map seen through a 2^l box filter: the score's basin of
+/// attraction widens by 2^l while the optimum stays near the same pose.
+///
+/// Fast paths and their naive twins (tests compare them):
+///   VertexGainPyramid::Build         ↔ NaiveGainLevel (pixel loops in double)
+///   SampleGain (4 corner dots)       ↔ BilinearSampler of M, then the dot product
+///   ScoreViewpointsByVertices (GEMM of C by the level's pixels, then gathers)
+///                                     ↔ VertexScore (SampleGain per vertex)
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "dinemo/core/camera.hpp"
+#include "dinemo/core/error.hpp"
+#include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/core/pose.hpp"
+#include "dinemo/core/viewpoint.hpp"
+#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/likelihood/init_grid.hpp"
+#include "dinemo/likelihood/vmf.hpp"
+
+namespace dinemo {
+
+/// Points this close to the camera plane (or behind it) do not score.
+inline constexpr double kVertexScoreMinDepth = 1e-3;
+
+/// One pyramid level: M (H_l×W_l×D), b (H_l·W_l) and the camera of the level.
+struct GainLevel {
+  FeatureMap<float> M;
+  std::vector<float> b;
+  PinholeCamera<double> camera;
+};
+
+/// Per-vertex geometry of the template: positions, unit normals, a third of the adjacent area.
+struct VertexGeometry {
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> X;  ///< N×3 object frame
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> n;  ///< N×3 unit (0 for isolated)
+  Eigen::VectorXd area;                                         ///< N
+
+  template <typename Scalar>
+  void Compute(const TriangleMesh<Scalar>& mesh) {
+    const Eigen::Index N = mesh.NumVertices();
+    X = mesh.vertices.template cast<double>();
+    n.setZero(N, 3);
+    area.setZero(N);
+    for (Eigen::Index f = 0; f < mesh.NumFaces(); ++f) {
+      const Eigen::Vector3d c = mesh.FaceCross(f).template cast<double>();
+      for (int k = 0; k < 3; ++k) {
+        n.row(mesh.faces(f, k)) += c.transpose();
+        area(mesh.faces(f, k)) += c.norm() / 6.0;  // ½|cross| / 3
+      }
+    }
+    for (Eigen::Index i = 0; i < N; ++i) {
+      const double len = n.row(i).norm();
+      if (len > 0) n.row(i) /= len;
+    }
+  }
+  [[nodiscard]] Eigen::Index size() const { return X.rows(); }
+};
+
+/// Projected-area weight of vertex i at camera-frame position P and normal Rn (0 when back-facing
+/// or behind the camera).
+[[nodiscard]] inline double VertexWeight(double area, const Eigen::Vector3d& P, const Eigen::Vector3d& Rn,
+                                         const PinholeCamera<double>& camera) {
+  if (!(P.z() > kVertexScoreMinDepth)) return 0.0;
+  const double cos_theta = -Rn.dot(P) / P.norm();
+  if (!(cos_theta > 0.0)) return 0.0;
+  return area * cos_theta * camera.fx * camera.fy / (P.z() * P.z());
+}
+
+/// The gain pyramid of one image (buffers reused across images: Build allocates only when a
+/// shape grows).
+class VertexGainPyramid {
+ public:
+  /// `image` prepared (clutter, mask); `camera` the feature-map camera; `levels` ≥ 1 (fewer are
+  /// built when a level would be smaller than 2×2).
+  void Build(const LikelihoodImage& image, const PinholeCamera<double>& camera, int levels) {
+    DINEMO_CHECK(levels >= 1, "VertexGainPyramid: levels must be >= 1, got ", levels);
+    const auto& F = image.features;
+    DINEMO_CHECK(camera.width == F.width && camera.height == F.height, "VertexGainPyramid: camera is ",
+                 camera.width, "x", camera.height, " but the feature map is ", F.width, "x", F.height);
+    masked_ = image.HasMask();
+    if (levels_.size() < static_cast<std::size_t>(levels)) levels_.resize(static_cast<std::size_t>(levels));
+    num_levels_ = 0;
+    // Level 0.
+    {
+      GainLevel& L = levels_[0];
+      Reshape(L, F.height, F.width, F.dim);
+      L.camera = camera;
+      const std::size_t n = F.NumPixels();
+      const auto D = static_cast<std::size_t>(F.dim);
+      for (std::size_t p = 0; p < n; ++p) {
+        const float m = masked_ ? (image.fg[p] ? 1.0f : 0.0f) : 1.0f;
+        const float* src = F.data + p * D;
+        float* dst = L.M.data() + p * D;
+        for (std::size_t k = 0; k < D; ++k) dst[k] = m * src[k];
+        L.b[p] = masked_ ? 0.0f : image.clutter[p];
+      }
+      num_levels_ = 1;
+    }
+    for (int l = 1; l < levels; ++l) {
+      const GainLevel& S = levels_[static_cast<std::size_t>(l - 1)];
+      const int h = S.M.height() / 2, w = S.M.width() / 2;
+      if (h < 2 || w < 2) break;
+      GainLevel& L = levels_[static_cast<std::size_t>(l)];
+      const int D = S.M.dim();
+      Reshape(L, h, w, D);
+      L.camera = S.camera.FeatureMap(2);
+      const int sw = S.M.width();
+      for (int r = 0; r < h; ++r) {
+        for (int c = 0; c < w; ++c) {
+          const std::size_t q[4] = {static_cast<std::size_t>(2 * r) * sw + 2 * c,
+                                    static_cast<std::size_t>(2 * r) * sw + 2 * c + 1,
+                                    static_cast<std::size_t>(2 * r + 1) * sw + 2 * c,
+                                    static_cast<std::size_t>(2 * r + 1) * sw + 2 * c + 1};
+          const std::size_t p = static_cast<std::size_t>(r) * w + c;
+          float* dst = L.M.data() + p * static_cast<std::size_t>(D);
+          const float* s0 = S.M.data() + q[0] * static_cast<std::size_t>(D);
+          const float* s1 = S.M.data() + q[1] * static_cast<std::size_t>(D);
+          const float* s2 = S.M.data() + q[2] * static_cast<std::size_t>(D);
+          const float* s3 = S.M.data() + q[3] * static_cast<std::size_t>(D);
+          for (int k = 0; k < D; ++k) dst[k] = 0.25f * ((s0[k] + s1[k]) + (s2[k] + s3[k]));
+          L.b[p] = 0.25f * ((S.b[q[0]] + S.b[q[1]]) + (S.b[q[2]] + S.b[q[3]]));
+        }
+      }
+      num_levels_ = l + 1;
+    }
+  }
+
+  [[nodiscard]] int NumLevels() const { return num_levels_; }
+  [[nodiscard]] const GainLevel& level(int l) const {
+    DINEMO_CHECK(l >= 0 && l < num_levels_, "VertexGainPyramid: level ", l, " of ", num_levels_);
+    return levels_[static_cast<std::size_t>(l)];
+  }
+  [[nodiscard]] bool masked() const { return masked_; }
+
+ private:
+  static void Reshape(GainLevel& L, int h, int w, int d) {
+    if (L.M.height() != h || L.M.width() != w || L.M.dim() != d) L.M = FeatureMap<float>(h, w, d);
+    L.b.resize(static_cast<std::size_t>(h) * static_cast<std::size_t>(w));
+  }
+
+  std::vector<GainLevel> levels_;
+  int num_levels_ = 0;
+  bool masked_ = false;
+};
+
+namespace detail {
+/// Bilinear axis of BilinearSampler (clamped border, derivative 0 where clamped).
+struct GainAxis {
+  int i0, i1;
+  double t, dt;
+};
+inline GainAxis MakeGainAxis(double x, int n) {
+  if (n == 1 || !(x > 0.0)) return {0, n > 1 ? 1 : 0, 0.0, 0.0};
+  if (x >= n - 1) return {n - 2, n - 1, 1.0, 0.0};
+  const int i0 = static_cast<int>(x);
+  return {i0, i0 + 1, x - i0, 1.0};
+}
+/// Bilinear value and derivatives from the four corner values (a = (i0, j0), b = (i0, j1),
+/// c = (i1, j0), e = (i1, j1) with i rows, j columns).
+inline double Bilerp(const GainAxis& x, const GainAxis& y, double a, double b, double c, double e, double* du,
+                     double* dv) {
+  const double top = a + x.t * (b - a), bottom = c + x.t * (e - c);
+  if (du) *du = x.dt * ((1.0 - y.t) * (b - a) + y.t * (e - c));
+  if (dv) *dv = y.dt * (bottom - top);
+  return top + y.t * (bottom - top);
+}
+}  // namespace detail
+
+/// g(u, v; C) on `level` and its derivatives d/du, d/dv (may be null). `C` has D floats.
+/// Four D-dot products and a bilinear blend; no allocation.
+[[nodiscard]] inline double SampleGain(const GainLevel& level, const float* C, double u, double v, double* du,
+                                       double* dv) {
+  const int W = level.M.width(), H = level.M.height(), D = level.M.dim();
+  const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W);
+  const detail::GainAxis y = detail::MakeGainAxis(v - 0.5, H);
+  const Eigen::Map<const Eigen::VectorXf> c(C, D);
+  const auto corner = [&](int r, int col) {
+    const std::size_t p = static_cast<std::size_t>(r) * W + col;
+    const Eigen::Map<const Eigen::VectorXf> m(level.M.data() + p * static_cast<std::size_t>(D), D);
+    return static_cast<double>(m.dot(c)) - static_cast<double>(level.b[p]);
+  };
+  return detail::Bilerp(x, y, corner(y.i0, x.i0), corner(y.i0, x.i1), corner(y.i1, x.i0), corner(y.i1, x.i1),
+                        du, dv);
+}
+
+/// S(T) of the file comment on `level`, vertex by vertex (the naive twin of the grid fast path).
+template <int Dim>
+[[nodiscard]] double VertexScore(const GainLevel& level, const VertexGeometry& geo,
+                                 const FeatureMatrix<float, Dim>& C, const Rigid3d& T_cam_obj) {
+  const Eigen::Matrix3d R = T_cam_obj.RotationMatrix();
+  const Eigen::Vector3d t = T_cam_obj.translation();
+  const auto& cam = level.camera;
+  double S = 0.0;
+  for (Eigen::Index i = 0; i < geo.size(); ++i) {
+    const Eigen::Vector3d P = R * geo.X.row(i).transpose() + t;
+    const double w = VertexWeight(geo.area(i), P, R * geo.n.row(i).transpose(), cam);
+    if (w == 0.0) continue;
+    const double u = cam.fx * P.x() / P.z() + cam.cx, v = cam.fy * P.y() / P.z() + cam.cy;
+    S += w * SampleGain(level, C.row(i).data(), u, v, nullptr, nullptr);
+  }
+  return S;
+}
+
+/// Scores every hypothesis of `grid` by S on `level` and keeps the `k` best (highest S), best
+/// first, with loss = −S. One GEMM G = C·Mᵀ − 1 bᵀ (N × H_l·W_l) up front, then four gathers per
+/// front-facing vertex and hypothesis. `G` is a reused workspace.
+template <int Dim>
+void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo, const FeatureMatrix<float, Dim>& C,
+                               const std::vector<Pascal3DViewpointd>& grid, std::size_t k,
+                               Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>& G,
+                               std::vector<ScoredViewpoint>& best) {
+  DINEMO_CHECK(k > 0, "ScoreViewpointsByVertices: k must be > 0");
+  DINEMO_CHECK(C.rows() == geo.size() && C.cols() == level.M.dim(), "ScoreViewpointsByVertices: C is ",
+               C.rows(), "x", C.cols(), " but the mesh has ", geo.size(), " vertices and the map D = ",
+               level.M.dim());
+  const int W = level.M.width(), H = level.M.height();
+  const auto npix = static_cast<Eigen::Index>(W) * H;
+  G.resize(C.rows(), npix);
+  G.noalias() = C * level.M.Matrix().transpose();
+  G.rowwise() -= Eigen::Map<const Eigen::RowVectorXf>(level.b.data(), npix);
+  const auto& cam = level.camera;
+  best.clear();
+  best.reserve(k + 1);
+  for (const auto& vp : grid) {
+    const Rigid3d T = ViewpointToPose(vp);
+    const Eigen::Matrix3d R = T.RotationMatrix();
+    const Eigen::Vector3d t = T.translation();
+    double S = 0.0;
+    for (Eigen::Index i = 0; i < geo.size(); ++i) {
+      const Eigen::Vector3d P = R * geo.X.row(i).transpose() + t;
+      const double w = VertexWeight(geo.area(i), P, R * geo.n.row(i).transpose(), cam);
+      if (w == 0.0) continue;
+      const double u = cam.fx * P.x() / P.z() + cam.cx, v = cam.fy * P.y() / P.z() + cam.cy;
+      const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W), y = detail::MakeGainAxis(v - 0.5, H);
+      const float* g = G.row(i).data();
+      const auto at = [&](int r, int c) { return static_cast<double>(g[static_cast<std::size_t>(r) * W + c]); };
+      S += w * detail::Bilerp(x, y, at(y.i0, x.i0), at(y.i0, x.i1), at(y.i1, x.i0), at(y.i1, x.i1), nullptr,
+                              nullptr);
+    }
+    const double loss = std::isfinite(S) ? -S : 1e300;
+    if (best.size() < k || loss < best.back().loss) {
+      ScoredViewpoint s{vp, loss};
+      auto it = std::upper_bound(best.begin(), best.end(), s,
+                                 [](const auto& a, const auto& b) { return a.loss < b.loss; });
+      best.insert(it, s);
+      if (best.size() > k) best.pop_back();
+    }
+  }
+}
+
+}  // namespace dinemo
