@@ -1,0 +1,9 @@
+# End-to-end tests of the dinemo CLI: real runs on generated data, and the error contract
+# (non-zero exit, one clear line, nothing half-written).
+if(TARGET dinemo_cli)
+  find_program(DINEMO_BASH bash REQUIRED)
+  add_test(NAME cli_end_to_end
+    COMMAND ${DINEMO_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/cli_end_to_end.sh $<TARGET_FILE:dinemo_cli>
+            ${CMAKE_CURRENT_BINARY_DIR}/cli_work ${DINEMO_DATA_DIR})
+  set_tests_properties(cli_end_to_end PROPERTIES TIMEOUT 600)
+endif()

@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# cli_end_to_end.sh DINEMO WORKDIR DATADIR: drives the CLI like a user and checks its outputs.
+set -euo pipefail
+dinemo="$1"; work="$2"; data="$3"
+rm -rf "$work"; mkdir -p "$work"; cd "$work"
+fail() { echo "FAIL: $*" >&2; exit 1; }
+py=/usr/bin/python3
+
+# template + info: NeMo's car cuboid.
+"$dinemo" template --car --out car.glb > template.txt
+grep -q "grid (10, 24, 8): 1024 vertices, 1724 faces" template.txt || fail "template summary: $(cat template.txt)"
+"$dinemo" info car.glb --json > info.json
+$py -c "import json,sys; d=json.load(open('info.json')); sys.exit(0 if d['vertices']==1024 and d['faces']==1724 else 1)" \
+  || fail "info counts"
+"$dinemo" template --car --out car.off > /dev/null
+"$dinemo" info car.off | grep -q "1024 vertices, 1724 faces" || fail "info of the OFF"
+
+# Errors: non-zero exit, one line naming the field, no output file left behind.
+if "$dinemo" template --box 1,2,3 --out bad.off 2> err.txt; then fail "bad --box accepted"; fi
+[ "$(wc -l < err.txt)" -eq 1 ] || fail "error is not one line: $(cat err.txt)"
+grep -q -- "--box" err.txt || fail "error does not name --box: $(cat err.txt)"
+[ ! -e bad.off ] || fail "bad.off was written"
+if "$dinemo" template --box 0,0,0,1,1,-1 --out bad.off 2> err.txt; then fail "inverted box accepted"; fi
+grep -q "positive extent" err.txt || fail "inverted box message: $(cat err.txt)"
+printf 'OFF\n3 1 0\n0 0 0\n1 0 0\n' > truncated.off
+if "$dinemo" info truncated.off 2> err.txt; then fail "truncated OFF accepted"; fi
+grep -q "truncated.off" err.txt || fail "error does not name the file: $(cat err.txt)"
+
+# project: the PASCAL3D+ sample, when the reference data is there.
+if [ -f "$data/pascal3d-sample/car.off" ]; then
+  "$dinemo" project --mesh "$data/pascal3d-sample/car.off" --annotation "$data/pascal3d-sample/car_annotation.json" \
+    --no-points --out proj.json
+  $py - <<'PY' || fail "project bbox"
+import json
+b = json.load(open("proj.json"))["bbox"]
+# REFERENCE.md: about (43, 91)-(473, 256), within 20 px of the annotated (45, 87)-(490, 246).
+ann = [45.4, 86.7, 490.1, 245.5]
+assert all(abs(x - y) <= 20 for x, y in zip(b, ann)), b
+assert abs(b[0] - 43) < 1 and abs(b[3] - 256) < 1, b
+PY
+else
+  echo "*** SKIPPED project check: $data/pascal3d-sample is absent ***"
+fi
+
+# synth-features -> estimate -> evaluate on a small seeded dataset.
+"$dinemo" synth-features --out ds --count 4 --level all --seed 7 > /dev/null
+"$dinemo" estimate --dataset ds --out preds.jsonl > /dev/null
+[ "$(wc -l < preds.jsonl)" -eq 16 ] || fail "expected 16 predictions"
+"$dinemo" evaluate --predictions preds.jsonl --annotations ds --out eval --no-plot > eval.txt
+grep -q "| all | 16 |" eval.txt || fail "evaluate table: $(cat eval.txt)"
+$py - <<'PY' || fail "evaluation accuracy"
+import csv
+rows = {r["level"]: r for r in csv.DictReader(open("eval/metrics.csv"))}
+# Noise-level synthetic data without occlusion must be solved.
+assert float(rows["L0"]["acc_pi_6"]) >= 0.75, rows["L0"]
+PY
+# One image from a .npy with an explicit camera.
+"$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --mask ds/masks/0000.png \
+  --camera 375,375,42,16 > one.jsonl
+grep -q '"id":"0000"' one.jsonl || fail "single-image estimate: $(cat one.jsonl)"
+# neural-mesh assembles the same neural mesh from the dataset's plain arrays.
+"$dinemo" neural-mesh --mesh ds/mesh.off --features ds/vertex_features.npy --background ds/background_features.npy \
+  --category car --out nm.glb > /dev/null
+"$dinemo" info nm.glb | grep -q "feature dim 128" || fail "neural-mesh feature dim"
+if "$dinemo" estimate --dataset ds --likelihood bogus 2> err.txt; then fail "bad --likelihood accepted"; fi
+grep -q -- "--likelihood" err.txt || fail "likelihood message: $(cat err.txt)"
+echo "cli_end_to_end: all checks passed"
