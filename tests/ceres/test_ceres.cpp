@@ -15,6 +15,7 @@
 #include "../likelihood/synthetic_scene.hpp"
 #include "dinemo/ceres.hpp"
 #include "dinemo/core/rotation_metrics.hpp"
+#include "dinemo/synth/feature_dataset.hpp"
 
 using namespace dinemo;
 using namespace dinemo::ceres_pose;
@@ -144,6 +145,65 @@ TEMPLATE_TEST_CASE("dense render-and-compare cost passes GradientChecker", "[cer
   }
 }
 
+TEMPLATE_TEST_CASE("vertex-score cost passes GradientChecker", "[ceres][cost]", Pascal3DParameterization,
+                   Se3Parameterization) {
+  using Param = TestType;
+  Fixture fx;
+  std::array<double, 4> b0;
+  std::array<double, 3> b1;
+  ParamsOf<Param>(fx.T_eval, b0, b1);
+  double* blocks[2] = {b0.data(), b1.data()};
+  for (const auto variant : {LikelihoodVariant::kNemo, LikelihoodVariant::kDinemo}) {
+    LikelihoodImage image;
+    image.Prepare<Eigen::Dynamic>(fx.img.features.View(), fx.nm.background_features, {variant, 1.0},
+                                  variant == LikelihoodVariant::kDinemo ? &fx.img.mask : nullptr);
+    VertexGainPyramid pyr;
+    pyr.Build(image, fx.cam, 3);
+    VertexGeometry geo;
+    geo.Compute(fx.nm.mesh);
+    for (int l = 0; l < pyr.NumLevels(); ++l) {
+      VertexScoreState state;
+      state.level = &pyr.level(l);
+      state.geometry = &geo;
+      state.features = fx.nm.vertex_features.data();
+      const int scored = state.UpdateWeights(fx.T_eval);
+      CHECK(scored > 100);
+      // Bilinear sampling is C⁰ on grid lines through pixel centres: unweight vertices whose
+      // projection lies so close to one that the finite differences straddle it.
+      const auto& cam = state.level->camera;
+      int kept = 0;
+      for (Eigen::Index i = 0; i < geo.size(); ++i) {
+        const Eigen::Vector2d uv = cam.Project<double>(fx.T_eval * Eigen::Vector3d(geo.X.row(i).transpose())) -
+                                   Eigen::Vector2d(0.5, 0.5);
+        if ((uv - uv.array().round().matrix()).cwiseAbs().minCoeff() < 0.02)
+          state.sqrt_weight[static_cast<std::size_t>(i)] = 0.0;
+        kept += state.sqrt_weight[static_cast<std::size_t>(i)] > 0;
+      }
+      CHECK(kept > 50);
+      VertexScoreCost<Param> cost(&state);
+      CHECK(cost.num_residuals() == static_cast<int>(geo.size()));
+      std::string log;
+      const bool ok = Check<Param>(cost, blocks, 1e-5, &log);
+      INFO("level " << l << ": " << log);
+      CHECK(ok);
+      // ½|r|² = ½Σ w (K − g)² with g from the naive per-vertex sampler.
+      std::vector<double> r(geo.size());
+      REQUIRE(cost.Evaluate(blocks, r.data(), nullptr));
+      double ref = 0;
+      const Eigen::Matrix3d R = fx.T_eval.RotationMatrix();
+      for (Eigen::Index i = 0; i < geo.size(); ++i) {
+        const double sw = state.sqrt_weight[static_cast<std::size_t>(i)];
+        if (sw == 0) continue;
+        const Eigen::Vector2d uv = cam.Project<double>(R * geo.X.row(i).transpose() + fx.T_eval.translation());
+        const double g = SampleGain(*state.level, fx.nm.vertex_features.row(i).data(), uv.x(), uv.y(), nullptr, nullptr);
+        ref += sw * sw * (state.offset - g) * (state.offset - g);
+      }
+      CHECK(Eigen::Map<Eigen::VectorXd>(r.data(), static_cast<Eigen::Index>(r.size())).squaredNorm() ==
+            Approx(ref).epsilon(1e-9));
+    }
+  }
+}
+
 TEST_CASE("Options::Check rejects bad options", "[ceres][estimator]") {
   PoseEstimator<>::Options o;
   o.num_refine = 0;
@@ -229,4 +289,50 @@ TEST_CASE("PoseEstimator: vertex cost, SE(3), autodiff, robust loss and Adam agr
     CHECK(sorted.front() < 10.0);
     CHECK(sorted.back() < 40.0);  // no front/back flip
   }
+}
+
+namespace {
+// Rotation errors (degrees) on scenes of the simulated benchmark (synth/feature_dataset.hpp:
+// noise σ = 0.5, clutter, distractors, shape variation; DINeMo likelihood).
+std::vector<double> RunSynth(const PoseEstimator<>::Options& o, synth::OcclusionLevel level, int n, bool with_mask) {
+  synth::SynthFeatureOptions so;
+  so.seed = 11;
+  const synth::SynthFeatureGenerator gen(so);
+  PoseEstimator<> est(o);
+  std::vector<double> errors;
+  for (int i = 0; i < n; ++i) {
+    const auto s = gen.Generate(i, level);
+    const PoseEstimate e = est.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), with_mask ? &s.mask : nullptr);
+    errors.push_back(GeodesicError(ViewpointRotation(s.record.viewpoint), ViewpointRotation(e.viewpoint)) / kDeg);
+  }
+  return errors;
+}
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+double FractionBelow(const std::vector<double>& v, double deg) {
+  return static_cast<double>(std::count_if(v.begin(), v.end(), [&](double e) { return e < deg; })) /
+         static_cast<double>(v.size());
+}
+}  // namespace
+
+TEST_CASE("PoseEstimator on the simulated benchmark: L0 within a few degrees, L2 mostly within 30", "[ceres][estimator]") {
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  const auto l0 = RunSynth(o, synth::OcclusionLevel::kL0, 12, true);
+  INFO("L0 errors " << Catch::Detail::stringify(l0));
+  CHECK(Median(l0) < 3.5);
+  CHECK(FractionBelow(l0, 10.0) >= 11.0 / 12.0);
+  const auto l2 = RunSynth(o, synth::OcclusionLevel::kL2, 8, true);
+  INFO("L2 errors " << Catch::Detail::stringify(l2));
+  CHECK(FractionBelow(l2, 30.0) >= 6.0 / 8.0);
+  // The previous pipeline (dense grid scoring and dense refinement) stays near the grid's spacing.
+  PoseEstimator<>::Options dense = o;
+  dense.cost = RefinementCost::kDense;
+  dense.init_scoring = InitScoring::kDense;
+  dense.num_refine = 1;
+  const auto d0 = RunSynth(dense, synth::OcclusionLevel::kL0, 6, true);
+  INFO("dense L0 errors " << Catch::Detail::stringify(d0));
+  CHECK(Median(d0) > Median(l0));
 }

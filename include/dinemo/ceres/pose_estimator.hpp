@@ -94,7 +94,7 @@ class PoseEstimator {
   struct Options {
     LikelihoodOptions likelihood;
     ViewpointGridOptions grid;
-    int num_refine = 3;  ///< best hypotheses refined (the lowest final dense loss wins)
+    int num_refine = 1;  ///< best hypotheses refined (the best is kept; 3 buys little on L0 at 2× the time)
     Optimizer optimizer = Optimizer::kCeres;
     RefinementCost cost = RefinementCost::kVertexScore;
     InitScoring init_scoring = InitScoring::kVertexScore;
@@ -175,7 +175,7 @@ class PoseEstimator {
     if (options_.init_scoring == InitScoring::kVertexScore) {
       const int top = pyramid_.NumLevels() - 1;
       const int l = options_.init_level < 0 ? top : std::min(options_.init_level, top);
-      ScoreViewpointsByVertices<Dim>(pyramid_.level(l), geometry_, nmesh.vertex_features, grid_, k, gains_, best_);
+      ScoreViewpointsByVertices<Dim>(pyramid_.level(l), geometry_, nmesh.vertex_features, grid_, k, grid_ws_, best_);
     } else {
       ScoreViewpoints<Dim>(image_, nmesh, grid_, k,
                            [&](const Rigid3d& T, RasterBuffers& out) { Rasterize(T, out); }, raster_, best_);
@@ -185,8 +185,11 @@ class PoseEstimator {
     for (const auto& hypothesis : best_) {
       PoseEstimate e;
       const Rigid3d T0 = ViewpointToPose(hypothesis.viewpoint);
-      // The dense loss of the hypothesis (the vertex-score ranking carries −S instead).
-      const double loss0 = options_.init_scoring == InitScoring::kDense ? hypothesis.loss : Loss(T0);
+      // What refined poses are compared by: the dense loss, or on the vertex-score path −S on
+      // level 0 (cheap; the winner's dense loss is computed once at the end).
+      const double loss0 = vertex_score ? -VertexScore<Dim>(pyramid_.level(0), geometry_, nmesh.vertex_features, T0)
+                           : options_.init_scoring == InitScoring::kDense ? hypothesis.loss
+                                                                           : Loss(T0);
       if (options_.optimizer == Optimizer::kAdam) {
         e = RefineAdam(T0);
       } else if (vertex_score) {
@@ -205,6 +208,7 @@ class PoseEstimator {
       }
       if (e.loss < result.loss) result = e;
     }
+    if (vertex_score) result.loss = Loss(result.T_cam_obj);
     if (options_.compute_covariance)
       result.covariance = vertex_score ? VertexScoreCovariance(result.T_cam_obj) : Covariance(result.T_cam_obj);
     result.viewpoint = PoseToViewpoint(result.T_cam_obj);
@@ -374,7 +378,7 @@ class PoseEstimator {
     }
     PoseEstimate e;
     e.T_cam_obj = ceres_pose::ToPose<Param>(blocks);
-    e.loss = Loss(e.T_cam_obj);
+    e.loss = -VertexScore<Dim>(pyramid_.level(0), geometry_, nmesh_->vertex_features, e.T_cam_obj);
     e.iterations = iterations;
     return e;
   }
@@ -514,7 +518,7 @@ class PoseEstimator {
   };
   VertexGeometry geometry_;
   VertexGainPyramid pyramid_;
-  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> gains_;
+  GridScoreWorkspace grid_ws_;
   std::unique_ptr<VertexScoreWorkspace> vs_ = std::make_unique<VertexScoreWorkspace>();
 };
 

@@ -228,12 +228,19 @@ template <int Dim>
 }
 
 /// Scores every hypothesis of `grid` by S on `level` and keeps the `k` best (highest S), best
-/// first, with loss = −S. One GEMM G = C·Mᵀ − 1 bᵀ (N × H_l·W_l) up front, then four gathers per
-/// front-facing vertex and hypothesis. `G` is a reused workspace.
+/// first, with loss = −S. One GEMM G = C·Mᵀ − 1 bᵀ (N × pixels) up front over the pixels whose
+/// gain is not identically 0 (with a mask: the mask's support), then four gathers per front-facing
+/// vertex and hypothesis. The members are reused workspaces.
+struct GridScoreWorkspace {
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> G;       ///< N × P_nz
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> M_nz;    ///< P_nz × D
+  std::vector<std::int32_t> column;  ///< H_l·W_l: column of G, −1 where the gain is 0
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P, Rn;                ///< N×3
+};
+
 template <int Dim>
 void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo, const FeatureMatrix<float, Dim>& C,
-                               const std::vector<Pascal3DViewpointd>& grid, std::size_t k,
-                               Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>& G,
+                               const std::vector<Pascal3DViewpointd>& grid, std::size_t k, GridScoreWorkspace& ws,
                                std::vector<ScoredViewpoint>& best) {
   DINEMO_CHECK(k > 0, "ScoreViewpointsByVertices: k must be > 0");
   DINEMO_CHECK(C.rows() == geo.size() && C.cols() == level.M.dim(), "ScoreViewpointsByVertices: C is ",
@@ -241,25 +248,46 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
                level.M.dim());
   const int W = level.M.width(), H = level.M.height();
   const auto npix = static_cast<Eigen::Index>(W) * H;
-  G.resize(C.rows(), npix);
-  G.noalias() = C * level.M.Matrix().transpose();
-  G.rowwise() -= Eigen::Map<const Eigen::RowVectorXf>(level.b.data(), npix);
+  const auto Mall = level.M.Matrix();
+  ws.column.assign(static_cast<std::size_t>(npix), -1);
+  Eigen::Index nz = 0;
+  for (Eigen::Index p = 0; p < npix; ++p)
+    if (level.b[static_cast<std::size_t>(p)] != 0.0f || !Mall.row(p).isZero(0.0f)) ws.column[static_cast<std::size_t>(p)] = static_cast<std::int32_t>(nz++);
+  ws.M_nz.resize(nz, C.cols());
+  Eigen::RowVectorXf b_nz(nz);
+  for (Eigen::Index p = 0; p < npix; ++p)
+    if (const std::int32_t j = ws.column[static_cast<std::size_t>(p)]; j >= 0) {
+      ws.M_nz.row(j) = Mall.row(p);
+      b_nz(j) = level.b[static_cast<std::size_t>(p)];
+    }
+  ws.G.resize(C.rows(), nz);
+  ws.G.noalias() = C * ws.M_nz.transpose();
+  ws.G.rowwise() -= b_nz;
   const auto& cam = level.camera;
+  const std::int32_t* column = ws.column.data();
   best.clear();
   best.reserve(k + 1);
   for (const auto& vp : grid) {
     const Rigid3d T = ViewpointToPose(vp);
     const Eigen::Matrix3d R = T.RotationMatrix();
     const Eigen::Vector3d t = T.translation();
+    // All vertices at once (vectorised), then the per-vertex weights and gathers.
+    ws.P.noalias() = geo.X * R.transpose();
+    ws.P.rowwise() += t.transpose();
+    ws.Rn.noalias() = geo.n * R.transpose();
     double S = 0.0;
     for (Eigen::Index i = 0; i < geo.size(); ++i) {
-      const Eigen::Vector3d P = R * geo.X.row(i).transpose() + t;
-      const double w = VertexWeight(geo.area(i), P, R * geo.n.row(i).transpose(), cam);
+      const Eigen::Vector3d P = ws.P.row(i).transpose();
+      if (ws.Rn.row(i).dot(P.transpose()) >= 0.0) continue;  // back-facing (VertexWeight would give 0)
+      const double w = VertexWeight(geo.area(i), P, ws.Rn.row(i).transpose(), cam);
       if (w == 0.0) continue;
       const double u = cam.fx * P.x() / P.z() + cam.cx, v = cam.fy * P.y() / P.z() + cam.cy;
       const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W), y = detail::MakeGainAxis(v - 0.5, H);
-      const float* g = G.row(i).data();
-      const auto at = [&](int r, int c) { return static_cast<double>(g[static_cast<std::size_t>(r) * W + c]); };
+      const float* g = ws.G.row(i).data();
+      const auto at = [&](int r, int c) {
+        const std::int32_t j = column[static_cast<std::size_t>(r) * W + c];
+        return j < 0 ? 0.0 : static_cast<double>(g[j]);
+      };
       S += w * detail::Bilerp(x, y, at(y.i0, x.i0), at(y.i0, x.i1), at(y.i1, x.i0), at(y.i1, x.i1), nullptr,
                               nullptr);
     }

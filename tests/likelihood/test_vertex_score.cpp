@@ -1,0 +1,164 @@
+// Vertex-projection score: the gain pyramid against block averages computed pixel by pixel, the
+// four-dot sampler against BilinearSampler + dot product and central differences, the GEMM grid
+// ranking against the per-vertex score, and the projected-area weights against the naive
+// rasteriser's pixel count.
+#include <catch2/catch.hpp>
+
+#include <numbers>
+#include <random>
+
+#include "dinemo/likelihood/vertex_score.hpp"
+#include "synthetic_scene.hpp"
+
+using namespace dinemo;
+
+namespace {
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+struct Scene {
+  NeuralMesh<float> nm = test::RandomNeuralMesh(16, 6, 5);
+  PinholeCamerad cam = test::CarFeatureCamera();
+  Pascal3DViewpointd truth{0.7, 0.35, 0.05, 5.0};
+  test::SyntheticImage img = test::RenderSyntheticImage(nm, ViewpointToPose(truth), cam, 0.2, 6);
+};
+
+LikelihoodImage Prepare(const Scene& s, LikelihoodVariant variant, bool mask) {
+  LikelihoodImage image;
+  image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, 1.0},
+                                mask ? &s.img.mask : nullptr);
+  return image;
+}
+}  // namespace
+
+TEST_CASE("gain pyramid levels are block averages of m·F and b", "[likelihood][vertex_score]") {
+  const Scene s;
+  for (const auto& [variant, mask] : {std::pair{LikelihoodVariant::kDinemo, true},
+                                      std::pair{LikelihoodVariant::kDinemo, false},
+                                      std::pair{LikelihoodVariant::kNemo, false}}) {
+    const LikelihoodImage image = Prepare(s, variant, mask);
+    VertexGainPyramid pyr;
+    pyr.Build(image, s.cam, 4);
+    REQUIRE(pyr.NumLevels() == 4);  // 32×84 → 16×42 → 8×21 → 4×10
+    const auto& F = s.img.features;
+    const int D = F.dim();
+    for (int l = 0; l < pyr.NumLevels(); ++l) {
+      const GainLevel& L = pyr.level(l);
+      const int s2 = 1 << l;
+      CHECK(L.M.height() == F.height() / s2);
+      CHECK(L.M.width() == F.width() / s2);
+      CHECK(L.camera.fx == Approx(s.cam.fx / s2));
+      CHECK(L.camera.cx == Approx(s.cam.cx / s2));
+      double max_err = 0;
+      for (int r = 0; r < L.M.height(); ++r)
+        for (int c = 0; c < L.M.width(); ++c) {
+          double b = 0;
+          std::vector<double> m(static_cast<std::size_t>(D), 0.0);
+          for (int i = 0; i < s2; ++i)
+            for (int j = 0; j < s2; ++j) {
+              const int rr = r * s2 + i, cc = c * s2 + j;
+              const std::size_t p = static_cast<std::size_t>(rr) * F.width() + cc;
+              const double w = mask ? (s.img.mask[p] ? 1.0 : 0.0) : 1.0;
+              for (int k = 0; k < D; ++k) m[static_cast<std::size_t>(k)] += w * F.At(rr, cc)[k];
+              b += mask ? 0.0 : image.clutter[p];
+            }
+          const double inv = 1.0 / (s2 * s2);
+          for (int k = 0; k < D; ++k)
+            max_err = std::max(max_err, std::abs(m[static_cast<std::size_t>(k)] * inv - L.M.At(r, c)[k]));
+          max_err = std::max(max_err, std::abs(b * inv - L.b[static_cast<std::size_t>(r) * L.M.width() + c]));
+        }
+      CHECK(max_err < 1e-5);
+    }
+  }
+  VertexGainPyramid pyr;
+  CHECK_THROWS_AS(pyr.Build(Prepare(s, LikelihoodVariant::kDinemo, true), s.cam, 0), Error);
+  CHECK_THROWS_AS(pyr.Build(Prepare(s, LikelihoodVariant::kDinemo, true), s.cam.Scaled(0.5), 2), Error);
+}
+
+TEST_CASE("SampleGain equals BilinearSampler then the dot product; derivatives match differences",
+          "[likelihood][vertex_score]") {
+  const Scene s;
+  const LikelihoodImage image = Prepare(s, LikelihoodVariant::kNemo, false);
+  VertexGainPyramid pyr;
+  pyr.Build(image, s.cam, 2);
+  const GainLevel& L = pyr.level(1);
+  const BilinearSampler<float> sampler(L.M);
+  FeatureMap<float> bmap(L.M.height(), L.M.width(), 1, L.b);
+  const BilinearSampler<float> bsampler(bmap);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> U(-2.0, L.M.width() + 2.0), V(-2.0, L.M.height() + 2.0);
+  std::vector<double> f(static_cast<std::size_t>(L.M.dim()));
+  for (int trial = 0; trial < 200; ++trial) {
+    const double u = U(rng), v = V(rng);
+    const int i = trial * 5 % static_cast<int>(s.nm.NumVertices());
+    const float* C = s.nm.vertex_features.row(i).data();
+    double du = 0, dv = 0;
+    const double g = SampleGain(L, C, u, v, &du, &dv);
+    sampler.Evaluate(u, v, f.data());
+    double ref = 0, bb = 0;
+    for (int k = 0; k < L.M.dim(); ++k) ref += f[static_cast<std::size_t>(k)] * C[k];
+    bsampler.Evaluate(u, v, &bb);
+    CHECK(g == Approx(ref - bb).margin(1e-6));
+    // Central differences away from the kinks (grid lines through pixel centres, the border).
+    const double h = 1e-4;
+    const double fu = u - 0.5 - std::floor(u - 0.5), fv = v - 0.5 - std::floor(v - 0.5);
+    if (fu < 0.01 || fu > 0.99 || fv < 0.01 || fv > 0.99) continue;
+    const double gu = (SampleGain(L, C, u + h, v, nullptr, nullptr) - SampleGain(L, C, u - h, v, nullptr, nullptr)) / (2 * h);
+    const double gv = (SampleGain(L, C, u, v + h, nullptr, nullptr) - SampleGain(L, C, u, v - h, nullptr, nullptr)) / (2 * h);
+    CHECK(du == Approx(gu).margin(1e-5));
+    CHECK(dv == Approx(gv).margin(1e-5));
+  }
+}
+
+TEST_CASE("grid ranking by GEMM + gathers equals the per-vertex score", "[likelihood][vertex_score]") {
+  const Scene s;
+  for (const bool mask : {true, false}) {
+  const LikelihoodImage image = Prepare(s, mask ? LikelihoodVariant::kDinemo : LikelihoodVariant::kNemo, mask);
+  VertexGainPyramid pyr;
+  pyr.Build(image, s.cam, 3);
+  VertexGeometry geo;
+  geo.Compute(s.nm.mesh);
+  const auto grid = ViewpointGrid({});
+  std::vector<ScoredViewpoint> best;
+  GridScoreWorkspace G;
+  for (int l = 0; l < pyr.NumLevels(); ++l) {
+    ScoreViewpointsByVertices<Eigen::Dynamic>(pyr.level(l), geo, s.nm.vertex_features, grid, 5, G, best);
+    REQUIRE(best.size() == 5);
+    // The naive ranking.
+    std::vector<std::pair<double, std::size_t>> ref;
+    for (std::size_t h = 0; h < grid.size(); ++h)
+      ref.push_back({-VertexScore<Eigen::Dynamic>(pyr.level(l), geo, s.nm.vertex_features, ViewpointToPose(grid[h])), h});
+    std::stable_sort(ref.begin(), ref.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (std::size_t j = 0; j < best.size(); ++j) {
+      CHECK(best[j].loss == Approx(ref[j].first).epsilon(1e-4));
+      CHECK(best[j].viewpoint.azimuth == grid[ref[j].second].azimuth);
+    }
+    // The truth's neighbourhood wins: the best hypothesis is within one grid step of the truth.
+    CHECK(std::abs(std::remainder(best[0].viewpoint.azimuth - s.truth.azimuth, 2 * std::numbers::pi)) < 31 * kDeg);
+  }
+  }
+}
+
+TEST_CASE("projected-area weights count the rendered pixels", "[likelihood][vertex_score]") {
+  const Scene s;
+  // A canvas large enough that the object is never cut by the border.
+  const PinholeCamerad cam{375.0, 375.0, 100.0, 60.0, 200, 120};
+  VertexGeometry geo;
+  geo.Compute(s.nm.mesh);
+  CHECK(geo.area.sum() == Approx(s.nm.mesh.FaceAreas().template cast<double>().sum()).epsilon(1e-9));
+  for (const Pascal3DViewpointd vp : {Pascal3DViewpointd{0.3, 0.2, 0.0, 5.0}, Pascal3DViewpointd{2.0, 0.5, 0.2, 4.5},
+                                      Pascal3DViewpointd{4.0, -0.1, -0.1, 5.5}}) {
+    const Rigid3d T = ViewpointToPose(vp);
+    test::NaiveRaster raster;
+    test::NaiveRasterize(s.nm.mesh, T, cam, raster);
+    const auto covered = static_cast<double>(std::count_if(raster.face_id.begin(), raster.face_id.end(),
+                                                           [](std::int32_t f) { return f >= 0; }));
+    double sum_w = 0;
+    const Eigen::Matrix3d R = T.RotationMatrix();
+    for (Eigen::Index i = 0; i < geo.size(); ++i) {
+      const Eigen::Vector3d P = R * geo.X.row(i).transpose() + T.translation();
+      sum_w += VertexWeight(geo.area(i), P, R * geo.n.row(i).transpose(), cam);
+    }
+    INFO("covered " << covered << " Σw " << sum_w);
+    CHECK(sum_w == Approx(covered).epsilon(0.03));
+  }
+}
