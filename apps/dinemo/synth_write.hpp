@@ -108,8 +108,9 @@ inline void WriteReferenceCar(const std::filesystem::path& folder, const synth::
   io::WriteNpy<double>(folder / "reference_car_keypoints.npy", kp, {12, 3});
 }
 
-/// Writes `count` scenes × `levels` SynthCars records, the reference car and `num_pairs` pair
-/// files pairs/NNNN.json (listed in pairs.txt). Returns the records.
+/// Writes `count` scenes × `levels` SynthCars records, the reference car and up to `num_pairs`
+/// pair files pairs/NNNN.json (listed in pairs.txt) among the records of the first level, each
+/// with at least one keypoint visible in both images. Returns the records.
 inline std::vector<DatasetRecord> WriteSynthCarDataset(const std::filesystem::path& folder,
                                                        const synth::SynthCarOptions& options, int count,
                                                        const std::vector<synth::OcclusionLevel>& levels,
@@ -133,7 +134,12 @@ inline std::vector<DatasetRecord> WriteSynthCarDataset(const std::filesystem::pa
   }
   io::WriteDatasetAnnotations(folder / "annotations.jsonl", records);
   synth::Rng rng(options.seed, 1);  // stream 1: pairs (scene streams start at 16)
-  const auto pairs = synth::MakeKeypointPairs(records, num_pairs, rng);
+  // Pairs from the first level only (SPair has no synthetic occluders; with L0 listed first they
+  // are clean images).
+  std::vector<DatasetRecord> first_level;
+  for (const auto& r : records)
+    if (r.level == static_cast<int>(levels.front())) first_level.push_back(r);
+  const auto pairs = synth::MakeKeypointPairs(first_level, num_pairs, rng);
   std::string list;
   if (!pairs.empty()) std::filesystem::create_directories(folder / "pairs");
   for (std::size_t i = 0; i < pairs.size(); ++i) {

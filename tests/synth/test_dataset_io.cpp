@@ -198,6 +198,7 @@ TEST_CASE("synth-cars dataset: reproducible, pairs list visible keypoints of bot
     CHECK(p.trg_image == t.image);
     CHECK(p.src_bndbox == *s.bbox);
     REQUIRE(p.src_kps.size() == p.kps_ids.size());
+    CHECK(!p.kps_ids.empty());
     for (std::size_t k = 0; k < p.kps_ids.size(); ++k) {
       const auto id = static_cast<std::size_t>(p.kps_ids[k]);
       CHECK(s.keypoints[id].visible);

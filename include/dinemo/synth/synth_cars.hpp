@@ -236,10 +236,11 @@ class SynthCarGenerator {
   SynthCarOptions o_;
 };
 
-/// SPair-style pairs among `records` (records with keypoints): `count` random ordered pairs of
-/// different scenes, each listing the keypoints visible in both images. Deterministic in `rng`.
+/// SPair-style pairs among `records` (records with keypoints): up to `count` random ordered pairs
+/// of different scenes sharing at least `min_common` keypoints visible in both images, each
+/// listing those keypoints. Deterministic in `rng`.
 [[nodiscard]] inline std::vector<KeypointPair> MakeKeypointPairs(const std::vector<DatasetRecord>& records,
-                                                                 int count, Rng& rng) {
+                                                                 int count, Rng& rng, int min_common = 1) {
   DINEMO_CHECK(count >= 0, "MakeKeypointPairs: count must be >= 0");
   std::vector<KeypointPair> pairs;
   if (records.size() < 2 || count == 0) return pairs;
@@ -262,6 +263,7 @@ class SynthCarGenerator {
       p.src_kps.push_back({s.keypoints[k].x, s.keypoints[k].y});
       p.trg_kps.push_back({t.keypoints[k].x, t.keypoints[k].y});
     }
+    if (static_cast<int>(p.kps_ids.size()) < min_common) continue;
     if (s.bbox) p.src_bndbox = *s.bbox;
     if (t.bbox) p.trg_bndbox = *t.bbox;
     p.azimuth_difference = AzimuthDifference(s.viewpoint.azimuth, t.viewpoint.azimuth);
