@@ -6,7 +6,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -44,11 +43,12 @@ NpyArray<T> ReadNpy(const std::filesystem::path& path) {
                header);
   DINEMO_CHECK(header.find("'fortran_order': False") != std::string::npos, path.string(),
                ": Fortran order");
-  std::smatch m;
-  DINEMO_CHECK(std::regex_search(header, m, std::regex("'shape': \\(([^)]*)\\)")), path.string(),
-               ": no shape");
+  // No std::regex: GCC 12 warns inside <regex> (-Wmaybe-uninitialized) under the sanitizer build.
+  const auto open = header.find("'shape': (");
+  const auto close = open == std::string::npos ? open : header.find(')', open);
+  DINEMO_CHECK(close != std::string::npos, path.string(), ": no shape in ", header);
   NpyArray<T> a;
-  std::stringstream ss(m[1].str());
+  std::stringstream ss(header.substr(open + 10, close - open - 10));
   std::string tok;
   std::size_t n = 1;
   while (std::getline(ss, tok, ','))
