@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/train.hpp"
 #include "test_support.hpp"
 
@@ -333,4 +334,21 @@ TEST_CASE("part-contrastive loss: bad input throws dinemo::Error", "[train][erro
   a.beta1 = 1.0;
   CHECK_THROWS_AS(AdamOptimizer<double>(a), dinemo::Error);
   CHECK_THROWS_AS(MomentumBankUpdate<double>(MomentumOptions{1.0}), dinemo::Error);
+}
+
+TEST_CASE("banks go to and from a neural mesh as unit rows", "[train][mesh]") {
+  dinemo::NeuralMesh<float> mesh;
+  mesh.mesh = dinemo::BuildCuboidTemplate<float>(dinemo::CarBox(), 100);
+  const auto n = mesh.NumVertices();
+  auto p = ContrastiveParameters<float>::Random(n, 6, 16, 0, 4);
+  p.vertex_bank *= 3.0f;  // raw rows are not unit
+  WriteBanksToNeuralMesh(p, mesh);
+  CHECK_NOTHROW(mesh.Check());
+  CHECK((mesh.vertex_features.row(5) - p.vertex_bank.row(5) / p.vertex_bank.row(5).norm()).norm() < 1e-6f);
+  const auto q = ParametersFromNeuralMesh(mesh);
+  CHECK(q.NumVertices() == n);
+  CHECK(q.NumBackground() == 6);
+  CHECK_FALSE(q.HasHead());
+  auto wrong = ContrastiveParameters<float>::Random(n + 1, 6, 16);
+  CHECK_THROWS_AS(WriteBanksToNeuralMesh(wrong, mesh), dinemo::Error);
 }

@@ -10,6 +10,7 @@
 #include <string_view>
 
 #include "dinemo/core/error.hpp"
+#include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/scalar.hpp"
 #include "dinemo/likelihood/feature_map.hpp"
 
@@ -118,7 +119,7 @@ struct ContrastiveSample {
   /// 2N values, (x, y) of vertex j at [2j, 2j+1], in image pixels (dinemo convention: pixel
   /// (r, c) covers [c, c+1) × [r, r+1)). Vertex j samples feature pixel (⌊y/s⌋, ⌊x/s⌋).
   /// Non-finite positions are allowed for non-visible vertices; they exclude nothing.
-  std::span<const float> vertex_xy;
+  std::span<const float> positions;
   /// N flags: 1 = vertex j is a positive in this image (cross-entropy term). A visible vertex
   /// whose feature pixel falls outside the map is dropped and counted in LossTerms.
   std::span<const std::uint8_t> visible;
@@ -132,12 +133,12 @@ struct ContrastiveSample {
     DINEMO_CHECK(features.dim == d_in, source, ": features have D = ", features.dim,
                  ", the parameters expect ", d_in);
     DINEMO_CHECK(stride > 0, source, ": stride must be positive, got ", stride);
-    DINEMO_CHECK(vertex_xy.size() == static_cast<std::size_t>(2 * num_vertices), source,
-                 ": vertex_xy has ", vertex_xy.size(), " values, expected 2N = ", 2 * num_vertices);
+    DINEMO_CHECK(positions.size() == static_cast<std::size_t>(2 * num_vertices), source,
+                 ": positions has ", positions.size(), " values, expected 2N = ", 2 * num_vertices);
     DINEMO_CHECK(visible.size() == static_cast<std::size_t>(num_vertices), source, ": visible has ",
                  visible.size(), " flags, expected N = ", num_vertices);
     for (std::size_t j = 0; j < visible.size(); ++j) {
-      DINEMO_CHECK(!visible[j] || (std::isfinite(vertex_xy[2 * j]) && std::isfinite(vertex_xy[2 * j + 1])),
+      DINEMO_CHECK(!visible[j] || (std::isfinite(positions[2 * j]) && std::isfinite(positions[2 * j + 1])),
                    source, ": visible vertex ", j, " has a non-finite position");
     }
     const auto np = static_cast<std::int64_t>(features.height) * features.width;
@@ -149,7 +150,7 @@ struct ContrastiveSample {
 
   /// Feature-pixel index of vertex j, or −1 when its position lies outside the map.
   [[nodiscard]] std::int64_t PixelOf(std::size_t j) const {
-    const double x = vertex_xy[2 * j], y = vertex_xy[2 * j + 1];
+    const double x = positions[2 * j], y = positions[2 * j + 1];
     if (!std::isfinite(x) || !std::isfinite(y)) return -1;
     const double c = std::floor(x / stride), r = std::floor(y / stride);
     if (c < 0 || r < 0 || c >= features.width || r >= features.height) return -1;
@@ -166,5 +167,32 @@ struct LossTerms {
   std::int64_t num_dropped = 0;     ///< visible vertices outside their maps
   std::int64_t num_background = 0;  ///< background samples
 };
+
+/// Parameters initialised from a neural mesh's vertex and background features (no head).
+template <typename Scalar, int Dim>
+[[nodiscard]] ContrastiveParameters<Scalar> ParametersFromNeuralMesh(const NeuralMesh<Scalar, Dim>& mesh) {
+  DINEMO_CHECK(mesh.vertex_features.rows() == mesh.NumVertices() && mesh.FeatureDim() > 0,
+               "ParametersFromNeuralMesh: the mesh has ", mesh.vertex_features.rows(),
+               " vertex features for ", mesh.NumVertices(), " vertices");
+  ContrastiveParameters<Scalar> p;
+  p.vertex_bank = mesh.vertex_features;
+  p.background_bank = mesh.background_features;
+  if (p.background_bank.rows() == 0) p.background_bank.resize(0, p.vertex_bank.cols());
+  return p;
+}
+
+/// Writes the trained banks into `mesh` as unit rows (the form NeuralMesh::Check expects).
+/// The head, if any, is not part of the mesh: it belongs to the extractor side.
+template <typename Scalar, int Dim>
+void WriteBanksToNeuralMesh(const ContrastiveParameters<Scalar>& p, NeuralMesh<Scalar, Dim>& mesh) {
+  p.Check("WriteBanksToNeuralMesh");
+  DINEMO_CHECK(p.NumVertices() == mesh.NumVertices(), "WriteBanksToNeuralMesh: vertex bank has ",
+               p.NumVertices(), " rows, the mesh has ", mesh.NumVertices(), " vertices");
+  DINEMO_CHECK(Dim == Eigen::Dynamic || Dim == p.FeatureDim(), "WriteBanksToNeuralMesh: bank D = ",
+               p.FeatureDim(), " but the mesh type has D = ", Dim);
+  mesh.vertex_features = p.vertex_bank;
+  mesh.background_features = p.background_bank;
+  mesh.Normalize();
+}
 
 }  // namespace dinemo::train

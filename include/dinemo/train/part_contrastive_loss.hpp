@@ -282,11 +282,11 @@ class PartContrastiveLoss {
       const Scalar neg_inf = -std::numeric_limits<Scalar>::infinity();
       for (Eigen::Index i = 0; i < p; ++i) {
         const auto j = static_cast<std::size_t>(w.vertex[static_cast<std::size_t>(i)]);
-        const double xj = s.vertex_xy[2 * j], yj = s.vertex_xy[2 * j + 1];
+        const double xj = s.positions[2 * j], yj = s.positions[2 * j + 1];
         Scalar* row = w.logits.row(i).data();
         w.excluded.clear();
         for (Eigen::Index v = 0; v < n; ++v) {
-          const double dx = s.vertex_xy[2 * v] - xj, dy = s.vertex_xy[2 * v + 1] - yj;
+          const double dx = s.positions[2 * v] - xj, dy = s.positions[2 * v + 1] - yj;
           if (dx * dx + dy * dy <= r2 && static_cast<std::size_t>(v) != j) {
             row[v] = neg_inf;
             w.excluded.push_back(v);
@@ -408,8 +408,8 @@ LossTerms EvaluatePartContrastiveLossNaive(const PartContrastiveOptions& options
         if (static_cast<Eigen::Index>(i) >= n) {
           logit[i] += options.clutter_log_scale;
         } else if (i != j) {
-          const double dx = s.vertex_xy[2 * i] - s.vertex_xy[2 * j];
-          const double dy = s.vertex_xy[2 * i + 1] - s.vertex_xy[2 * j + 1];
+          const double dx = s.positions[2 * i] - s.positions[2 * j];
+          const double dy = s.positions[2 * i + 1] - s.positions[2 * j + 1];
           excluded[i] = dx * dx + dy * dy <= options.exclusion_radius_px * options.exclusion_radius_px;
         }
       }
