@@ -17,6 +17,30 @@ namespace fs = std::filesystem;
 namespace {
 constexpr long long kMaxPixels = 1LL << 28;
 
+// Debian's stb_image (2022) writes past its 257-entry Huffman size list when a JPEG DHT table
+// declares more than 256 codes (fixed upstream later); such tables are invalid JPEG. Every
+// FF C4 (DHT) marker in the file is checked the way stb reads it (tables until the segment
+// length is used up, reads past the end of the file giving 0), so no segment walk that stb might
+// do differently can reach a bad table. FF C4 never occurs inside entropy-coded data.
+bool JpegHuffmanTablesValid(const unsigned char* d, std::size_t n) {
+  if (n < 4 || d[0] != 0xFF || d[1] != 0xD8) return true;  // not a JPEG: nothing to check
+  auto get = [&](std::size_t i) -> unsigned { return i < n ? d[i] : 0u; };
+  for (std::size_t p = 2; p + 1 < n; ++p) {
+    if (d[p] != 0xFF || d[p + 1] != 0xC4) continue;
+    std::size_t q = p + 2;
+    long remaining = static_cast<long>((get(q) << 8) | get(q + 1)) - 2;
+    q += 2;
+    while (remaining > 0 && q < n + 17) {
+      long codes = 0;
+      for (std::size_t i = 1; i <= 16; ++i) codes += get(q + i);
+      if (codes > 256) return false;
+      q += 17 + static_cast<std::size_t>(codes);
+      remaining -= 17 + codes;
+    }
+  }
+  return true;
+}
+
 void AppendToString(void* context, void* data, int size) {
   static_cast<std::string*>(context)->append(static_cast<const char*>(data),
                                              static_cast<std::size_t>(size));
@@ -32,6 +56,8 @@ Image ReadImage(const fs::path& path, int desired_channels) {
                ": empty or oversized image file");
   const auto* data = reinterpret_cast<const stbi_uc*>(bytes.data());
   const int len = static_cast<int>(bytes.size());
+  DINEMO_CHECK(JpegHuffmanTablesValid(data, bytes.size()), source,
+               ": corrupt JPEG (a Huffman table declares more than 256 codes)");
   int w = 0, h = 0, c = 0;
   DINEMO_CHECK(stbi_info_from_memory(data, len, &w, &h, &c) == 1, source,
                ": not a decodable image (", stbi_failure_reason(), ")");
