@@ -116,7 +116,7 @@ TEST_CASE("dataset reader: errors name the file, the line and the field", "[synt
   CHECK_THROWS_AS(io::ReadDataset(dir / "missing"), Error);
 }
 
-TEST_CASE("synth-features dataset: same seed, same bytes; reads back what was written", "[synth][dataset]") {
+TEST_CASE("synth-features dataset: same seed gives the same bytes and reads back what was written", "[synth][dataset]") {
   synth::SynthFeatureOptions o;
   o.seed = 21;
   o.features.dim = 12;

@@ -49,21 +49,24 @@ inline void ShadeCar(const CarModel& car, const Rigid3d& T_cam_obj, const Pinhol
 }
 
 /// TemplateRenderer (train/pseudo_labels.hpp) of a car on a uniform background.
-struct CarTemplateRenderer {
-  const CarModel* car = nullptr;
-  double ambient = 0.35;
-  double background = 0.35;  ///< linear grey level
-  RasterBuffers raster;
-  std::vector<Eigen::Vector3d> image;
+class CarTemplateRenderer {
+ public:
+  explicit CarTemplateRenderer(const CarModel& car, double ambient = 0.35, double background = 0.35)
+      : car_(&car), ambient_(ambient), background_(background) {}
 
   void operator()(const Rigid3d& T_cam_obj, const PinholeCamerad& camera, std::vector<std::uint8_t>& rgb) {
-    DINEMO_CHECK(car != nullptr, "CarTemplateRenderer: no car");
-    image.assign(static_cast<std::size_t>(camera.width) * camera.height, Eigen::Vector3d::Constant(background));
-    ShadeCar(*car, T_cam_obj, camera, ambient, raster, image);
-    rgb.resize(3 * image.size());
-    for (std::size_t p = 0; p < image.size(); ++p)
-      for (int k = 0; k < 3; ++k) rgb[3 * p + static_cast<std::size_t>(k)] = EncodeGamma(image[p][k]);
+    image_.assign(static_cast<std::size_t>(camera.width) * camera.height, Eigen::Vector3d::Constant(background_));
+    ShadeCar(*car_, T_cam_obj, camera, ambient_, raster_, image_);
+    rgb.resize(3 * image_.size());
+    for (std::size_t p = 0; p < image_.size(); ++p)
+      for (int k = 0; k < 3; ++k) rgb[3 * p + static_cast<std::size_t>(k)] = EncodeGamma(image_[p][k]);
   }
+
+ private:
+  const CarModel* car_;
+  double ambient_, background_;  ///< background: linear grey level
+  RasterBuffers raster_;
+  std::vector<Eigen::Vector3d> image_;
 };
 
 }  // namespace dinemo::synth

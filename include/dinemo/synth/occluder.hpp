@@ -79,10 +79,17 @@ struct OccluderShape {
   double semi_u = 1, semi_v = 1;///< semi-axes before scaling, along the rotated axes
   double angle = 0;             ///< rotation, radians
   double scale = 1;             ///< common size factor (found by bisection)
+  double cos_angle = 1, sin_angle = 0;  ///< cos, sin of `angle` (SetAngle keeps them in step)
+
+  void SetAngle(double a) {
+    angle = a;
+    cos_angle = std::cos(a);
+    sin_angle = std::sin(a);
+  }
 
   /// Whether the pixel centre (u, v) is inside the scaled shape.
   [[nodiscard]] bool Contains(double u, double v) const {
-    const double c = std::cos(angle), s = std::sin(angle);
+    const double c = cos_angle, s = sin_angle;
     const double du = u - centre.x(), dv = v - centre.y();
     const double x = (c * du + s * dv) / (scale * semi_u);
     const double y = (-s * du + c * dv) / (scale * semi_v);
@@ -166,16 +173,25 @@ inline double CoveredFraction(const Occlusion& occ, const std::vector<std::uint8
       const bool swap = rng.Bernoulli(0.5);
       s.semi_u = std::max(0.5, swap ? minor : size);
       s.semi_v = std::max(0.5, swap ? size : minor);
-      s.angle = rng.Uniform(0.0, std::numbers::pi);
+      s.SetAngle(rng.Uniform(0.0, std::numbers::pi));
     }
-    // Bisection on the common scale: large enough covers the whole image.
+    // Bisection on the common scale (large enough covers the whole image). Only object pixels
+    // matter for the fraction, so the full label image is drawn once, at the end.
+    const auto covered_fraction = [&] {
+      std::size_t covered = 0;
+      for (std::size_t p : object_pixels) {
+        const double u = static_cast<double>(p % static_cast<std::size_t>(width)) + 0.5;
+        const double v = static_cast<double>(p / static_cast<std::size_t>(width)) + 0.5;
+        covered += std::any_of(occ.shapes.begin(), occ.shapes.end(), [&](const auto& s) { return s.Contains(u, v); });
+      }
+      return static_cast<double>(covered) / static_cast<double>(object_pixels.size());
+    };
     double s_lo = 0.0, s_hi = 4.0 * (width + height);
     double best_scale = -1, best_err = 1e9;
     for (int it = 0; it < 40; ++it) {
       const double mid = 0.5 * (s_lo + s_hi);
       for (auto& s : occ.shapes) s.scale = mid;
-      detail::RasterizeOccluders(occ);
-      const double f = detail::CoveredFraction(occ, object_mask);
+      const double f = covered_fraction();
       if (f >= lo && f <= hi && std::abs(f - target) < best_err) {
         best_err = std::abs(f - target);
         best_scale = mid;

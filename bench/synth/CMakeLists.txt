@@ -1,0 +1,1 @@
+dinemo_add_bench(bench_synth SOURCES bench_synth.cpp)
