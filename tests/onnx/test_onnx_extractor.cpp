@@ -116,7 +116,7 @@ TEST_CASE("OpenCV DNN agrees with onnxruntime, and the standard export is the sa
   }
 }
 
-TEST_CASE("layer fusion on and off give the same features for the rewrite", "[onnx]") {
+TEST_CASE("layer fusion on and off, default and named output, give the same features", "[onnx]") {
   const Case& c = kCases[1];
   if (!HaveModel(c.stem + ".onnx")) return;
   const auto image = ReadNpy<std::uint8_t>(ModelsDir() / (c.stem + "_image.npy"));
@@ -124,6 +124,7 @@ TEST_CASE("layer fusion on and off give the same features for the rewrite", "[on
   auto o = TinyOptions(c);
   OnnxExtractor fused(o);
   o.net.enable_fusion = false;
+  o.net.output_name = "features";  // selecting the graph output by name gives the same tensor
   OnnxExtractor plain(o);
   CHECK(MaxAbsDiff(Values(fused.Extract(view)), Values(plain.Extract(view))) <= 1e-5);
 }
