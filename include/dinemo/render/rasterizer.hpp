@@ -139,8 +139,9 @@ inline bool UseUnsnapped(const ScreenTriangle& t) {
   const double snapped = static_cast<double>((X1 - X0) * (Y2 - Y0) - (Y1 - Y0) * (X2 - X0)) /
                          static_cast<double>(kSubpixel * kSubpixel);
   const double exact = (t.u[1] - t.u[0]) * (t.v[2] - t.v[0]) - (t.v[1] - t.v[0]) * (t.u[2] - t.u[0]);
-  const double ratio = exact / snapped;
-  return ratio >= 0.5 && ratio <= 2.0;
+  // ratio = exact / snapped in [0.5, 2], without a division.
+  return exact * snapped > 0.0 && std::abs(exact) >= 0.5 * std::abs(snapped) &&
+         std::abs(exact) <= 2.0 * std::abs(snapped);
 }
 
 inline DepthPlane SetupDepthPlane(const ScreenTriangle& t) {
@@ -158,8 +159,9 @@ inline DepthPlane SetupDepthPlane(const ScreenTriangle& t) {
   const double w1 = t.inv_z[1] - t.inv_z[0], w2 = t.inv_z[2] - t.inv_z[0];
   const double det = u1 * v2 - v1 * u2;
   if (det != 0.0 && std::isfinite(det)) {
-    d.du = (w1 * v2 - w2 * v1) / det;
-    d.dv = (u1 * w2 - u2 * w1) / det;
+    const double inv_det = 1.0 / det;
+    d.du = (w1 * v2 - w2 * v1) * inv_det;
+    d.dv = (u1 * w2 - u2 * w1) * inv_det;
   } else {
     d.du = d.dv = 0.0;
     d.iz0 = std::max({t.inv_z[0], t.inv_z[1], t.inv_z[2]});
@@ -173,22 +175,46 @@ inline float SampleInvDepth(const DepthPlane& d, int r, int c) {
   return static_cast<float>(iz);
 }
 
-/// Perspective-correct barycentrics of pixel (r, c) w.r.t. the original face vertices, from the
-/// unsnapped triangle (the snapped edge functions when that one is degenerate).
-inline void SampleBarycentrics(const ScreenTriangle& t, const std::vector<ClipBary>& clip_bary,
-                               int r, int c, float* out) {
-  const double uc = c + 0.5, vc = r + 0.5;
-  double q[3], sum = 0;
-  const bool exact = UseUnsnapped(t);
-  if (exact) {
+/// Per-triangle form of the perspective-correct barycentrics: q_i(u, v) = (α_i u + β_i v + γ_i)·(1/z_i)
+/// from the unsnapped triangle, b = q / Σq; or, for a triangle degenerate to rounding, the snapped
+/// edge functions.
+struct BarySetup {
+  bool exact;
+  double alpha[3], beta[3], gamma[3];
+  EdgeSetup edges;
+};
+
+inline BarySetup SetupBarycentrics(const ScreenTriangle& t) {
+  BarySetup b;
+  b.exact = UseUnsnapped(t);
+  if (b.exact) {
     for (int i = 0; i < 3; ++i) {
       const int j = (i + 1) % 3, k = (i + 2) % 3;
-      q[i] = ((t.u[k] - t.u[j]) * (vc - t.v[j]) - (t.v[k] - t.v[j]) * (uc - t.u[j])) * t.inv_z[i];
+      // (u_k − u_j)(v − v_j) − (v_k − v_j)(u − u_j), times 1/z_i.
+      const double du = t.u[k] - t.u[j], dv = t.v[k] - t.v[j];
+      b.alpha[i] = -dv * t.inv_z[i];
+      b.beta[i] = du * t.inv_z[i];
+      b.gamma[i] = (dv * t.u[j] - du * t.v[j]) * t.inv_z[i];
+    }
+  } else {
+    b.edges = SetupEdges(t);
+  }
+  return b;
+}
+
+/// Perspective-correct barycentrics of pixel (r, c) w.r.t. the original face vertices.
+inline void SampleBarycentrics(const BarySetup& bs, const ScreenTriangle& t,
+                               const std::vector<ClipBary>& clip_bary, int r, int c, float* out) {
+  const double uc = c + 0.5, vc = r + 0.5;
+  double q[3], sum = 0;
+  if (bs.exact) {
+    for (int i = 0; i < 3; ++i) {
+      q[i] = bs.alpha[i] * uc + bs.beta[i] * vc + bs.gamma[i];
       sum += q[i];
     }
   }
-  if (!exact || !(std::abs(sum) > 0.0) || !std::isfinite(sum)) {
-    const EdgeSetup e = SetupEdges(t);
+  if (!bs.exact || !(std::abs(sum) > 0.0) || !std::isfinite(sum)) {
+    const EdgeSetup e = bs.exact ? SetupEdges(t) : bs.edges;
     const std::int64_t X = SampleCoord(c), Y = SampleCoord(r);
     sum = 0;
     for (int i = 0; i < 3; ++i) {
@@ -196,7 +222,8 @@ inline void SampleBarycentrics(const ScreenTriangle& t, const std::vector<ClipBa
       sum += q[i];
     }
   }
-  for (double& v : q) v /= sum;
+  const double inv_sum = 1.0 / sum;
+  for (double& v : q) v *= inv_sum;
   if (t.clip < 0) {
     for (int i = 0; i < 3; ++i) out[i] = static_cast<float>(q[i]);
     return;
@@ -438,6 +465,8 @@ inline RasterCamera PrepareRaster(const TriangleMesh<Scalar>& mesh,
 inline void ResolveRows(RasterBuffers& out, const std::vector<ScreenTriangle>& tris,
                         const std::vector<ClipBary>& clip_bary, int r0, int r1) {
   const int W = out.width;
+  std::int32_t last = -1;
+  BarySetup bs{};
   for (int r = r0; r < r1; ++r) {
     for (int c = 0; c < W; ++c) {
       const std::size_t p = static_cast<std::size_t>(r) * static_cast<std::size_t>(W) +
@@ -450,9 +479,13 @@ inline void ResolveRows(RasterBuffers& out, const std::vector<ScreenTriangle>& t
         continue;
       }
       const ScreenTriangle& t = tris[static_cast<std::size_t>(id)];
+      if (id != last) {  // runs of pixels share a triangle
+        last = id;
+        bs = SetupBarycentrics(t);
+      }
       out.face_id[p] = t.face;
       out.depth[p] = static_cast<float>(1.0 / static_cast<double>(out.depth[p]));
-      SampleBarycentrics(t, clip_bary, r, c, b);
+      SampleBarycentrics(bs, t, clip_bary, r, c, b);
     }
   }
 }
@@ -517,7 +550,14 @@ void Rasterize(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& T_cam_obj
       detail::TransformVertex(mesh, R, t, cam, options.near, i, s.vertices[static_cast<std::size_t>(i)]);
   });
 
-  // 2. Triangle setup and binning, per chunk of faces.
+  // 2. Triangle setup and binning, per chunk of faces. On one thread the triangle is sampled right
+  // after its setup, while it is still in cache (same face order, so the same result).
+  const int W = cam.width, H = cam.height;
+  const bool immediate = chunks == 1;
+  if (immediate) {
+    std::fill(out.face_id.begin(), out.face_id.end(), -1);
+    std::fill(out.depth.begin(), out.depth.end(), 0.0f);
+  }
   pool.Run(chunks, threads, [&](int chunk) {
     auto& ch = s.chunks[static_cast<std::size_t>(chunk)];
     ch.clipped.clear();
@@ -526,6 +566,13 @@ void Rasterize(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& T_cam_obj
     for (int b = 0; b < bands; ++b) ch.bins[static_cast<std::size_t>(b)].clear();
     const Eigen::Index f0 = nf * chunk / chunks, f1 = nf * (chunk + 1) / chunks;
     const auto bin = [&](const detail::ScreenTriangle& tri, std::uint32_t id) {
+      if (immediate) {
+        const std::uint32_t global =
+            (id & 0x80000000u) ? static_cast<std::uint32_t>(nf) + (id & 0x7fffffffu) : id;
+        detail::RasterTriangleRows(tri, static_cast<std::int32_t>(global), 0, H - 1, W,
+                                   out.face_id.data(), out.depth.data());
+        return;
+      }
       const int b0 = tri.r0 / options.tile_size, b1 = tri.r1 / options.tile_size;
       for (int b = b0; b <= b1; ++b) ch.bins[static_cast<std::size_t>(b)].push_back(id);
     };
@@ -585,7 +632,10 @@ void Rasterize(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& T_cam_obj
   }
 
   // 3. Sampling and resolve, per band.
-  const int W = cam.width, H = cam.height;
+  if (immediate) {
+    detail::ResolveRows(out, s.triangles, s.clip_bary, 0, H);
+    return;
+  }
   pool.Run(bands, threads, [&](int band) {
     const int r0 = band * options.tile_size, r1 = std::min(H, r0 + options.tile_size) - 1;
     std::int32_t* ids = out.face_id.data();

@@ -1,0 +1,152 @@
+// dinemo render: rasterise a mesh at a PASCAL3D+ viewpoint (from an annotation or given angles)
+// and write face ids, depth, barycentrics, mask, shading and vertex visibility.
+#include <filesystem>
+#include <iostream>
+#include <limits>
+#include <numbers>
+#include <span>
+#include <system_error>
+#include <unistd.h>
+
+#include "cli_util.hpp"
+#include "command.hpp"
+#include "dinemo/core/viewpoint.hpp"
+#include "dinemo/io/annotation_io.hpp"
+#include "dinemo/io/image_io.hpp"
+#include "dinemo/io/mesh_io.hpp"
+#include "dinemo/io/npy.hpp"
+#include "dinemo/render/rasterizer.hpp"
+#include "dinemo/render/shading.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct RenderArgs {
+  std::string mesh, annotation, camera, out, visibility = "faces";
+  double azimuth = std::numeric_limits<double>::quiet_NaN(), elevation = 0, theta = 0, distance = 5;
+  bool degrees = false, cull = false;
+  double near = 1e-3, rel_tol = 1e-2;
+  int threads = 0;
+};
+
+void Run(const RenderArgs& a) {
+  const bool have_angles = !std::isnan(a.azimuth);
+  DINEMO_CHECK(a.annotation.empty() != !have_angles,
+               "render: give either --annotation or --azimuth (with --elevation, --theta, --distance)");
+  const auto mesh = dinemo::io::ReadMesh(a.mesh);
+  DINEMO_CHECK(mesh.NumFaces() > 0, "render --mesh: ", a.mesh, " has no faces");
+  dinemo::Pascal3DViewpointd vp;
+  dinemo::PinholeCamerad cam;
+  bool have_camera = false;
+  if (!a.annotation.empty()) {
+    const std::string ext = fs::path(a.annotation).extension().string();
+    DINEMO_CHECK(ext == ".json" || ext == ".npz", "render --annotation: ", a.annotation,
+                 " is neither a NeMo .json nor a .npz annotation");
+    const auto obj = ext == ".npz" ? dinemo::io::ReadNemoAnnotationNpz(a.annotation)
+                                   : dinemo::io::ReadNemoAnnotationJson(a.annotation);
+    vp = obj.Viewpoint();
+    if (obj.width > 0 && obj.height > 0) {
+      cam = obj.Camera(obj.width, obj.height);
+      have_camera = true;
+    }
+  } else {
+    const double s = a.degrees ? std::numbers::pi / 180.0 : 1.0;
+    vp = {a.azimuth * s, a.elevation * s, a.theta * s, a.distance};
+    DINEMO_CHECK(std::isfinite(vp.azimuth) && std::isfinite(vp.elevation) && std::isfinite(vp.theta) &&
+                     std::isfinite(vp.distance) && vp.distance > 0,
+                 "render: viewpoint angles must be finite and --distance > 0");
+  }
+  if (!a.camera.empty()) {
+    const auto v = dinemo::cli::ParseDoubles(a.camera, 6, "render --camera fx,fy,cx,cy,W,H");
+    DINEMO_CHECK(v[4] == std::floor(v[4]) && v[5] == std::floor(v[5]),
+                 "render --camera: W and H must be integers");
+    cam = {v[0], v[1], v[2], v[3], static_cast<int>(v[4]), static_cast<int>(v[5])};
+    have_camera = true;
+  }
+  DINEMO_CHECK(have_camera, "render: no camera; pass --camera fx,fy,cx,cy,W,H (the annotation has no image size)");
+  cam.Check("render --camera");
+  DINEMO_CHECK(a.visibility == "faces" || a.visibility == "depth",
+               "render --visibility: expected 'faces' or 'depth', got '", a.visibility, "'");
+
+  const auto T_cam_obj = dinemo::ViewpointToPose(vp);
+  dinemo::RasterOptions opt;
+  opt.cull_backfaces = a.cull;
+  opt.near = a.near;
+  opt.num_threads = a.threads;
+  dinemo::RasterBuffers raster;
+  dinemo::Rasterize(mesh, T_cam_obj, cam, opt, raster);
+
+  // Everything is computed before anything is written.
+  const std::size_t H = static_cast<std::size_t>(cam.height), W = static_cast<std::size_t>(cam.width);
+  std::vector<float> depth = raster.depth;
+  for (std::size_t p = 0; p < depth.size(); ++p)
+    if (raster.face_id[p] < 0) depth[p] = std::numeric_limits<float>::quiet_NaN();
+  std::vector<std::uint8_t> mask, visible;
+  dinemo::SilhouetteMask(raster, mask);
+  std::vector<float> shade;
+  dinemo::LambertianHeadlight(raster, mesh, T_cam_obj, cam, {}, shade);
+  dinemo::io::Image mask_png{cam.width, cam.height, 1, mask};
+  dinemo::io::Image shaded_png{cam.width, cam.height, 1, std::vector<std::uint8_t>(H * W, 0)};
+  for (std::size_t p = 0; p < H * W; ++p)
+    shaded_png.pixels[p] = static_cast<std::uint8_t>(std::lround(255.0f * std::clamp(shade[p], 0.0f, 1.0f)));
+  if (a.visibility == "faces") {
+    dinemo::VisibleVerticesByFaces(raster, mesh, visible);
+  } else {
+    dinemo::VisibleVerticesByDepth(raster, mesh, T_cam_obj, cam, a.rel_tol, visible, a.near);
+  }
+
+  // Write into a staging folder inside --out, then move each finished file into place, so a
+  // failure leaves no half-written output set.
+  const fs::path out(a.out);
+  fs::create_directories(out);
+  const fs::path stage = out / (".render-staging-" + std::to_string(::getpid()));
+  fs::remove_all(stage);
+  fs::create_directories(stage);
+  try {
+    dinemo::io::WriteNpy<std::int32_t>(stage / "face_id.npy", raster.face_id, {H, W});
+    dinemo::io::WriteNpy<float>(stage / "depth.npy", depth, {H, W});
+    dinemo::io::WriteNpy<float>(stage / "bary.npy", raster.bary, {H, W, 3});
+    dinemo::io::WriteNpy<std::uint8_t>(stage / "vertex_visibility.npy", visible, {visible.size()});
+    dinemo::io::WritePng(stage / "mask.png", mask_png);
+    dinemo::io::WritePng(stage / "shaded.png", shaded_png);
+    for (const char* name : {"face_id.npy", "depth.npy", "bary.npy", "vertex_visibility.npy",
+                             "mask.png", "shaded.png"})
+      fs::rename(stage / name, out / name);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove_all(stage, ec);
+    throw;
+  }
+  fs::remove_all(stage);
+  std::size_t covered = 0, nvis = 0;
+  for (auto id : raster.face_id) covered += id >= 0;
+  for (auto v : visible) nvis += v;
+  std::cout << "render: " << cam.width << "x" << cam.height << ", " << covered << " pixels covered, "
+            << nvis << "/" << visible.size() << " vertices visible -> " << out.string() << "\n";
+}
+
+void Setup(CLI::App& sub) {
+  auto args = std::make_shared<RenderArgs>();
+  sub.add_option("--mesh", args->mesh, "Mesh (.off .obj .gltf .glb)")->required()->check(CLI::ExistingFile);
+  sub.add_option("--annotation", args->annotation, "NeMo annotation (.json or .npz): viewpoint and camera")
+      ->check(CLI::ExistingFile);
+  sub.add_option("--azimuth", args->azimuth, "Viewpoint azimuth (radians, or degrees with --degrees)");
+  sub.add_option("--elevation", args->elevation, "Viewpoint elevation");
+  sub.add_option("--theta", args->theta, "In-plane rotation");
+  sub.add_option("--distance", args->distance, "Camera distance (CAD units)");
+  sub.add_flag("--degrees", args->degrees, "Angles are in degrees");
+  sub.add_option("--camera", args->camera, "Pinhole camera fx,fy,cx,cy,W,H (default: the annotation's image)");
+  sub.add_option("--out", args->out, "Output folder")->required();
+  sub.add_flag("--cull-backfaces", args->cull, "Skip back faces");
+  sub.add_option("--near", args->near, "Near clipping plane (camera z)");
+  sub.add_option("--threads", args->threads, "Threads (0 = all cores)");
+  sub.add_option("--visibility", args->visibility,
+                 "Vertex visibility rule: 'faces' (a face of the vertex wins a pixel) or 'depth'");
+  sub.add_option("--depth-tolerance", args->rel_tol, "Relative depth tolerance of --visibility depth");
+  sub.callback([args] { Run(*args); });
+}
+
+const dinemo::cli::Registrar kRegistrar{
+    "render", "Rasterise a mesh: face ids, depth, barycentrics, mask, shading, vertex visibility", &Setup};
+}  // namespace

@@ -1,0 +1,18 @@
+# Rasteriser benchmarks: dinemo vs Mesa llvmpipe (same mesh, size, pose; face-id pass with
+# read-back), the 144-pose initialisation sweep and feature interpolation at D = 128.
+if(NOT TARGET dinemo_mesa_ref)
+  add_subdirectory(${PROJECT_SOURCE_DIR}/tests/render/mesa ${CMAKE_CURRENT_BINARY_DIR}/mesa)
+endif()
+set(_libs)
+set(_defs)
+if(TARGET dinemo_mesa_ref)
+  list(APPEND _libs dinemo_mesa_ref)
+  list(APPEND _defs DINEMO_BENCH_WITH_MESA=1)
+endif()
+if(TARGET dinemo::io)
+  list(APPEND _libs dinemo::io)
+  list(APPEND _defs DINEMO_BENCH_WITH_IO=1)
+endif()
+dinemo_add_bench(bench_render SOURCES bench_render.cpp LIBS ${_libs})
+target_compile_definitions(bench_render PRIVATE ${_defs})
+target_include_directories(bench_render PRIVATE ${PROJECT_SOURCE_DIR}/tests/render)
