@@ -35,3 +35,30 @@ inline std::vector<double> ParseDoubles(const std::string& text, std::size_t n, 
 inline nlohmann::json ToJson(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
 }  // namespace dinemo::cli
+
+#include <cstdlib>
+#include <filesystem>
+
+#include "dinemo/io/atomic_file.hpp"
+
+namespace dinemo::cli {
+
+/// Draws `png` with gnuplot: `commands` are gnuplot commands after the terminal/output setup
+/// (they read CSVs the caller wrote). The PNG appears atomically (temporary name, then rename).
+inline void GnuplotPng(const std::filesystem::path& png, const std::string& commands, int width = 720,
+                       int height = 480) {
+  const auto dir = png.parent_path().empty() ? std::filesystem::path(".") : png.parent_path();
+  const auto tmp = dir / ("." + png.filename().string() + ".tmp");
+  const auto gp = dir / ("." + png.filename().string() + ".gp");
+  dinemo::io::WriteFileAtomic(gp, "set terminal pngcairo size " + std::to_string(width) + "," +
+                                      std::to_string(height) + "; set output '" + tmp.string() + "';\n" +
+                                      commands + "\n");
+  const std::string cmd = "gnuplot '" + gp.string() + "' 2>&1";
+  const int rc = std::system(cmd.c_str());
+  std::filesystem::remove(gp);
+  DINEMO_CHECK(rc == 0 && std::filesystem::exists(tmp), "gnuplot failed to draw ", png.string(),
+               " (is gnuplot installed?)");
+  std::filesystem::rename(tmp, png);
+}
+
+}  // namespace dinemo::cli

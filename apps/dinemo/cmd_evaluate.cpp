@@ -1,6 +1,4 @@
 // dinemo evaluate: Acc@pi/6, Acc@pi/18 and MedErr per occlusion level, CSVs and a gnuplot plot.
-#include <cstdio>
-#include <cstdlib>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -79,25 +77,15 @@ void Run(const Args& a) {
   const fs::path csv = dir / "accuracy_curve.csv";
   dinemo::io::WriteFileAtomic(csv, curve.str());
   if (a.no_plot) return;
-  // gnuplot draws the PNG from the CSV; written to a temporary name, then renamed (atomic).
   const fs::path png = dir / "accuracy.png";
-  const fs::path tmp = dir / ".accuracy.png.tmp";
   std::ostringstream script;
-  script << "set terminal pngcairo size 720,480; set output '" << tmp.string() << "';"
-         << "set datafile separator ','; set key bottom right; set grid;"
+  script << "set datafile separator ','; set key bottom right; set grid;"
          << "set xlabel 'rotation error threshold (degrees)'; set ylabel 'accuracy';"
          << "set yrange [0:1]; set xrange [0:90];"
          << "set arrow from 30,0 to 30,1 nohead dt 2; set arrow from 10,0 to 10,1 nohead dt 2;"
          << "plot for [c=2:" << (columns.size() + 1) << "] '" << csv.string()
          << "' using 1:c with lines lw 2 title columnheader(c)";
-  const fs::path gp = dir / ".accuracy.gp";
-  dinemo::io::WriteFileAtomic(gp, script.str());
-  const std::string cmd = "gnuplot '" + gp.string() + "' 2>&1";
-  const int rc = std::system(cmd.c_str());
-  fs::remove(gp);
-  DINEMO_CHECK(rc == 0 && fs::exists(tmp), "evaluate: gnuplot failed to draw ", png.string(),
-               " (is gnuplot installed? use --no-plot to skip the plot)");
-  fs::rename(tmp, png);
+  dinemo::cli::GnuplotPng(png, script.str());
   std::cout << "wrote " << (dir / "metrics.csv").string() << ", " << csv.string() << ", " << png.string() << "\n";
 }
 

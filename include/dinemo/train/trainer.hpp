@@ -10,6 +10,7 @@
 #include <numeric>
 #include <random>
 #include <span>
+#include <type_traits>
 #include <vector>
 
 #include "dinemo/core/error.hpp"
@@ -82,8 +83,10 @@ struct TrainingStep {
   LossTerms terms;
 };
 
-/// Trains `params` in place. `on_step(const TrainingStep&)` is called after every step (log,
-/// progress bar, checkpoint); returning false stops training early.
+/// Trains `params` in place, epochs [first_epoch, options.epochs). `on_step(const TrainingStep&)`
+/// or `on_step(const TrainingStep&, const ContrastiveParameters<float>&)` is called after every
+/// step (log, progress bar, checkpoint); returning false stops training early. Resuming at
+/// `first_epoch` restarts Adam's moments (they are not part of a checkpoint).
 template <typename OnStep>
 void Train(ContrastiveParameters<float>& params, std::span<const TrainingExample> data,
            const TrainingOptions& options, OnStep&& on_step, int first_epoch = 0) {
@@ -109,7 +112,13 @@ void Train(ContrastiveParameters<float>& params, std::span<const TrainingExample
       TrainingStep rec{epoch, step++, loss.Evaluate(params, batch, &grads)};
       if (options.momentum_update) momentum.Update(params, batch, loss);
       adam.Step(params, grads);
-      if (!on_step(rec)) return;
+      bool go = true;
+      if constexpr (std::is_invocable_v<OnStep, const TrainingStep&, const ContrastiveParameters<float>&>) {
+        go = on_step(static_cast<const TrainingStep&>(rec), static_cast<const ContrastiveParameters<float>&>(params));
+      } else {
+        go = on_step(static_cast<const TrainingStep&>(rec));
+      }
+      if (!go) return;
     }
   }
 }

@@ -1,0 +1,188 @@
+// dinemo train: zero-shot neural mesh learning on a folder of images (SynthCars or any image
+// dataset in the interchange layout), with checkpoints, resume and a loss curve.
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "cli_util.hpp"
+#include "command.hpp"
+#include "progress.hpp"
+#include "dinemo/core/cuboid_template.hpp"
+#include "dinemo/features/classical_extractor.hpp"
+#include "dinemo/features/mask.hpp"
+#include "dinemo/io/dataset_io.hpp"
+#include "dinemo/io/image_io.hpp"
+#include "dinemo/io/mesh_io.hpp"
+#include "dinemo/io/neural_mesh_io.hpp"
+#include "dinemo/synth/car_render.hpp"
+#include "dinemo/synth/synth_cars.hpp"
+#include "dinemo/train/zero_shot.hpp"
+
+namespace {
+namespace fs = std::filesystem;
+
+struct Args {
+  std::string dataset, out, labels = "bidirectional", template_mesh;
+  int epochs = 20, batch = 16, views = 12, background = 32, bins = 8, limit = 0, threads = 1;
+  double lr = 0.01, penalty = 1.0;
+  unsigned seed = 1;
+  bool resume = false;
+};
+
+std::vector<dinemo::train::ZeroShotImage> LoadImages(const fs::path& dir, int limit,
+                                                      dinemo::ClassicalExtractor& extractor) {
+  const auto ds = dinemo::io::ReadDataset(dir);
+  const std::size_t n = limit > 0 ? std::min<std::size_t>(ds.records.size(), limit) : ds.records.size();
+  DINEMO_CHECK(n > 0, dir.string(), ": the dataset has no records");
+  std::vector<dinemo::train::ZeroShotImage> images;
+  dinemo::cli::ProgressBar bar("features", n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto& r = ds.records[i];
+    DINEMO_CHECK(!r.image.empty(), dir.string(), ": record '", r.id, "' has no 'image' (train needs images)");
+    const auto img = dinemo::io::ReadImage(ds.Resolve(r.image), 3);
+    dinemo::train::ZeroShotImage z;
+    z.id = r.id;
+    z.camera = r.Camera();
+    DINEMO_CHECK(img.width == z.camera.width && img.height == z.camera.height, ds.Resolve(r.image).string(),
+                 ": image is ", img.width, "x", img.height, " but its record says ", z.camera.width, "x",
+                 z.camera.height);
+    z.features = extractor.Extract(img.View());
+    if (!r.mask.empty()) {
+      const auto m = dinemo::io::ReadImage(ds.Resolve(r.mask), 1);
+      z.mask = dinemo::MaskToFeatureMap(m.pixels, m.width, m.height, z.features.width(), z.features.height());
+    }
+    z.T_cam_obj = r.T_cam_obj();
+    images.push_back(std::move(z));
+    bar.Update(i + 1);
+  }
+  return images;
+}
+
+void Run(const Args& a) {
+  const fs::path out(a.out);
+  fs::create_directories(out);
+  dinemo::train::ZeroShotOptions o;
+  o.labels = dinemo::train::ParseLabelSource(a.labels);
+  o.pseudo.num_azimuth_bins = a.bins;
+  o.pseudo.invisible_penalty = static_cast<float>(a.penalty);
+  o.training.epochs = a.epochs;
+  o.training.batch_size = a.batch;
+  o.training.adam.learning_rate = a.lr;
+  o.training.seed = a.seed;
+  o.training.loss.num_threads = std::max(1, a.threads);
+  o.num_background = a.background;
+  o.seed = a.seed;
+  o.Check();
+
+  dinemo::ClassicalExtractor extractor;
+  const auto images = LoadImages(a.dataset, a.limit, extractor);
+  // The crop's exclusion radius scales with the image (NeMo's 48 px at 672 px width).
+  o.training.loss.exclusion_radius_px = 48.0 * images.front().camera.width / 672.0;
+
+  // The reference car stands in for the CAD model: its 99% box gives the cuboid template, its
+  // renderings give the template features.
+  const dinemo::synth::SynthCarGenerator generator(dinemo::synth::SynthCarOptions{});
+  const dinemo::synth::CarModel reference = generator.ReferenceCar();
+  const dinemo::TriangleMesh<double> templ =
+      a.template_mesh.empty() ? dinemo::BuildCuboidTemplate(dinemo::CoverageBox(std::vector{reference.mesh}), 1000)
+                              : dinemo::io::ReadMesh(a.template_mesh);
+  dinemo::synth::CarTemplateRenderer renderer(reference);
+  const auto tf = dinemo::train::BuildTemplateFeatures(templ, dinemo::train::DefaultTemplateViews(a.views),
+                                                       images.front().camera, extractor, renderer);
+
+  nlohmann::json report = {{"labels", a.labels}, {"images", images.size()}, {"template_vertices", templ.NumVertices()},
+                           {"template_views", tf.NumViews()}, {"feature_dim", tf.Dim()}};
+  if (o.labels == dinemo::train::LabelSource::kRaw || o.labels == dinemo::train::LabelSource::kBidirectional) {
+    const auto q = dinemo::train::MeasurePseudoLabels(images, templ, tf, o.pseudo);
+    const auto acc = [](const dinemo::train::PseudoLabelQuality& x) { return x.Accuracy(); };
+    report["pseudo_labels_within_8px"] = {{"raw", acc(q.raw)}, {"bidirectional", acc(q.bidirectional)},
+                                          {"raw_side_views", acc(q.raw_side)},
+                                          {"bidirectional_side_views", acc(q.bidirectional_side)},
+                                          {"images", q.images}, {"side_view_images", q.side_images}};
+    std::cout << std::fixed << std::setprecision(3) << "pseudo-labels within 8 px: raw " << acc(q.raw)
+              << ", bidirectional " << acc(q.bidirectional) << " (side views " << q.side_images << ": raw "
+              << acc(q.raw_side) << ", bidirectional " << acc(q.bidirectional_side) << ")\n";
+  }
+
+  // Resume from the last checkpoint when asked and present.
+  std::optional<dinemo::NeuralMesh<float>> resume;
+  int first_epoch = 0;
+  const fs::path ckpt = out / "checkpoint.glb", ckpt_state = out / "checkpoint.json";
+  std::string loss_csv = "step,epoch,loss,cross_entropy,clutter_similarity\n";
+  if (a.resume && fs::exists(ckpt) && fs::exists(ckpt_state)) {
+    const auto state = nlohmann::json::parse(dinemo::io::ReadFileText(ckpt_state));
+    DINEMO_CHECK(state.contains("epoch") && state["epoch"].is_number_integer(), ckpt_state.string(),
+                 ": field 'epoch' is missing or not an integer");
+    first_epoch = state["epoch"].get<int>();
+    resume = dinemo::io::LoadNeuralMesh(ckpt);
+    if (fs::exists(out / "loss.csv")) loss_csv = dinemo::io::ReadFileText(out / "loss.csv");
+    std::cout << "resuming after epoch " << first_epoch << " from " << ckpt.string() << "\n";
+  }
+  const int steps_per_epoch = static_cast<int>((images.size() + a.batch - 1) / a.batch);
+  dinemo::cli::ProgressBar bar("train", static_cast<std::size_t>(std::max(0, a.epochs - first_epoch) * steps_per_epoch));
+  int done = 0;
+  const auto on_step = [&](const dinemo::train::TrainingStep& s, const dinemo::train::ContrastiveParameters<float>& p) {
+    std::ostringstream row;
+    row << s.step << "," << s.epoch << "," << s.terms.loss << "," << s.terms.cross_entropy << ","
+        << s.terms.clutter_similarity << "\n";
+    loss_csv += row.str();
+    bar.Update(static_cast<std::size_t>(++done));
+    if ((s.step + 1) % steps_per_epoch == 0) {  // end of an epoch: checkpoint (atomic writes)
+      dinemo::NeuralMesh<float> nm;
+      nm.mesh = templ.Cast<float>();
+      nm.vertex_features = p.vertex_bank;
+      nm.background_features = p.background_bank;
+      nm.category = "car";
+      nm.Normalize();
+      dinemo::io::SaveNeuralMesh(ckpt, nm);
+      dinemo::io::WriteFileAtomic(out / "loss.csv", loss_csv);
+      dinemo::io::WriteFileAtomic(ckpt_state, nlohmann::json{{"epoch", s.epoch + 1}, {"step", s.step + 1}}.dump() + "\n");
+    }
+    return true;
+  };
+  const auto nm = dinemo::train::LearnNeuralMesh(images, templ, tf, o, on_step, "car", resume ? &*resume : nullptr,
+                                                 first_epoch);
+  bar.Finish();
+  dinemo::io::SaveNeuralMesh(out / "neural_mesh.glb", nm);
+  dinemo::io::WriteFileAtomic(out / "train.json", report.dump(1) + "\n");
+  if (o.labels != dinemo::train::LabelSource::kBaseline) {
+    dinemo::io::WriteFileAtomic(out / "loss.csv", loss_csv);
+    dinemo::cli::GnuplotPng(out / "loss.png",
+                            "set datafile separator ','; set grid; set xlabel 'step'; set ylabel 'loss';"
+                            "plot '" + (out / "loss.csv").string() +
+                                "' using 1:3 skip 1 with lines lw 2 title 'loss', '' using 1:4 skip 1 with lines "
+                                "title 'cross-entropy'");
+  }
+  std::cout << "trained (" << a.labels << ") on " << images.size() << " images -> " << (out / "neural_mesh.glb").string()
+            << "\n";
+}
+
+void Setup(CLI::App& sub) {
+  auto a = std::make_shared<Args>();
+  sub.add_option("--dataset", a->dataset, "Image dataset folder (annotations.jsonl with 'image' and 'mask')")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  sub.add_option("--out", a->out, "Output folder: neural_mesh.glb, loss.csv, loss.png, checkpoints")->required();
+  sub.add_option("--labels", a->labels, "bidirectional (DINeMo) | raw | oracle (true poses) | baseline")
+      ->capture_default_str();
+  sub.add_option("--template", a->template_mesh, "Template mesh (default: cuboid of the reference car's 99% box)")
+      ->check(CLI::ExistingFile);
+  sub.add_option("--epochs", a->epochs, "Epochs")->check(CLI::Range(0, 100000))->capture_default_str();
+  sub.add_option("--batch", a->batch, "Images per step")->check(CLI::Range(1, 100000))->capture_default_str();
+  sub.add_option("--lr", a->lr, "Adam learning rate")->check(CLI::PositiveNumber)->capture_default_str();
+  sub.add_option("--views", a->views, "Template azimuths (x 3 elevations)")->check(CLI::Range(1, 360))->capture_default_str();
+  sub.add_option("--background", a->background, "Background bank size")->check(CLI::Range(1, 100000))->capture_default_str();
+  sub.add_option("--bins", a->bins, "Azimuth bins of the orientation vote")->check(CLI::Range(1, 360))->capture_default_str();
+  sub.add_option("--penalty", a->penalty, "Score penalty of vertices invisible from the voted orientation")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  sub.add_option("--limit", a->limit, "Only the first N records")->check(CLI::NonNegativeNumber);
+  sub.add_option("--threads", a->threads, "Loss threads")->check(CLI::Range(1, 256))->capture_default_str();
+  sub.add_option("--seed", a->seed, "Seed")->capture_default_str();
+  sub.add_flag("--resume", a->resume, "Continue from OUT/checkpoint.glb when present");
+  sub.callback([a] { Run(*a); });
+}
+
+const dinemo::cli::Registrar kRegistrar{"train", "Learn a neural mesh zero-shot from unlabeled images", &Setup};
+}  // namespace
