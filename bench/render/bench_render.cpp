@@ -84,6 +84,7 @@ void BM_Dinemo(benchmark::State& state) {
   dinemo::RasterOptions opt;
   opt.num_threads = static_cast<int>(state.range(1));
   dinemo::RasterBuffers out;
+  dinemo::Rasterize(*c.mesh, c.pose, c.cam, opt, out);  // warm-up: first touch of the buffers
   for (auto _ : state) {
     dinemo::Rasterize(*c.mesh, c.pose, c.cam, opt, out);
     benchmark::DoNotOptimize(out.face_id.data());
@@ -107,6 +108,7 @@ void BM_Mesa(benchmark::State& state) {
   auto& mesa = Mesa();
   mesa.SetMesh(*c.mesh);
   std::vector<std::int32_t> ids;
+  mesa.Render(c.pose, c.cam, 0.5, 20.0, ids, nullptr);  // warm-up (renderbuffer allocation)
   for (auto _ : state) {
     mesa.Render(c.pose, c.cam, 0.5, 20.0, ids, nullptr);
     benchmark::DoNotOptimize(ids.data());
@@ -142,6 +144,7 @@ void BM_Dinemo_Sweep144(benchmark::State& state) {
   dinemo::RasterOptions opt;
   opt.num_threads = static_cast<int>(state.range(0));
   dinemo::RasterBuffers out;
+  dinemo::Rasterize(Cuboid(), poses[0], cam, opt, out);
   for (auto _ : state) {
     for (const auto& p : poses) {
       dinemo::Rasterize(Cuboid(), p, cam, opt, out);
@@ -158,6 +161,7 @@ void BM_Mesa_Sweep144(benchmark::State& state) {
   auto& mesa = Mesa();
   mesa.SetMesh(Cuboid());
   std::vector<std::int32_t> ids;
+  mesa.Render(poses[0], cam, 0.5, 20.0, ids, nullptr);
   for (auto _ : state) {
     for (const auto& p : poses) {
       mesa.Render(p, cam, 0.5, 20.0, ids, nullptr);
@@ -177,6 +181,7 @@ void BM_Interpolate128(benchmark::State& state) {
   const dinemo::RowMajorMatrixX<float> features =
       dinemo::RowMajorMatrixX<float>::Random(c.mesh->NumVertices(), 128);
   dinemo::RowMajorMatrixX<float> out(static_cast<Eigen::Index>(raster.NumPixels()), 128);
+  dinemo::Interpolate(raster, c.mesh->faces, features, out, 1);  // first touch of the 128-d map
   for (auto _ : state) {
     dinemo::Interpolate(raster, c.mesh->faces, features, out, static_cast<int>(state.range(1)));
     benchmark::DoNotOptimize(out.data());
