@@ -503,10 +503,34 @@ inline void RasterTriangleRows(const ScreenTriangle& t, std::int32_t id, int r0,
   std::int64_t row1 = e.a[1] * X0 + e.b[1] * Y + e.c[1];
   std::int64_t row2 = e.a[2] * X0 + e.b[2] * Y + e.c[2];
   const std::int64_t dy0 = e.b[0] * kSubpixel, dy1 = e.b[1] * kSubpixel, dy2 = e.b[2] * kSubpixel;
+  // Wide boxes: the covered span of each row comes from the edge functions directly (exact
+  // integer arithmetic, so the same samples pass as in a full scan); narrow boxes just scan.
+  const bool wide = t.c1 - t.c0 >= 8;
+  const std::int64_t dxs[3] = {dx0, dx1, dx2};
   for (int r = ra; r <= rb; ++r, row0 += dy0, row1 += dy1, row2 += dy2) {
-    std::int64_t e0 = row0, e1 = row1, e2 = row2;
+    std::int64_t lo = t.c0, hi = t.c1;
+    if (wide) {
+      const std::int64_t rows[3] = {row0, row1, row2};
+      for (int i = 0; i < 3; ++i) {
+        const std::int64_t e = rows[i], d = dxs[i];
+        if (d > 0) {
+          if (e < 0) lo = std::max(lo, t.c0 + (-e + d - 1) / d);
+        } else if (d < 0) {
+          if (e < 0) {
+            hi = lo - 1;
+          } else {
+            hi = std::min(hi, t.c0 + e / (-d));
+          }
+        } else if (e < 0) {
+          hi = lo - 1;
+        }
+      }
+      if (lo > hi) continue;
+    }
+    const std::int64_t k = lo - t.c0;
+    std::int64_t e0 = row0 + dx0 * k, e1 = row1 + dx1 * k, e2 = row2 + dx2 * k;
     const std::size_t base = static_cast<std::size_t>(r) * static_cast<std::size_t>(W);
-    for (int c = t.c0; c <= t.c1; ++c, e0 += dx0, e1 += dx1, e2 += dx2) {
+    for (int c = static_cast<int>(lo); c <= static_cast<int>(hi); ++c, e0 += dx0, e1 += dx1, e2 += dx2) {
       if ((e0 | e1 | e2) < 0) continue;
       const float iz = SampleInvDepth(dp, r, c);
       const std::size_t p = base + static_cast<std::size_t>(c);
