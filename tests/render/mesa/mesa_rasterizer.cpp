@@ -168,3 +168,9 @@ void MesaRasterizer::Render(const Rigid3d& T_cam_obj, const PinholeCamerad& cam,
 }
 
 }  // namespace dinemo::test
+
+// Mesa/LLVM keep process-lifetime allocations (JIT, driver screen) that LeakSanitizer would report
+// in the ASan build; they are not dinemo's. (Only read when the binary runs under LSan.)
+extern "C" const char* __lsan_default_suppressions() {
+  return "leak:libLLVM\nleak:libgallium\nleak:libOSMesa\nleak:libglapi\nleak:swrast_dri\nleak:libLLVM-15\n";
+}
