@@ -1,0 +1,151 @@
+// dinemo correspond: semantic correspondence through the neural mesh on SPair-style pairs,
+// against nearest-neighbour matching of the raw features; PCK@alpha and pictures.
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "cli_util.hpp"
+#include "command.hpp"
+#include "progress.hpp"
+#include "dinemo/ceres/pose_estimator.hpp"
+#include "dinemo/correspond/semantic_correspondence.hpp"
+#include "dinemo/eval/draw.hpp"
+#include "dinemo/features/classical_extractor.hpp"
+#include "dinemo/features/mask.hpp"
+#include "dinemo/io/dataset_io.hpp"
+#include "dinemo/io/image_io.hpp"
+#include "dinemo/io/neural_mesh_io.hpp"
+
+namespace {
+namespace fs = std::filesystem;
+
+struct Args {
+  std::string dataset, mesh, out;
+  int limit = 0, draw = 6;
+  double alpha = 0.1;
+};
+
+struct View {
+  dinemo::io::Image image;
+  dinemo::FeatureMap<float> features;
+  dinemo::PinholeCamerad camera;  // image pixels
+  dinemo::Rigid3d T_cam_obj;      // estimated
+};
+
+void Run(const Args& a) {
+  const fs::path dir(a.dataset);
+  const auto ds = dinemo::io::ReadDataset(dir);
+  std::map<std::string, const dinemo::DatasetRecord*> by_id;
+  for (const auto& r : ds.records) by_id[r.id] = &r;
+  std::vector<fs::path> pair_files;
+  DINEMO_CHECK(fs::is_directory(dir / "pairs"), dir.string(), ": no pairs/ folder (SPair-style pair files)");
+  for (const auto& e : fs::directory_iterator(dir / "pairs"))
+    if (e.path().extension() == ".json") pair_files.push_back(e.path());
+  std::sort(pair_files.begin(), pair_files.end());
+  if (a.limit > 0 && pair_files.size() > static_cast<std::size_t>(a.limit)) pair_files.resize(static_cast<std::size_t>(a.limit));
+  DINEMO_CHECK(!pair_files.empty(), dir.string(), ": pairs/ holds no .json pair file");
+
+  const auto nm = dinemo::io::LoadNeuralMesh(a.mesh);
+  const dinemo::TriangleMesh<double> mesh = nm.mesh.Cast<double>();
+  dinemo::PoseEstimator<float, Eigen::Dynamic> estimator;
+  dinemo::ClassicalExtractor extractor;
+  const int stride = extractor.Stride();
+  std::map<std::string, View> views;
+  const auto view = [&](const std::string& id) -> const View& {
+    if (auto it = views.find(id); it != views.end()) return it->second;
+    const auto rit = by_id.find(id);
+    DINEMO_CHECK(rit != by_id.end(), dir.string(), ": a pair names record '", id, "' that annotations.jsonl lacks");
+    const auto& r = *rit->second;
+    View v;
+    v.image = dinemo::io::ReadImage(ds.Resolve(r.image), 3);
+    v.camera = r.Camera();
+    v.features = extractor.Extract(v.image.View());
+    std::optional<std::vector<std::uint8_t>> mask;
+    if (!r.mask.empty()) {
+      const auto m = dinemo::io::ReadImage(ds.Resolve(r.mask), 1);
+      mask = dinemo::MaskToFeatureMap(m.pixels, m.width, m.height, v.features.width(), v.features.height());
+    }
+    v.T_cam_obj = estimator.Estimate(nm, v.features, v.camera.FeatureMap(stride), mask ? &*mask : nullptr).T_cam_obj;
+    return views.emplace(id, std::move(v)).first->second;
+  };
+
+  dinemo::PckCounter mesh_pck{a.alpha}, nn_pck{a.alpha};
+  nlohmann::json per_pair = nlohmann::json::array();
+  if (!a.out.empty()) fs::create_directories(fs::path(a.out));
+  dinemo::cli::ProgressBar bar("correspond", pair_files.size());
+  for (std::size_t i = 0; i < pair_files.size(); ++i) {
+    const auto pair = dinemo::io::ReadKeypointPair(pair_files[i]);
+    const View& s = view(pair.src_id);
+    const View& t = view(pair.trg_id);
+    const dinemo::MeshTransfer transfer(mesh, s.T_cam_obj, s.camera, t.T_cam_obj, t.camera);
+    std::vector<Eigen::Vector2d> pred_mesh, pred_nn, truth;
+    for (std::size_t k = 0; k < pair.src_kps.size(); ++k) {
+      const Eigen::Vector2d src(pair.src_kps[k][0], pair.src_kps[k][1]);
+      pred_mesh.push_back(transfer.Transfer(src).target);
+      pred_nn.push_back(dinemo::NearestFeatureMatch(s.features, t.features, src, stride));
+      truth.emplace_back(pair.trg_kps[k][0], pair.trg_kps[k][1]);
+    }
+    mesh_pck.AddPair(pred_mesh, truth, pair.trg_bndbox);
+    nn_pck.AddPair(pred_nn, truth, pair.trg_bndbox);
+    per_pair.push_back({{"pair", pair.id}, {"keypoints", truth.size()}});
+    if (!a.out.empty() && static_cast<int>(i) < a.draw) {
+      // Source | target side by side; mesh transfer in green (correct) / red (wrong), truth as dots.
+      const int W = s.image.width + t.image.width, H = std::max(s.image.height, t.image.height);
+      dinemo::Canvas canvas(W, H, std::vector<std::uint8_t>(static_cast<std::size_t>(W) * H * 3, 0));
+      for (int r = 0; r < H; ++r)
+        for (int c = 0; c < W; ++c) {
+          const bool left = c < s.image.width;
+          const auto& im = left ? s.image : t.image;
+          const int cc = left ? c : c - s.image.width;
+          if (r >= im.height) continue;
+          for (int k = 0; k < 3; ++k)
+            canvas.rgb[(static_cast<std::size_t>(r) * W + c) * 3 + k] = im.pixels[(static_cast<std::size_t>(r) * im.width + cc) * 3 + k];
+        }
+      const double thr = a.alpha * std::max(pair.trg_bndbox[2] - pair.trg_bndbox[0], pair.trg_bndbox[3] - pair.trg_bndbox[1]);
+      const Eigen::Vector2d shift(s.image.width, 0);
+      for (std::size_t k = 0; k < truth.size(); ++k) {
+        const Eigen::Vector2d src(pair.src_kps[k][0], pair.src_kps[k][1]);
+        const bool ok = pred_mesh[k].allFinite() && (pred_mesh[k] - truth[k]).norm() <= thr;
+        const dinemo::Colour colour = ok ? dinemo::Colour{60, 230, 60} : dinemo::Colour{240, 50, 50};
+        canvas.Dot(src, 2, {255, 255, 0});
+        canvas.Dot(truth[k] + shift, 2, {255, 255, 0});
+        if (pred_mesh[k].allFinite()) canvas.Line(src, pred_mesh[k] + shift, colour, 0.85f);
+      }
+      dinemo::io::Image img{W, H, 3, canvas.rgb};
+      dinemo::io::WritePng(fs::path(a.out) / ("pair_" + pair.id + ".png"), img);
+    }
+    bar.Update(i + 1);
+  }
+  bar.Finish();
+  std::ostringstream table;
+  table << std::fixed << std::setprecision(1) << "| method | PCK@" << a.alpha << " per point | per image |\n|---|---|---|\n"
+        << "| neural mesh (pose of both images) | " << 100 * mesh_pck.PerPoint() << " | " << 100 * mesh_pck.PerImage()
+        << " |\n| nearest neighbour of raw features | " << 100 * nn_pck.PerPoint() << " | " << 100 * nn_pck.PerImage()
+        << " |\n";
+  std::cout << pair_files.size() << " pairs, " << mesh_pck.points << " keypoints\n" << table.str();
+  if (!a.out.empty()) {
+    dinemo::io::WriteFileAtomic(fs::path(a.out) / "correspondence.md", table.str());
+    const nlohmann::json summary = {{"pairs", pair_files.size()}, {"keypoints", mesh_pck.points}, {"alpha", a.alpha},
+                                    {"mesh_per_point", mesh_pck.PerPoint()}, {"mesh_per_image", mesh_pck.PerImage()},
+                                    {"nn_per_point", nn_pck.PerPoint()}, {"nn_per_image", nn_pck.PerImage()}};
+    dinemo::io::WriteFileAtomic(fs::path(a.out) / "correspondence.json", summary.dump(1) + "\n");
+  }
+}
+
+void Setup(CLI::App& sub) {
+  auto a = std::make_shared<Args>();
+  sub.add_option("--dataset", a->dataset, "Image dataset with pairs/*.json (e.g. from synth-cars)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  sub.add_option("--mesh", a->mesh, "Neural mesh (.glb)")->required()->check(CLI::ExistingFile);
+  sub.add_option("--alpha", a->alpha, "PCK threshold as a fraction of the target box")->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  sub.add_option("--limit", a->limit, "Only the first N pairs")->check(CLI::NonNegativeNumber);
+  sub.add_option("--out", a->out, "Folder for correspondence.json/.md and pictures");
+  sub.add_option("--draw", a->draw, "Pictures of the first N pairs")->check(CLI::NonNegativeNumber)->capture_default_str();
+  sub.callback([a] { Run(*a); });
+}
+
+const dinemo::cli::Registrar kRegistrar{"correspond", "Semantic correspondence through the neural mesh (PCK)", &Setup};
+}  // namespace

@@ -1,0 +1,65 @@
+// dinemo overlay: pictures of estimated poses: image + projected mesh + estimated vs true axes.
+#include <iostream>
+#include <map>
+
+#include "cli_util.hpp"
+#include "command.hpp"
+#include "dinemo/eval/draw.hpp"
+#include "dinemo/io/dataset_io.hpp"
+#include "dinemo/io/image_io.hpp"
+#include "dinemo/io/neural_mesh_io.hpp"
+#include "dinemo/io/predictions_io.hpp"
+#include "dinemo/render/rasterizer.hpp"
+
+namespace {
+namespace fs = std::filesystem;
+
+struct Args {
+  std::string dataset, predictions, mesh, out;
+  int limit = 8;
+};
+
+void Run(const Args& a) {
+  const auto ds = dinemo::io::ReadDataset(a.dataset);
+  std::map<std::string, dinemo::io::PosePrediction> preds;
+  for (auto& p : dinemo::io::ReadPredictions(a.predictions)) preds.emplace(p.id, p);
+  const auto mesh = dinemo::io::LoadNeuralMesh(a.mesh).mesh.Cast<double>();
+  fs::create_directories(a.out);
+  int drawn = 0;
+  dinemo::RasterBuffers raster;
+  std::vector<std::uint8_t> face_visible;
+  for (const auto& r : ds.records) {
+    if (drawn >= a.limit) break;
+    const auto it = preds.find(r.id);
+    if (it == preds.end() || r.image.empty() || !std::isfinite(it->second.viewpoint.azimuth)) continue;
+    const auto img = dinemo::io::ReadImage(ds.Resolve(r.image), 3);
+    const auto cam = r.Camera();
+    dinemo::Canvas canvas(img.width, img.height, img.pixels);
+    const dinemo::Rigid3d T_est = dinemo::ViewpointToPose(it->second.viewpoint);
+    // Wireframe of the faces the estimate sees, then the axes: true dimmed, estimate bright.
+    dinemo::Rasterize(mesh, T_est, cam, dinemo::RasterOptions{}, raster);
+    face_visible.assign(static_cast<std::size_t>(mesh.NumFaces()), 0);
+    for (const std::int32_t f : raster.face_id)
+      if (f >= 0) face_visible[static_cast<std::size_t>(f)] = 1;
+    dinemo::DrawWireframe(canvas, mesh, T_est, cam, {80, 255, 255}, 0.45f, &face_visible);
+    dinemo::DrawAxes(canvas, r.T_cam_obj(), cam, 0.3, 0.45);
+    dinemo::DrawAxes(canvas, T_est, cam, 0.3, 1.0);
+    dinemo::io::WritePng(fs::path(a.out) / ("pose_" + r.id + ".png"), dinemo::io::Image{img.width, img.height, 3, canvas.rgb});
+    ++drawn;
+  }
+  std::cout << "wrote " << drawn << " overlays to " << a.out << "\n";
+}
+
+void Setup(CLI::App& sub) {
+  auto a = std::make_shared<Args>();
+  sub.add_option("--dataset", a->dataset, "Image dataset folder")->required()->check(CLI::ExistingDirectory);
+  sub.add_option("--predictions", a->predictions, "predictions.jsonl")->required()->check(CLI::ExistingFile);
+  sub.add_option("--mesh", a->mesh, "Neural mesh (.glb) whose mesh is drawn")->required()->check(CLI::ExistingFile);
+  sub.add_option("--out", a->out, "Output folder")->required();
+  sub.add_option("--limit", a->limit, "At most N pictures")->check(CLI::NonNegativeNumber)->capture_default_str();
+  sub.callback([a] { Run(*a); });
+}
+
+const dinemo::cli::Registrar kRegistrar{"overlay", "Draw estimated poses (mesh + estimated vs true axes) on images",
+                                        &Setup};
+}  // namespace
