@@ -12,8 +12,12 @@ DINEMO_BUILD_PACKAGES=(
 DINEMO_TEST_PACKAGES=(
   catch2 libbenchmark-dev libosmesa6-dev libopencv-dev
   python3-numpy python3-scipy python3-torch python3-onnx
-  nodejs npm
 )
+# Node.js and npm run the test oracles (glTF validator, onnxruntime). Machines that ship their own
+# Node (not from Debian's package) keep it; otherwise Debian's nodejs and npm are installed.
+if ! command -v node > /dev/null 2>&1 || ! command -v npm > /dev/null 2>&1; then
+  DINEMO_TEST_PACKAGES+=(nodejs npm)
+fi
 
 dinemo_missing_packages() {
   local p missing=()
