@@ -14,6 +14,7 @@ option(DINEMO_BUILD_IO "Build dinemo::io (tinygltf, stb, tinyobjloader, libzip, 
 option(DINEMO_BUILD_CERES "Build dinemo::ceres when Ceres is found" ON)
 option(DINEMO_BUILD_ONNX "Build dinemo::onnx when OpenCV's dnn module is found" ON)
 option(DINEMO_INSTALL "Generate the install rules" ${PROJECT_IS_TOP_LEVEL})
+option(DINEMO_BUILD_HEADER_CHECK "Compile every public header alone (part of the tests)" ON)
 set(DINEMO_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Real reference data (pascal3d-sample, nemo-cuboids, gltf); tests needing it skip when absent")
 
