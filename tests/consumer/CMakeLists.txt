@@ -5,7 +5,8 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
 if(DINEMO_SOURCE_DIR)
-  add_subdirectory(${DINEMO_SOURCE_DIR} dinemo)
+  # EXCLUDE_FROM_ALL: build only what the consumer links (dinemo::dinemo is header-only).
+  add_subdirectory(${DINEMO_SOURCE_DIR} dinemo EXCLUDE_FROM_ALL)
 else()
   find_package(dinemo 0.1 REQUIRED)
 endif()
