@@ -33,6 +33,7 @@
 #include "dinemo/synth/car_model.hpp"
 #include "dinemo/synth/feature_dataset.hpp"
 #include "dinemo/synth/occluder.hpp"
+#include "dinemo/synth/car_render.hpp"
 #include "dinemo/synth/pose_distribution.hpp"
 #include "dinemo/synth/random.hpp"
 
@@ -80,10 +81,6 @@ struct CarSample {
 };
 
 namespace detail {
-inline std::uint8_t Encode(double linear) {
-  const double v = std::pow(std::clamp(linear, 0.0, 1.0), 1.0 / 2.2);
-  return static_cast<std::uint8_t>(std::lround(255.0 * v));
-}
 /// Random texture: base colour + three colour gratings + a few flat rectangles (linear RGB).
 inline std::vector<Eigen::Vector3d> Background(int w, int h, Rng& rng) {
   std::vector<Eigen::Vector3d> img(static_cast<std::size_t>(w) * h);
@@ -169,28 +166,17 @@ class SynthCarGenerator {
     rec.viewpoint = SampleViewpoint(o_.pose, rng_scene);
     const Rigid3d T = ViewpointToPose(rec.viewpoint);
     RasterBuffers raster;
-    Rasterize(car.mesh, T, cam, RasterOptions{}, raster);
-
     Rng rng_bg(o_.seed, SceneStream(scene, 2));
     std::vector<Eigen::Vector3d> img = detail::Background(W, H, rng_bg);
-    const Eigen::Matrix3d R = T.RotationMatrix();
-    const auto normals = car.mesh.FaceNormals();
+    ShadeCar(car, T, cam, o_.ambient, raster, img);
     out.object.assign(npix, 0);
     int c0 = W, r0 = H, c1 = -1, r1 = -1;
     for (int r = 0; r < H; ++r)
       for (int c = 0; c < W; ++c) {
         const std::size_t p = static_cast<std::size_t>(r) * W + c;
-        const std::int32_t f = raster.face_id[p];
-        if (f < 0) continue;
+        if (raster.face_id[p] < 0) continue;
         out.object[p] = 255;
         c0 = std::min(c0, c); c1 = std::max(c1, c); r0 = std::min(r0, r); r1 = std::max(r1, r);
-        Eigen::Vector3d col = Eigen::Vector3d::Zero();
-        for (int k = 0; k < 3; ++k)
-          col += raster.bary[3 * p + static_cast<std::size_t>(k)] *
-                 car.colours.row(car.mesh.faces(f, k)).transpose().cast<double>();
-        const Eigen::Vector3d ray = cam.Unproject({c + 0.5, r + 0.5}).normalized();
-        const double lambert = std::abs((R * normals.row(f).transpose()).dot(ray));
-        img[p] = col * (o_.ambient + (1 - o_.ambient) * lambert);
       }
     if (c1 >= 0) rec.bbox = std::array<double, 4>{double(c0), double(r0), double(c1 + 1), double(r1 + 1)};
 
@@ -216,7 +202,7 @@ class SynthCarGenerator {
         v = s > 0 ? q.a : q.b;
       }
       for (int k = 0; k < 3; ++k)
-        out.rgb[3 * p + static_cast<std::size_t>(k)] = detail::Encode(v[k] + o_.pixel_noise * rng_noise.Normal());
+        out.rgb[3 * p + static_cast<std::size_t>(k)] = EncodeGamma(v[k] + o_.pixel_noise * rng_noise.Normal());
       out.mask[p] = (out.object[p] && occ < 0) ? 255 : 0;
     }
     rec.keypoints = ProjectCarKeypoints(car, T, cam, raster, &out.occlusion, o_.keypoint_depth_tolerance);
