@@ -241,6 +241,10 @@ TEST_CASE("PoseEstimator recovers seeded poses (dense cost, both likelihoods)", 
   for (const auto variant : {LikelihoodVariant::kDinemo, LikelihoodVariant::kNemo}) {
     PoseEstimator<>::Options o;
     o.likelihood.variant = variant;
+    // The dense pipeline as named: dense grid scoring and dense refinement (the defaults are
+    // the vertex-score pipeline, tested on the simulated benchmark below).
+    o.cost = RefinementCost::kDense;
+    o.init_scoring = InitScoring::kDense;
     PoseEstimator<> est(o);
     std::vector<PoseEstimate> estimates;
     const auto errors = RunEstimator(est, 6, true, 41, &estimates);
@@ -262,8 +266,11 @@ TEST_CASE("PoseEstimator recovers seeded poses (dense cost, both likelihoods)", 
 TEST_CASE("PoseEstimator: vertex cost, SE(3), autodiff, robust loss and Adam agree", "[ceres][estimator]") {
   struct Case { const char* name; PoseEstimator<>::Options o; };
   std::vector<Case> cases;
+  PoseEstimator<>::Options dense;  // these variants start from the dense grid scoring
+  dense.cost = RefinementCost::kDense;
+  dense.init_scoring = InitScoring::kDense;
   {
-    PoseEstimator<>::Options o;
+    PoseEstimator<>::Options o = dense;
     o.cost = RefinementCost::kVertexFeature;
     cases.push_back({"vertex", o});
     o.autodiff = true;
@@ -271,11 +278,11 @@ TEST_CASE("PoseEstimator: vertex cost, SE(3), autodiff, robust loss and Adam agr
     cases.push_back({"vertex-autodiff-se3", o});
   }
   {
-    PoseEstimator<>::Options o;
+    PoseEstimator<>::Options o = dense;
     o.parameterization = PoseParameterization::kSe3;
     o.robust_loss = RobustLoss::kCauchy;
     cases.push_back({"dense-se3-cauchy", o});
-    PoseEstimator<>::Options a;
+    PoseEstimator<>::Options a = dense;
     a.optimizer = Optimizer::kAdam;
     a.compute_covariance = false;
     cases.push_back({"adam", a});

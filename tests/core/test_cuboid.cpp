@@ -2,6 +2,8 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <array>
+#include <cmath>
 #include <set>
 
 #include "dinemo/core.hpp"
@@ -16,9 +18,12 @@ namespace {
 Eigen::MatrixXd SortedRows(const Eigen::MatrixXd& v) {
   std::vector<Eigen::RowVector3d> rows;
   for (Eigen::Index i = 0; i < v.rows(); ++i) rows.push_back(v.row(i));
-  std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) {
-    return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
-  });
+  // Keys rounded to 1e-5: the files store float coordinates, so a coordinate two grids share
+  // may differ in the last bits and must not decide the order by itself.
+  const auto key = [](const Eigen::RowVector3d& r) {
+    return std::array<long long, 3>{std::llround(r.x() * 1e5), std::llround(r.y() * 1e5), std::llround(r.z() * 1e5)};
+  };
+  std::sort(rows.begin(), rows.end(), [&](const auto& a, const auto& b) { return key(a) < key(b); });
   Eigen::MatrixXd out(v.rows(), 3);
   for (std::size_t i = 0; i < rows.size(); ++i) out.row(static_cast<Eigen::Index>(i)) = rows[i];
   return out;
