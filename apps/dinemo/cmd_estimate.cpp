@@ -97,7 +97,10 @@ void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>
   const auto est = estimator.Estimate(nm, in.features, in.camera, in.mask ? &*in.mask : nullptr);
   const auto p = ToPrediction(fs::path(a.image.empty() ? a.features : a.image).stem().string(), est);
   if (a.out.empty()) std::cout << dinemo::io::SerializePrediction(p) << "\n";
-  else dinemo::io::WritePredictions(a.out, std::span(&p, 1));
+  else {
+    if (fs::path(a.out).has_parent_path()) fs::create_directories(fs::path(a.out).parent_path());
+    dinemo::io::WritePredictions(a.out, std::span(&p, 1));
+  }
 }
 
 void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm) {
@@ -118,6 +121,7 @@ void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<fl
   }
   bar.Finish();
   const fs::path dst = a.out.empty() ? dir / "predictions.jsonl" : fs::path(a.out);
+  if (dst.has_parent_path()) fs::create_directories(dst.parent_path());
   dinemo::io::WritePredictions(dst, out);
   double ms = 0;
   for (const auto& p : out) ms += p.time_ms;
