@@ -5,3 +5,6 @@ endif()
 dinemo_add_test(test_ceres
   SOURCES test_ceres.cpp
   LIBS dinemo::ceres)
+if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
+  target_compile_definitions(test_ceres PRIVATE DINEMO_SANITIZED_WITH_PREBUILT_CERES=1)
+endif()

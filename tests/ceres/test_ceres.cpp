@@ -50,10 +50,17 @@ bool Check(const ceres::CostFunction& cost, double* const* blocks, double tol, s
   ceres::NumericDiffOptions nd;
   nd.ridders_relative_initial_step_size = 1e-5;
   ceres::GradientChecker checker(&cost, &manifolds, nd);
+#if DINEMO_SANITIZED_WITH_PREBUILT_CERES
+  // Debian's libceres.a is not instrumented, and a ProbeResults built here and filled there trips
+  // AddressSanitizer in its destructor; let the library own the results (pass/fail stays checked).
+  *log = "(details not collected in the sanitizer build)";
+  return checker.Probe(blocks, tol, nullptr);
+#else
   ceres::GradientChecker::ProbeResults results;
   const bool ok = checker.Probe(blocks, tol, &results);
   if (!ok) *log = results.error_log;
   return ok;
+#endif
 }
 }  // namespace
 

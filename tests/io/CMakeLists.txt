@@ -42,5 +42,6 @@ catch_discover_tests(test_io_node WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
 add_test(NAME io_consumer_installed_package
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${PROJECT_BINARY_DIR}
           -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer
+          "-DCONSUMER_CXX_FLAGS=${CMAKE_CXX_FLAGS}" "-DCONSUMER_LINK_FLAGS=${CMAKE_EXE_LINKER_FLAGS}"
           -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_io_consumer.cmake)
 set_tests_properties(io_consumer_installed_package PROPERTIES TIMEOUT 600)
