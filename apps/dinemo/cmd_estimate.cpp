@@ -21,8 +21,8 @@ using Estimator = dinemo::PoseEstimator<float, Eigen::Dynamic>;
 struct Args {
   std::string mesh, features, image, mask, camera, dataset, out;
   bool channels_first = false, no_mask = false;
-  std::string likelihood = "dinemo", optimizer = "ceres";
-  int threads = 1, refine = 1, limit = 0;
+  std::string likelihood = "dinemo", optimizer = "ceres", cost = "vertex-score", init = "vertex-score";
+  int threads = 1, refine = 1, limit = 0, levels = 3;
 };
 
 // One image's inputs at feature resolution.
@@ -75,6 +75,14 @@ Estimator::Options MakeOptions(const Args& a) {
   if (a.optimizer == "ceres") o.optimizer = dinemo::Optimizer::kCeres;
   else if (a.optimizer == "adam") o.optimizer = dinemo::Optimizer::kAdam;
   else dinemo::Fail("estimate --optimizer: expected ceres or adam, got '", a.optimizer, "'");
+  if (a.cost == "vertex-score") o.cost = dinemo::RefinementCost::kVertexScore;
+  else if (a.cost == "dense") o.cost = dinemo::RefinementCost::kDense;
+  else if (a.cost == "vertex-feature") o.cost = dinemo::RefinementCost::kVertexFeature;
+  else dinemo::Fail("estimate --cost: expected vertex-score, dense or vertex-feature, got '", a.cost, "'");
+  if (a.init == "vertex-score") o.init_scoring = dinemo::InitScoring::kVertexScore;
+  else if (a.init == "dense") o.init_scoring = dinemo::InitScoring::kDense;
+  else dinemo::Fail("estimate --init: expected vertex-score or dense, got '", a.init, "'");
+  o.pyramid_levels = a.levels;
   o.num_threads = a.threads;
   o.num_refine = a.refine;
   return o;
@@ -160,6 +168,10 @@ void Setup(CLI::App& sub) {
   sub.add_option("--likelihood", a->likelihood, "nemo | dinemo")->capture_default_str();
   sub.add_option("--optimizer", a->optimizer, "ceres | adam (NeMo's 300-step baseline)")->capture_default_str();
   sub.add_option("--threads", a->threads, "Rasteriser threads")->check(CLI::Range(0, 256))->capture_default_str();
+  sub.add_option("--cost", a->cost, "Ceres refinement cost: vertex-score | dense | vertex-feature")
+      ->capture_default_str();
+  sub.add_option("--init", a->init, "Grid ranking: vertex-score | dense")->capture_default_str();
+  sub.add_option("--levels", a->levels, "Vertex-score pyramid levels")->check(CLI::Range(1, 8))->capture_default_str();
   sub.add_option("--refine", a->refine, "Best grid hypotheses refined")->check(CLI::Range(1, 144))->capture_default_str();
   sub.add_option("--limit", a->limit, "Only the first N records of --dataset")->check(CLI::NonNegativeNumber);
   sub.callback([a] { Run(*a); });

@@ -223,6 +223,30 @@ TEST_CASE("Options::Check rejects bad options", "[ceres][estimator]") {
   CHECK_THROWS_AS(PoseEstimator<>(o), Error);
 }
 
+TEST_CASE("vertex-score pyramid keeps its coarsest level at least min_level_size on the short side",
+          "[ceres][estimator]") {
+  PoseEstimator<>::Options o;  // pyramid_levels 3, min_level_size 8
+  const PoseEstimator<> est(o);
+  CHECK(est.PyramidLevelsFor(PinholeCamerad{100, 100, 42, 16, 84, 32}) == 3);  // 32 → 16 → 8
+  CHECK(est.PyramidLevelsFor(PinholeCamerad{100, 100, 21, 8, 42, 16}) == 2);   // 16 → 8 (→ 4 dropped)
+  CHECK(est.PyramidLevelsFor(PinholeCamerad{100, 100, 4, 4, 8, 8}) == 1);
+  o.min_level_size = 0;
+  CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+}
+
+TEST_CASE("Adam with the default (vertex-score) cost reports the vertex-score covariance", "[ceres][estimator]") {
+  // Regression: the covariance used to build the vertex-feature problem without its visibility.
+  PoseEstimator<>::Options o;
+  o.optimizer = Optimizer::kAdam;
+  o.adam.steps = 20;
+  PoseEstimator<> est(o);
+  Fixture fx;
+  const PoseEstimate e = est.Estimate(fx.nm, fx.img.features, fx.cam, &fx.img.mask);
+  CHECK(std::isfinite(e.score));
+  CHECK(e.iterations == 20);
+  CHECK((e.covariance.array() >= 0).all());  // finite and non-negative (NaN fails)
+}
+
 namespace {
 // Rotation errors (degrees) of the estimator on `n` seeded images at random PASCAL3D+-like poses.
 std::vector<double> RunEstimator(PoseEstimator<>& est, int n, bool with_mask, unsigned seed,

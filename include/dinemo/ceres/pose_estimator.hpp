@@ -99,6 +99,10 @@ class PoseEstimator {
     RefinementCost cost = RefinementCost::kVertexScore;
     InitScoring init_scoring = InitScoring::kVertexScore;
     int pyramid_levels = 3;        ///< vertex score: levels 0 (full) .. pyramid_levels − 1 (coarsest)
+    /// Fewer levels are used where the coarsest would have a short side below this many pixels:
+    /// there the masked gain is one blob, and the fixed-weight refinement pulls every vertex
+    /// inwards until the object shrinks away (seen on 42×16 maps of the built-in extractor).
+    int min_level_size = 8;
     int init_level = -1;           ///< vertex-score grid ranking level (−1: the coarsest)
     int level_iterations = 10;     ///< vertex score: Ceres iterations per pyramid level
     PoseParameterization parameterization = PoseParameterization::kPascal3D;
@@ -122,6 +126,7 @@ class PoseEstimator {
       DINEMO_CHECK(init_level >= -1 && init_level < pyramid_levels, source,
                    ".init_level must be -1 or a level below pyramid_levels, got ", init_level);
       DINEMO_CHECK(level_iterations >= 0, source, ".level_iterations must be >= 0");
+      DINEMO_CHECK(min_level_size >= 1, source, ".min_level_size must be >= 1, got ", min_level_size);
       DINEMO_CHECK(robust_scale > 0 && std::isfinite(robust_scale), source, ".robust_scale must be > 0");
       DINEMO_CHECK(num_threads >= 0, source, ".num_threads must be >= 0");
       DINEMO_CHECK(visibility_rel_tol >= 0, source, ".visibility_rel_tol must be >= 0");
@@ -160,7 +165,8 @@ class PoseEstimator {
     camera_f_ = camera.Cast<float>();
     image_.template Prepare<Dim>(features.View(), nmesh.background_features, options_.likelihood, mask);
     const bool vertex_score = options_.optimizer == Optimizer::kCeres && options_.cost == RefinementCost::kVertexScore;
-    if (vertex_score || options_.init_scoring == InitScoring::kVertexScore) {
+    // The covariance of the vertex-score cost needs the pyramid too (also after Adam).
+    if (options_.cost == RefinementCost::kVertexScore || options_.init_scoring == InitScoring::kVertexScore) {
       // Cheap (one pass over the faces); a Problem is sized by the vertex count.
       if (geometry_.size() != nmesh.NumVertices()) {
         vs_->pascal.reset();
@@ -169,7 +175,7 @@ class PoseEstimator {
       geometry_.Compute(nmesh.mesh);
       vs_->state.geometry = &geometry_;
       vs_->state.features = nmesh.vertex_features.data();
-      pyramid_.Build(image_, camera_, options_.pyramid_levels);
+      pyramid_.Build(image_, camera_, PyramidLevelsFor(camera));
     }
     const auto k = static_cast<std::size_t>(options_.num_refine);
     if (options_.init_scoring == InitScoring::kVertexScore) {
@@ -210,12 +216,20 @@ class PoseEstimator {
     }
     if (vertex_score) result.loss = Loss(result.T_cam_obj);
     if (options_.compute_covariance)
-      result.covariance = vertex_score ? VertexScoreCovariance(result.T_cam_obj) : Covariance(result.T_cam_obj);
+      result.covariance = options_.cost == RefinementCost::kVertexScore ? VertexScoreCovariance(result.T_cam_obj)
+                                                                       : Covariance(result.T_cam_obj);
     result.viewpoint = PoseToViewpoint(result.T_cam_obj);
     result.score = -result.loss;
     result.milliseconds =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return result;
+  }
+
+  /// Vertex-score pyramid levels used on a feature map of `camera`'s size (≥ 1).
+  [[nodiscard]] int PyramidLevelsFor(const PinholeCamera<double>& camera) const {
+    int levels = options_.pyramid_levels;
+    while (levels > 1 && (std::min(camera.width, camera.height) >> (levels - 1)) < options_.min_level_size) --levels;
+    return levels;
   }
 
   /// The likelihood loss of a pose (rasterised here).
