@@ -1,5 +1,6 @@
-// Training throughput with given features (issue 5 §7: >= 200 images/s at D = 128 on 2 threads)
-// and the classical extractor.
+// Training throughput with given features (issue 5 §7: >= 200 images/s at D = 128 on 2 threads),
+// pseudo-labelling one image (issue 5 §7: all template views, D = 128, 1 thread) and the classical
+// extractor.
 //
 // One "image" = a 32×84 feature map (NeMo's 256×672 car crop at stride 8), D = 128, with
 // pseudo-labels for the 1024 vertices of the car cuboid, half of them visible (a cuboid shows
@@ -11,7 +12,11 @@
 #include <random>
 #include <vector>
 
+#include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/features.hpp"
+#include "dinemo/features/mask.hpp"
+#include "dinemo/synth/car_render.hpp"
+#include "dinemo/synth/synth_cars.hpp"
 #include "dinemo/train.hpp"
 
 namespace {
@@ -99,6 +104,38 @@ BENCHMARK(BM_TrainStepMomentum)
     ->ArgNames({"K", "threads"})
     ->Args({2560, 1})->Args({2560, 2})
     ->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
+
+// Pseudo-labels of one SynthCars image at NeMo's 256×672 crop (32×84 features, D = 128) against
+// the car cuboid's template features from 12 azimuths × 3 elevations (dinemo train's defaults).
+// Arg: 0 raw, 1 bidirectional (vote + re-match).
+void BM_PseudoLabelImage(benchmark::State& state) {
+  dinemo::synth::SynthCarOptions so;
+  so.image_height = 256;
+  so.image_width = 672;
+  so.focal = 3000;
+  const dinemo::synth::SynthCarGenerator gen(so);
+  const dinemo::synth::CarModel reference = gen.ReferenceCar();
+  const auto templ = dinemo::BuildCuboidTemplate(dinemo::CoverageBox(std::vector{reference.mesh}), 1000);
+  dinemo::ClassicalExtractor ex;
+  dinemo::synth::CarTemplateRenderer renderer(reference);
+  const auto tf = BuildTemplateFeatures(templ, DefaultTemplateViews(12), so.Camera(), ex, renderer);
+  const auto sample = gen.Generate(0, dinemo::synth::OcclusionLevel::kL0);
+  const auto fm = ex.Extract(dinemo::ImageViewU8{sample.rgb, so.image_height, so.image_width});
+  const auto mask = dinemo::MaskToFeatureMap(sample.mask, so.image_width, so.image_height, fm.width(), fm.height());
+  PseudoLabelOptions po;
+  po.bidirectional = state.range(0) != 0;
+  const PseudoLabeller labeller(tf, po);
+  PseudoLabelWorkspace ws;
+  for (auto _ : state) {
+    const auto labels = labeller.Label(fm, &mask, ws);
+    benchmark::DoNotOptimize(labels.positions.data());
+  }
+  state.counters["views"] = tf.NumViews();
+  state.counters["vertices"] = static_cast<double>(tf.num_vertices);
+  state.counters["D"] = static_cast<double>(tf.Dim());
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_PseudoLabelImage)->ArgName("bidirectional")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 std::vector<std::uint8_t> TestImage(int h, int w) {
   std::vector<std::uint8_t> px(static_cast<std::size_t>(h) * w * 3);

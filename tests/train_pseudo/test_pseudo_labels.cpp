@@ -1,7 +1,9 @@
 // Pseudo-correspondences: template features, raw matching, bidirectional refinement.
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <numbers>
+#include <random>
 
 #include "dinemo/core.hpp"
 #include "dinemo/features/classical_extractor.hpp"
@@ -93,4 +95,58 @@ TEST_CASE("PseudoLabeller rejects mismatched inputs", "[train][pseudo]") {
   CHECK_THROWS_WITH(ok.Label(dinemo::FeatureMap<float>(2, 2, 3), nullptr, ws), Catch::Contains("dimension 3"));
   std::vector<std::uint8_t> mask(3, 1);
   CHECK_THROWS_WITH(ok.Label(dinemo::FeatureMap<float>(2, 2, 4), &mask, ws), Catch::Contains("mask has 3"));
+}
+
+TEST_CASE("max over views: the packed per-view GEMM equals its naive twin", "[train][pseudo]") {
+  using dinemo::train::RowMatrixf;
+  std::mt19937 rng(9);
+  std::normal_distribution<float> n01;
+  dinemo::train::TemplateFeatures tf;
+  const int V = 7, N = 53, D = 16, P = 41;
+  tf.views.resize(V);
+  for (int v = 0; v < V; ++v) tf.views[static_cast<std::size_t>(v)].azimuth = 2 * std::numbers::pi * v / V;
+  tf.num_vertices = N;
+  tf.features = RowMatrixf::Zero(V * N, D);
+  tf.visible.assign(static_cast<std::size_t>(V) * N, 0);
+  for (int v = 0; v < V; ++v)
+    for (int i = 0; i < N; ++i) {
+      // View 3 sees nothing; elsewhere about 60% of the vertices are visible.
+      if (v == 3 || rng() % 10 >= 6) continue;
+      tf.visible[static_cast<std::size_t>(v) * N + i] = 1;
+      for (int d = 0; d < D; ++d) tf.features(v * N + i, d) = n01(rng);
+      tf.features.row(v * N + i).normalize();
+    }
+  dinemo::train::PseudoLabelWorkspace ws;
+  ws.fg.resize(P, D);
+  for (int p = 0; p < P; ++p) {
+    for (int d = 0; d < D; ++d) ws.fg(p, d) = n01(rng);
+    ws.fg.row(p).normalize();
+  }
+  const dinemo::train::PseudoLabeller labeller(tf, {});
+  labeller.BestOverViews(ws);
+  RowMatrixf best;
+  Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> view;
+  dinemo::train::NaiveBestOverViews(tf, ws.fg, best, view);
+  REQUIRE(ws.best.rows() == P);
+  REQUIRE(ws.best.cols() == N);
+  int unseen = 0;
+  for (int p = 0; p < P; ++p)
+    for (int i = 0; i < N; ++i) {
+      if (view(p, i) < 0) {
+        ++unseen;
+        CHECK(ws.best_view(p, i) == -1);
+        CHECK(std::isinf(ws.best(p, i)));
+        continue;
+      }
+      CHECK(ws.best(p, i) == Approx(best(p, i)).margin(1e-5));
+      // A different view is fine only where the two similarities tie to float precision.
+      if (ws.best_view(p, i) != view(p, i)) {
+        const int w = ws.best_view(p, i);
+        REQUIRE(w >= 0);
+        CHECK(tf.visible[static_cast<std::size_t>(w) * N + i] == 1);
+        CHECK(std::abs(ws.fg.row(p).dot(tf.features.row(w * N + i)) - best(p, i)) < 1e-5);
+      }
+    }
+  // With 6 views at 60% a few vertices are seen by none (0.4^6 ≈ 0.4%): mostly seen.
+  CHECK(unseen < P * N / 20);
 }

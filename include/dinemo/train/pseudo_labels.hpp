@@ -154,9 +154,9 @@ struct PseudoLabels {
 /// Reusable working memory of PseudoLabeller (one per thread).
 struct PseudoLabelWorkspace {
   RowMatrixf fg;            ///< P×D foreground patch features
-  RowMatrixf sim_view;      ///< P×N similarities for one view
-  RowMatrixf best;          ///< P×N max over views
-  Eigen::MatrixXi best_view;  ///< P×N view of the max
+  RowMatrixf sim_view;      ///< P×N_v similarities for the visible vertices of one view
+  RowMatrixf best;          ///< P×N max over views (−∞ where no view sees the vertex)
+  Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> best_view;  ///< P×N view of the max (−1: none)
   std::vector<int> fg_pixels;
 };
 
@@ -172,11 +172,21 @@ class PseudoLabeller {
     const int B = options_.num_azimuth_bins, N = templ.num_vertices;
     bin_visible_.assign(static_cast<std::size_t>(B) * N, 0);
     view_bin_.resize(templ.views.size());
+    view_vertices_.resize(templ.views.size());
+    view_features_.resize(templ.views.size());
     for (int v = 0; v < templ.NumViews(); ++v) {
       view_bin_[v] = AzimuthBin(templ.views[v].azimuth);
-      for (int i = 0; i < N; ++i)
-        bin_visible_[static_cast<std::size_t>(view_bin_[v]) * N + i] |=
-            templ.visible[static_cast<std::size_t>(v) * N + i];
+      auto& ids = view_vertices_[static_cast<std::size_t>(v)];
+      for (int i = 0; i < N; ++i) {
+        const std::uint8_t vis = templ.visible[static_cast<std::size_t>(v) * N + i];
+        bin_visible_[static_cast<std::size_t>(view_bin_[v]) * N + i] |= vis;
+        if (vis) ids.push_back(i);
+      }
+      // The view's visible rows, packed: the GEMM skips the zero rows of hidden vertices.
+      auto& F = view_features_[static_cast<std::size_t>(v)];
+      F.resize(static_cast<Eigen::Index>(ids.size()), templ.Dim());
+      for (std::size_t k = 0; k < ids.size(); ++k)
+        F.row(static_cast<Eigen::Index>(k)) = templ.features.row(static_cast<Eigen::Index>(v) * N + ids[k]);
     }
   }
 
@@ -199,7 +209,8 @@ class PseudoLabeller {
     DINEMO_CHECK(!mask || mask->size() == image.NumPixels(), "PseudoLabeller: mask has ",
                  mask ? mask->size() : 0, " entries for a ", image.height(), "x", image.width(),
                  " feature map");
-    const int N = templ_.num_vertices, D = image.dim();
+    const int D = image.dim();
+    const int N = templ_.num_vertices;
     ws.fg_pixels.clear();
     for (std::size_t p = 0; p < image.NumPixels(); ++p)
       if (!mask || (*mask)[p]) ws.fg_pixels.push_back(static_cast<int>(p));
@@ -207,23 +218,8 @@ class PseudoLabeller {
     ws.fg.resize(P, D);
     const auto all = image.Matrix();
     for (Eigen::Index k = 0; k < P; ++k) ws.fg.row(k) = all.row(ws.fg_pixels[static_cast<std::size_t>(k)]);
-    // Max over views of the visible vertices' similarities: one GEMM per view.
+    BestOverViews(ws);
     constexpr float kNone = -std::numeric_limits<float>::infinity();
-    ws.best.setConstant(P, N, kNone);
-    ws.best_view.setConstant(P, N, -1);
-    for (int v = 0; v < templ_.NumViews(); ++v) {
-      const auto Tv = templ_.features.middleRows(static_cast<Eigen::Index>(v) * N, N);
-      ws.sim_view.noalias() = ws.fg * Tv.transpose();
-      const std::uint8_t* vis = templ_.visible.data() + static_cast<std::size_t>(v) * N;
-      for (Eigen::Index p = 0; p < P; ++p) {
-        for (int i = 0; i < N; ++i) {
-          if (vis[i] && ws.sim_view(p, i) > ws.best(p, i)) {
-            ws.best(p, i) = ws.sim_view(p, i);
-            ws.best_view(p, i) = v;
-          }
-        }
-      }
-    }
     PseudoLabels out;
     out.bin_votes.assign(static_cast<std::size_t>(options_.num_azimuth_bins), 0.0);
     std::vector<int> match(static_cast<std::size_t>(P), -1);
@@ -261,6 +257,34 @@ class PseudoLabeller {
     return out;
   }
 
+  /// ws.best, ws.best_view from ws.fg: per patch and vertex the max over the views that see the
+  /// vertex of the cosine similarity, and that view (the first one on ties). One GEMM per view
+  /// over its visible vertices; NaiveBestOverViews is the twin.
+  void BestOverViews(PseudoLabelWorkspace& ws) const {
+    const Eigen::Index P = ws.fg.rows();
+    const int N = templ_.num_vertices;
+    ws.best.setConstant(P, N, -std::numeric_limits<float>::infinity());
+    ws.best_view.setConstant(P, N, -1);
+    for (int v = 0; v < templ_.NumViews(); ++v) {
+      const auto& ids = view_vertices_[static_cast<std::size_t>(v)];
+      if (ids.empty()) continue;
+      ws.sim_view.noalias() = ws.fg * view_features_[static_cast<std::size_t>(v)].transpose();
+      const auto nv = ids.size();
+      for (Eigen::Index p = 0; p < P; ++p) {
+        const float* sim = ws.sim_view.row(p).data();
+        float* best = ws.best.row(p).data();
+        int* view = ws.best_view.row(p).data();
+        for (std::size_t k = 0; k < nv; ++k) {
+          const int i = ids[k];
+          if (sim[k] > best[i]) {
+            best[i] = sim[k];
+            view[i] = v;
+          }
+        }
+      }
+    }
+  }
+
  private:
   // argmax_i of best(p, i) − penalty·[i not visible]; `visible` null = no penalty.
   void MatchAll(const PseudoLabelWorkspace& ws, const std::uint8_t* visible, std::vector<int>& match,
@@ -287,7 +311,30 @@ class PseudoLabeller {
   PseudoLabelOptions options_;
   std::vector<std::uint8_t> bin_visible_;  // B×N
   std::vector<int> view_bin_;              // V
+  std::vector<std::vector<int>> view_vertices_;  // V lists of the vertices each view sees
+  std::vector<RowMatrixf> view_features_;        // V × (N_v×D), their features packed
 };
+
+/// Naive twin of PseudoLabeller::BestOverViews: per patch, vertex and view one dot product in
+/// double, same tie rule (first view).
+inline void NaiveBestOverViews(const TemplateFeatures& templ, const RowMatrixf& fg, RowMatrixf& best,
+                               Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>& best_view) {
+  const int N = templ.num_vertices;
+  best.setConstant(fg.rows(), N, -std::numeric_limits<float>::infinity());
+  best_view.setConstant(fg.rows(), N, -1);
+  for (Eigen::Index p = 0; p < fg.rows(); ++p)
+    for (int v = 0; v < templ.NumViews(); ++v)
+      for (int i = 0; i < N; ++i) {
+        if (!templ.visible[static_cast<std::size_t>(v) * N + i]) continue;
+        double dot = 0.0;
+        for (Eigen::Index d = 0; d < fg.cols(); ++d)
+          dot += static_cast<double>(fg(p, d)) * templ.features(static_cast<Eigen::Index>(v) * N + i, d);
+        if (static_cast<float>(dot) > best(p, i)) {
+          best(p, i) = static_cast<float>(dot);
+          best_view(p, i) = v;
+        }
+      }
+}
 
 /// Quality of pseudo-labels against ground truth: a label of vertex i is correct when i is
 /// visible under the true pose (rule (a) at `camera`) and its label lies within `tolerance_px`
