@@ -101,9 +101,15 @@ void Run(const Args& a) {
                                           {"raw_side_views", acc(q.raw_side)},
                                           {"bidirectional_side_views", acc(q.bidirectional_side)},
                                           {"images", q.images}, {"side_view_images", q.side_images}};
+    report["orientation_vote"] = {{"correct_bin", q.vote_correct}, {"adjacent_bin", q.vote_adjacent},
+                                  {"opposite_bin", q.vote_flipped}, {"bins", o.pseudo.num_azimuth_bins},
+                                  {"images", q.images}};
     std::cout << std::fixed << std::setprecision(3) << "pseudo-labels within 8 px: raw " << acc(q.raw)
               << ", bidirectional " << acc(q.bidirectional) << " (side views " << q.side_images << ": raw "
-              << acc(q.raw_side) << ", bidirectional " << acc(q.bidirectional_side) << ")\n";
+              << acc(q.raw_side) << ", bidirectional " << acc(q.bidirectional_side) << ")\n"
+              << "orientation vote (" << o.pseudo.num_azimuth_bins << " azimuth bins): right bin " << q.vote_correct
+              << ", neighbouring bin " << q.vote_adjacent << ", opposite bin " << q.vote_flipped << " of " << q.images
+              << " images\n";
   }
 
   // Resume from the last checkpoint when asked and present.

@@ -125,6 +125,9 @@ struct LabelQualityReport {
   PseudoLabelQuality raw, bidirectional;            ///< all images
   PseudoLabelQuality raw_side, bidirectional_side;  ///< near-side views: |azimuth − 90°| or |azimuth − 270°| < 30°
   int images = 0, side_images = 0;
+  int vote_correct = 0;   ///< images whose voted azimuth bin is the true pose's bin
+  int vote_adjacent = 0;  ///< … or a neighbouring bin
+  int vote_flipped = 0;   ///< … or the opposite bin (front/back confusion)
 };
 
 /// Measures raw vs bidirectional pseudo-labels on `images` (8 px tolerance in image pixels).
@@ -149,8 +152,13 @@ struct LabelQualityReport {
     const int stride = im.features.stride() > 0 ? im.features.stride() : 8;
     const auto q_raw = EvaluatePseudoLabels(raw.Label(im.features, mask, ws), template_mesh, *im.T_cam_obj,
                                             im.camera, stride, tolerance_px);
-    const auto q_bi = EvaluatePseudoLabels(bi.Label(im.features, mask, ws), template_mesh, *im.T_cam_obj,
-                                           im.camera, stride, tolerance_px);
+    const PseudoLabels bi_labels = bi.Label(im.features, mask, ws);
+    const auto q_bi = EvaluatePseudoLabels(bi_labels, template_mesh, *im.T_cam_obj, im.camera, stride, tolerance_px);
+    const int B = options.num_azimuth_bins;
+    const int d = ((bi_labels.voted_bin - bi.AzimuthBin(PoseToViewpoint(*im.T_cam_obj).azimuth)) % B + B) % B;
+    r.vote_correct += d == 0;
+    r.vote_adjacent += d == 1 || d == B - 1;
+    r.vote_flipped += B % 2 == 0 && d == B / 2;
     add(r.raw, q_raw);
     add(r.bidirectional, q_bi);
     ++r.images;
