@@ -9,6 +9,7 @@
 #include "dinemo/features/classical_extractor.hpp"
 #include "dinemo/render/rasterizer.hpp"
 #include "dinemo/train/pseudo_labels.hpp"
+#include "dinemo/train/zero_shot.hpp"
 #include "colour_fixture.hpp"
 
 using namespace dinemo::test;
@@ -149,4 +150,60 @@ TEST_CASE("max over views: the packed per-view GEMM equals its naive twin", "[tr
     }
   // With 6 views at 60% a few vertices are seen by none (0.4^6 ≈ 0.4%): mostly seen.
   CHECK(unseen < P * N / 20);
+}
+
+TEST_CASE("MeasurePseudoLabels sums the per-image qualities and counts side views and votes", "[train][pseudo]") {
+  Setup s;
+  ColourRenderer render{s.mesh, PatternColours(s.mesh, false)};
+  dinemo::ClassicalExtractor extractor;
+  const auto tf = dinemo::train::BuildTemplateFeatures(s.mesh, dinemo::train::DefaultTemplateViews(12), s.cam,
+                                                       extractor, render);
+  std::vector<dinemo::train::ZeroShotImage> images;
+  for (double az_deg : {20.0, 75.0, 200.0, 260.0}) {  // 75° and 260° are near-side views
+    const dinemo::Pascal3DViewpointd vp{az_deg * kPi / 180, 10 * kPi / 180, 0.0, 5.0};
+    dinemo::train::ZeroShotImage z;
+    z.id = std::to_string(static_cast<int>(az_deg));
+    z.camera = s.cam;
+    z.T_cam_obj = dinemo::ViewpointToPose(vp);
+    std::vector<std::uint8_t> rgb;
+    render(*z.T_cam_obj, s.cam, rgb);
+    z.features = extractor.Extract(dinemo::ImageViewU8{rgb, s.cam.height, s.cam.width});
+    dinemo::RasterBuffers raster;
+    dinemo::Rasterize(s.mesh, *z.T_cam_obj, s.cam.FeatureMap(8), dinemo::RasterOptions{}, raster);
+    z.mask.resize(raster.NumPixels());
+    for (std::size_t p = 0; p < z.mask.size(); ++p) z.mask[p] = raster.face_id[p] >= 0;
+    images.push_back(std::move(z));
+  }
+  images.push_back(images.front());
+  images.back().T_cam_obj.reset();  // no truth: skipped
+  const dinemo::train::PseudoLabelOptions o;
+  const auto r = dinemo::train::MeasurePseudoLabels(images, s.mesh, tf, o);
+  CHECK(r.images == 4);
+  CHECK(r.side_images == 2);
+  // The same sums from the per-image pieces.
+  dinemo::train::PseudoLabelOptions raw_o = o, bi_o = o;
+  raw_o.bidirectional = false;
+  bi_o.bidirectional = true;
+  const dinemo::train::PseudoLabeller raw(tf, raw_o), bi(tf, bi_o);
+  dinemo::train::PseudoLabelWorkspace ws;
+  int raw_labelled = 0, raw_correct = 0, bi_correct = 0, side_correct = 0;
+  for (std::size_t k = 0; k < 4; ++k) {
+    const auto& im = images[k];
+    const auto qr = dinemo::train::EvaluatePseudoLabels(raw.Label(im.features, &im.mask, ws), s.mesh,
+                                                        *im.T_cam_obj, s.cam, 8, 8.0);
+    const auto qb = dinemo::train::EvaluatePseudoLabels(bi.Label(im.features, &im.mask, ws), s.mesh,
+                                                        *im.T_cam_obj, s.cam, 8, 8.0);
+    raw_labelled += qr.labelled;
+    raw_correct += qr.correct;
+    bi_correct += qb.correct;
+    if (k == 1 || k == 3) side_correct += qb.correct;
+  }
+  CHECK(r.raw.labelled == raw_labelled);
+  CHECK(r.raw.correct == raw_correct);
+  CHECK(r.bidirectional.correct == bi_correct);
+  CHECK(r.bidirectional_side.correct == side_correct);
+  // On renderings of the template itself the vote is right or one bin off, never flipped.
+  CHECK(r.vote_correct + r.vote_adjacent == 4);
+  CHECK(r.vote_flipped == 0);
+  CHECK(r.vote_correct >= 2);
 }
