@@ -5,9 +5,12 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <cstdint>
 #include <vector>
 
 #include "dinemo/core.hpp"
+#include "dinemo/features/classical_extractor.hpp"
+#include "dinemo/likelihood/feature_map.hpp"
 #include "dinemo/render/rasterizer.hpp"
 
 namespace dinemo::test {
@@ -50,5 +53,23 @@ struct Setup {
   dinemo::TriangleMesh<double> mesh = dinemo::BuildCuboidTemplate(dinemo::CarBox(), 1000);
   dinemo::PinholeCamerad cam{3000.0, 3000.0, 336.0, 128.0, 672, 256};  // NeMo's car crop
 };
+
+// A rendering of the colour pattern at T: its features (stride 8) and its silhouette at feature
+// resolution as the mask.
+struct RenderedView {
+  dinemo::FeatureMap<float> features;
+  std::vector<std::uint8_t> mask;
+};
+inline RenderedView RenderView(const Setup& s, ColourRenderer& render, dinemo::ClassicalExtractor& extractor,
+                               const dinemo::Rigid3d& T) {
+  std::vector<std::uint8_t> rgb;
+  render(T, s.cam, rgb);
+  RenderedView out{extractor.Extract(dinemo::ImageViewU8{rgb, s.cam.height, s.cam.width}), {}};
+  dinemo::RasterBuffers raster;
+  dinemo::Rasterize(s.mesh, T, s.cam.FeatureMap(8), dinemo::RasterOptions{}, raster);
+  out.mask.resize(raster.NumPixels());
+  for (std::size_t p = 0; p < out.mask.size(); ++p) out.mask[p] = raster.face_id[p] >= 0;
+  return out;
+}
 
 }  // namespace dinemo::test

@@ -14,6 +14,13 @@
 
 using namespace dinemo::test;
 
+namespace {
+// Template features of the colour pattern from dinemo train's 36 default views.
+dinemo::train::TemplateFeatures TemplateOf(const Setup& s, ColourRenderer& render, dinemo::ClassicalExtractor& ex) {
+  return dinemo::train::BuildTemplateFeatures(s.mesh, dinemo::train::DefaultTemplateViews(12), s.cam, ex, render);
+}
+}  // namespace
+
 TEST_CASE("template features hold unit features of visible vertices only", "[train][pseudo]") {
   Setup s;
   ColourRenderer render{s.mesh, PatternColours(s.mesh, false)};
@@ -42,22 +49,14 @@ TEST_CASE("pseudo-labels of a rendered template land on the true projections", "
   Setup s;
   ColourRenderer render{s.mesh, PatternColours(s.mesh, false)};
   dinemo::ClassicalExtractor extractor;
-  const auto tf = dinemo::train::BuildTemplateFeatures(s.mesh, dinemo::train::DefaultTemplateViews(12), s.cam,
-                                                       extractor, render);
+  const auto tf = TemplateOf(s, render, extractor);
   dinemo::train::PseudoLabelWorkspace ws;
   double raw_acc = 0, bi_acc = 0;
   int n = 0;
   for (double az_deg : {20.0, 75.0, 140.0, 200.0, 260.0, 320.0}) {
     const dinemo::Pascal3DViewpointd vp{az_deg * kPi / 180, 10 * kPi / 180, 0.05, 5.0};
     const auto T = dinemo::ViewpointToPose(vp);
-    std::vector<std::uint8_t> rgb;
-    render(T, s.cam, rgb);
-    const auto fm = extractor.Extract(dinemo::ImageViewU8{rgb, s.cam.height, s.cam.width});
-    // Foreground mask from the silhouette at feature resolution.
-    dinemo::RasterBuffers raster;
-    dinemo::Rasterize(s.mesh, T, s.cam.FeatureMap(8), dinemo::RasterOptions{}, raster);
-    std::vector<std::uint8_t> mask(raster.NumPixels());
-    for (std::size_t p = 0; p < mask.size(); ++p) mask[p] = raster.face_id[p] >= 0;
+    const auto [fm, mask] = RenderView(s, render, extractor, T);
     for (bool bi : {false, true}) {
       dinemo::train::PseudoLabelOptions o;
       o.bidirectional = bi;
@@ -156,8 +155,7 @@ TEST_CASE("MeasurePseudoLabels sums the per-image qualities and counts side view
   Setup s;
   ColourRenderer render{s.mesh, PatternColours(s.mesh, false)};
   dinemo::ClassicalExtractor extractor;
-  const auto tf = dinemo::train::BuildTemplateFeatures(s.mesh, dinemo::train::DefaultTemplateViews(12), s.cam,
-                                                       extractor, render);
+  const auto tf = TemplateOf(s, render, extractor);
   std::vector<dinemo::train::ZeroShotImage> images;
   for (double az_deg : {20.0, 75.0, 200.0, 260.0}) {  // 75° and 260° are near-side views
     const dinemo::Pascal3DViewpointd vp{az_deg * kPi / 180, 10 * kPi / 180, 0.0, 5.0};
@@ -165,13 +163,9 @@ TEST_CASE("MeasurePseudoLabels sums the per-image qualities and counts side view
     z.id = std::to_string(static_cast<int>(az_deg));
     z.camera = s.cam;
     z.T_cam_obj = dinemo::ViewpointToPose(vp);
-    std::vector<std::uint8_t> rgb;
-    render(*z.T_cam_obj, s.cam, rgb);
-    z.features = extractor.Extract(dinemo::ImageViewU8{rgb, s.cam.height, s.cam.width});
-    dinemo::RasterBuffers raster;
-    dinemo::Rasterize(s.mesh, *z.T_cam_obj, s.cam.FeatureMap(8), dinemo::RasterOptions{}, raster);
-    z.mask.resize(raster.NumPixels());
-    for (std::size_t p = 0; p < z.mask.size(); ++p) z.mask[p] = raster.face_id[p] >= 0;
+    auto view = RenderView(s, render, extractor, *z.T_cam_obj);
+    z.features = std::move(view.features);
+    z.mask = std::move(view.mask);
     images.push_back(std::move(z));
   }
   images.push_back(images.front());
