@@ -527,9 +527,22 @@ inline void RasterTriangleRows(const ScreenTriangle& t, std::int32_t id, int r0,
       }
       if (lo > hi) continue;
     }
+    const std::size_t base = static_cast<std::size_t>(r) * static_cast<std::size_t>(W);
+    if (wide) {
+      // Every sample of [lo, hi] is inside (the span is exact), so the loop is branch-free and
+      // vectorises. Same arithmetic, in the same order, as SampleInvDepth: bit-identical depths.
+      const double row_term = dp.dv * ((r + 0.5) - dp.v0);
+      for (int c = static_cast<int>(lo); c <= static_cast<int>(hi); ++c) {
+        const float iz = static_cast<float>(dp.iz0 + dp.du * ((c + 0.5) - dp.u0) + row_term);
+        const std::size_t p = base + static_cast<std::size_t>(c);
+        const bool nearer = iz > inv_depth[p];
+        inv_depth[p] = nearer ? iz : inv_depth[p];
+        ids[p] = nearer ? id : ids[p];
+      }
+      continue;
+    }
     const std::int64_t k = lo - t.c0;
     std::int64_t e0 = row0 + dx0 * k, e1 = row1 + dx1 * k, e2 = row2 + dx2 * k;
-    const std::size_t base = static_cast<std::size_t>(r) * static_cast<std::size_t>(W);
     for (int c = static_cast<int>(lo); c <= static_cast<int>(hi); ++c, e0 += dx0, e1 += dx1, e2 += dx2) {
       if ((e0 | e1 | e2) < 0) continue;
       const float iz = SampleInvDepth(dp, r, c);
