@@ -8,6 +8,22 @@ function(dinemo_add_bench name)
   target_compile_definitions(${name} PRIVATE DINEMO_DATA_DIR="${DINEMO_DATA_DIR}")
   dinemo_strict_warnings(${name})
 endfunction()
+# -march=native for the benchmarks that measure Eigen GEMMs (what a deployment compiled for its
+# machine gets: AVX2/AVX-512 + FMA instead of the portable SSE2). The figures in
+# docs/benchmarks.md say which build they come from.
+option(DINEMO_BENCH_NATIVE "Compile the GEMM-bound benchmarks with -march=native" ON)
+function(dinemo_bench_native target)
+  if(NOT DINEMO_BENCH_NATIVE)
+    return()
+  endif()
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag(-march=native DINEMO_HAVE_MARCH_NATIVE)
+  if(DINEMO_HAVE_MARCH_NATIVE)
+    # GCC 12 with AVX-512 falsely flags Eigen's transposes (maybe-uninitialized) and the
+    # ceres::Jet vectors of the pose linearisation (uninitialized).
+    target_compile_options(${target} PRIVATE -march=native -Wno-maybe-uninitialized -Wno-uninitialized)
+  endif()
+endfunction()
 file(GLOB _bench_dirs CONFIGURE_DEPENDS LIST_DIRECTORIES true "${CMAKE_CURRENT_SOURCE_DIR}/*")
 foreach(d IN LISTS _bench_dirs)
   if(IS_DIRECTORY "${d}" AND EXISTS "${d}/CMakeLists.txt")

@@ -3,6 +3,11 @@ if(NOT TARGET dinemo::ceres)
 endif()
 dinemo_add_bench(bench_pose SOURCES bench_pose.cpp LIBS dinemo::ceres)
 target_include_directories(bench_pose PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+# A second build of the same benchmark for the deployment case (-march=native), so that the
+# portable and the native figures come from one configuration.
+dinemo_add_bench(bench_pose_native SOURCES bench_pose.cpp LIBS dinemo::ceres)
+target_include_directories(bench_pose_native PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+dinemo_bench_native(bench_pose_native)
 # Issue 4 §7 accuracy tables (a plain executable, not a ctest; see docs/benchmarks.md).
 add_executable(accuracy_table accuracy_table.cpp)
 target_link_libraries(accuracy_table PRIVATE dinemo::dinemo dinemo::ceres Threads::Threads)

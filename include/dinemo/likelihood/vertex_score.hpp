@@ -200,13 +200,23 @@ inline double Bilerp(const GainAxis& x, const GainAxis& y, double a, double b, d
   const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W);
   const detail::GainAxis y = detail::MakeGainAxis(v - 0.5, H);
   const Eigen::Map<const Eigen::VectorXf> c(C, D);
-  const auto corner = [&](int r, int col) {
-    const std::size_t p = static_cast<std::size_t>(r) * W + col;
-    const Eigen::Map<const Eigen::VectorXf> m(level.M.data() + p * static_cast<std::size_t>(D), D);
-    return static_cast<double>(m.dot(c)) - static_cast<double>(level.b[p]);
+  // The two corners of a row are adjacent pixels (i1 = i0 + 1 unless W = 1): one 2×D GEMV reads
+  // C once for both.
+  const auto row_pair = [&](int r, double& g0, double& g1) {
+    const std::size_t p = static_cast<std::size_t>(r) * W + x.i0;
+    const float* m = level.M.data() + p * static_cast<std::size_t>(D);
+    if (x.i1 == x.i0 + 1) {
+      const Eigen::Vector2f g = Eigen::Map<const Eigen::Matrix<float, 2, Eigen::Dynamic, Eigen::RowMajor>>(m, 2, D) * c;
+      g0 = static_cast<double>(g[0]) - static_cast<double>(level.b[p]);
+      g1 = static_cast<double>(g[1]) - static_cast<double>(level.b[p + 1]);
+    } else {
+      g0 = g1 = static_cast<double>(Eigen::Map<const Eigen::VectorXf>(m, D).dot(c)) - static_cast<double>(level.b[p]);
+    }
   };
-  return detail::Bilerp(x, y, corner(y.i0, x.i0), corner(y.i0, x.i1), corner(y.i1, x.i0), corner(y.i1, x.i1),
-                        du, dv);
+  double a, b, cc, e;
+  row_pair(y.i0, a, b);
+  row_pair(y.i1, cc, e);
+  return detail::Bilerp(x, y, a, b, cc, e, du, dv);
 }
 
 /// S(T) of the file comment on `level`, vertex by vertex (the naive twin of the grid fast path).
