@@ -1,5 +1,7 @@
 // dinemo train: zero-shot neural mesh learning on a folder of images (SynthCars or any image
 // dataset in the interchange layout), with checkpoints, resume and a loss curve.
+#include <algorithm>
+#include <cctype>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -24,15 +26,58 @@ namespace {
 namespace fs = std::filesystem;
 
 struct Args {
-  std::string dataset, out, labels = "bidirectional", template_mesh;
+  std::string dataset, out, labels = "bidirectional", template_mesh, size = "336,128";
   int epochs = 20, batch = 16, views = 12, background = 32, bins = 8, limit = 0, threads = 1;
   double lr = 0.01, penalty = 1.0;
   unsigned seed = 1;
   bool resume = false;
 };
 
-std::vector<dinemo::train::ZeroShotImage> LoadImages(const fs::path& dir, int limit,
+// A folder of unlabeled images without annotations.jsonl (e.g. Stanford Cars): every .jpg, .jpeg
+// and .png in it (sorted by name), masks from masks/<stem>.png where present, each resized to
+// `size` (W, H) with NeMo's framing assumed for the camera (f = 3000 · W / 672, centred).
+std::vector<dinemo::train::ZeroShotImage> LoadImageFolder(const fs::path& dir, int limit, const std::string& size,
+                                                          dinemo::ClassicalExtractor& extractor) {
+  const auto wh = dinemo::cli::ParseDoubles(size, 2, "train --size");
+  const int W = static_cast<int>(wh[0]), H = static_cast<int>(wh[1]);
+  DINEMO_CHECK(wh[0] == W && wh[1] == H && W >= 8 && H >= 8 && W <= 8192 && H <= 8192,
+               "train --size: expected two integers W,H in 8..8192, got '", size, "'");
+  std::vector<fs::path> files;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (!entry.is_regular_file()) continue;
+    std::string ext = entry.path().extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char ch) { return std::tolower(ch); });
+    if (ext == ".jpg" || ext == ".jpeg" || ext == ".png") files.push_back(entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  DINEMO_CHECK(!files.empty(), dir.string(), ": no annotations.jsonl and no .jpg, .jpeg or .png images");
+  if (limit > 0 && files.size() > static_cast<std::size_t>(limit)) files.resize(static_cast<std::size_t>(limit));
+  const dinemo::PinholeCamerad camera{3000.0 * W / 672.0, 3000.0 * W / 672.0, 0.5 * W, 0.5 * H, W, H};
+  std::vector<dinemo::train::ZeroShotImage> images;
+  dinemo::cli::ProgressBar bar("features", files.size());
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    auto img = dinemo::io::ReadImage(files[i], 3);
+    if (img.width != W || img.height != H) img = dinemo::io::ResizeImage(img, W, H);
+    dinemo::train::ZeroShotImage z;
+    z.id = files[i].stem().string();
+    z.camera = camera;
+    z.features = extractor.Extract(img.View());
+    const fs::path mask = dir / "masks" / (files[i].stem().string() + ".png");
+    if (fs::exists(mask)) {
+      auto m = dinemo::io::ReadImage(mask, 1);
+      if (m.width != W || m.height != H) m = dinemo::io::ResizeImage(m, W, H);
+      for (auto& px : m.pixels) px = px >= 128 ? 255 : 0;
+      z.mask = dinemo::MaskToFeatureMap(m.pixels, W, H, z.features.width(), z.features.height());
+    }
+    images.push_back(std::move(z));
+    bar.Update(i + 1);
+  }
+  return images;
+}
+
+std::vector<dinemo::train::ZeroShotImage> LoadImages(const fs::path& dir, int limit, const std::string& size,
                                                       dinemo::ClassicalExtractor& extractor) {
+  if (!fs::exists(dir / "annotations.jsonl")) return LoadImageFolder(dir, limit, size, extractor);
   const auto ds = dinemo::io::ReadDataset(dir);
   const std::size_t n = limit > 0 ? std::min<std::size_t>(ds.records.size(), limit) : ds.records.size();
   DINEMO_CHECK(n > 0, dir.string(), ": the dataset has no records");
@@ -77,7 +122,7 @@ void Run(const Args& a) {
   o.Check();
 
   dinemo::ClassicalExtractor extractor;
-  const auto images = LoadImages(a.dataset, a.limit, extractor);
+  const auto images = LoadImages(a.dataset, a.limit, a.size, extractor);
   // The crop's exclusion radius scales with the image (NeMo's 48 px at 672 px width).
   o.training.loss.exclusion_radius_px = 48.0 * images.front().camera.width / 672.0;
 
@@ -94,7 +139,8 @@ void Run(const Args& a) {
 
   nlohmann::json report = {{"labels", a.labels}, {"images", images.size()}, {"template_vertices", templ.NumVertices()},
                            {"template_views", tf.NumViews()}, {"feature_dim", tf.Dim()}};
-  if (o.labels == dinemo::train::LabelSource::kRaw || o.labels == dinemo::train::LabelSource::kBidirectional) {
+  const bool has_truth = std::any_of(images.begin(), images.end(), [](const auto& z) { return z.T_cam_obj.has_value(); });
+  if (has_truth && (o.labels == dinemo::train::LabelSource::kRaw || o.labels == dinemo::train::LabelSource::kBidirectional)) {
     const auto q = dinemo::train::MeasurePseudoLabels(images, templ, tf, o.pseudo);
     const auto acc = [](const dinemo::train::PseudoLabelQuality& x) { return x.Accuracy(); };
     report["pseudo_labels_within_8px"] = {{"raw", acc(q.raw)}, {"bidirectional", acc(q.bidirectional)},
@@ -167,7 +213,9 @@ void Run(const Args& a) {
 
 void Setup(CLI::App& sub) {
   auto a = std::make_shared<Args>();
-  sub.add_option("--dataset", a->dataset, "Image dataset folder (annotations.jsonl with 'image' and 'mask')")
+  sub.add_option("--dataset", a->dataset,
+                 "Image dataset folder: annotations.jsonl with 'image' and 'mask', or a plain folder of "
+                 ".jpg/.png images (masks/<stem>.png optional)")
       ->required()
       ->check(CLI::ExistingDirectory);
   sub.add_option("--out", a->out, "Output folder: neural_mesh.glb, loss.csv, loss.png, checkpoints")->required();
@@ -183,6 +231,8 @@ void Setup(CLI::App& sub) {
   sub.add_option("--bins", a->bins, "Azimuth bins of the orientation vote")->check(CLI::Range(1, 360))->capture_default_str();
   sub.add_option("--penalty", a->penalty, "Score penalty of vertices invisible from the voted orientation")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
+  sub.add_option("--size", a->size, "W,H the images of a plain folder are resized to (camera: f = 3000 W / 672)")
+      ->capture_default_str();
   sub.add_option("--limit", a->limit, "Only the first N records")->check(CLI::NonNegativeNumber);
   sub.add_option("--threads", a->threads, "Loss threads")->check(CLI::Range(1, 256))->capture_default_str();
   sub.add_option("--seed", a->seed, "Seed")->capture_default_str();

@@ -2,6 +2,7 @@
 #include "dinemo/io/image_io.hpp"
 
 #include <stb_image.h>
+#include <stb_image_resize.h>
 #include <stb_image_write.h>
 
 #include <climits>
@@ -74,6 +75,22 @@ Image ReadImage(const fs::path& path, int desired_channels) {
                     pixels.get() + static_cast<std::size_t>(w) * h * static_cast<std::size_t>(img.channels));
   img.Check(source);
   return img;
+}
+
+Image ResizeImage(const Image& image, int width, int height) {
+  image.Check("ResizeImage");
+  DINEMO_CHECK(width >= 1 && height >= 1 && width <= (1 << 16) && height <= (1 << 16),
+               "ResizeImage: target size must be in 1..65536, got ", width, "x", height);
+  Image out;
+  out.width = width;
+  out.height = height;
+  out.channels = image.channels;
+  out.pixels.resize(static_cast<std::size_t>(width) * height * static_cast<std::size_t>(image.channels));
+  DINEMO_CHECK(stbir_resize_uint8(image.pixels.data(), image.width, image.height, 0, out.pixels.data(), width,
+                                  height, 0, image.channels) == 1,
+               "ResizeImage: stb_image_resize failed for ", image.width, "x", image.height, " -> ", width, "x",
+               height);
+  return out;
 }
 
 void WritePng(const fs::path& path, const Image& image) {

@@ -64,4 +64,30 @@ grep -q '"id":"0000"' one.jsonl || fail "single-image estimate: $(cat one.jsonl)
 "$dinemo" info nm.glb | grep -q "feature dim 128" || fail "neural-mesh feature dim"
 if "$dinemo" estimate --dataset ds --likelihood bogus 2> err.txt; then fail "bad --likelihood accepted"; fi
 grep -q -- "--likelihood" err.txt || fail "likelihood message: $(cat err.txt)"
+# train: on a SynthCars folder (labels measured against the truth), then on a plain folder of the
+# same images without annotations.jsonl (resized, masks by file stem, no truth).
+"$dinemo" synth-cars --out cars --count 6 --seed 3 --level L0 > /dev/null
+"$dinemo" train --dataset cars --out model --labels bidirectional --epochs 1 --batch 3 > train.txt 2>&1 \
+  || fail "train: $(cat train.txt)"
+grep -q "orientation vote (8 azimuth bins)" train.txt || fail "train report: $(cat train.txt)"
+mkdir -p plain/masks
+cp cars/images/*.png plain/
+cp cars/masks/*.png plain/masks/
+"$dinemo" train --dataset plain --out plain_model --labels raw --epochs 1 --batch 3 --size 168,64 > plain.txt 2>&1 \
+  || fail "plain-folder train: $(cat plain.txt)"
+$py - <<'PY' || fail "train outputs"
+import json
+m = json.load(open("model/train.json"))
+assert m["images"] == 6 and m["orientation_vote"]["images"] == 6, m
+assert 0 < m["pseudo_labels_within_8px"]["bidirectional"] <= 1, m
+p = json.load(open("plain_model/train.json"))
+assert p["images"] == 6 and "pseudo_labels_within_8px" not in p, p
+assert open("plain_model/neural_mesh.glb", "rb").read(4) == b"glTF"
+rows = open("plain_model/loss.csv").read().splitlines()
+assert rows[0].startswith("step,epoch,loss") and len(rows) == 3, rows
+PY
+if "$dinemo" train --dataset plain --out bad_model --labels oracle --epochs 1 2> err.txt; then fail "oracle without poses accepted"; fi
+grep -q "needs the true pose" err.txt || fail "oracle message: $(cat err.txt)"
+if "$dinemo" train --dataset plain --out bad_model --size 100 2> err.txt; then fail "bad --size accepted"; fi
+grep -q -- "--size" err.txt || fail "size message: $(cat err.txt)"
 echo "cli_end_to_end: all checks passed"

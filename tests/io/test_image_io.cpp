@@ -65,3 +65,29 @@ TEST_CASE("Image errors name the file", "[io][image]") {
   CHECK_THROWS_WITH(WritePng(dir / "bad.png", bad), Catch::Contains("bad.png"));
   CHECK_FALSE(std::filesystem::exists(dir / "bad.png"));
 }
+
+TEST_CASE("ResizeImage keeps constants, keeps a linear ramp's mean, and checks sizes", "[io][image]") {
+  Image flat{13, 7, 3, std::vector<std::uint8_t>(13 * 7 * 3, 0)};
+  for (std::size_t i = 0; i < flat.pixels.size(); ++i) flat.pixels[i] = static_cast<std::uint8_t>(40 + 60 * (i % 3));
+  for (auto [w, h] : {std::pair{26, 14}, {5, 3}, {13, 7}}) {
+    const Image r = ResizeImage(flat, w, h);
+    REQUIRE(r.width == w);
+    REQUIRE(r.height == h);
+    REQUIRE(r.channels == 3);
+    for (std::size_t i = 0; i < r.pixels.size(); ++i) CHECK(static_cast<int>(r.pixels[i]) == 40 + 60 * static_cast<int>(i % 3));
+  }
+  // A horizontal ramp 0..250 over 26 columns, halved: columns stay ordered, the mean is kept.
+  Image ramp{26, 4, 1, std::vector<std::uint8_t>(26 * 4)};
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 26; ++c) ramp.pixels[static_cast<std::size_t>(r) * 26 + c] = static_cast<std::uint8_t>(10 * c);
+  const Image half = ResizeImage(ramp, 13, 2);
+  double mean = 0;
+  for (int c = 0; c < 13; ++c) {
+    mean += half.pixels[static_cast<std::size_t>(c)];
+    if (c > 0) CHECK(half.pixels[static_cast<std::size_t>(c)] > half.pixels[static_cast<std::size_t>(c - 1)]);
+  }
+  CHECK(mean / 13 == Approx(125.0).margin(3.0));
+  CHECK_THROWS_WITH(ResizeImage(flat, 0, 4), Catch::Contains("target size"));
+  Image bad{4, 4, 3, std::vector<std::uint8_t>(5)};
+  CHECK_THROWS_AS(ResizeImage(bad, 2, 2), dinemo::Error);
+}

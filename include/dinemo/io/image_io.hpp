@@ -40,6 +40,10 @@ struct Image {
 /// file's channels, 1..4 converts. Images over 2^28 pixels are refused.
 [[nodiscard]] Image ReadImage(const std::filesystem::path& path, int desired_channels = 0);
 
+/// `image` resampled to width × height (stb_image_resize: Mitchell filter down, cubic up, clamped
+/// edges, in sRGB space). Sizes must be in 1..65536.
+[[nodiscard]] Image ResizeImage(const Image& image, int width, int height);
+
 /// Lossless PNG, atomically.
 void WritePng(const std::filesystem::path& path, const Image& image);
 
