@@ -4,8 +4,10 @@ endif()
 dinemo_add_bench(bench_pose SOURCES bench_pose.cpp LIBS dinemo::ceres)
 target_include_directories(bench_pose PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 # A second build of the same benchmark for the deployment case (-march=native), so that the
-# portable and the native figures come from one configuration.
+# portable and the native figures come from one configuration. Built on request only
+# (`--target bench_pose_native`): it is a second heavy Ceres TU, and scripts/test's time is tight.
 dinemo_add_bench(bench_pose_native SOURCES bench_pose.cpp LIBS dinemo::ceres)
+set_target_properties(bench_pose_native PROPERTIES EXCLUDE_FROM_ALL TRUE)
 target_include_directories(bench_pose_native PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 dinemo_bench_native(bench_pose_native)
 # Issue 4 §7 accuracy tables (a plain executable, not a ctest; see docs/benchmarks.md).

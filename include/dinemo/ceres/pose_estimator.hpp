@@ -166,7 +166,8 @@ class PoseEstimator {
     image_.template Prepare<Dim>(features.View(), nmesh.background_features, options_.likelihood, mask);
     const bool vertex_score = options_.optimizer == Optimizer::kCeres && options_.cost == RefinementCost::kVertexScore;
     // The covariance of the vertex-score cost needs the pyramid too (also after Adam).
-    if (options_.cost == RefinementCost::kVertexScore || options_.init_scoring == InitScoring::kVertexScore) {
+    const bool vertex_score_covariance = options_.compute_covariance && options_.cost == RefinementCost::kVertexScore;
+    if (vertex_score || vertex_score_covariance || options_.init_scoring == InitScoring::kVertexScore) {
       // Cheap (one pass over the faces); a Problem is sized by the vertex count.
       if (geometry_.size() != nmesh.NumVertices()) {
         vs_->pascal.reset();
@@ -216,8 +217,7 @@ class PoseEstimator {
     }
     if (vertex_score) result.loss = Loss(result.T_cam_obj);
     if (options_.compute_covariance)
-      result.covariance = options_.cost == RefinementCost::kVertexScore ? VertexScoreCovariance(result.T_cam_obj)
-                                                                       : Covariance(result.T_cam_obj);
+      result.covariance = vertex_score_covariance ? VertexScoreCovariance(result.T_cam_obj) : Covariance(result.T_cam_obj);
     result.viewpoint = PoseToViewpoint(result.T_cam_obj);
     result.score = -result.loss;
     result.milliseconds =

@@ -209,8 +209,7 @@ class PseudoLabeller {
     DINEMO_CHECK(!mask || mask->size() == image.NumPixels(), "PseudoLabeller: mask has ",
                  mask ? mask->size() : 0, " entries for a ", image.height(), "x", image.width(),
                  " feature map");
-    const int D = image.dim();
-    const int N = templ_.num_vertices;
+    const int N = templ_.num_vertices, D = image.dim();
     ws.fg_pixels.clear();
     for (std::size_t p = 0; p < image.NumPixels(); ++p)
       if (!mask || (*mask)[p]) ws.fg_pixels.push_back(static_cast<int>(p));
