@@ -31,6 +31,7 @@ include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
 include(DinemoWarnings)
+include(DinemoUnity)
 
 # ---------------------------------------------------------------------------------------------
 # dinemo::dinemo — header-only core (core/, render/, likelihood/, synth/, train/, ...): Eigen only.

@@ -16,6 +16,7 @@ function(dinemo_add_test name)
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE dinemo::dinemo dinemo_catch_main ${T_LIBS})
   dinemo_strict_warnings(${name})
+  dinemo_unity_build(${name})
   catch_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
     PROPERTIES ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp")
 endfunction()

@@ -17,7 +17,8 @@
 #include "dinemo/io/image_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_correspond {
 namespace fs = std::filesystem;
 
 struct Args {
@@ -148,4 +149,4 @@ void Setup(CLI::App& sub) {
 }
 
 const dinemo::cli::Registrar kRegistrar{"correspond", "Semantic correspondence through the neural mesh (PCK)", &Setup};
-}  // namespace
+}  // namespace dinemo::cli::cmd_correspond

@@ -14,7 +14,8 @@
 #include "dinemo/io/npy.hpp"
 #include "dinemo/io/predictions_io.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_estimate {
 namespace fs = std::filesystem;
 using Estimator = dinemo::PoseEstimator<float, Eigen::Dynamic>;
 
@@ -178,4 +179,4 @@ void Setup(CLI::App& sub) {
 }
 
 const dinemo::cli::Registrar kRegistrar{"estimate", "Estimate object poses by render-and-compare", &Setup};
-}  // namespace
+}  // namespace dinemo::cli::cmd_estimate

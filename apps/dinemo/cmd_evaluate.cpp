@@ -9,7 +9,8 @@
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/predictions_io.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_evaluate {
 namespace fs = std::filesystem;
 
 struct Args {
@@ -106,4 +107,4 @@ void Setup(CLI::App& sub) {
 
 const dinemo::cli::Registrar kRegistrar{"evaluate", "Score predictions: Acc@pi/6, Acc@pi/18, MedErr per level",
                                         &Setup};
-}  // namespace
+}  // namespace dinemo::cli::cmd_evaluate

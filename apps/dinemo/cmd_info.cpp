@@ -7,7 +7,8 @@
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_info {
 
 struct InfoArgs {
   std::string file;
@@ -68,4 +69,4 @@ void Setup(CLI::App& sub) {
 
 const dinemo::cli::Registrar kRegistrar{"info", "Print counts, bounding box and features of a mesh file",
                                         &Setup};
-}  // namespace
+}  // namespace dinemo::cli::cmd_info

@@ -7,7 +7,8 @@
 #include "dinemo/io/neural_mesh_io.hpp"
 #include "dinemo/io/npy.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_neural_mesh {
 
 struct Args {
   std::string mesh, features, background, out, category = "object";
@@ -52,4 +53,4 @@ void Setup(CLI::App& sub) {
 
 const dinemo::cli::Registrar kRegistrar{"neural-mesh", "Assemble a neural mesh (.glb) from a mesh and .npy features",
                                         &Setup};
-}  // namespace
+}  // namespace dinemo::cli::cmd_neural_mesh

@@ -11,7 +11,8 @@
 #include "dinemo/io/predictions_io.hpp"
 #include "dinemo/render/rasterizer.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_overlay {
 namespace fs = std::filesystem;
 
 struct Args {
@@ -62,4 +63,4 @@ void Setup(CLI::App& sub) {
 
 const dinemo::cli::Registrar kRegistrar{"overlay", "Draw estimated poses (mesh + estimated vs true axes) on images",
                                         &Setup};
-}  // namespace
+}  // namespace dinemo::cli::cmd_overlay

@@ -10,7 +10,8 @@
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/mesh_io.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_project {
 
 struct ProjectArgs {
   std::string mesh;
@@ -89,4 +90,4 @@ void Setup(CLI::App& sub) {
 
 const dinemo::cli::Registrar kRegistrar{
     "project", "Project a mesh with a PASCAL3D+ annotation: bbox and points as JSON", &Setup};
-}  // namespace
+}  // namespace dinemo::cli::cmd_project

@@ -18,7 +18,8 @@
 #include "dinemo/render/rasterizer.hpp"
 #include "dinemo/render/shading.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_render {
 
 namespace fs = std::filesystem;
 
@@ -149,4 +150,4 @@ void Setup(CLI::App& sub) {
 
 const dinemo::cli::Registrar kRegistrar{
     "render", "Rasterise a mesh: face ids, depth, barycentrics, mask, shading, vertex visibility", &Setup};
-}  // namespace
+}  // namespace dinemo::cli::cmd_render

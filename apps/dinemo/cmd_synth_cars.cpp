@@ -4,7 +4,8 @@
 #include "command.hpp"
 #include "synth_write.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_synth_cars {
 
 struct Args {
   std::string out;
@@ -43,4 +44,4 @@ const dinemo::cli::Registrar kReg{"synth-cars",
                                   "SynthCars: procedural cars with keypoints, occluders and SPair-style pairs",
                                   &Setup};
 
-}  // namespace
+}  // namespace dinemo::cli::cmd_synth_cars

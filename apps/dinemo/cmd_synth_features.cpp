@@ -4,7 +4,8 @@
 #include "command.hpp"
 #include "synth_write.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_synth_features {
 
 struct Args {
   std::string out;
@@ -56,4 +57,4 @@ const dinemo::cli::Registrar kReg{"synth-features",
                                   "simulated feature-map dataset (neural mesh, noise, clutter, occluders, knobs)",
                                   &Setup};
 
-}  // namespace
+}  // namespace dinemo::cli::cmd_synth_features

@@ -7,7 +7,8 @@
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/io/mesh_io.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_template {
 
 struct TemplateArgs {
   std::vector<std::string> from;
@@ -63,4 +64,4 @@ void Setup(CLI::App& sub) {
 }
 
 const dinemo::cli::Registrar kRegistrar{"template", "Build NeMo's cuboid template mesh", &Setup};
-}  // namespace
+}  // namespace dinemo::cli::cmd_template

@@ -22,7 +22,8 @@
 #include "dinemo/synth/synth_cars.hpp"
 #include "dinemo/train/zero_shot.hpp"
 
-namespace {
+// A named namespace per command: the CLI builds as one unity TU.
+namespace dinemo::cli::cmd_train {
 namespace fs = std::filesystem;
 
 struct Args {
@@ -241,4 +242,4 @@ void Setup(CLI::App& sub) {
 }
 
 const dinemo::cli::Registrar kRegistrar{"train", "Learn a neural mesh zero-shot from unlabeled images", &Setup};
-}  // namespace
+}  // namespace dinemo::cli::cmd_train

@@ -7,3 +7,4 @@ set_target_properties(dinemo_onnx PROPERTIES EXPORT_NAME onnx POSITION_INDEPENDE
 target_include_directories(dinemo_onnx SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(dinemo_onnx PUBLIC dinemo PRIVATE opencv_core opencv_imgproc opencv_dnn)
 dinemo_strict_warnings(dinemo_onnx)
+dinemo_unity_build(dinemo_onnx)

@@ -44,5 +44,13 @@ if(TARGET dinemo::onnx AND _onnx_srcs)
   dinemo_strict_warnings(dinemo_header_check_onnx)
   list(APPEND _targets dinemo_header_check_onnx)
 endif()
+foreach(t IN LISTS _targets)
+  # One TU per header is the point of the check, whatever CMAKE_UNITY_BUILD says.
+  set_target_properties(${t} PROPERTIES UNITY_BUILD OFF)
+  # Compile-only (nothing here runs): the optimiser would only add time.
+  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(${t} PRIVATE -O0)
+  endif()
+endforeach()
 # Part of the default build, so a broken header fails the build (and with it scripts/test).
 add_custom_target(dinemo_header_check ALL DEPENDS ${_targets})

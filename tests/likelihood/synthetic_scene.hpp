@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <numbers>
 #include <random>
 #include <vector>
 
@@ -19,6 +20,8 @@
 #include "dinemo/likelihood/vmf.hpp"
 
 namespace dinemo::test {
+
+inline constexpr double kDeg = std::numbers::pi / 180.0;
 
 /// Same fields as render's RasterBuffers.
 struct NaiveRaster {

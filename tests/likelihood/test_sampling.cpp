@@ -2,10 +2,7 @@
 // affine functions, derivatives against central differences, the Jet overload against the double
 // one, and the bicubic sampler against ceres::BiCubicInterpolator (an independent implementation).
 #ifdef DINEMO_TEST_WITH_CERES
-#include <ceres/cubic_interpolation.h>
-#include <ceres/jet.h>
-// glog (through Ceres) defines CHECK; Catch's must win, so Ceres comes first.
-#undef CHECK
+#include "ceres_before_catch.hpp"
 #endif
 #include <catch2/catch.hpp>
 

@@ -13,16 +13,16 @@
 using namespace dinemo;
 
 namespace {
-constexpr double kDeg = std::numbers::pi / 180.0;
+using test::kDeg;
 
-struct Scene {
+struct GainScene {
   NeuralMesh<float> nm = test::RandomNeuralMesh(16, 6, 5);
   PinholeCamerad cam = test::CarFeatureCamera();
   Pascal3DViewpointd truth{0.7, 0.35, 0.05, 5.0};
   test::SyntheticImage img = test::RenderSyntheticImage(nm, ViewpointToPose(truth), cam, 0.2, 6);
 };
 
-LikelihoodImage Prepare(const Scene& s, LikelihoodVariant variant, bool mask) {
+LikelihoodImage Prepare(const GainScene& s, LikelihoodVariant variant, bool mask) {
   LikelihoodImage image;
   image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, 1.0},
                                 mask ? &s.img.mask : nullptr);
@@ -31,7 +31,7 @@ LikelihoodImage Prepare(const Scene& s, LikelihoodVariant variant, bool mask) {
 }  // namespace
 
 TEST_CASE("gain pyramid levels are block averages of m·F and b", "[likelihood][vertex_score]") {
-  const Scene s;
+  const GainScene s;
   for (const auto& [variant, mask] : {std::pair{LikelihoodVariant::kDinemo, true},
                                       std::pair{LikelihoodVariant::kDinemo, false},
                                       std::pair{LikelihoodVariant::kNemo, false}}) {
@@ -76,7 +76,7 @@ TEST_CASE("gain pyramid levels are block averages of m·F and b", "[likelihood][
 
 TEST_CASE("SampleGain equals BilinearSampler then the dot product; derivatives match differences",
           "[likelihood][vertex_score]") {
-  const Scene s;
+  const GainScene s;
   const LikelihoodImage image = Prepare(s, LikelihoodVariant::kNemo, false);
   VertexGainPyramid pyr;
   pyr.Build(image, s.cam, 2);
@@ -110,7 +110,7 @@ TEST_CASE("SampleGain equals BilinearSampler then the dot product; derivatives m
 }
 
 TEST_CASE("grid ranking by GEMM + gathers equals the per-vertex score", "[likelihood][vertex_score]") {
-  const Scene s;
+  const GainScene s;
   for (const bool mask : {true, false}) {
   const LikelihoodImage image = Prepare(s, mask ? LikelihoodVariant::kDinemo : LikelihoodVariant::kNemo, mask);
   VertexGainPyramid pyr;
@@ -139,7 +139,7 @@ TEST_CASE("grid ranking by GEMM + gathers equals the per-vertex score", "[likeli
 }
 
 TEST_CASE("projected-area weights count the rendered pixels", "[likelihood][vertex_score]") {
-  const Scene s;
+  const GainScene s;
   // A canvas large enough that the object is never cut by the border.
   const PinholeCamerad cam{375.0, 375.0, 100.0, 60.0, 200, 120};
   VertexGeometry geo;

@@ -2,10 +2,7 @@
 // against the rasteriser's barycentrics, analytic pose gradients against central differences and
 // ceres::Jet, and the 144-pose grid.
 #ifdef DINEMO_TEST_WITH_CERES
-#include <ceres/jet.h>
-#include <ceres/rotation.h>
-// glog (through Ceres) defines CHECK; Catch's must win, so Ceres comes first.
-#undef CHECK
+#include "ceres_before_catch.hpp"
 #endif
 #include <catch2/catch.hpp>
 
@@ -20,7 +17,7 @@ using namespace dinemo;
 using dinemo::test::NaiveRaster;
 
 namespace {
-constexpr double kDeg = std::numbers::pi / 180.0;
+using test::kDeg;
 
 struct Scene {
   NeuralMesh<float> nm;

@@ -30,6 +30,7 @@ endif()
 add_executable(test_onnx test_onnx_extractor.cpp test_onnx_segmenter.cpp)
 target_link_libraries(test_onnx PRIVATE dinemo::dinemo dinemo::onnx dinemo_catch_main)
 dinemo_strict_warnings(test_onnx)
+dinemo_unity_build(test_onnx)
 # Locations as compile definitions (environment variables of the same names override them):
 # catch_discover_tests cannot pass a list-valued ENVIRONMENT next to other properties.
 target_compile_definitions(test_onnx PRIVATE

@@ -36,6 +36,7 @@
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
+#include "dinemo/render/shading.hpp"
 #include "dinemo/synth/random.hpp"
 
 namespace dinemo::synth {
@@ -47,21 +48,6 @@ struct SymmetryPartners {
   double max_mismatch = 0;               ///< largest |p_partner − T p_i| (CAD units)
 };
 
-/// Area-weighted vertex normals (unit; zero for isolated vertices).
-template <typename Scalar>
-[[nodiscard]] Eigen::MatrixX3d VertexNormals(const TriangleMesh<Scalar>& mesh) {
-  Eigen::MatrixX3d n = Eigen::MatrixX3d::Zero(mesh.NumVertices(), 3);
-  for (Eigen::Index f = 0; f < mesh.NumFaces(); ++f) {
-    const Eigen::Vector3d c = mesh.FaceCross(f).template cast<double>();
-    for (int k = 0; k < 3; ++k) n.row(mesh.faces(f, k)) += c.transpose();
-  }
-  for (Eigen::Index i = 0; i < n.rows(); ++i) {
-    const double len = n.row(i).norm();
-    if (len > 0) n.row(i) /= len;
-  }
-  return n;
-}
-
 /// FB and LR partners (see the file comment). Throws when a map is not an involution or the two
 /// do not commute: the mesh is then not symmetric enough for the construction.
 template <typename Scalar>
@@ -72,7 +58,7 @@ template <typename Scalar>
   const auto [lo, hi] = mesh.BoundingBox();
   SymmetryPartners sp;
   sp.centre = (0.5 * (lo + hi)).template cast<double>();
-  const Eigen::MatrixX3d normals = VertexNormals(mesh);
+  const Eigen::MatrixX3d normals = VertexNormals(mesh).template cast<double>();
   const Eigen::MatrixX3d pos = mesh.vertices.template cast<double>();
   // Normal mismatch weighs like a position mismatch of one tenth of the box diagonal.
   const double w = 0.1 * (hi - lo).template cast<double>().norm();
