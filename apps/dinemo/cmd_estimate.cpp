@@ -23,7 +23,7 @@ struct Args {
   std::string mesh, features, image, mask, camera, dataset, out;
   bool channels_first = false, no_mask = false;
   std::string likelihood = "dinemo", optimizer = "ceres", cost = "vertex-score", init = "vertex-score";
-  int threads = 1, refine = 1, limit = 0, levels = 3;
+  int threads = 1, refine = 1, limit = 0, levels = 3, polish = 0;
 };
 
 // One image's inputs at feature resolution.
@@ -86,6 +86,7 @@ Estimator::Options MakeOptions(const Args& a) {
   o.pyramid_levels = a.levels;
   o.num_threads = a.threads;
   o.num_refine = a.refine;
+  o.dense_polish_iterations = a.polish;
   return o;
 }
 
@@ -174,6 +175,8 @@ void Setup(CLI::App& sub) {
   sub.add_option("--init", a->init, "Grid ranking: vertex-score | dense")->capture_default_str();
   sub.add_option("--levels", a->levels, "Vertex-score pyramid levels")->check(CLI::Range(1, 8))->capture_default_str();
   sub.add_option("--refine", a->refine, "Best grid hypotheses refined")->check(CLI::Range(1, 144))->capture_default_str();
+  sub.add_option("--polish", a->polish, "Vertex-score cost: dense Ceres iterations from its estimate (0: none)")
+      ->check(CLI::Range(0, 1000))->capture_default_str();
   sub.add_option("--limit", a->limit, "Only the first N records of --dataset")->check(CLI::NonNegativeNumber);
   sub.callback([a] { Run(*a); });
 }

@@ -7,6 +7,8 @@
 #undef CHECK
 #include <catch2/catch.hpp>
 
+#include <numeric>
+
 #include <algorithm>
 #include <memory>
 #include <numbers>
@@ -332,7 +334,8 @@ TEST_CASE("PoseEstimator: vertex cost, SE(3), autodiff, robust loss and Adam agr
 namespace {
 // Rotation errors (degrees) on scenes of the simulated benchmark (synth/feature_dataset.hpp:
 // noise σ = 0.5, clutter, distractors, shape variation; DINeMo likelihood).
-std::vector<double> RunSynth(const PoseEstimator<>::Options& o, synth::OcclusionLevel level, int n, bool with_mask) {
+std::vector<double> RunSynth(const PoseEstimator<>::Options& o, synth::OcclusionLevel level, int n, bool with_mask,
+                             std::vector<double>* losses = nullptr) {
   synth::SynthFeatureOptions so;
   so.seed = 11;
   const synth::SynthFeatureGenerator gen(so);
@@ -342,6 +345,7 @@ std::vector<double> RunSynth(const PoseEstimator<>::Options& o, synth::Occlusion
     const auto s = gen.Generate(i, level);
     const PoseEstimate e = est.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), with_mask ? &s.mask : nullptr);
     errors.push_back(GeodesicError(ViewpointRotation(s.record.viewpoint), ViewpointRotation(e.viewpoint)) / kDeg);
+    if (losses) losses->push_back(e.loss);
   }
   return errors;
 }
@@ -373,4 +377,22 @@ TEST_CASE("PoseEstimator on the simulated benchmark: L0 within a few degrees, L2
   const auto d0 = RunSynth(dense, synth::OcclusionLevel::kL0, 6, true);
   INFO("dense L0 errors " << Catch::Detail::stringify(d0));
   CHECK(Median(d0) > Median(l0));
+}
+
+TEST_CASE("dense polish lowers the loss of the vertex-score estimate and its error under occlusion",
+          "[ceres][estimator]") {
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  std::vector<double> loss0, loss1;
+  const auto e0 = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss0);
+  o.dense_polish_iterations = 15;
+  const auto e1 = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss1);
+  INFO("L3 errors without polish " << Catch::Detail::stringify(e0) << ", with " << Catch::Detail::stringify(e1));
+  // The vertex-score stage is the same; the polish is kept only where it lowers the loss.
+  for (std::size_t i = 0; i < loss0.size(); ++i) CHECK(loss1[i] <= loss0[i]);
+  CHECK(std::inner_product(loss0.begin(), loss0.end(), loss1.begin(), 0, std::plus<>(),
+                           [](double a, double b) { return b < a; }) >= 4);
+  CHECK(Median(e1) < Median(e0));
+  o.dense_polish_trust_region = 0;
+  CHECK_THROWS_AS(PoseEstimator<>(o), Error);
 }

@@ -105,6 +105,14 @@ class PoseEstimator {
     int min_level_size = 8;
     int init_level = -1;           ///< vertex-score grid ranking level (−1: the coarsest)
     int level_iterations = 10;     ///< vertex score: Ceres iterations per pyramid level
+    /// Vertex score: Ceres iterations of the dense render-and-compare cost from the vertex-score
+    /// winner (0: none). The vertex score is a surrogate: under heavy occlusion its optimum sits a
+    /// few degrees off the likelihood's, which a short dense polish recovers (docs/benchmarks.md).
+    int dense_polish_iterations = 0;
+    /// Largest Levenberg–Marquardt trust-region radius of the polish. Faces are fixed within an
+    /// iteration, so the dense model holds only for small steps; Ceres' default (1e16) lets it
+    /// take steps that the re-rasterised loss then rejects.
+    double dense_polish_trust_region = 1.0;
     PoseParameterization parameterization = PoseParameterization::kPascal3D;
     RobustLoss robust_loss = RobustLoss::kNone;
     double robust_scale = 0.5;     ///< Huber/Cauchy scale on the residual
@@ -126,6 +134,10 @@ class PoseEstimator {
       DINEMO_CHECK(init_level >= -1 && init_level < pyramid_levels, source,
                    ".init_level must be -1 or a level below pyramid_levels, got ", init_level);
       DINEMO_CHECK(level_iterations >= 0, source, ".level_iterations must be >= 0");
+      DINEMO_CHECK(dense_polish_iterations >= 0, source, ".dense_polish_iterations must be >= 0, got ",
+                   dense_polish_iterations);
+      DINEMO_CHECK(dense_polish_trust_region > 0 && std::isfinite(dense_polish_trust_region), source,
+                   ".dense_polish_trust_region must be finite and > 0, got ", dense_polish_trust_region);
       DINEMO_CHECK(min_level_size >= 1, source, ".min_level_size must be >= 1, got ", min_level_size);
       DINEMO_CHECK(robust_scale > 0 && std::isfinite(robust_scale), source, ".robust_scale must be > 0");
       DINEMO_CHECK(num_threads >= 0, source, ".num_threads must be >= 0");
@@ -203,10 +215,8 @@ class PoseEstimator {
         e = options_.parameterization == PoseParameterization::kPascal3D
                 ? RefineVertexScore<ceres_pose::Pascal3DParameterization>(T0)
                 : RefineVertexScore<ceres_pose::Se3Parameterization>(T0);
-      } else if (options_.parameterization == PoseParameterization::kPascal3D) {
-        e = RefineCeres<ceres_pose::Pascal3DParameterization>(T0);
       } else {
-        e = RefineCeres<ceres_pose::Se3Parameterization>(T0);
+        e = RefineCeres(T0, options_.cost, options_.max_iterations, 0.0);
       }
       // Never worse than the hypothesis itself (the refined cost is a surrogate of the loss).
       if (loss0 < e.loss) {
@@ -215,7 +225,17 @@ class PoseEstimator {
       }
       if (e.loss < result.loss) result = e;
     }
-    if (vertex_score) result.loss = Loss(result.T_cam_obj);
+    if (vertex_score) {
+      result.loss = Loss(result.T_cam_obj);
+      if (options_.dense_polish_iterations > 0) {
+        PoseEstimate polished = RefineCeres(result.T_cam_obj, RefinementCost::kDense, options_.dense_polish_iterations,
+                                            options_.dense_polish_trust_region);
+        if (polished.loss < result.loss) {
+          polished.iterations += result.iterations;
+          result = polished;
+        }
+      }
+    }
     if (options_.compute_covariance)
       result.covariance = vertex_score_covariance ? VertexScoreCovariance(result.T_cam_obj) : Covariance(result.T_cam_obj);
     result.viewpoint = PoseToViewpoint(result.T_cam_obj);
@@ -248,8 +268,9 @@ class PoseEstimator {
   struct RefinementCallback final : ceres::IterationCallback {
     PoseEstimator* self;
     double* const* blocks;
+    RefinementCost cost;
     ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
-      self->UpdateAssignment(ceres_pose::ToPose<Param>(blocks));
+      self->UpdateAssignment(ceres_pose::ToPose<Param>(blocks), cost);
       return ceres::SOLVER_CONTINUE;
     }
   };
@@ -263,9 +284,9 @@ class PoseEstimator {
     }
   };
 
-  void UpdateAssignment(const Rigid3d& T) {
+  void UpdateAssignment(const Rigid3d& T, RefinementCost cost) {
     Rasterize(T, refine_raster_);
-    if (options_.cost == RefinementCost::kVertexFeature)
+    if (cost == RefinementCost::kVertexFeature)
       VisibleVerticesByDepth<float>(refine_raster_, nmesh_->mesh, T.Cast<float>(), camera_f_,
                                     options_.visibility_rel_tol, visible_);
   }
@@ -278,12 +299,12 @@ class PoseEstimator {
     }
   }
 
-  /// Adds the residual blocks of the chosen cost on `blocks`.
+  /// Adds the residual blocks of `cost` (kDense or kVertexFeature) on `blocks`.
   template <typename Param>
-  void AddResiduals(ceres::Problem& problem, double* const* blocks,
+  void AddResiduals(ceres::Problem& problem, double* const* blocks, RefinementCost cost_kind,
                     const ceres_pose::PoseLinearization<Param>* lin) {
     std::vector<double*> pb(blocks, blocks + Param::kNumBlocks);
-    if (options_.cost == RefinementCost::kDense) {
+    if (cost_kind == RefinementCost::kDense) {
       dense_state_ = {&image_, &refine_raster_};
       const int n = static_cast<int>(image_.features.NumPixels());
       const bool mask_only = image_.HasMask();
@@ -315,14 +336,22 @@ class PoseEstimator {
       if (ceres::Manifold* m = Param::NewManifold(b)) problem.SetManifold(blocks[b], m);
   }
 
+  /// Ceres on `cost` (kDense or kVertexFeature) from T0 in the configured parameterisation.
+  /// `max_trust_region` > 0 caps (and starts) the LM trust region; 0 keeps Ceres' defaults.
+  PoseEstimate RefineCeres(const Rigid3d& T0, RefinementCost cost, int max_iterations, double max_trust_region) {
+    return options_.parameterization == PoseParameterization::kPascal3D
+               ? RefineCeres<ceres_pose::Pascal3DParameterization>(T0, cost, max_iterations, max_trust_region)
+               : RefineCeres<ceres_pose::Se3Parameterization>(T0, cost, max_iterations, max_trust_region);
+  }
+
   template <typename Param>
-  PoseEstimate RefineCeres(const Rigid3d& T0) {
+  PoseEstimate RefineCeres(const Rigid3d& T0, RefinementCost cost, int max_iterations, double max_trust_region) {
     std::array<double, 4> b0{};
     std::array<double, 3> b1{};
     Param::FromPose(T0, b0.data(), b1.data());
     double* blocks[2] = {b0.data(), b1.data()};
     sampler_.emplace(image_.features);
-    UpdateAssignment(T0);
+    UpdateAssignment(T0, cost);
     ceres_pose::PoseLinearization<Param> lin;
     LinearizationCallback<Param> eval_cb;
     eval_cb.lin = &lin;
@@ -330,13 +359,18 @@ class PoseEstimator {
     ceres::Problem::Options popts;
     popts.evaluation_callback = &eval_cb;
     ceres::Problem problem(popts);
-    AddResiduals<Param>(problem, blocks, &lin);
+    AddResiduals<Param>(problem, blocks, cost, &lin);
     RefinementCallback<Param> iter_cb;
     iter_cb.self = this;
     iter_cb.blocks = blocks;
+    iter_cb.cost = cost;
     ceres::Solver::Options so;
     so.linear_solver_type = ceres::DENSE_QR;
-    so.max_num_iterations = options_.max_iterations;
+    so.max_num_iterations = max_iterations;
+    if (max_trust_region > 0) {
+      so.initial_trust_region_radius = max_trust_region;
+      so.max_trust_region_radius = max_trust_region;
+    }
     so.num_threads = 1;
     so.update_state_every_iteration = true;
     so.callbacks.push_back(&iter_cb);
@@ -489,9 +523,9 @@ class PoseEstimator {
     Param::FromPose(T, b0.data(), nullptr);
     double* blocks[2] = {b0.data(), nullptr};
     sampler_.emplace(image_.features);
-    UpdateAssignment(T);
+    UpdateAssignment(T, options_.cost);
     ceres::Problem problem;
-    AddResiduals<Param>(problem, blocks, nullptr);
+    AddResiduals<Param>(problem, blocks, options_.cost, nullptr);
     double cost = 0.0;
     problem.Evaluate(ceres::Problem::EvaluateOptions{}, &cost, nullptr, nullptr, nullptr);
     ceres::Covariance::Options co;
