@@ -28,10 +28,10 @@ namespace fs = std::filesystem;
 
 struct Args {
   std::string dataset, out, labels = "bidirectional", template_mesh, size = "336,128";
-  int epochs = 20, batch = 16, views = 12, background = 32, bins = 8, limit = 0, threads = 1;
+  int epochs = 20, batch = 16, views = 12, background = 32, bins = 12, limit = 0, threads = 1;
   double lr = 0.01, penalty = 1.0;
   unsigned seed = 1;
-  bool resume = false;
+  bool resume = false, no_mirror = false;
 };
 
 // A folder of unlabeled images without annotations.jsonl (e.g. Stanford Cars): every .jpg, .jpeg
@@ -113,6 +113,7 @@ void Run(const Args& a) {
   o.labels = dinemo::train::ParseLabelSource(a.labels);
   o.pseudo.num_azimuth_bins = a.bins;
   o.pseudo.invisible_penalty = static_cast<float>(a.penalty);
+  o.pseudo.mirror_complete = !a.no_mirror;
   o.training.epochs = a.epochs;
   o.training.batch_size = a.batch;
   o.training.adam.learning_rate = a.lr;
@@ -148,6 +149,10 @@ void Run(const Args& a) {
                                           {"raw_side_views", acc(q.raw_side)},
                                           {"bidirectional_side_views", acc(q.bidirectional_side)},
                                           {"images", q.images}, {"side_view_images", q.side_images}};
+    const double per_image = q.images ? static_cast<double>(q.bidirectional.mirrored) / q.images : 0.0;
+    const double mirrored_close =
+        q.bidirectional.mirrored ? static_cast<double>(q.bidirectional.mirrored_close) / q.bidirectional.mirrored : 0.0;
+    report["mirror_completed_labels"] = {{"per_image", per_image}, {"within_8px", mirrored_close}};
     report["orientation_vote"] = {{"correct_bin", q.vote_correct}, {"adjacent_bin", q.vote_adjacent},
                                   {"opposite_bin", q.vote_flipped}, {"bins", o.pseudo.num_azimuth_bins},
                                   {"images", q.images}};
@@ -156,7 +161,9 @@ void Run(const Args& a) {
               << acc(q.raw_side) << ", bidirectional " << acc(q.bidirectional_side) << ")\n"
               << "orientation vote (" << o.pseudo.num_azimuth_bins << " azimuth bins): right bin " << q.vote_correct
               << ", neighbouring bin " << q.vote_adjacent << ", opposite bin " << q.vote_flipped << " of " << q.images
-              << " images\n";
+              << " images\n"
+              << "mirror-completed labels: " << per_image << " per image, " << mirrored_close
+              << " within 8 px of their true projection\n";
   }
 
   // Resume from the last checkpoint when asked and present.
@@ -237,6 +244,7 @@ void Setup(CLI::App& sub) {
   sub.add_option("--limit", a->limit, "Only the first N records")->check(CLI::NonNegativeNumber);
   sub.add_option("--threads", a->threads, "Loss threads")->check(CLI::Range(1, 256))->capture_default_str();
   sub.add_option("--seed", a->seed, "Seed")->capture_default_str();
+  sub.add_flag("--no-mirror", a->no_mirror, "Bidirectional: no labels for unmatched vertices from their mirror partners");
   sub.add_flag("--resume", a->resume, "Continue from OUT/checkpoint.glb when present");
   sub.callback([a] { Run(*a); });
 }

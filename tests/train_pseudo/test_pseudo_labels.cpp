@@ -87,6 +87,7 @@ TEST_CASE("PseudoLabeller rejects mismatched inputs", "[train][pseudo]") {
   tf.num_vertices = 2;
   tf.features = dinemo::train::RowMatrixf::Zero(2, 4);
   tf.visible = {1, 1};
+  tf.mirror = {1, 0};
   dinemo::train::PseudoLabelOptions bad;
   bad.num_azimuth_bins = 0;
   CHECK_THROWS_WITH(dinemo::train::PseudoLabeller(tf, bad), Catch::Contains("num_azimuth_bins"));
@@ -95,6 +96,59 @@ TEST_CASE("PseudoLabeller rejects mismatched inputs", "[train][pseudo]") {
   CHECK_THROWS_WITH(ok.Label(dinemo::FeatureMap<float>(2, 2, 3), nullptr, ws), Catch::Contains("dimension 3"));
   std::vector<std::uint8_t> mask(3, 1);
   CHECK_THROWS_WITH(ok.Label(dinemo::FeatureMap<float>(2, 2, 4), &mask, ws), Catch::Contains("mask has 3"));
+  // Mirror completion needs partners of a left/right symmetric template.
+  dinemo::train::TemplateFeatures no_mirror = tf;
+  no_mirror.mirror.clear();
+  CHECK_THROWS_WITH(dinemo::train::PseudoLabeller(no_mirror, {}), Catch::Contains("TemplateFeatures::mirror"));
+  dinemo::train::TemplateFeatures lopsided = tf;
+  lopsided.mirror_mismatch = 0.2;
+  CHECK_THROWS_WITH(dinemo::train::PseudoLabeller(lopsided, {}), Catch::Contains("not left/right symmetric"));
+  dinemo::train::PseudoLabelOptions off;
+  off.mirror_complete = false;
+  CHECK_NOTHROW(dinemo::train::PseudoLabeller(lopsided, off));
+}
+
+TEST_CASE("mirror completion: unmatched vertices take their matched mirror partner's label", "[train][pseudo]") {
+  Setup s;
+  ColourRenderer render{s.mesh, PatternColours(s.mesh, false)};
+  dinemo::ClassicalExtractor extractor;
+  const auto tf = TemplateOf(s, render, extractor);
+  // The cuboid is left/right symmetric: the partner map is an involution onto the mirrored positions.
+  REQUIRE(tf.mirror.size() == static_cast<std::size_t>(s.mesh.NumVertices()));
+  CHECK(tf.mirror_mismatch < 1e-9);
+  const auto [lo, hi] = s.mesh.BoundingBox();
+  for (Eigen::Index i = 0; i < s.mesh.NumVertices(); ++i) {
+    const auto m = tf.mirror[static_cast<std::size_t>(i)];
+    CHECK(tf.mirror[static_cast<std::size_t>(m)] == i);
+    CHECK(s.mesh.vertices(m, 0) == Approx(lo.x() + hi.x() - s.mesh.vertices(i, 0)).margin(1e-9));
+    CHECK(s.mesh.vertices(m, 1) == Approx(s.mesh.vertices(i, 1)).margin(1e-9));
+  }
+  const auto T = dinemo::ViewpointToPose(dinemo::Pascal3DViewpointd{80 * kPi / 180, 10 * kPi / 180, 0.0, 5.0});
+  const auto [fm, mask] = RenderView(s, render, extractor, T);
+  dinemo::train::PseudoLabelWorkspace ws;
+  dinemo::train::PseudoLabelOptions plain;
+  plain.mirror_complete = false;
+  const auto before = dinemo::train::PseudoLabeller(tf, plain).Label(fm, &mask, ws);
+  const auto after = dinemo::train::PseudoLabeller(tf, {}).Label(fm, &mask, ws);
+  CHECK(before.mirrored.empty());
+  REQUIRE(after.mirrored.size() == tf.mirror.size());
+  int completed = 0;
+  for (std::size_t j = 0; j < tf.mirror.size(); ++j) {
+    const auto m = static_cast<std::size_t>(tf.mirror[j]);
+    if (!after.mirrored[j]) {
+      // Matched labels are those of the plain run.
+      CHECK(std::isfinite(after.scores[j]) == std::isfinite(before.scores[j]));
+      continue;
+    }
+    ++completed;
+    CHECK(!std::isfinite(before.scores[j]));
+    REQUIRE(std::isfinite(before.scores[m]));
+    CHECK(after.positions[2 * j] == before.positions[2 * m]);
+    CHECK(after.positions[2 * j + 1] == before.positions[2 * m + 1]);
+  }
+  // A near-side view leaves the far side unmatched: most of it gets its partner's label.
+  CHECK(completed > 20);
+  CHECK(after.NumLabelled() == before.NumLabelled() + completed);
 }
 
 TEST_CASE("max over views: the packed per-view GEMM equals its naive twin", "[train][pseudo]") {
@@ -122,6 +176,8 @@ TEST_CASE("max over views: the packed per-view GEMM equals its naive twin", "[tr
     for (int d = 0; d < D; ++d) ws.fg(p, d) = n01(rng);
     ws.fg.row(p).normalize();
   }
+  tf.mirror.resize(N);
+  for (int i = 0; i < N; ++i) tf.mirror[static_cast<std::size_t>(i)] = N - 1 - i;
   const dinemo::train::PseudoLabeller labeller(tf, {});
   labeller.BestOverViews(ws);
   RowMatrixf best;

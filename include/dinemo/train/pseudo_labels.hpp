@@ -16,6 +16,14 @@
 /// 4. Global-to-local: the scores of vertices not visible in any template view of the winning bin
 ///    are lowered by `invisible_penalty`, and every patch is matched again.
 /// A vertex's pseudo-label is the centre of the highest-scoring patch that matched it.
+/// 5. Mirror completion (`mirror_complete`, bidirectional only): a vertex left unmatched takes the
+///    label of its left/right mirror partner (TemplateFeatures::mirror) when that one was matched.
+///    The category is bilaterally symmetric, so partners look alike; these are labels of
+///    appearance, not geometry (few lie near the vertex's own projection). Steps 3–4 take the far
+///    side's vertices out of the matching. Without step 5 they are then only ever negatives for
+///    patches that look exactly like them, and on SynthCars the trained mesh confuses the car's
+///    facing direction (azimuth + π) about twice as often (docs/benchmarks.md, "Bidirectional vs
+///    raw training").
 
 #include <Eigen/Core>
 #include <cmath>
@@ -32,6 +40,7 @@
 #include "dinemo/features/feature_extractor.hpp"
 #include "dinemo/likelihood/feature_map.hpp"
 #include "dinemo/render/rasterizer.hpp"
+#include "dinemo/synth/symmetric_features.hpp"
 
 namespace dinemo::train {
 
@@ -44,6 +53,10 @@ struct TemplateFeatures {
   int num_vertices = 0;                   ///< N
   RowMatrixf features;                    ///< (V·N)×D, unit rows where visible
   std::vector<std::uint8_t> visible;      ///< V·N
+  /// N: left/right mirror partner of each vertex (across the x mid-plane of the template's box);
+  /// empty when unknown. BuildTemplateFeatures fills it.
+  std::vector<std::int32_t> mirror;
+  double mirror_mismatch = 0.0;           ///< largest partner distance / box diagonal
 
   [[nodiscard]] int NumViews() const { return static_cast<int>(views.size()); }
   [[nodiscard]] Eigen::Index Dim() const { return features.cols(); }
@@ -79,6 +92,13 @@ template <FeatureExtractor Extractor, TemplateRenderer Renderer>
   TemplateFeatures out;
   out.views = views;
   out.num_vertices = static_cast<int>(template_mesh.NumVertices());
+  {
+    double mismatch = 0.0;
+    out.mirror = synth::MirrorPartners(template_mesh, Eigen::Vector3d(-1, 1, 1), &mismatch);
+    const auto [lo, hi] = template_mesh.BoundingBox();
+    const double diagonal = (hi - lo).template cast<double>().norm();
+    out.mirror_mismatch = diagonal > 0 ? mismatch / diagonal : 0.0;
+  }
   const auto N = static_cast<Eigen::Index>(out.num_vertices);
   std::vector<std::uint8_t> rgb;
   RasterBuffers raster;
@@ -119,10 +139,12 @@ template <FeatureExtractor Extractor, TemplateRenderer Renderer>
 }
 
 struct PseudoLabelOptions {
-  int num_azimuth_bins = 8;        ///< sectors of the orientation vote
+  int num_azimuth_bins = 12;       ///< sectors of the orientation vote (one per azimuth of DefaultTemplateViews)
   float invisible_penalty = 1.0f;  ///< subtracted from the cosine score of vertices not visible
                                    ///< from the voted orientation (scores lie in [−1, 1])
   bool bidirectional = true;       ///< false: raw matches only
+  bool mirror_complete = true;     ///< bidirectional: step 5, unmatched vertices take their mirror partner's label
+  double max_mirror_mismatch = 0.02;  ///< step 5 refuses templates less left/right symmetric (fraction of the box diagonal)
   float min_score = 0.0f;          ///< patches whose best score is below this get no label
 
   void Check() const {
@@ -131,6 +153,8 @@ struct PseudoLabelOptions {
     DINEMO_CHECK(std::isfinite(invisible_penalty) && invisible_penalty >= 0,
                  "PseudoLabelOptions::invisible_penalty must be finite and >= 0, got ", invisible_penalty);
     DINEMO_CHECK(std::isfinite(min_score), "PseudoLabelOptions::min_score must be finite");
+    DINEMO_CHECK(std::isfinite(max_mirror_mismatch) && max_mirror_mismatch >= 0,
+                 "PseudoLabelOptions::max_mirror_mismatch must be finite and >= 0, got ", max_mirror_mismatch);
   }
 };
 
@@ -139,7 +163,8 @@ struct PseudoLabels {
   /// 2N values: (x, y) of vertex j in image pixels at [2j, 2j+1] (the matched patch centre),
   /// NaN where the vertex got no match. The layout of ContrastiveSample::positions.
   std::vector<float> positions;
-  std::vector<float> scores;         ///< N, best matching score (−inf where unmatched)
+  std::vector<float> scores;         ///< N, best matching score (−inf where unmatched; the partner's when mirrored)
+  std::vector<std::uint8_t> mirrored;  ///< N, 1 = label from the mirror partner (step 5); empty without it
   std::vector<std::int32_t> patch_vertex;  ///< per feature pixel: matched vertex, −1 if none
   int voted_bin = -1;                ///< winning azimuth bin (−1 without bidirectional refinement)
   std::vector<double> bin_votes;     ///< num_azimuth_bins
@@ -168,6 +193,16 @@ class PseudoLabeller {
       : templ_(templ), options_(options) {
     options_.Check();
     DINEMO_CHECK(templ.NumViews() > 0 && templ.num_vertices > 0, "PseudoLabeller: empty template");
+    if (options_.bidirectional && options_.mirror_complete) {
+      DINEMO_CHECK(templ.mirror.size() == static_cast<std::size_t>(templ.num_vertices),
+                   "PseudoLabeller: mirror_complete needs TemplateFeatures::mirror (", templ.num_vertices,
+                   " partners, BuildTemplateFeatures fills it), got ", templ.mirror.size());
+      DINEMO_CHECK(templ.mirror_mismatch <= options_.max_mirror_mismatch, "PseudoLabeller: the template is not "
+                   "left/right symmetric (mirror partners up to ", templ.mirror_mismatch, " of the box diagonal apart, "
+                   "max_mirror_mismatch ", options_.max_mirror_mismatch, "); turn mirror_complete off");
+      for (const std::int32_t m : templ.mirror)
+        DINEMO_CHECK(m >= 0 && m < templ.num_vertices, "PseudoLabeller: mirror partner ", m, " out of range");
+    }
     // Which vertices each azimuth bin can see (union over the bin's template views).
     const int B = options_.num_azimuth_bins, N = templ.num_vertices;
     bin_visible_.assign(static_cast<std::size_t>(B) * N, 0);
@@ -253,6 +288,18 @@ class PseudoLabeller {
         out.positions[2 * static_cast<std::size_t>(i) + 1] = static_cast<float>((pix / W + 0.5) * s);
       }
     }
+    if (options_.bidirectional && options_.mirror_complete && out.voted_bin >= 0) {
+      out.mirrored.assign(static_cast<std::size_t>(N), 0);
+      for (int j = 0; j < N; ++j) {
+        const auto u = static_cast<std::size_t>(j);
+        const auto m = static_cast<std::size_t>(templ_.mirror[u]);
+        if (std::isfinite(out.scores[u]) || m == u || !std::isfinite(out.scores[m]) || out.mirrored[m]) continue;
+        out.positions[2 * u] = out.positions[2 * m];
+        out.positions[2 * u + 1] = out.positions[2 * m + 1];
+        out.scores[u] = out.scores[m];
+        out.mirrored[u] = 1;
+      }
+    }
     return out;
   }
 
@@ -335,12 +382,15 @@ inline void NaiveBestOverViews(const TemplateFeatures& templ, const RowMatrixf& 
       }
 }
 
-/// Quality of pseudo-labels against ground truth: a label of vertex i is correct when i is
-/// visible under the true pose (rule (a) at `camera`) and its label lies within `tolerance_px`
-/// (image pixels) of the true projection.
+/// Quality of pseudo-labels against ground truth: a matched label of vertex i is correct when i
+/// is visible under the true pose (rule (a) at `camera`) and its label lies within `tolerance_px`
+/// (image pixels) of the true projection. Mirror-completed labels are counted apart, as close
+/// when within the tolerance of the vertex's own true projection (visible or not).
 struct PseudoLabelQuality {
-  int labelled = 0;
+  int labelled = 0;        ///< matched labels (steps 2–4)
   int correct = 0;
+  int mirrored = 0;        ///< labels from mirror partners (step 5), not in `labelled`
+  int mirrored_close = 0;  ///< … within the tolerance of the vertex's own true projection
   [[nodiscard]] double Accuracy() const { return labelled ? static_cast<double>(correct) / labelled : 0.0; }
 };
 
@@ -359,10 +409,16 @@ struct PseudoLabelQuality {
     const float x = labels.positions[2 * static_cast<std::size_t>(i)];
     const float y = labels.positions[2 * static_cast<std::size_t>(i) + 1];
     if (!std::isfinite(x)) continue;
+    const Eigen::Vector2d uv = image_camera.Project(Eigen::Vector3d(T_cam_obj * template_mesh.Vertex(i)));
+    const bool close = (uv - Eigen::Vector2d(x, y)).norm() <= tolerance_px;
+    if (!labels.mirrored.empty() && labels.mirrored[static_cast<std::size_t>(i)]) {
+      ++q.mirrored;
+      q.mirrored_close += close;
+      continue;
+    }
     ++q.labelled;
     if (!vis[static_cast<std::size_t>(i)]) continue;
-    const Eigen::Vector2d uv = image_camera.Project(Eigen::Vector3d(T_cam_obj * template_mesh.Vertex(i)));
-    q.correct += (uv - Eigen::Vector2d(x, y)).norm() <= tolerance_px;
+    q.correct += close;
   }
   return q;
 }

@@ -145,6 +145,8 @@ struct LabelQualityReport {
   const auto add = [](PseudoLabelQuality& a, const PseudoLabelQuality& b) {
     a.labelled += b.labelled;
     a.correct += b.correct;
+    a.mirrored += b.mirrored;
+    a.mirrored_close += b.mirrored_close;
   };
   for (const auto& im : images) {
     if (!im.T_cam_obj) continue;
