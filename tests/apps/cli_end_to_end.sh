@@ -69,7 +69,8 @@ grep -q -- "--likelihood" err.txt || fail "likelihood message: $(cat err.txt)"
 "$dinemo" synth-cars --out cars --count 6 --seed 3 --level L0 > /dev/null
 "$dinemo" train --dataset cars --out model --labels bidirectional --epochs 1 --batch 3 > train.txt 2>&1 \
   || fail "train: $(cat train.txt)"
-grep -q "orientation vote (8 azimuth bins)" train.txt || fail "train report: $(cat train.txt)"
+grep -q "orientation vote (12 azimuth bins)" train.txt || fail "train report: $(cat train.txt)"
+grep -q "mirror-completed labels: " train.txt || fail "train report (mirror): $(cat train.txt)"
 mkdir -p plain/masks
 cp cars/images/*.png plain/
 cp cars/masks/*.png plain/masks/
@@ -80,6 +81,7 @@ import json
 m = json.load(open("model/train.json"))
 assert m["images"] == 6 and m["orientation_vote"]["images"] == 6, m
 assert 0 < m["pseudo_labels_within_8px"]["bidirectional"] <= 1, m
+assert m["mirror_completed_labels"]["per_image"] > 0 and 0 <= m["mirror_completed_labels"]["within_8px"] <= 1, m
 p = json.load(open("plain_model/train.json"))
 assert p["images"] == 6 and "pseudo_labels_within_8px" not in p, p
 assert open("plain_model/neural_mesh.glb", "rb").read(4) == b"glTF"
