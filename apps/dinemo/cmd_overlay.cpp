@@ -38,7 +38,7 @@ void Run(const Args& a) {
     dinemo::Canvas canvas(img.width, img.height, img.pixels);
     const dinemo::Rigid3d T_est = dinemo::ViewpointToPose(it->second.viewpoint);
     // Wireframe of the faces the estimate sees, then the axes: true dimmed, estimate bright.
-    dinemo::Rasterize(mesh, T_est, cam, dinemo::RasterOptions{}, raster);
+    dinemo::Rasterize(mesh, T_est, cam, dinemo::RasterOptions{.barycentrics = false}, raster);
     face_visible.assign(static_cast<std::size_t>(mesh.NumFaces()), 0);
     for (const std::int32_t f : raster.face_id)
       if (f >= 0) face_visible[static_cast<std::size_t>(f)] = 1;

@@ -83,6 +83,7 @@ void BM_Dinemo(benchmark::State& state) {
   }
   dinemo::RasterOptions opt;
   opt.num_threads = static_cast<int>(state.range(1));
+  opt.barycentrics = state.range(2) != 0;
   dinemo::RasterBuffers out;
   dinemo::Rasterize(*c.mesh, c.pose, c.cam, opt, out);  // warm-up: first touch of the buffers
   for (auto _ : state) {
@@ -91,7 +92,9 @@ void BM_Dinemo(benchmark::State& state) {
   }
   state.SetLabel(kCaseNames[state.range(0)]);
 }
-BENCHMARK(BM_Dinemo)->ArgsProduct({{0, 1, 2, 3}, {1, 2}})->ArgNames({"case", "threads"})->Unit(benchmark::kMicrosecond)->UseRealTime()->MeasureProcessCPUTime();
+// bary:1 resolves face id, depth and barycentrics; bary:0 face id and depth only (the work the
+// llvmpipe pass does).
+BENCHMARK(BM_Dinemo)->ArgsProduct({{0, 1, 2, 3}, {1, 2}, {1, 0}})->ArgNames({"case", "threads", "bary"})->Unit(benchmark::kMicrosecond)->UseRealTime()->MeasureProcessCPUTime();
 
 #if DINEMO_BENCH_WITH_MESA
 dinemo::test::MesaRasterizer& Mesa() {

@@ -6,6 +6,7 @@
 #include <random>
 
 #include "dinemo/core/cuboid_template.hpp"
+#include "dinemo/render/interpolate.hpp"
 #include "dinemo/render/rasterizer.hpp"
 #include "render_test_util.hpp"
 
@@ -121,6 +122,7 @@ TEST_CASE("Rasterize and RasterizeReference agree bit for bit on 240 seeded scen
     opt.near = seed % 3 == 0 ? 0.5 : 1e-3;
     RasterBuffers ref, fast;
     dinemo::RasterizeReference(mesh, pose, cam, opt, ref);
+    opt.min_parallel_pixels = 0;  // these images are small: force the banded path
     for (int threads : {1, 2, 3}) {
       opt.num_threads = threads;
       opt.tile_size = (seed + threads) % 3 == 0 ? 1 : (seed % 2 ? 7 : 16);
@@ -132,6 +134,65 @@ TEST_CASE("Rasterize and RasterizeReference agree bit for bit on 240 seeded scen
   }
   CHECK(covered > 100000);       // the scenes are not empty
   CHECK(clipped_scenes > 20);    // and near/guard-band clipping is exercised
+}
+
+TEST_CASE("without barycentrics, face ids and depths are those of the full pass", "[render][raster]") {
+  // Seeded scenes, some with clipping; both kernels, one and two threads (banded path forced).
+  std::size_t covered = 0;
+  for (int seed = 0; seed < 40; ++seed) {
+    CAPTURE(seed);
+    std::mt19937 rng(static_cast<unsigned>(1000 + seed));
+    const PinholeCamerad cam = SmallCamera(rng);
+    const TriangleMesh<double> mesh = RandomSoup(rng, cam, seed % 4);
+    RasterOptions opt;
+    opt.near = seed % 3 == 0 ? 0.5 : 1e-3;
+    opt.min_parallel_pixels = 0;
+    RasterBuffers full, ref, fast;
+    dinemo::RasterizeReference(mesh, Rigid3d(), cam, opt, full);
+    opt.barycentrics = false;
+    dinemo::RasterizeReference(mesh, Rigid3d(), cam, opt, ref);
+    CHECK(ref.bary.empty());
+    for (int threads : {1, 2}) {
+      opt.num_threads = threads;
+      dinemo::Rasterize(mesh, Rigid3d(), cam, opt, fast);
+      CHECK(fast.bary.empty());
+      for (const RasterBuffers* b : {&ref, &fast}) {
+        REQUIRE(b->NumPixels() == full.NumPixels());
+        std::size_t id_diff = 0, depth_diff = 0;
+        for (std::size_t p = 0; p < full.NumPixels(); ++p) {
+          id_diff += b->face_id[p] != full.face_id[p];
+          depth_diff += std::memcmp(&b->depth[p], &full.depth[p], sizeof(float)) != 0;
+        }
+        CHECK(id_diff == 0);
+        CHECK(depth_diff == 0);
+      }
+    }
+    for (auto id : full.face_id) covered += id >= 0;
+    if (seed == 0) {  // nothing interpolates without weights
+      const Eigen::MatrixXd attrs = Eigen::MatrixXd::Ones(mesh.NumVertices(), 2);
+      dinemo::RowMajorMatrixX<double> img(static_cast<Eigen::Index>(fast.NumPixels()), 2);
+      CHECK_THROWS_WITH(dinemo::Interpolate(fast, mesh.faces, attrs, img), Catch::Contains("no barycentrics"));
+    }
+  }
+  CHECK(covered > 10000);
+}
+
+TEST_CASE("images below min_parallel_pixels give the same result on one thread", "[render][raster]") {
+  std::mt19937 rng(12);
+  const auto mesh = dinemo::BuildCuboidTemplate(dinemo::CarBox(), 1000);
+  const PinholeCamerad cam{375.0, 375.0, 42.0, 16.0, 84, 32};  // the pose search's feature map
+  const Rigid3d pose = dinemo::test::RandomViewpointPose(rng, 5.0, 5.0);
+  RasterBuffers serial, banded, ref;
+  RasterOptions opt;
+  opt.num_threads = 2;
+  dinemo::Rasterize(mesh, pose, cam, opt, serial);  // 84·32 < 32768: one thread
+  opt.min_parallel_pixels = 0;
+  dinemo::Rasterize(mesh, pose, cam, opt, banded);
+  dinemo::RasterizeReference(mesh, pose, cam, opt, ref);
+  RequireIdentical(ref, serial);
+  RequireIdentical(ref, banded);
+  CHECK(serial.scratch.chunks.size() == 1);  // one chunk of faces: the single-thread path
+  CHECK(banded.scratch.chunks.size() > 1);
 }
 
 TEST_CASE("float meshes run the same kernel", "[render][raster]") {
@@ -205,6 +266,7 @@ TEST_CASE("a tiled plane is covered exactly once per pixel (top-left rule)", "[r
     RasterBuffers out;
     RasterOptions opt;
     opt.num_threads = 2;
+    opt.min_parallel_pixels = 0;
     dinemo::Rasterize(plane, pose, cam, opt, out);
     std::size_t empty = 0;
     for (auto id : out.face_id) empty += id < 0;
@@ -388,6 +450,7 @@ TEST_CASE("ties in depth keep the lower face index", "[render][raster]") {
   RasterBuffers out;
   RasterOptions opt;
   opt.num_threads = 2;
+  opt.min_parallel_pixels = 0;
   opt.tile_size = 4;
   dinemo::Rasterize(m, Rigid3d(), cam, opt, out);
   std::size_t n = 0;
@@ -426,6 +489,9 @@ TEST_CASE("bad options and meshes are rejected", "[render][raster]") {
   opt = {};
   opt.tile_size = 0;
   CHECK_THROWS_WITH(opt.Check(), Catch::Contains("tile_size"));
+  opt = {};
+  opt.min_parallel_pixels = -1;
+  CHECK_THROWS_WITH(opt.Check(), Catch::Contains("min_parallel_pixels"));
   auto mesh = dinemo::test::Icosphere(0);
   mesh.faces(3, 1) = 99;
   RasterBuffers out;

@@ -29,6 +29,8 @@ namespace detail {
 inline void CheckInterpolationShapes(const RasterBuffers& raster, const FaceMatrix& faces,
                                      Eigen::Index n_attr_rows, Eigen::Index n_out_rows,
                                      const char* who) {
+  DINEMO_CHECK(!raster.bary.empty() || raster.NumPixels() == 0, who,
+               ": the raster has no barycentrics (rasterised with RasterOptions::barycentrics off)");
   DINEMO_CHECK(raster.face_id.size() == raster.NumPixels() &&
                    raster.bary.size() == 3 * raster.NumPixels(),
                who, ": raster buffers are not sized ", raster.width, "x", raster.height);

@@ -50,13 +50,23 @@ struct RasterOptions {
   double near = 1e-3;
   /// Worker threads; 0 = hardware concurrency. Results do not depend on it.
   int num_threads = 1;
+  /// Images with fewer pixels run on one thread whatever num_threads: waking the pool costs more
+  /// than it saves there (a 32×84 cuboid frame: 64 µs on one thread, 190 µs on two). 0 = always
+  /// use num_threads.
+  int min_parallel_pixels = 32768;
   /// Height in rows of the full-width bands the image is binned into (the unit of parallel work).
-  int tile_size = 16;
+  int tile_size = 32;
+  /// Resolve the perspective-correct barycentrics (RasterBuffers::bary). Off: only face ids and
+  /// depths are resolved and `bary` is left empty, for callers that need coverage, masks or
+  /// visibility only (the resolve pass is about half of a large frame's cost).
+  bool barycentrics = true;
 
   void Check() const {
     DINEMO_CHECK(std::isfinite(near) && near > 0, "RasterOptions.near must be finite and > 0, got ",
                  near);
     DINEMO_CHECK(num_threads >= 0, "RasterOptions.num_threads must be >= 0, got ", num_threads);
+    DINEMO_CHECK(min_parallel_pixels >= 0, "RasterOptions.min_parallel_pixels must be >= 0, got ",
+                 min_parallel_pixels);
     DINEMO_CHECK(tile_size >= 1 && tile_size <= 4096,
                  "RasterOptions.tile_size must be in [1, 4096], got ", tile_size);
   }
@@ -416,17 +426,22 @@ struct RasterBuffers {
   std::vector<std::int32_t> face_id;  ///< H·W, −1 where empty
   std::vector<float> depth;           ///< H·W camera-space z, +inf where empty
   std::vector<float> bary;            ///< H·W·3 perspective-correct barycentrics w.r.t. the
-                                      ///< face's three original vertices, 0 where empty
+                                      ///< face's three original vertices, 0 where empty;
+                                      ///< empty when RasterOptions::barycentrics is off
   detail::RasterScratch scratch;      ///< working memory of Rasterize (not part of the result)
 
-  void Resize(int w, int h) {
+  void Resize(int w, int h, bool with_barycentrics = true) {
     DINEMO_CHECK(w > 0 && h > 0, "RasterBuffers::Resize: size must be positive, got ", w, "x", h);
     width = w;
     height = h;
     const auto n = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
     face_id.resize(n);
     depth.resize(n);
-    bary.resize(3 * n);
+    if (with_barycentrics) {
+      bary.resize(3 * n);
+    } else {
+      bary.clear();  // so that nothing interpolates with stale weights
+    }
   }
   [[nodiscard]] std::size_t NumPixels() const {
     return static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
@@ -454,38 +469,51 @@ inline RasterCamera PrepareRaster(const TriangleMesh<Scalar>& mesh,
                  "): min ", lo, ", max ", hi);
   }
   DINEMO_CHECK(mesh.NumFaces() < (std::int64_t{1} << 30), "Rasterize: too many faces");
-  out.Resize(camera.width, camera.height);
+  out.Resize(camera.width, camera.height, options.barycentrics);
   return {static_cast<double>(camera.fx), static_cast<double>(camera.fy),
           static_cast<double>(camera.cx), static_cast<double>(camera.cy), camera.width,
           camera.height};
 }
 
-/// Converts the working buffers (triangle id, 1/z) into the result (face id, z, barycentrics)
-/// for rows [r0, r1).
+/// Converts the working buffers (triangle id, 1/z) into the result (face id, z and, unless
+/// out.bary is empty, barycentrics) for rows [r0, r1). A working id is the face index itself
+/// except for clipped pieces, which come after the `num_faces` (≥ 0) face slots.
 inline void ResolveRows(RasterBuffers& out, const std::vector<ScreenTriangle>& tris,
-                        const std::vector<ClipBary>& clip_bary, int r0, int r1) {
-  const int W = out.width;
+                        const std::vector<ClipBary>& clip_bary, std::int32_t num_faces, int r0,
+                        int r1) {
+  const auto W = static_cast<std::size_t>(out.width);
+  const std::size_t p0 = static_cast<std::size_t>(r0) * W, p1 = static_cast<std::size_t>(r1) * W;
+  std::int32_t* const ids = out.face_id.data();
+  float* const depth = out.depth.data();
+  constexpr float kEmpty = std::numeric_limits<float>::infinity();
+  if (out.bary.empty()) {
+    // Two plain passes the compiler vectorises: 1/z back to z, then the rare clipped pieces.
+    for (std::size_t p = p0; p < p1; ++p) depth[p] = ids[p] < 0 ? kEmpty : 1.0f / depth[p];
+    for (std::size_t p = p0; p < p1; ++p)
+      if (ids[p] >= num_faces) ids[p] = tris[static_cast<std::size_t>(ids[p])].face;
+    return;
+  }
+  // One pass; runs of pixels share a triangle, whose setup is kept.
   std::int32_t last = -1;
   BarySetup bs{};
   for (int r = r0; r < r1; ++r) {
-    for (int c = 0; c < W; ++c) {
-      const std::size_t p = static_cast<std::size_t>(r) * static_cast<std::size_t>(W) +
-                            static_cast<std::size_t>(c);
-      const std::int32_t id = out.face_id[p];
-      float* b = &out.bary[3 * p];
+    for (std::size_t c = 0; c < W; ++c) {
+      const std::size_t p = static_cast<std::size_t>(r) * W + c;
+      const std::int32_t id = ids[p];
+      float* b = out.bary.data() + 3 * p;
       if (id < 0) {
-        out.depth[p] = std::numeric_limits<float>::infinity();
+        depth[p] = kEmpty;
         b[0] = b[1] = b[2] = 0.0f;
         continue;
       }
       const ScreenTriangle& t = tris[static_cast<std::size_t>(id)];
-      if (id != last) {  // runs of pixels share a triangle
+      if (id != last) {
         last = id;
         bs = SetupBarycentrics(t);
       }
-      out.face_id[p] = t.face;
-      out.depth[p] = static_cast<float>(1.0 / static_cast<double>(out.depth[p]));
-      SampleBarycentrics(bs, t, clip_bary, r, c, b);
+      ids[p] = t.face;
+      depth[p] = 1.0f / depth[p];
+      SampleBarycentrics(bs, t, clip_bary, r, static_cast<int>(c), b);
     }
   }
 }
@@ -529,8 +557,8 @@ inline void RasterTriangleRows(const ScreenTriangle& t, std::int32_t id, int r0,
     }
     const std::size_t base = static_cast<std::size_t>(r) * static_cast<std::size_t>(W);
     if (wide) {
-      // Every sample of [lo, hi] is inside (the span is exact), so the loop is branch-free and
-      // vectorises. Same arithmetic, in the same order, as SampleInvDepth: bit-identical depths.
+      // Every sample of [lo, hi] is inside (the span is exact), so the loop is branch-free.
+      // Same arithmetic, in the same order, as SampleInvDepth: bit-identical depths.
       const double row_term = dp.dv * ((r + 0.5) - dp.v0);
       for (int c = static_cast<int>(lo); c <= static_cast<int>(hi); ++c) {
         const float iz = static_cast<float>(dp.iz0 + dp.du * ((c + 0.5) - dp.u0) + row_term);
@@ -566,7 +594,8 @@ void Rasterize(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& T_cam_obj
                RasterBuffers& out) {
   const detail::RasterCamera cam = detail::PrepareRaster(mesh, camera, options, out);
   auto& s = out.scratch;
-  const int threads = std::min(detail::ThreadPool::Resolve(options.num_threads), 64);
+  const bool small = static_cast<std::int64_t>(cam.width) * cam.height < options.min_parallel_pixels;
+  const int threads = small ? 1 : std::min(detail::ThreadPool::Resolve(options.num_threads), 64);
   const Eigen::Index nv = mesh.NumVertices(), nf = mesh.NumFaces();
   const int bands = (cam.height + options.tile_size - 1) / options.tile_size;
   // Chunks of faces in index order; enough of them to balance, few enough to merge cheaply.
@@ -670,7 +699,7 @@ void Rasterize(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& T_cam_obj
 
   // 3. Sampling and resolve, per band.
   if (immediate) {
-    detail::ResolveRows(out, s.triangles, s.clip_bary, 0, H);
+    detail::ResolveRows(out, s.triangles, s.clip_bary, static_cast<std::int32_t>(nf), 0, H);
     return;
   }
   pool.Run(bands, threads, [&](int band) {
@@ -694,7 +723,7 @@ void Rasterize(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& T_cam_obj
                                    ids, inv_depth);
       }
     }
-    detail::ResolveRows(out, s.triangles, s.clip_bary, r0, r1 + 1);
+    detail::ResolveRows(out, s.triangles, s.clip_bary, static_cast<std::int32_t>(nf), r0, r1 + 1);
   });
 }
 
@@ -761,7 +790,7 @@ void RasterizeReference(const TriangleMesh<Scalar>& mesh, const Rigid3<Scalar>& 
       }
     }
   }
-  detail::ResolveRows(out, tris, clip_bary, 0, cam.height);
+  detail::ResolveRows(out, tris, clip_bary, 0, 0, cam.height);  // ids index `tris`
 }
 
 /// Rule (a): vertex i is visible when some face containing it wins at least one pixel.

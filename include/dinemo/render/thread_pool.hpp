@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <functional>
@@ -17,6 +18,8 @@ namespace dinemo::detail {
 /// Runs `fn(task)` for task in [0, num_tasks) on up to `num_threads` threads (the caller is one of
 /// them). Tasks are handed out dynamically. Reentrant calls (from inside a task, or from a second
 /// user thread while the pool is busy) run serially on the calling thread, so they never deadlock.
+/// Idle workers and a waiting caller poll for kSpin before they block: a frame is three Runs in a
+/// row, and a condition-variable wake-up costs tens of µs, a large part of a millisecond frame.
 class ThreadPool {
  public:
   ThreadPool() = default;
@@ -42,6 +45,8 @@ class ThreadPool {
     return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   }
 
+  static constexpr std::chrono::microseconds kSpin{100};
+
   template <typename Fn>
   void Run(int num_tasks, int num_threads, Fn&& fn) {
     num_threads = std::min(Resolve(num_threads), num_tasks);
@@ -61,13 +66,14 @@ class ThreadPool {
       num_tasks_ = num_tasks;
       participants_ = num_threads;
       next_.store(0, std::memory_order_relaxed);
-      pending_ = num_threads - 1;
-      ++generation_;
+      pending_.store(num_threads - 1, std::memory_order_relaxed);
+      generation_.fetch_add(1, std::memory_order_release);
     }
     wake_.notify_all();
     Work();
+    SpinUntil([this] { return pending_.load(std::memory_order_acquire) == 0; });
     std::unique_lock<std::mutex> lock(mutex_);
-    done_.wait(lock, [this] { return pending_ == 0; });
+    done_.wait(lock, [this] { return pending_.load(std::memory_order_relaxed) == 0; });
     task_ = nullptr;
   }
 
@@ -79,20 +85,28 @@ class ThreadPool {
     }
   }
 
+  /// Polls `ready` for up to kSpin, yielding the core in between.
+  template <typename Ready>
+  static void SpinUntil(Ready&& ready) {
+    const auto until = std::chrono::steady_clock::now() + kSpin;
+    while (!ready() && std::chrono::steady_clock::now() < until) std::this_thread::yield();
+  }
+
   void WorkerLoop(int index) {
     std::uint64_t seen = 0;
     for (;;) {
+      SpinUntil([&] { return generation_.load(std::memory_order_acquire) != seen; });
       {
         std::unique_lock<std::mutex> lock(mutex_);
-        wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
+        wake_.wait(lock, [&] { return stop_ || generation_.load(std::memory_order_relaxed) != seen; });
         if (stop_) return;
-        seen = generation_;
+        seen = generation_.load(std::memory_order_relaxed);
         if (index >= participants_) continue;
       }
       Work();
       {
         std::lock_guard<std::mutex> lock(mutex_);
-        --pending_;
+        pending_.fetch_sub(1, std::memory_order_release);
       }
       done_.notify_one();
     }
@@ -105,9 +119,9 @@ class ThreadPool {
   const std::function<void(int)>* task_ = nullptr;
   int num_tasks_ = 0;
   int participants_ = 0;
-  int pending_ = 0;
+  std::atomic<int> pending_{0};
   std::atomic<int> next_{0};
-  std::uint64_t generation_ = 0;
+  std::atomic<std::uint64_t> generation_{0};
   bool stop_ = false;
 };
 

@@ -120,7 +120,7 @@ template <FeatureExtractor Extractor, TemplateRenderer Renderer>
     DINEMO_CHECK(fm.height() == fcam.height && fm.width() == fcam.width, "BuildTemplateFeatures: the ",
                  "extractor gave a ", fm.height(), "x", fm.width(), " map, the camera implies ",
                  fcam.height, "x", fcam.width);
-    Rasterize(template_mesh, T_cam_obj, fcam, RasterOptions{}, raster);
+    Rasterize(template_mesh, T_cam_obj, fcam, RasterOptions{.barycentrics = false}, raster);
     VisibleVerticesByFaces(raster, template_mesh, vis);
     const BilinearSampler<float> sampler(fm);
     for (Eigen::Index i = 0; i < N; ++i) {
@@ -402,7 +402,7 @@ struct PseudoLabelQuality {
   RasterBuffers raster;
   std::vector<std::uint8_t> vis;
   const PinholeCamerad fcam = image_camera.FeatureMap(stride);
-  Rasterize(template_mesh, T_cam_obj, fcam, RasterOptions{}, raster);
+  Rasterize(template_mesh, T_cam_obj, fcam, RasterOptions{.barycentrics = false}, raster);
   VisibleVerticesByFaces(raster, template_mesh, vis);
   PseudoLabelQuality q;
   for (Eigen::Index i = 0; i < template_mesh.NumVertices(); ++i) {

@@ -75,7 +75,7 @@ struct ZeroShotOptions {
     DINEMO_CHECK(im.T_cam_obj.has_value(), "LabelImage: the oracle needs the true pose of image '", im.id, "'");
     const int stride = im.features.stride() > 0 ? im.features.stride() : 8;
     RasterBuffers raster;
-    Rasterize(template_mesh, *im.T_cam_obj, im.camera.FeatureMap(stride), RasterOptions{}, raster);
+    Rasterize(template_mesh, *im.T_cam_obj, im.camera.FeatureMap(stride), RasterOptions{.barycentrics = false}, raster);
     VisibleVerticesByFaces(raster, template_mesh, ex.visible);
     ex.vertex_xy.resize(2 * static_cast<std::size_t>(template_mesh.NumVertices()));
     const int fw = im.features.width(), fh = im.features.height();
