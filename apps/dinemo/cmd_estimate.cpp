@@ -24,6 +24,7 @@ struct Args {
   bool channels_first = false, no_mask = false;
   std::string likelihood = "dinemo", optimizer = "ceres", cost = "vertex-score", init = "vertex-score";
   int threads = 1, refine = 1, limit = 0, levels = 3, polish = 0;
+  int init_stride = Estimator::Options{}.init_vertex_stride;
 };
 
 // One image's inputs at feature resolution.
@@ -87,6 +88,7 @@ Estimator::Options MakeOptions(const Args& a) {
   o.num_threads = a.threads;
   o.num_refine = a.refine;
   o.dense_polish_iterations = a.polish;
+  o.init_vertex_stride = a.init_stride;
   return o;
 }
 
@@ -175,6 +177,8 @@ void Setup(CLI::App& sub) {
   sub.add_option("--init", a->init, "Grid ranking: vertex-score | dense")->capture_default_str();
   sub.add_option("--levels", a->levels, "Vertex-score pyramid levels")->check(CLI::Range(1, 8))->capture_default_str();
   sub.add_option("--refine", a->refine, "Best grid hypotheses refined")->check(CLI::Range(1, 144))->capture_default_str();
+  sub.add_option("--init-stride", a->init_stride, "Vertex-score grid ranking with every N-th template vertex")
+      ->check(CLI::Range(1, 64))->capture_default_str();
   sub.add_option("--polish", a->polish, "Vertex-score cost: dense Ceres iterations from its estimate (0: none)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
   sub.add_option("--limit", a->limit, "Only the first N records of --dataset")->check(CLI::NonNegativeNumber);

@@ -138,6 +138,50 @@ TEST_CASE("grid ranking by GEMM + gathers equals the per-vertex score", "[likeli
   }
 }
 
+TEST_CASE("grid ranking with a vertex stride equals the per-vertex score of the subset", "[likelihood][vertex_score]") {
+  const GainScene s;
+  const LikelihoodImage image = Prepare(s, LikelihoodVariant::kDinemo, true);
+  VertexGainPyramid pyr;
+  pyr.Build(image, s.cam, 3);
+  VertexGeometry geo;
+  geo.Compute(s.nm.mesh);
+  const auto grid = ViewpointGrid({});
+  for (const int stride : {2, 3}) {
+    CAPTURE(stride);
+    // The subset, built explicitly: every stride-th vertex with stride times its area.
+    const Eigen::Index n = (geo.size() + stride - 1) / stride;
+    VertexGeometry sub;
+    sub.X.resize(n, 3);
+    sub.n.resize(n, 3);
+    sub.area.resize(n);
+    FeatureMatrix<float, Eigen::Dynamic> C(n, s.nm.vertex_features.cols());
+    for (Eigen::Index j = 0; j < n; ++j) {
+      sub.X.row(j) = geo.X.row(j * stride);
+      sub.n.row(j) = geo.n.row(j * stride);
+      sub.area(j) = stride * geo.area(j * stride);
+      C.row(j) = s.nm.vertex_features.row(j * stride);
+    }
+    const GainLevel& top = pyr.level(pyr.NumLevels() - 1);
+    std::vector<ScoredViewpoint> best;
+    GridScoreWorkspace G;
+    ScoreViewpointsByVertices<Eigen::Dynamic>(top, geo, s.nm.vertex_features, grid, 5, G, best, stride);
+    REQUIRE(best.size() == 5);
+    std::vector<std::pair<double, std::size_t>> ref;
+    for (std::size_t h = 0; h < grid.size(); ++h)
+      ref.push_back({-VertexScore<Eigen::Dynamic>(top, sub, C, ViewpointToPose(grid[h])), h});
+    std::stable_sort(ref.begin(), ref.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (std::size_t j = 0; j < best.size(); ++j) {
+      CHECK(best[j].loss == Approx(ref[j].first).epsilon(1e-4));
+      CHECK(best[j].viewpoint.azimuth == grid[ref[j].second].azimuth);
+    }
+    CHECK(std::abs(std::remainder(best[0].viewpoint.azimuth - s.truth.azimuth, 2 * std::numbers::pi)) < 31 * kDeg);
+  }
+  std::vector<ScoredViewpoint> best;
+  GridScoreWorkspace G;
+  CHECK_THROWS_WITH(ScoreViewpointsByVertices<Eigen::Dynamic>(pyr.level(0), geo, s.nm.vertex_features, grid, 5, G, best, 0),
+                    Catch::Contains("vertex_stride"));
+}
+
 TEST_CASE("projected-area weights count the rendered pixels", "[likelihood][vertex_score]") {
   const GainScene s;
   // A canvas large enough that the object is never cut by the border.

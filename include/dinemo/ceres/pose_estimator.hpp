@@ -104,6 +104,10 @@ class PoseEstimator {
     /// inwards until the object shrinks away (seen on 42×16 maps of the built-in extractor).
     int min_level_size = 8;
     int init_level = -1;           ///< vertex-score grid ranking level (−1: the coarsest)
+    /// Vertex-score grid ranking with every s-th template vertex (ScoreViewpointsByVertices): the
+    /// coarsest level has far fewer pixels than the template has vertices. 2 costs the car 1.4 ms
+    /// less per image at the same accuracy (docs/benchmarks.md, "Grid ranking on a vertex subset").
+    int init_vertex_stride = 2;
     int level_iterations = 10;     ///< vertex score: Ceres iterations per pyramid level
     /// Vertex score: Ceres iterations of the dense render-and-compare cost from the vertex-score
     /// winner (0: none). The vertex score is a surrogate: under heavy occlusion its optimum sits a
@@ -131,6 +135,7 @@ class PoseEstimator {
       DINEMO_CHECK(max_iterations >= 0, source, ".max_iterations must be >= 0");
       DINEMO_CHECK(pyramid_levels >= 1 && pyramid_levels <= 8, source, ".pyramid_levels must be in 1..8, got ",
                    pyramid_levels);
+      DINEMO_CHECK(init_vertex_stride >= 1, source, ".init_vertex_stride must be >= 1, got ", init_vertex_stride);
       DINEMO_CHECK(init_level >= -1 && init_level < pyramid_levels, source,
                    ".init_level must be -1 or a level below pyramid_levels, got ", init_level);
       DINEMO_CHECK(level_iterations >= 0, source, ".level_iterations must be >= 0");
@@ -194,7 +199,8 @@ class PoseEstimator {
     if (options_.init_scoring == InitScoring::kVertexScore) {
       const int top = pyramid_.NumLevels() - 1;
       const int l = options_.init_level < 0 ? top : std::min(options_.init_level, top);
-      ScoreViewpointsByVertices<Dim>(pyramid_.level(l), geometry_, nmesh.vertex_features, grid_, k, grid_ws_, best_);
+      ScoreViewpointsByVertices<Dim>(pyramid_.level(l), geometry_, nmesh.vertex_features, grid_, k, grid_ws_, best_,
+                                     options_.init_vertex_stride);
     } else {
       ScoreViewpoints<Dim>(image_, nmesh, grid_, k,
                            [&](const Rigid3d& T, RasterBuffers& out) { Rasterize(T, out); }, raster_, best_);

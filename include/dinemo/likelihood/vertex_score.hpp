@@ -241,6 +241,10 @@ template <int Dim>
 /// first, with loss = −S. One GEMM G = C·Mᵀ − 1 bᵀ (N × pixels) up front over the pixels whose
 /// gain is not identically 0 (with a mask: the mask's support), then four gathers per front-facing
 /// vertex and hypothesis. The members are reused workspaces.
+///
+/// `vertex_stride` s > 1 scores with every s-th vertex (0, s, 2s, …) and s times its area: S of
+/// that subset. The coarsest level has far fewer pixels than the template has vertices (car: 168
+/// against 1024), so a subset ranks the grid about as well at 1/s of the GEMM and the gathers.
 struct GridScoreWorkspace {
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> G;       ///< N × P_nz
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> M_nz;    ///< P_nz × D
@@ -251,8 +255,9 @@ struct GridScoreWorkspace {
 template <int Dim>
 void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo, const FeatureMatrix<float, Dim>& C,
                                const std::vector<Pascal3DViewpointd>& grid, std::size_t k, GridScoreWorkspace& ws,
-                               std::vector<ScoredViewpoint>& best) {
+                               std::vector<ScoredViewpoint>& best, int vertex_stride = 1) {
   DINEMO_CHECK(k > 0, "ScoreViewpointsByVertices: k must be > 0");
+  DINEMO_CHECK(vertex_stride >= 1, "ScoreViewpointsByVertices: vertex_stride must be >= 1, got ", vertex_stride);
   DINEMO_CHECK(C.rows() == geo.size() && C.cols() == level.M.dim(), "ScoreViewpointsByVertices: C is ",
                C.rows(), "x", C.cols(), " but the mesh has ", geo.size(), " vertices and the map D = ",
                level.M.dim());
@@ -270,8 +275,13 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
       ws.M_nz.row(j) = Mall.row(p);
       b_nz(j) = level.b[static_cast<std::size_t>(p)];
     }
-  ws.G.resize(C.rows(), nz);
-  ws.G.noalias() = C * ws.M_nz.transpose();
+  // Rows 0, s, 2s, … of C, without a copy.
+  const Eigen::Index stride = vertex_stride, n = (C.rows() + stride - 1) / stride;
+  using Strides = Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>;
+  const Strides c_strides = Dim == 1 ? Strides(n * stride, stride) : Strides(stride * C.cols(), 1);
+  const Eigen::Map<const FeatureMatrix<float, Dim>, 0, Strides> Cs(C.data(), n, C.cols(), c_strides);
+  ws.G.resize(n, nz);
+  ws.G.noalias() = Cs * ws.M_nz.transpose();
   ws.G.rowwise() -= b_nz;
   const auto& cam = level.camera;
   const std::int32_t* column = ws.column.data();
@@ -282,18 +292,23 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
     const Eigen::Matrix3d R = T.RotationMatrix();
     const Eigen::Vector3d t = T.translation();
     // All vertices at once (vectorised), then the per-vertex weights and gathers.
-    ws.P.noalias() = geo.X * R.transpose();
+    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>, 0, Eigen::OuterStride<>> X(
+        geo.X.data(), n, 3, Eigen::OuterStride<>(3 * stride));
+    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>, 0, Eigen::OuterStride<>> nrm(
+        geo.n.data(), n, 3, Eigen::OuterStride<>(3 * stride));
+    ws.P.noalias() = X * R.transpose();
     ws.P.rowwise() += t.transpose();
-    ws.Rn.noalias() = geo.n * R.transpose();
+    ws.Rn.noalias() = nrm * R.transpose();
     double S = 0.0;
-    for (Eigen::Index i = 0; i < geo.size(); ++i) {
-      const Eigen::Vector3d P = ws.P.row(i).transpose();
-      if (ws.Rn.row(i).dot(P.transpose()) >= 0.0) continue;  // back-facing (VertexWeight would give 0)
-      const double w = VertexWeight(geo.area(i), P, ws.Rn.row(i).transpose(), cam);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const Eigen::Index i = j * stride;
+      const Eigen::Vector3d P = ws.P.row(j).transpose();
+      if (ws.Rn.row(j).dot(P.transpose()) >= 0.0) continue;  // back-facing (VertexWeight would give 0)
+      const double w = VertexWeight(static_cast<double>(stride) * geo.area(i), P, ws.Rn.row(j).transpose(), cam);
       if (w == 0.0) continue;
       const double u = cam.fx * P.x() / P.z() + cam.cx, v = cam.fy * P.y() / P.z() + cam.cy;
       const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W), y = detail::MakeGainAxis(v - 0.5, H);
-      const float* g = ws.G.row(i).data();
+      const float* g = ws.G.row(j).data();
       const auto at = [&](int r, int c) {
         const std::int32_t j = column[static_cast<std::size_t>(r) * W + c];
         return j < 0 ? 0.0 : static_cast<double>(g[j]);
