@@ -105,9 +105,11 @@ class PoseEstimator {
     int min_level_size = 8;
     int init_level = -1;           ///< vertex-score grid ranking level (−1: the coarsest)
     /// Vertex-score grid ranking with every s-th template vertex (ScoreViewpointsByVertices): the
-    /// coarsest level has far fewer pixels than the template has vertices. 2 costs the car 1.4 ms
-    /// less per image at the same accuracy (docs/benchmarks.md, "Grid ranking on a vertex subset").
-    int init_vertex_stride = 2;
+    /// coarsest level has far fewer pixels than the template has vertices. 2 saves the car 1.2 ms
+    /// per image (4.4 ms portable) at the same accuracy on the simulated benchmark, but costs 1–2
+    /// points of Acc@π/6 on SynthCars images (docs/benchmarks.md, "Grid ranking on a vertex
+    /// subset"), so the default keeps every vertex.
+    int init_vertex_stride = 1;
     int level_iterations = 10;     ///< vertex score: Ceres iterations per pyramid level
     /// Vertex score: Ceres iterations of the dense render-and-compare cost from the vertex-score
     /// winner (0: none). The vertex score is a surrogate: under heavy occlusion its optimum sits a
