@@ -58,7 +58,7 @@ struct RasterOptions {
   int tile_size = 32;
   /// Resolve the perspective-correct barycentrics (RasterBuffers::bary). Off: only face ids and
   /// depths are resolved and `bary` is left empty, for callers that need coverage, masks or
-  /// visibility only (the resolve pass is about half of a large frame's cost).
+  /// visibility only (the barycentrics are 30–45% of a large frame: docs/benchmarks.md).
   bool barycentrics = true;
 
   void Check() const {
