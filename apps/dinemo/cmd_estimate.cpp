@@ -23,6 +23,7 @@ struct Args {
   std::string mesh, features, image, mask, camera, dataset, out;
   bool channels_first = false, no_mask = false;
   std::string likelihood = "dinemo", optimizer = "ceres", cost = "vertex-score", init = "vertex-score";
+  std::string vs_minimizer = "bfgs";
   int threads = 1, refine = 1, limit = 0, levels = 3, polish = 0;
   int init_stride = Estimator::Options{}.init_vertex_stride;
 };
@@ -89,6 +90,9 @@ Estimator::Options MakeOptions(const Args& a) {
   o.num_refine = a.refine;
   o.dense_polish_iterations = a.polish;
   o.init_vertex_stride = a.init_stride;
+  if (a.vs_minimizer == "bfgs") o.vertex_score_minimizer = dinemo::VertexScoreMinimizer::kBfgs;
+  else if (a.vs_minimizer == "lm") o.vertex_score_minimizer = dinemo::VertexScoreMinimizer::kLevenbergMarquardt;
+  else dinemo::Fail("estimate --vs-minimizer: expected bfgs or lm, got '", a.vs_minimizer, "'");
   return o;
 }
 
@@ -177,6 +181,8 @@ void Setup(CLI::App& sub) {
   sub.add_option("--init", a->init, "Grid ranking: vertex-score | dense")->capture_default_str();
   sub.add_option("--levels", a->levels, "Vertex-score pyramid levels")->check(CLI::Range(1, 8))->capture_default_str();
   sub.add_option("--refine", a->refine, "Best grid hypotheses refined")->check(CLI::Range(1, 144))->capture_default_str();
+  sub.add_option("--vs-minimizer", a->vs_minimizer, "Vertex-score cost: Ceres minimiser, bfgs | lm")
+      ->capture_default_str();
   sub.add_option("--init-stride", a->init_stride, "Vertex-score grid ranking with every N-th template vertex")
       ->check(CLI::Range(1, 64))->capture_default_str();
   sub.add_option("--polish", a->polish, "Vertex-score cost: dense Ceres iterations from its estimate (0: none)")

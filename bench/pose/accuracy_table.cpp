@@ -4,7 +4,8 @@
 // and left/right ambiguity knobs. Prints markdown tables (Acc@π/6, Acc@π/18, MedErr, ms/image).
 //
 // Usage: accuracy_table [images=40] [seed=1] [threads=2] [adam=1] [knobs=1] [levels=0123]
-//                       [noise=0.5] [refine=3] [pyr=3] [iters=10] [init_level=-1] [init_stride=1] [polish=0] [polish_tr=1]
+//                       [noise=0.5] [refine=3] [pyr=3] [iters=10] [init_level=-1] [init_stride=1] [minimizer=bfgs|lm]
+//                       [polish=0] [polish_tr=1]
 //                       [cost=dense] [init=dense] [only=ceres]
 // ms/image is the median CPU time of the thread running PoseEstimator::Estimate (single-threaded;
 // images run on `threads` threads, one estimator each).
@@ -65,6 +66,12 @@ PoseEstimator<>::Options MakeOptions(const Variant& v) {
   o.level_iterations = static_cast<int>(Arg("iters", o.level_iterations));
   o.init_level = static_cast<int>(Arg("init_level", o.init_level));
   o.init_vertex_stride = static_cast<int>(Arg("init_stride", o.init_vertex_stride));
+  if (const std::string m = ArgS("minimizer", "bfgs"); m == "lm") {
+    o.vertex_score_minimizer = VertexScoreMinimizer::kLevenbergMarquardt;
+  } else if (m != "bfgs") {
+    std::fprintf(stderr, "accuracy_table: minimizer must be bfgs or lm, got '%s'\n", m.c_str());
+    std::exit(2);
+  }
   o.dense_polish_iterations = static_cast<int>(Arg("polish", o.dense_polish_iterations));
   o.dense_polish_trust_region = Arg("polish_tr", o.dense_polish_trust_region);
   if (ArgS("cost", "") == "dense") o.cost = RefinementCost::kDense;

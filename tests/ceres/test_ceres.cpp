@@ -379,10 +379,27 @@ TEST_CASE("PoseEstimator on the simulated benchmark: L0 within a few degrees, L2
   CHECK(Median(d0) > Median(l0));
 }
 
+TEST_CASE("BFGS converges where LM stops short on the vertex score under occlusion", "[ceres][estimator]") {
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  o.vertex_score_minimizer = VertexScoreMinimizer::kLevenbergMarquardt;
+  std::vector<double> loss_lm, loss_bfgs;
+  const auto e_lm = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss_lm);
+  o.vertex_score_minimizer = VertexScoreMinimizer::kBfgs;
+  const auto e_bfgs = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss_bfgs);
+  INFO("L3 errors LM " << Catch::Detail::stringify(e_lm) << ", BFGS " << Catch::Detail::stringify(e_bfgs));
+  // Same hypotheses and iteration budget; BFGS ends at a lower dense loss and nearer the truth.
+  CHECK(std::accumulate(loss_bfgs.begin(), loss_bfgs.end(), 0.0) < std::accumulate(loss_lm.begin(), loss_lm.end(), 0.0));
+  CHECK(Median(e_bfgs) < Median(e_lm));
+  CHECK(FractionBelow(e_bfgs, 10.0) >= FractionBelow(e_lm, 10.0));
+}
+
 TEST_CASE("dense polish lowers the loss of the vertex-score estimate and its error under occlusion",
           "[ceres][estimator]") {
   PoseEstimator<>::Options o;
   o.compute_covariance = false;
+  // The polish is measured on LM's vertex-score estimates, which stop short under occlusion.
+  o.vertex_score_minimizer = VertexScoreMinimizer::kLevenbergMarquardt;
   std::vector<double> loss0, loss1;
   const auto e0 = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss0);
   o.dense_polish_iterations = 15;

@@ -51,6 +51,8 @@ enum class RefinementCost { kDense, kVertexFeature, kVertexScore };
 /// pyramid level: one GEMM and gathers, no rasterisation) or kDense (rasterise and score each).
 enum class InitScoring { kDense, kVertexScore };
 enum class PoseParameterization { kPascal3D, kSe3 };
+/// Ceres minimiser of the vertex-score levels: BFGS line search, or Levenberg–Marquardt.
+enum class VertexScoreMinimizer { kBfgs, kLevenbergMarquardt };
 enum class RobustLoss { kNone, kHuber, kCauchy };
 
 struct PoseEstimate {
@@ -111,6 +113,11 @@ class PoseEstimator {
     /// subset"), so the default keeps every vertex.
     int init_vertex_stride = 1;
     int level_iterations = 10;     ///< vertex score: Ceres iterations per pyramid level
+    /// The vertex-score residuals √w (K − g) stay large at the optimum (K − g ≈ 1.3), where
+    /// Gauss–Newton's JᵀJ is a poor Hessian: LM was still moving after its 10 iterations per level
+    /// under occlusion (L3 Acc@π/18 72.5%). BFGS builds the curvature from gradients and gets there
+    /// in the same 10 (97.5%; docs/benchmarks.md, "BFGS for the vertex score").
+    VertexScoreMinimizer vertex_score_minimizer = VertexScoreMinimizer::kBfgs;
     /// Vertex score: Ceres iterations of the dense render-and-compare cost from the vertex-score
     /// winner (0: none). The vertex score is a surrogate: under heavy occlusion its optimum sits a
     /// few degrees off the likelihood's, which a short dense polish recovers (docs/benchmarks.md).
@@ -424,6 +431,10 @@ class PoseEstimator {
     so.logging_type = ceres::SILENT;
     so.minimizer_progress_to_stdout = false;
     so.max_num_iterations = options_.level_iterations;
+    if (options_.vertex_score_minimizer == VertexScoreMinimizer::kBfgs) {
+      so.minimizer_type = ceres::LINE_SEARCH;
+      so.line_search_direction_type = ceres::BFGS;
+    }
     int iterations = 0;
     for (int l = pyramid_.NumLevels() - 1; l >= 0; --l) {
       vs_->state.level = &pyramid_.level(l);
