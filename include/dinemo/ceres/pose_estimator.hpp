@@ -107,10 +107,10 @@ class PoseEstimator {
     int min_level_size = 8;
     int init_level = -1;           ///< vertex-score grid ranking level (−1: the coarsest)
     /// Vertex-score grid ranking with every s-th template vertex (ScoreViewpointsByVertices): the
-    /// coarsest level has far fewer pixels than the template has vertices. 2 saves the car 1.2 ms
-    /// per image (4.4 ms portable) at the same accuracy on the simulated benchmark, but costs 1–2
-    /// points of Acc@π/6 on SynthCars images (docs/benchmarks.md, "Grid ranking on a vertex
-    /// subset"), so the default keeps every vertex.
+    /// coarsest level has far fewer pixels than the template has vertices. 2 saves the car ≈ 1.1 ms
+    /// per image (the ranking: 3.4 → 2.3 ms portable) at the same accuracy on the simulated
+    /// benchmark, but costs 1–2 points of Acc@π/6 on SynthCars images (docs/benchmarks.md, "Grid
+    /// ranking on a vertex subset"), so the default keeps every vertex.
     int init_vertex_stride = 1;
     int level_iterations = 10;     ///< vertex score: Ceres iterations per pyramid level
     /// The vertex-score residuals √w (K − g) stay large at the optimum (K − g ≈ 1.3), where

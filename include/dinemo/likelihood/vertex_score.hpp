@@ -285,6 +285,10 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
   ws.G.rowwise() -= b_nz;
   const auto& cam = level.camera;
   const std::int32_t* column = ws.column.data();
+  // The same rows of the geometry.
+  using StridedRows = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>, 0, Eigen::OuterStride<>>;
+  const StridedRows X(geo.X.data(), n, 3, Eigen::OuterStride<>(3 * stride));
+  const StridedRows nrm(geo.n.data(), n, 3, Eigen::OuterStride<>(3 * stride));
   best.clear();
   best.reserve(k + 1);
   for (const auto& vp : grid) {
@@ -292,10 +296,6 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
     const Eigen::Matrix3d R = T.RotationMatrix();
     const Eigen::Vector3d t = T.translation();
     // All vertices at once (vectorised), then the per-vertex weights and gathers.
-    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>, 0, Eigen::OuterStride<>> X(
-        geo.X.data(), n, 3, Eigen::OuterStride<>(3 * stride));
-    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>, 0, Eigen::OuterStride<>> nrm(
-        geo.n.data(), n, 3, Eigen::OuterStride<>(3 * stride));
     ws.P.noalias() = X * R.transpose();
     ws.P.rowwise() += t.transpose();
     ws.Rn.noalias() = nrm * R.transpose();
