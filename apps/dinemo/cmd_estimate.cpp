@@ -21,7 +21,7 @@ using Estimator = dinemo::PoseEstimator<float, Eigen::Dynamic>;
 
 struct Args {
   std::string mesh, features, image, mask, camera, dataset, out;
-  bool channels_first = false, no_mask = false;
+  bool channels_first = false, no_mask = false, linear_gain = false;
   std::string likelihood = "dinemo", optimizer = "ceres", cost = "vertex-score", init = "vertex-score";
   std::string vs_minimizer = "bfgs";
   int threads = 1, refine = 1, limit = 0, levels = 3, polish = 0;
@@ -90,6 +90,7 @@ Estimator::Options MakeOptions(const Args& a) {
   o.num_refine = a.refine;
   o.dense_polish_iterations = a.polish;
   o.init_vertex_stride = a.init_stride;
+  o.clamp_unmasked_gain = !a.linear_gain;
   if (a.vs_minimizer == "bfgs") o.vertex_score_minimizer = dinemo::VertexScoreMinimizer::kBfgs;
   else if (a.vs_minimizer == "lm") o.vertex_score_minimizer = dinemo::VertexScoreMinimizer::kLevenbergMarquardt;
   else dinemo::Fail("estimate --vs-minimizer: expected bfgs or lm, got '", a.vs_minimizer, "'");
@@ -185,6 +186,8 @@ void Setup(CLI::App& sub) {
       ->capture_default_str();
   sub.add_option("--init-stride", a->init_stride, "Vertex-score grid ranking with every N-th template vertex")
       ->check(CLI::Range(1, 64))->capture_default_str();
+  sub.add_flag("--linear-gain", a->linear_gain,
+               "Vertex score without a mask: the silhouette Z's linear gain instead of the clamped one");
   sub.add_option("--polish", a->polish, "Vertex-score cost: dense Ceres iterations from its estimate (0: none)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
   sub.add_option("--limit", a->limit, "Only the first N records of --dataset")->check(CLI::NonNegativeNumber);

@@ -5,6 +5,7 @@
 //
 // Usage: accuracy_table [images=40] [seed=1] [threads=2] [adam=1] [knobs=1] [levels=0123]
 //                       [noise=0.5] [refine=3] [pyr=3] [iters=10] [init_level=-1] [init_stride=1] [minimizer=bfgs|lm]
+//                       [clamp=1]
 //                       [polish=0] [polish_tr=1]
 //                       [cost=dense] [init=dense] [only=ceres]
 // ms/image is the median CPU time of the thread running PoseEstimator::Estimate (single-threaded;
@@ -66,6 +67,7 @@ PoseEstimator<>::Options MakeOptions(const Variant& v) {
   o.level_iterations = static_cast<int>(Arg("iters", o.level_iterations));
   o.init_level = static_cast<int>(Arg("init_level", o.init_level));
   o.init_vertex_stride = static_cast<int>(Arg("init_stride", o.init_vertex_stride));
+  o.clamp_unmasked_gain = Arg("clamp", o.clamp_unmasked_gain ? 1 : 0) != 0;
   if (const std::string m = ArgS("minimizer", "bfgs"); m == "lm") {
     o.vertex_score_minimizer = VertexScoreMinimizer::kLevenbergMarquardt;
   } else if (m != "bfgs") {

@@ -394,6 +394,20 @@ TEST_CASE("BFGS converges where LM stops short on the vertex score under occlusi
   CHECK(FractionBelow(e_bfgs, 10.0) >= FractionBelow(e_lm, 10.0));
 }
 
+TEST_CASE("without a mask the clamped gain keeps the occluded poses that the linear gain loses", "[ceres][estimator]") {
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  o.likelihood.variant = LikelihoodVariant::kDinemo;
+  o.clamp_unmasked_gain = false;
+  const auto e_lin = RunSynth(o, synth::OcclusionLevel::kL2, 8, false);
+  o.clamp_unmasked_gain = true;
+  const auto e_clamp = RunSynth(o, synth::OcclusionLevel::kL2, 8, false);
+  INFO("L2 without a mask: linear " << Catch::Detail::stringify(e_lin) << ", clamped " << Catch::Detail::stringify(e_clamp));
+  CHECK(FractionBelow(e_clamp, 10.0) >= 7.0 / 8.0);
+  CHECK(FractionBelow(e_lin, 10.0) <= 4.0 / 8.0);
+  CHECK(Median(e_clamp) < 5.0);
+}
+
 TEST_CASE("dense polish lowers the loss of the vertex-score estimate and its error under occlusion",
           "[ceres][estimator]") {
   PoseEstimator<>::Options o;

@@ -22,6 +22,20 @@ struct GainScene {
   test::SyntheticImage img = test::RenderSyntheticImage(nm, ViewpointToPose(truth), cam, 0.2, 6);
 };
 
+// The gains of the file comment: linear (with a mask, silhouette Z) or clamped (NeMo, and DINeMo
+// without a mask when asked).
+struct GainCase {
+  const char* name;
+  LikelihoodVariant variant;
+  bool mask, clamp_unmasked, clamped;
+};
+constexpr GainCase kGainCases[] = {
+    {"DINeMo, mask", LikelihoodVariant::kDinemo, true, true, false},
+    {"DINeMo, no mask, linear", LikelihoodVariant::kDinemo, false, false, false},
+    {"DINeMo, no mask, clamped", LikelihoodVariant::kDinemo, false, true, true},
+    {"NeMo", LikelihoodVariant::kNemo, false, false, true},
+};
+
 LikelihoodImage Prepare(const GainScene& s, LikelihoodVariant variant, bool mask) {
   LikelihoodImage image;
   image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, 1.0},
@@ -30,14 +44,14 @@ LikelihoodImage Prepare(const GainScene& s, LikelihoodVariant variant, bool mask
 }
 }  // namespace
 
-TEST_CASE("gain pyramid levels are block averages of m·F and b", "[likelihood][vertex_score]") {
+TEST_CASE("gain pyramid levels are block averages of m·F, b and h", "[likelihood][vertex_score]") {
   const GainScene s;
-  for (const auto& [variant, mask] : {std::pair{LikelihoodVariant::kDinemo, true},
-                                      std::pair{LikelihoodVariant::kDinemo, false},
-                                      std::pair{LikelihoodVariant::kNemo, false}}) {
-    const LikelihoodImage image = Prepare(s, variant, mask);
+  for (const GainCase& gc : kGainCases) {
+    CAPTURE(gc.name);
+    const LikelihoodImage image = Prepare(s, gc.variant, gc.mask);
+    const bool mask = gc.mask;
     VertexGainPyramid pyr;
-    pyr.Build(image, s.cam, 4);
+    pyr.Build(image, s.cam, 4, gc.clamp_unmasked);
     REQUIRE(pyr.NumLevels() == 4);  // 32×84 → 16×42 → 8×21 → 4×10
     const auto& F = s.img.features;
     const int D = F.dim();
@@ -48,10 +62,11 @@ TEST_CASE("gain pyramid levels are block averages of m·F and b", "[likelihood][
       CHECK(L.M.width() == F.width() / s2);
       CHECK(L.camera.fx == Approx(s.cam.fx / s2));
       CHECK(L.camera.cx == Approx(s.cam.cx / s2));
+      CHECK(L.clamped == gc.clamped);
       double max_err = 0;
       for (int r = 0; r < L.M.height(); ++r)
         for (int c = 0; c < L.M.width(); ++c) {
-          double b = 0;
+          double b = 0, h = 0;
           std::vector<double> m(static_cast<std::size_t>(D), 0.0);
           for (int i = 0; i < s2; ++i)
             for (int j = 0; j < s2; ++j) {
@@ -60,11 +75,13 @@ TEST_CASE("gain pyramid levels are block averages of m·F and b", "[likelihood][
               const double w = mask ? (s.img.mask[p] ? 1.0 : 0.0) : 1.0;
               for (int k = 0; k < D; ++k) m[static_cast<std::size_t>(k)] += w * F.At(rr, cc)[k];
               b += mask ? 0.0 : image.clutter[p];
+              h += gc.variant == LikelihoodVariant::kNemo ? std::max(-static_cast<double>(image.clutter[p]), 0.0) : 0.0;
             }
           const double inv = 1.0 / (s2 * s2);
           for (int k = 0; k < D; ++k)
             max_err = std::max(max_err, std::abs(m[static_cast<std::size_t>(k)] * inv - L.M.At(r, c)[k]));
           max_err = std::max(max_err, std::abs(b * inv - L.b[static_cast<std::size_t>(r) * L.M.width() + c]));
+          max_err = std::max(max_err, std::abs(h * inv - L.h[static_cast<std::size_t>(r) * L.M.width() + c]));
         }
       CHECK(max_err < 1e-5);
     }
@@ -77,10 +94,11 @@ TEST_CASE("gain pyramid levels are block averages of m·F and b", "[likelihood][
 TEST_CASE("SampleGain equals BilinearSampler then the dot product; derivatives match differences",
           "[likelihood][vertex_score]") {
   const GainScene s;
-  const LikelihoodImage image = Prepare(s, LikelihoodVariant::kNemo, false);
+  const LikelihoodImage image = Prepare(s, LikelihoodVariant::kDinemo, false);
   VertexGainPyramid pyr;
-  pyr.Build(image, s.cam, 2);
+  pyr.Build(image, s.cam, 2, false);
   const GainLevel& L = pyr.level(1);
+  REQUIRE_FALSE(L.clamped);
   const BilinearSampler<float> sampler(L.M);
   FeatureMap<float> bmap(L.M.height(), L.M.width(), 1, L.b);
   const BilinearSampler<float> bsampler(bmap);
@@ -109,12 +127,86 @@ TEST_CASE("SampleGain equals BilinearSampler then the dot product; derivatives m
   }
 }
 
+TEST_CASE("clamped SampleGain interpolates the per-pixel relu gains; derivatives match differences",
+          "[likelihood][vertex_score]") {
+  const GainScene s;
+  for (const GainCase& gc : kGainCases) {
+    if (!gc.clamped) continue;
+    CAPTURE(gc.name);
+    VertexGainPyramid pyr;
+    pyr.Build(Prepare(s, gc.variant, gc.mask), s.cam, 2, gc.clamp_unmasked);
+    const GainLevel& L = pyr.level(1);
+    const int W = L.M.width(), H = L.M.height(), D = L.M.dim();
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> U(-2.0, W + 2.0), V(-2.0, H + 2.0);
+    int negative_linear = 0;
+    for (int trial = 0; trial < 200; ++trial) {
+      const double u = U(rng), v = V(rng);
+      const int i = trial * 7 % static_cast<int>(s.nm.NumVertices());
+      const float* C = s.nm.vertex_features.row(i).data();
+      // Per-pixel gain in double, then bilinear with pixel centres at +0.5 and a clamped border.
+      const auto pixel_gain = [&](int r, int c) {
+        const std::size_t p = static_cast<std::size_t>(r) * W + c;
+        double lin = -static_cast<double>(L.b[p]);
+        for (int k = 0; k < D; ++k) lin += static_cast<double>(L.M.At(r, c)[k]) * C[k];
+        negative_linear += lin < 0;
+        return std::max(lin, 0.0) - static_cast<double>(L.h[p]);
+      };
+      const double x = std::clamp(u - 0.5, 0.0, W - 1.0), y = std::clamp(v - 0.5, 0.0, H - 1.0);
+      const int c0 = std::min(static_cast<int>(x), W - 2), r0 = std::min(static_cast<int>(y), H - 2);
+      const double tx = x - c0, ty = y - r0;
+      const double ref = (1 - ty) * ((1 - tx) * pixel_gain(r0, c0) + tx * pixel_gain(r0, c0 + 1)) +
+                         ty * ((1 - tx) * pixel_gain(r0 + 1, c0) + tx * pixel_gain(r0 + 1, c0 + 1));
+      double du = 0, dv = 0;
+      CHECK(SampleGain(L, C, u, v, &du, &dv) == Approx(ref).margin(1e-6));
+      const double h = 1e-4;
+      const double fu = u - 0.5 - std::floor(u - 0.5), fv = v - 0.5 - std::floor(v - 0.5);
+      if (fu < 0.01 || fu > 0.99 || fv < 0.01 || fv > 0.99) continue;
+      const double gu = (SampleGain(L, C, u + h, v, nullptr, nullptr) - SampleGain(L, C, u - h, v, nullptr, nullptr)) / (2 * h);
+      const double gv = (SampleGain(L, C, u, v + h, nullptr, nullptr) - SampleGain(L, C, u, v - h, nullptr, nullptr)) / (2 * h);
+      CHECK(du == Approx(gu).margin(1e-5));
+      CHECK(dv == Approx(gv).margin(1e-5));
+    }
+    CHECK(negative_linear > 0);  // the clamp was exercised
+  }
+}
+
+TEST_CASE("level-0 gain is the change of the dense pixel term when the pixel is covered", "[likelihood][vertex_score]") {
+  const GainScene s;
+  for (const GainCase& gc : kGainCases) {
+    CAPTURE(gc.name);
+    const LikelihoodImage image = Prepare(s, gc.variant, gc.mask);
+    VertexGainPyramid pyr;
+    pyr.Build(image, s.cam, 1, gc.clamp_unmasked);
+    const GainLevel& L = pyr.level(0);
+    const auto& F = s.img.features;
+    int checked = 0;
+    for (int r = 0; r < F.height(); r += 3)
+      for (int c = 0; c < F.width(); c += 5) {
+        const std::size_t p = static_cast<std::size_t>(r) * F.width() + c;
+        const float* C = s.nm.vertex_features.row((r * 31 + c) % s.nm.NumVertices()).data();
+        double o = 0;
+        for (int k = 0; k < F.dim(); ++k) o += static_cast<double>(F.At(r, c)[k]) * C[k];
+        // Covering p with C under the mask's or the silhouette's Z: the pixel enters Z. The
+        // clamped DINeMo gain is NeMo's per-pixel Z with DINeMo's clutter: max(o − c, 0).
+        const double change = image.PixelTerm(p, true, o, nullptr) - image.PixelTerm(p, false, 0.0, nullptr);
+        const double expected = gc.clamp_unmasked && !gc.mask && gc.variant == LikelihoodVariant::kDinemo
+                                    ? std::max(change, 0.0)
+                                    : (gc.mask && !s.img.mask[p] ? 0.0 : change);
+        CHECK(SampleGain(L, C, c + 0.5, r + 0.5, nullptr, nullptr) == Approx(expected).margin(1e-5));
+        ++checked;
+      }
+    CHECK(checked > 100);
+  }
+}
+
 TEST_CASE("grid ranking by GEMM + gathers equals the per-vertex score", "[likelihood][vertex_score]") {
   const GainScene s;
-  for (const bool mask : {true, false}) {
-  const LikelihoodImage image = Prepare(s, mask ? LikelihoodVariant::kDinemo : LikelihoodVariant::kNemo, mask);
+  for (const GainCase& gc : kGainCases) {
+  CAPTURE(gc.name);
+  const LikelihoodImage image = Prepare(s, gc.variant, gc.mask);
   VertexGainPyramid pyr;
-  pyr.Build(image, s.cam, 3);
+  pyr.Build(image, s.cam, 3, gc.clamp_unmasked);
   VertexGeometry geo;
   geo.Compute(s.nm.mesh);
   const auto grid = ViewpointGrid({});

@@ -113,6 +113,11 @@ class PoseEstimator {
     /// ranking on a vertex subset"), so the default keeps every vertex.
     int init_vertex_stride = 1;
     int level_iterations = 10;     ///< vertex score: Ceres iterations per pyramid level
+    /// kDinemo without a mask: rank and refine with the clamped gain max(⟨F, C⟩ − c, 0) instead
+    /// of the silhouette Z's linear one, which charges every occluded pixel the object covers
+    /// (vertex_score.hpp). Simulated L1–L3, Acc@π/18: 47.5 / 17.5 / 0 → 100 / 97.5 / 92.5
+    /// (docs/benchmarks.md, "Clamped gain"). The reported loss keeps the silhouette Z.
+    bool clamp_unmasked_gain = true;
     /// The vertex-score residuals √w (K − g) stay large at the optimum (K − g ≈ 1.3), where
     /// Gauss–Newton's JᵀJ is a poor Hessian: LM was still moving after its 10 iterations per level
     /// under occlusion (L3 Acc@π/18 72.5%). BFGS builds the curvature from gradients and gets there
@@ -202,7 +207,7 @@ class PoseEstimator {
       geometry_.Compute(nmesh.mesh);
       vs_->state.geometry = &geometry_;
       vs_->state.features = nmesh.vertex_features.data();
-      pyramid_.Build(image_, camera_, PyramidLevelsFor(camera));
+      pyramid_.Build(image_, camera_, PyramidLevelsFor(camera), options_.clamp_unmasked_gain);
     }
     const auto k = static_cast<std::size_t>(options_.num_refine);
     if (options_.init_scoring == InitScoring::kVertexScore) {

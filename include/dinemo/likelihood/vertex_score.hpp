@@ -5,10 +5,18 @@
 ///
 /// The dense loss sums one term per pixel; covering pixel p with the feature C of a surface point
 /// changes that term by the *gain*
-///   g_p(C) = m_p ⟨F_p, C⟩                (kDinemo with a mask: Z fixed, m_p ∈ {0, 1})
-///   g_p(C) = ⟨F_p, C⟩ − c_p              (kDinemo without a mask, Z = silhouette; and kNemo, whose
-///                                          relu is dropped to keep g linear in F)
-/// which is linear in the pixel: g_p(C) = ⟨M_p, C⟩ − b_p with M_p = m_p F_p or F_p, b_p = 0 or c_p.
+///   g_p(C) = m_p ⟨F_p, C⟩                     (kDinemo with a mask: Z fixed, m_p ∈ {0, 1})
+///   g_p(C) = ⟨F_p, C⟩ − c_p                   (kDinemo without a mask, Z = silhouette)
+///   g_p(C) = relu(⟨F_p, C⟩ − c_p) − relu(−c_p)  (kNemo: relu(o − c) covered, relu(−c) not)
+/// so g_p(C) = G(⟨M_p, C⟩ − b_p) − h_p with M_p = m_p F_p or F_p, b_p = 0 or c_p, G the identity
+/// or relu ("clamped"), h_p = relu(−c_p) for kNemo and 0 otherwise.
+///
+/// Without a mask the silhouette Z charges every pixel the object covers but does not explain
+/// (an occluder, background): ranking and refinement then favour poses that dodge occluders,
+/// and the fixed-weight refinement shrinks the object away from them. The estimator therefore
+/// clamps that gain too by default, max(⟨F_p, C⟩ − c_p, 0): a pixel counts for the object only
+/// where it beats the background, NeMo's per-pixel Z with DINeMo's clutter. The dense loss that
+/// the estimator reports keeps the silhouette Z.
 /// A visible vertex i covers about w_i = A_i cos θ_i fx fy / z_i² pixels (A_i: a third of the
 /// area of its faces, θ_i the angle between its normal and the ray to the camera, z_i its depth),
 /// so Σ_p (dense term) ≈ const + S with
@@ -18,9 +26,10 @@
 /// self-occlusion of other meshes is not modelled here (the estimator re-ranks with the dense loss).
 ///
 /// Pyramid: level 0 is the feature map; level l + 1 averages 2×2 blocks of level l (sizes halve,
-/// rounding down, as PinholeCamera::FeatureMap(2)). Averaging M and b is exact for the gain (it is
-/// linear), so level l is the gain map seen through a 2^l box filter: the score's basin of
-/// attraction widens by 2^l while the optimum stays near the same pose.
+/// rounding down, as PinholeCamera::FeatureMap(2)). Averaging M, b and h is exact for a linear
+/// gain, so level l is the gain map seen through a 2^l box filter: the score's basin of
+/// attraction widens by 2^l while the optimum stays near the same pose. Clamped levels apply the
+/// relu to the averages (an approximation of the filtered relu).
 ///
 /// Fast paths and their naive twins (tests compare them):
 ///   VertexGainPyramid::Build         ↔ NaiveGainLevel (pixel loops in double)
@@ -52,7 +61,15 @@ inline constexpr double kVertexScoreMinDepth = 1e-3;
 struct GainLevel {
   FeatureMap<float> M;
   std::vector<float> b;
+  /// With `clamped` the gain is relu(⟨M_p, C⟩ − b_p) − h_p (file comment); h is 0 otherwise.
+  std::vector<float> h;
+  bool clamped = false;
   PinholeCamera<double> camera;
+
+  /// The gain of pixel p from its linear part ⟨M_p, C⟩ − b_p.
+  [[nodiscard]] double Gain(std::size_t p, double linear) const {
+    return clamped ? std::max(linear, 0.0) - static_cast<double>(h[p]) : linear;
+  }
 };
 
 /// Per-vertex geometry of the template: positions, unit normals, a third of the adjacent area.
@@ -97,13 +114,17 @@ struct VertexGeometry {
 class VertexGainPyramid {
  public:
   /// `image` prepared (clutter, mask); `camera` the feature-map camera; `levels` ≥ 1 (fewer are
-  /// built when a level would be smaller than 2×2).
-  void Build(const LikelihoodImage& image, const PinholeCamera<double>& camera, int levels) {
+  /// built when a level would be smaller than 2×2). `clamp_unmasked`: kDinemo without a mask
+  /// takes the clamped gain max(⟨F_p, C⟩ − c_p, 0) (file comment); kNemo always clamps.
+  void Build(const LikelihoodImage& image, const PinholeCamera<double>& camera, int levels,
+             bool clamp_unmasked = false) {
     DINEMO_CHECK(levels >= 1, "VertexGainPyramid: levels must be >= 1, got ", levels);
     const auto& F = image.features;
     DINEMO_CHECK(camera.width == F.width && camera.height == F.height, "VertexGainPyramid: camera is ",
                  camera.width, "x", camera.height, " but the feature map is ", F.width, "x", F.height);
     masked_ = image.HasMask();
+    const bool nemo = image.options.variant == LikelihoodVariant::kNemo;
+    const bool clamped = nemo || (clamp_unmasked && !masked_);
     if (levels_.size() < static_cast<std::size_t>(levels)) levels_.resize(static_cast<std::size_t>(levels));
     num_levels_ = 0;
     // Level 0.
@@ -119,7 +140,9 @@ class VertexGainPyramid {
         float* dst = L.M.data() + p * D;
         for (std::size_t k = 0; k < D; ++k) dst[k] = m * src[k];
         L.b[p] = masked_ ? 0.0f : image.clutter[p];
+        L.h[p] = nemo ? std::max(-image.clutter[p], 0.0f) : 0.0f;
       }
+      L.clamped = clamped;
       num_levels_ = 1;
     }
     for (int l = 1; l < levels; ++l) {
@@ -129,6 +152,7 @@ class VertexGainPyramid {
       GainLevel& L = levels_[static_cast<std::size_t>(l)];
       const int D = S.M.dim();
       Reshape(L, h, w, D);
+      L.clamped = clamped;
       L.camera = S.camera.FeatureMap(2);
       const int sw = S.M.width();
       for (int r = 0; r < h; ++r) {
@@ -145,6 +169,7 @@ class VertexGainPyramid {
           const float* s3 = S.M.data() + q[3] * static_cast<std::size_t>(D);
           for (int k = 0; k < D; ++k) dst[k] = 0.25f * ((s0[k] + s1[k]) + (s2[k] + s3[k]));
           L.b[p] = 0.25f * ((S.b[q[0]] + S.b[q[1]]) + (S.b[q[2]] + S.b[q[3]]));
+          L.h[p] = 0.25f * ((S.h[q[0]] + S.h[q[1]]) + (S.h[q[2]] + S.h[q[3]]));
         }
       }
       num_levels_ = l + 1;
@@ -162,6 +187,7 @@ class VertexGainPyramid {
   static void Reshape(GainLevel& L, int h, int w, int d) {
     if (L.M.height() != h || L.M.width() != w || L.M.dim() != d) L.M = FeatureMap<float>(h, w, d);
     L.b.resize(static_cast<std::size_t>(h) * static_cast<std::size_t>(w));
+    L.h.resize(L.b.size());
   }
 
   std::vector<GainLevel> levels_;
@@ -207,10 +233,11 @@ inline double Bilerp(const GainAxis& x, const GainAxis& y, double a, double b, d
     const float* m = level.M.data() + p * static_cast<std::size_t>(D);
     if (x.i1 == x.i0 + 1) {
       const Eigen::Vector2f g = Eigen::Map<const Eigen::Matrix<float, 2, Eigen::Dynamic, Eigen::RowMajor>>(m, 2, D) * c;
-      g0 = static_cast<double>(g[0]) - static_cast<double>(level.b[p]);
-      g1 = static_cast<double>(g[1]) - static_cast<double>(level.b[p + 1]);
+      g0 = level.Gain(p, static_cast<double>(g[0]) - static_cast<double>(level.b[p]));
+      g1 = level.Gain(p + 1, static_cast<double>(g[1]) - static_cast<double>(level.b[p + 1]));
     } else {
-      g0 = g1 = static_cast<double>(Eigen::Map<const Eigen::VectorXf>(m, D).dot(c)) - static_cast<double>(level.b[p]);
+      g0 = g1 = level.Gain(p, static_cast<double>(Eigen::Map<const Eigen::VectorXf>(m, D).dot(c)) -
+                                  static_cast<double>(level.b[p]));
     }
   };
   double a, b, cc, e;
@@ -267,13 +294,16 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
   ws.column.assign(static_cast<std::size_t>(npix), -1);
   Eigen::Index nz = 0;
   for (Eigen::Index p = 0; p < npix; ++p)
-    if (level.b[static_cast<std::size_t>(p)] != 0.0f || !Mall.row(p).isZero(0.0f)) ws.column[static_cast<std::size_t>(p)] = static_cast<std::int32_t>(nz++);
+    if (level.b[static_cast<std::size_t>(p)] != 0.0f || level.h[static_cast<std::size_t>(p)] != 0.0f ||
+        !Mall.row(p).isZero(0.0f))
+      ws.column[static_cast<std::size_t>(p)] = static_cast<std::int32_t>(nz++);
   ws.M_nz.resize(nz, C.cols());
-  Eigen::RowVectorXf b_nz(nz);
+  Eigen::RowVectorXf b_nz(nz), h_nz(nz);
   for (Eigen::Index p = 0; p < npix; ++p)
     if (const std::int32_t j = ws.column[static_cast<std::size_t>(p)]; j >= 0) {
       ws.M_nz.row(j) = Mall.row(p);
       b_nz(j) = level.b[static_cast<std::size_t>(p)];
+      h_nz(j) = level.h[static_cast<std::size_t>(p)];
     }
   // Rows 0, s, 2s, … of C, without a copy.
   const Eigen::Index stride = vertex_stride, n = (C.rows() + stride - 1) / stride;
@@ -283,6 +313,10 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
   ws.G.resize(n, nz);
   ws.G.noalias() = Cs * ws.M_nz.transpose();
   ws.G.rowwise() -= b_nz;
+  if (level.clamped) {
+    ws.G = ws.G.cwiseMax(0.0f);
+    ws.G.rowwise() -= h_nz;
+  }
   const auto& cam = level.camera;
   const std::int32_t* column = ws.column.data();
   // The same rows of the geometry.
