@@ -54,6 +54,17 @@ rows = {r["level"]: r for r in csv.DictReader(open("eval/metrics.csv"))}
 # Noise-level synthetic data without occlusion must be solved.
 assert float(rows["L0"]["acc_pi_6"]) >= 0.75, rows["L0"]
 PY
+# Without masks: the clamped vertex-score gain (default) and --linear-gain must give different poses
+# on the occluded images (the flag reaches the estimator).
+"$dinemo" estimate --dataset ds --no-mask --out nomask_clamped.jsonl > /dev/null
+"$dinemo" estimate --dataset ds --no-mask --linear-gain --out nomask_linear.jsonl > /dev/null
+$py - <<'PY' || fail "--linear-gain changed nothing"
+import json
+a = [json.loads(l) for l in open("nomask_clamped.jsonl")]
+b = [json.loads(l) for l in open("nomask_linear.jsonl")]
+assert len(a) == len(b) == 16
+assert any(abs(x["azimuth"] - y["azimuth"]) > 1e-6 or abs(x["distance"] - y["distance"]) > 1e-6 for x, y in zip(a, b))
+PY
 # One image from a .npy with an explicit camera.
 "$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --mask ds/masks/0000.png \
   --camera 375,375,42,16 > one.jsonl
