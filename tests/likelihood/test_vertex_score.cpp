@@ -42,6 +42,17 @@ LikelihoodImage Prepare(const GainScene& s, LikelihoodVariant variant, bool mask
                                 mask ? &s.img.mask : nullptr);
   return image;
 }
+// SampleGain's (du, dv) at (u, v) against central differences, away from the kinks (grid lines
+// through pixel centres, the border).
+void CheckGainDerivatives(const GainLevel& L, const float* C, double u, double v, double du, double dv) {
+  const double h = 1e-4;
+  const double fu = u - 0.5 - std::floor(u - 0.5), fv = v - 0.5 - std::floor(v - 0.5);
+  if (fu < 0.01 || fu > 0.99 || fv < 0.01 || fv > 0.99) return;
+  const double gu = (SampleGain(L, C, u + h, v, nullptr, nullptr) - SampleGain(L, C, u - h, v, nullptr, nullptr)) / (2 * h);
+  const double gv = (SampleGain(L, C, u, v + h, nullptr, nullptr) - SampleGain(L, C, u, v - h, nullptr, nullptr)) / (2 * h);
+  CHECK(du == Approx(gu).margin(1e-5));
+  CHECK(dv == Approx(gv).margin(1e-5));
+}
 }  // namespace
 
 TEST_CASE("gain pyramid levels are block averages of m·F, b and h", "[likelihood][vertex_score]") {
@@ -116,14 +127,7 @@ TEST_CASE("SampleGain equals BilinearSampler then the dot product; derivatives m
     for (int k = 0; k < L.M.dim(); ++k) ref += f[static_cast<std::size_t>(k)] * C[k];
     bsampler.Evaluate(u, v, &bb);
     CHECK(g == Approx(ref - bb).margin(1e-6));
-    // Central differences away from the kinks (grid lines through pixel centres, the border).
-    const double h = 1e-4;
-    const double fu = u - 0.5 - std::floor(u - 0.5), fv = v - 0.5 - std::floor(v - 0.5);
-    if (fu < 0.01 || fu > 0.99 || fv < 0.01 || fv > 0.99) continue;
-    const double gu = (SampleGain(L, C, u + h, v, nullptr, nullptr) - SampleGain(L, C, u - h, v, nullptr, nullptr)) / (2 * h);
-    const double gv = (SampleGain(L, C, u, v + h, nullptr, nullptr) - SampleGain(L, C, u, v - h, nullptr, nullptr)) / (2 * h);
-    CHECK(du == Approx(gu).margin(1e-5));
-    CHECK(dv == Approx(gv).margin(1e-5));
+    CheckGainDerivatives(L, C, u, v, du, dv);
   }
 }
 
@@ -159,13 +163,7 @@ TEST_CASE("clamped SampleGain interpolates the per-pixel relu gains; derivatives
                          ty * ((1 - tx) * pixel_gain(r0 + 1, c0) + tx * pixel_gain(r0 + 1, c0 + 1));
       double du = 0, dv = 0;
       CHECK(SampleGain(L, C, u, v, &du, &dv) == Approx(ref).margin(1e-6));
-      const double h = 1e-4;
-      const double fu = u - 0.5 - std::floor(u - 0.5), fv = v - 0.5 - std::floor(v - 0.5);
-      if (fu < 0.01 || fu > 0.99 || fv < 0.01 || fv > 0.99) continue;
-      const double gu = (SampleGain(L, C, u + h, v, nullptr, nullptr) - SampleGain(L, C, u - h, v, nullptr, nullptr)) / (2 * h);
-      const double gv = (SampleGain(L, C, u, v + h, nullptr, nullptr) - SampleGain(L, C, u, v - h, nullptr, nullptr)) / (2 * h);
-      CHECK(du == Approx(gu).margin(1e-5));
-      CHECK(dv == Approx(gv).margin(1e-5));
+      CheckGainDerivatives(L, C, u, v, du, dv);
     }
     CHECK(negative_linear > 0);  // the clamp was exercised
   }
