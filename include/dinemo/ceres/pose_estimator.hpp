@@ -116,7 +116,9 @@ class PoseEstimator {
     /// kDinemo without a mask: rank and refine with the clamped gain max(⟨F, C⟩ − c, 0) instead
     /// of the silhouette Z's linear one, which charges every occluded pixel the object covers
     /// (vertex_score.hpp). Simulated L1–L3, Acc@π/18: 47.5 / 17.5 / 0 → 100 / 97.5 / 92.5
-    /// (docs/benchmarks.md, "Clamped gain"). The reported loss keeps the silhouette Z.
+    /// (docs/benchmarks.md, "Clamped gain"). Features whose clutter score is close to ⟨F, C⟩ on
+    /// the object (the built-in extractor's) lose ≈ 2 points of Acc@π/6 with it. The reported
+    /// loss keeps the silhouette Z.
     bool clamp_unmasked_gain = true;
     /// The vertex-score residuals √w (K − g) stay large at the optimum (K − g ≈ 1.3), where
     /// Gauss–Newton's JᵀJ is a poor Hessian: LM was still moving after its 10 iterations per level
