@@ -30,6 +30,7 @@ struct Args {
   std::string dataset, out, labels = "bidirectional", template_mesh, size = "336,128";
   int epochs = 20, batch = 16, views = 12, background = 32, bins = 12, limit = 0, threads = 1;
   double lr = 0.01, penalty = 1.0;
+  double max_opposite_vote = dinemo::train::PseudoLabelOptions{}.max_opposite_vote;
   unsigned seed = 1;
   bool resume = false, no_mirror = false;
 };
@@ -114,6 +115,7 @@ void Run(const Args& a) {
   o.pseudo.num_azimuth_bins = a.bins;
   o.pseudo.invisible_penalty = static_cast<float>(a.penalty);
   o.pseudo.mirror_complete = !a.no_mirror;
+  o.pseudo.max_opposite_vote = static_cast<float>(a.max_opposite_vote);
   o.training.epochs = a.epochs;
   o.training.batch_size = a.batch;
   o.training.adam.learning_rate = a.lr;
@@ -155,13 +157,15 @@ void Run(const Args& a) {
     report["mirror_completed_labels"] = {{"per_image", per_image}, {"within_8px", mirrored_close}};
     report["orientation_vote"] = {{"correct_bin", q.vote_correct}, {"adjacent_bin", q.vote_adjacent},
                                   {"opposite_bin", q.vote_flipped}, {"bins", o.pseudo.num_azimuth_bins},
-                                  {"images", q.images}};
+                                  {"images", q.images}, {"not_trusted", q.vote_ambiguous},
+                                  {"not_trusted_opposite_bin", q.vote_ambiguous_flipped}};
     std::cout << std::fixed << std::setprecision(3) << "pseudo-labels within 8 px: raw " << acc(q.raw)
               << ", bidirectional " << acc(q.bidirectional) << " (side views " << q.side_images << ": raw "
               << acc(q.raw_side) << ", bidirectional " << acc(q.bidirectional_side) << ")\n"
               << "orientation vote (" << o.pseudo.num_azimuth_bins << " azimuth bins): right bin " << q.vote_correct
               << ", neighbouring bin " << q.vote_adjacent << ", opposite bin " << q.vote_flipped << " of " << q.images
-              << " images\n"
+              << " images; not trusted (raw matches kept) " << q.vote_ambiguous << ", " << q.vote_ambiguous_flipped
+              << " of them opposite\n"
               << "mirror-completed labels: " << per_image << " per image, " << mirrored_close
               << " within 8 px of their true projection\n";
   }
@@ -244,6 +248,10 @@ void Setup(CLI::App& sub) {
   sub.add_option("--limit", a->limit, "Only the first N records")->check(CLI::NonNegativeNumber);
   sub.add_option("--threads", a->threads, "Loss threads")->check(CLI::Range(1, 256))->capture_default_str();
   sub.add_option("--seed", a->seed, "Seed")->capture_default_str();
+  sub.add_option("--max-opposite-vote", a->max_opposite_vote,
+                 "Bidirectional: keep the raw matches where the opposite azimuth bin gets more than this "
+                 "fraction of the winning bin's vote (1: always refine)")
+      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
   sub.add_flag("--no-mirror", a->no_mirror, "Bidirectional: no labels for unmatched vertices from their mirror partners");
   sub.add_flag("--resume", a->resume, "Continue from OUT/checkpoint.glb when present");
   sub.callback([a] { Run(*a); });

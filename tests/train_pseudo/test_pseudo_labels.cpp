@@ -108,6 +108,80 @@ TEST_CASE("PseudoLabeller rejects mismatched inputs", "[train][pseudo]") {
   CHECK_NOTHROW(dinemo::train::PseudoLabeller(lopsided, off));
 }
 
+TEST_CASE("an orientation vote that cannot tell front from back keeps the raw matches", "[train][pseudo]") {
+  // Twelve views at 30° steps. Vertex 0 is seen only from view 0 (bin 0), vertex 1 only from
+  // view 6 (the opposite bin), vertices 2 and 3 from everywhere. Features e0…e3, unit.
+  constexpr int N = 4, D = 4, V = 12;
+  dinemo::train::TemplateFeatures tf;
+  for (int v = 0; v < V; ++v) tf.views.push_back({v * kPi / 6, 0.0, 0.0, 5.0});
+  tf.num_vertices = N;
+  tf.features = dinemo::train::RowMatrixf::Zero(V * N, D);
+  tf.visible.assign(V * N, 0);
+  for (int v = 0; v < V; ++v)
+    for (int i = 0; i < N; ++i)
+      if (i >= 2 || (i == 0 && v == 0) || (i == 1 && v == 6)) {
+        tf.visible[static_cast<std::size_t>(v * N + i)] = 1;
+        tf.features(v * N + i, i) = 1.0f;
+      }
+  tf.mirror = {0, 1, 2, 3};  // no partners: step 5 leaves the labels alone
+  // An image: `front` patches exactly like vertex 0, the rest like vertex 1 with some of vertex 2
+  // (cosine 0.894 to vertex 1, 0.447 to vertex 2).
+  const auto image = [](int front) {
+    dinemo::FeatureMap<float> fm(2, 4, D);
+    for (int p = 0; p < 8; ++p) {
+      float* f = fm.data() + p * D;
+      if (p < front) {
+        f[0] = 1.0f;
+      } else {
+        f[1] = 1.0f / std::sqrt(1.25f);
+        f[2] = 0.5f / std::sqrt(1.25f);
+      }
+    }
+    return fm;
+  };
+  dinemo::train::PseudoLabelWorkspace ws;
+  dinemo::train::PseudoLabelOptions raw_options;
+  raw_options.bidirectional = false;
+  const dinemo::train::PseudoLabeller raw(tf, raw_options);
+  const dinemo::train::PseudoLabeller bi(tf, {});  // max_opposite_vote 0.65
+  dinemo::train::PseudoLabelOptions always;
+  always.max_opposite_vote = 1.0f;
+  const dinemo::train::PseudoLabeller bi_always(tf, always);
+  const auto same_labels = [](const dinemo::train::PseudoLabels& a, const dinemo::train::PseudoLabels& b) {
+    for (std::size_t k = 0; k < a.positions.size(); ++k)
+      if (!(a.positions[k] == b.positions[k] || (std::isnan(a.positions[k]) && std::isnan(b.positions[k])))) return false;
+    return a.patch_vertex == b.patch_vertex;
+  };
+  {
+    // Votes 4 (bin 0) against 4 · 0.894 (bin 6): a ratio of 0.894, not trusted.
+    const auto fm = image(4);
+    const auto r = raw.Label(fm, nullptr, ws);
+    const auto b = bi.Label(fm, nullptr, ws);
+    CHECK(b.voted_bin == 0);
+    CHECK(b.bin_votes[6] == Approx(4 / std::sqrt(1.25)));
+    CHECK(b.orientation_ambiguous);
+    CHECK(same_labels(b, r));
+    CHECK(std::isfinite(b.scores[1]));  // vertex 1 keeps its raw match
+    // Trusted anyway: vertex 1 is hidden from bin 0, so its patches go to vertex 2.
+    const auto a = bi_always.Label(fm, nullptr, ws);
+    CHECK_FALSE(a.orientation_ambiguous);
+    CHECK_FALSE(std::isfinite(a.scores[1]));
+    CHECK(std::isfinite(a.scores[2]));
+  }
+  {
+    // Votes 6 against 2 · 0.894: a ratio of 0.30, trusted.
+    const auto fm = image(6);
+    const auto b = bi.Label(fm, nullptr, ws);
+    CHECK(b.voted_bin == 0);
+    CHECK_FALSE(b.orientation_ambiguous);
+    CHECK_FALSE(std::isfinite(b.scores[1]));
+    CHECK_FALSE(same_labels(b, raw.Label(fm, nullptr, ws)));
+  }
+  dinemo::train::PseudoLabelOptions bad;
+  bad.max_opposite_vote = 1.5f;
+  CHECK_THROWS_WITH(dinemo::train::PseudoLabeller(tf, bad), Catch::Contains("max_opposite_vote"));
+}
+
 TEST_CASE("mirror completion: unmatched vertices take their matched mirror partner's label", "[train][pseudo]") {
   Setup s;
   ColourRenderer render{s.mesh, PatternColours(s.mesh, false)};

@@ -12,7 +12,11 @@
 /// 3. Local-to-global (orientation vote): each matched patch votes, with weight max(score, 0), for
 ///    the azimuth bin of the view that gave its best score; the bin with the largest vote is the
 ///    object's global orientation. Bins are `num_azimuth_bins` equal sectors of [0, 2π) centred on
-///    the multiples of 2π / num_azimuth_bins.
+///    the multiples of 2π / num_azimuth_bins. A vote that cannot tell the front from the back (the
+///    opposite bin gets more than `max_opposite_vote` of the winner's) is not trusted: steps 4–5
+///    are skipped and the image keeps its raw matches. After a flipped vote step 4 labels the
+///    other end of the object, and a mesh trained on such labels flips more often itself
+///    (docs/benchmarks.md, "Bidirectional vs raw training").
 /// 4. Global-to-local: the scores of vertices not visible in any template view of the winning bin
 ///    are lowered by `invisible_penalty`, and every patch is matched again.
 /// A vertex's pseudo-label is the centre of the highest-scoring patch that matched it.
@@ -146,6 +150,11 @@ struct PseudoLabelOptions {
   bool mirror_complete = true;     ///< bidirectional: step 5, unmatched vertices take their mirror partner's label
   double max_mirror_mismatch = 0.02;  ///< step 5 refuses templates less left/right symmetric (fraction of the box diagonal)
   float min_score = 0.0f;          ///< patches whose best score is below this get no label
+  /// Step 3 is trusted only where the opposite bin's vote is at most this fraction of the
+  /// winner's (1: always; needs an even bin count). On SynthCars the flipped votes have ratios of
+  /// 0.36–0.83, the right ones a median of 0.45; at 0.65 the re-match is skipped on 4 of 5 flips
+  /// and on 9 of 63 right votes of one training set.
+  float max_opposite_vote = 0.65f;
 
   void Check() const {
     DINEMO_CHECK(num_azimuth_bins >= 1, "PseudoLabelOptions::num_azimuth_bins must be >= 1, got ",
@@ -153,6 +162,8 @@ struct PseudoLabelOptions {
     DINEMO_CHECK(std::isfinite(invisible_penalty) && invisible_penalty >= 0,
                  "PseudoLabelOptions::invisible_penalty must be finite and >= 0, got ", invisible_penalty);
     DINEMO_CHECK(std::isfinite(min_score), "PseudoLabelOptions::min_score must be finite");
+    DINEMO_CHECK(max_opposite_vote >= 0 && max_opposite_vote <= 1,
+                 "PseudoLabelOptions::max_opposite_vote must be in [0, 1], got ", max_opposite_vote);
     DINEMO_CHECK(std::isfinite(max_mirror_mismatch) && max_mirror_mismatch >= 0,
                  "PseudoLabelOptions::max_mirror_mismatch must be finite and >= 0, got ", max_mirror_mismatch);
   }
@@ -167,6 +178,7 @@ struct PseudoLabels {
   std::vector<std::uint8_t> mirrored;  ///< N, 1 = label from the mirror partner (step 5); empty without it
   std::vector<std::int32_t> patch_vertex;  ///< per feature pixel: matched vertex, −1 if none
   int voted_bin = -1;                ///< winning azimuth bin (−1 without bidirectional refinement)
+  bool orientation_ambiguous = false;  ///< the vote could not tell front from back: raw matches kept
   std::vector<double> bin_votes;     ///< num_azimuth_bins
 
   [[nodiscard]] int NumLabelled() const {
@@ -269,7 +281,12 @@ class PseudoLabeller {
       }
       out.voted_bin = static_cast<int>(
           std::max_element(out.bin_votes.begin(), out.bin_votes.end()) - out.bin_votes.begin());
-      MatchAll(ws, BinVisibility(out.voted_bin), match, match_score);
+      const int B = options_.num_azimuth_bins;
+      const double winner = out.bin_votes[static_cast<std::size_t>(out.voted_bin)];
+      out.orientation_ambiguous =
+          B % 2 == 0 && out.bin_votes[static_cast<std::size_t>((out.voted_bin + B / 2) % B)] >
+                            static_cast<double>(options_.max_opposite_vote) * winner;
+      if (!out.orientation_ambiguous) MatchAll(ws, BinVisibility(out.voted_bin), match, match_score);
     }
     // Per vertex: the best patch that matched it.
     out.positions.assign(2 * static_cast<std::size_t>(N), std::numeric_limits<float>::quiet_NaN());
@@ -288,7 +305,7 @@ class PseudoLabeller {
         out.positions[2 * static_cast<std::size_t>(i) + 1] = static_cast<float>((pix / W + 0.5) * s);
       }
     }
-    if (options_.bidirectional && options_.mirror_complete && out.voted_bin >= 0) {
+    if (options_.bidirectional && options_.mirror_complete && out.voted_bin >= 0 && !out.orientation_ambiguous) {
       out.mirrored.assign(static_cast<std::size_t>(N), 0);
       for (int j = 0; j < N; ++j) {
         const auto u = static_cast<std::size_t>(j);

@@ -128,6 +128,8 @@ struct LabelQualityReport {
   int vote_correct = 0;   ///< images whose voted azimuth bin is the true pose's bin
   int vote_adjacent = 0;  ///< … or a neighbouring bin
   int vote_flipped = 0;   ///< … or the opposite bin (front/back confusion)
+  int vote_ambiguous = 0;          ///< images whose vote was not trusted (PseudoLabels::orientation_ambiguous)
+  int vote_ambiguous_flipped = 0;  ///< … of those, votes for the opposite bin
 };
 
 /// Measures raw vs bidirectional pseudo-labels on `images` (8 px tolerance in image pixels).
@@ -161,6 +163,8 @@ struct LabelQualityReport {
     r.vote_correct += d == 0;
     r.vote_adjacent += d == 1 || d == B - 1;
     r.vote_flipped += B % 2 == 0 && d == B / 2;
+    r.vote_ambiguous += bi_labels.orientation_ambiguous;
+    r.vote_ambiguous_flipped += bi_labels.orientation_ambiguous && B % 2 == 0 && d == B / 2;
     add(r.raw, q_raw);
     add(r.bidirectional, q_bi);
     ++r.images;
