@@ -15,8 +15,8 @@
 ///    the multiples of 2π / num_azimuth_bins. A vote that cannot tell the front from the back (the
 ///    opposite bin gets more than `max_opposite_vote` of the winner's) is not trusted: steps 4–5
 ///    are skipped and the image keeps its raw matches. After a flipped vote step 4 labels the
-///    other end of the object, and a mesh trained on such labels flips more often itself
-///    (docs/benchmarks.md, "Bidirectional vs raw training").
+///    other end of the object: on SynthCars 0–5% of those labels lie within 8 px of the truth,
+///    against 5–14% of the raw ones (docs/benchmarks.md, "Bidirectional vs raw training").
 /// 4. Global-to-local: the scores of vertices not visible in any template view of the winning bin
 ///    are lowered by `invisible_penalty`, and every patch is matched again.
 /// A vertex's pseudo-label is the centre of the highest-scoring patch that matched it.
@@ -153,7 +153,7 @@ struct PseudoLabelOptions {
   /// Step 3 is trusted only where the opposite bin's vote is at most this fraction of the
   /// winner's (1: always; needs an even bin count). On SynthCars the flipped votes have ratios of
   /// 0.36–0.83, the right ones a median of 0.45; at 0.65 the re-match is skipped on 4 of 5 flips
-  /// and on 9 of 63 right votes of one training set.
+  /// and on 7 of 63 right votes of one training set (12–23 of 80 images per set in all).
   float max_opposite_vote = 0.65f;
 
   void Check() const {
