@@ -42,6 +42,13 @@ LikelihoodImage Prepare(const GainScene& s, LikelihoodVariant variant, bool mask
                                 mask ? &s.img.mask : nullptr);
   return image;
 }
+// The gain pyramid of `image` for one gain case.
+VertexGainPyramid Pyramid(const LikelihoodImage& image, const GainScene& s, const GainCase& gc, int levels) {
+  VertexGainPyramid pyr;
+  pyr.Build(image, s.cam, levels, gc.clamp_unmasked);
+  return pyr;
+}
+
 // SampleGain's (du, dv) at (u, v) against central differences, away from the kinks (grid lines
 // through pixel centres, the border).
 void CheckGainDerivatives(const GainLevel& L, const float* C, double u, double v, double du, double dv) {
@@ -137,8 +144,7 @@ TEST_CASE("clamped SampleGain interpolates the per-pixel relu gains; derivatives
   for (const GainCase& gc : kGainCases) {
     if (!gc.clamped) continue;
     CAPTURE(gc.name);
-    VertexGainPyramid pyr;
-    pyr.Build(Prepare(s, gc.variant, gc.mask), s.cam, 2, gc.clamp_unmasked);
+    const VertexGainPyramid pyr = Pyramid(Prepare(s, gc.variant, gc.mask), s, gc, 2);
     const GainLevel& L = pyr.level(1);
     const int W = L.M.width(), H = L.M.height(), D = L.M.dim();
     std::mt19937 rng(5);
@@ -174,8 +180,7 @@ TEST_CASE("level-0 gain is the change of the dense pixel term when the pixel is 
   for (const GainCase& gc : kGainCases) {
     CAPTURE(gc.name);
     const LikelihoodImage image = Prepare(s, gc.variant, gc.mask);
-    VertexGainPyramid pyr;
-    pyr.Build(image, s.cam, 1, gc.clamp_unmasked);
+    const VertexGainPyramid pyr = Pyramid(image, s, gc, 1);
     const GainLevel& L = pyr.level(0);
     const auto& F = s.img.features;
     int checked = 0;
@@ -202,9 +207,7 @@ TEST_CASE("grid ranking by GEMM + gathers equals the per-vertex score", "[likeli
   const GainScene s;
   for (const GainCase& gc : kGainCases) {
   CAPTURE(gc.name);
-  const LikelihoodImage image = Prepare(s, gc.variant, gc.mask);
-  VertexGainPyramid pyr;
-  pyr.Build(image, s.cam, 3, gc.clamp_unmasked);
+  const VertexGainPyramid pyr = Pyramid(Prepare(s, gc.variant, gc.mask), s, gc, 3);
   VertexGeometry geo;
   geo.Compute(s.nm.mesh);
   const auto grid = ViewpointGrid({});
