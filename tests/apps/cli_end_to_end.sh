@@ -55,7 +55,7 @@ rows = {r["level"]: r for r in csv.DictReader(open("eval/metrics.csv"))}
 assert float(rows["L0"]["acc_pi_6"]) >= 0.75, rows["L0"]
 PY
 # Without masks: the clamped vertex-score gain (default) and --linear-gain must give different poses
-# on the occluded images (the flag reaches the estimator).
+# on some image (the flag reaches the estimator).
 "$dinemo" estimate --dataset ds --no-mask --out nomask_clamped.jsonl > /dev/null
 "$dinemo" estimate --dataset ds --no-mask --linear-gain --out nomask_linear.jsonl > /dev/null
 $py - <<'PY' || fail "--linear-gain changed nothing"

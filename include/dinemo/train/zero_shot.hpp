@@ -160,11 +160,12 @@ struct LabelQualityReport {
     const auto q_bi = EvaluatePseudoLabels(bi_labels, template_mesh, *im.T_cam_obj, im.camera, stride, tolerance_px);
     const int B = options.num_azimuth_bins;
     const int d = ((bi_labels.voted_bin - bi.AzimuthBin(PoseToViewpoint(*im.T_cam_obj).azimuth)) % B + B) % B;
+    const bool flipped = B % 2 == 0 && d == B / 2;
     r.vote_correct += d == 0;
     r.vote_adjacent += d == 1 || d == B - 1;
-    r.vote_flipped += B % 2 == 0 && d == B / 2;
+    r.vote_flipped += flipped;
     r.vote_ambiguous += bi_labels.orientation_ambiguous;
-    r.vote_ambiguous_flipped += bi_labels.orientation_ambiguous && B % 2 == 0 && d == B / 2;
+    r.vote_ambiguous_flipped += bi_labels.orientation_ambiguous && flipped;
     add(r.raw, q_raw);
     add(r.bidirectional, q_bi);
     ++r.images;
