@@ -213,6 +213,68 @@ TEMPLATE_TEST_CASE("vertex-score cost passes GradientChecker", "[ceres][cost]", 
   }
 }
 
+// The corner memo: along a path of nearby poses, one state (memo kept) gives the residuals and
+// Jacobians of fresh states (memo empty) bit for bit; a level changed in place is seen only after
+// UpdateWeights, which clears the memo (the documented contract).
+TEST_CASE("vertex-score cost reuses its corner gains exactly and forgets them on UpdateWeights", "[ceres][cost]") {
+  using Param = Pascal3DParameterization;
+  Fixture fx;
+  LikelihoodImage image;
+  image.Prepare<Eigen::Dynamic>(fx.img.features.View(), fx.nm.background_features, {LikelihoodVariant::kDinemo, 1.0},
+                                &fx.img.mask);
+  VertexGainPyramid pyr;
+  pyr.Build(image, fx.cam, 1);
+  VertexGeometry geo;
+  geo.Compute(fx.nm.mesh);
+  const auto make_state = [&] {
+    VertexScoreState st;
+    st.level = &pyr.level(0);
+    st.geometry = &geo;
+    st.features = fx.nm.vertex_features.data();
+    st.UpdateWeights(fx.T_eval);
+    return st;
+  };
+  VertexScoreState kept = make_state();
+  const std::vector<double> sqrt_weight = kept.sqrt_weight;
+  VertexScoreCost<Param> kept_cost(&kept);
+  const auto N = static_cast<std::size_t>(geo.size());
+  std::array<double, 4> b0;
+  std::array<double, 3> b1;
+  ParamsOf<Param>(fx.T_eval, b0, b1);
+  double* blocks[1] = {b0.data()};
+  std::vector<double> r(N), r_ref(N), j(4 * N), j_ref(4 * N);
+  double* jac[1] = {j.data()};
+  double* jac_ref[1] = {j_ref.data()};
+  for (int step = 0; step < 12; ++step) {
+    b0[0] += 0.004;  // azimuth: a fraction of a pixel per step, some vertices change cells
+    b0[3] -= 0.003;
+    VertexScoreState fresh = make_state();
+    fresh.sqrt_weight = sqrt_weight;
+    VertexScoreCost<Param> fresh_cost(&fresh);
+    REQUIRE(kept_cost.Evaluate(blocks, r.data(), jac));
+    REQUIRE(fresh_cost.Evaluate(blocks, r_ref.data(), jac_ref));
+    CHECK(r == r_ref);
+    CHECK(j == j_ref);
+  }
+  // Change the level in place: the memo still answers with the old gains...
+  REQUIRE(kept_cost.Evaluate(blocks, r_ref.data(), nullptr));
+  GainLevel& level0 = const_cast<GainLevel&>(pyr.level(0));
+  for (float& m : level0.b) m += 0.25f;
+  REQUIRE(kept_cost.Evaluate(blocks, r.data(), nullptr));
+  CHECK(r == r_ref);
+  // ...until UpdateWeights clears it: every scored vertex loses 0.25 of gain.
+  kept.UpdateWeights(fx.T_eval);
+  kept.sqrt_weight = sqrt_weight;
+  REQUIRE(kept_cost.Evaluate(blocks, r.data(), nullptr));
+  int changed = 0;
+  for (std::size_t i = 0; i < N; ++i)
+    if (sqrt_weight[i] > 0) {
+      CHECK(r[i] == Approx(r_ref[i] + 0.25 * sqrt_weight[i]).epsilon(1e-6));
+      ++changed;
+    }
+  CHECK(changed > 100);
+}
+
 TEST_CASE("Options::Check rejects bad options", "[ceres][estimator]") {
   PoseEstimator<>::Options o;
   o.num_refine = 0;

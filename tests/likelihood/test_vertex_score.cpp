@@ -4,6 +4,7 @@
 // rasteriser's pixel count.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <numbers>
 #include <random>
 
@@ -228,6 +229,39 @@ TEST_CASE("grid ranking by GEMM + gathers equals the per-vertex score", "[likeli
     // The truth's neighbourhood wins: the best hypothesis is within one grid step of the truth.
     CHECK(std::abs(std::remainder(best[0].viewpoint.azimuth - s.truth.azimuth, 2 * std::numbers::pi)) < 31 * kDeg);
   }
+  }
+}
+
+// The fast path scores hypotheses that differ only in theta by turning one projection; every
+// score, not only the best few, must equal the per-vertex one, also for a grid in no order.
+TEST_CASE("grid ranking scores every hypothesis of an unordered grid as the per-vertex score",
+          "[likelihood][vertex_score]") {
+  const GainScene s;
+  VertexGeometry geo;
+  geo.Compute(s.nm.mesh);
+  // Thetas that are not the default's, two distances, the hypotheses shuffled.
+  ViewpointGridOptions go;
+  go.num_azimuths = 6;
+  go.elevations_deg = {-20.0, 10.0, 45.0};
+  go.thetas_deg = {-50.0, -10.0, 0.0, 25.0, 90.0};
+  std::vector<Pascal3DViewpointd> grid = ViewpointGrid(go);
+  go.distance = 4.2;
+  for (const auto& vp : ViewpointGrid(go)) grid.push_back(vp);
+  std::mt19937 rng(3);
+  std::shuffle(grid.begin(), grid.end(), rng);
+  for (const GainCase& gc : kGainCases) {
+    CAPTURE(gc.name);
+    const VertexGainPyramid pyr = Pyramid(Prepare(s, gc.variant, gc.mask), s, gc, 2);
+    const GainLevel& L = pyr.level(1);
+    std::vector<ScoredViewpoint> best;
+    GridScoreWorkspace G;
+    ScoreViewpointsByVertices<Eigen::Dynamic>(L, geo, s.nm.vertex_features, grid, grid.size(), G, best);
+    REQUIRE(best.size() == grid.size());
+    for (std::size_t j = 0; j < best.size(); ++j) {
+      const double ref = -VertexScore<Eigen::Dynamic>(L, geo, s.nm.vertex_features, ViewpointToPose(best[j].viewpoint));
+      CHECK(best[j].loss == Approx(ref).epsilon(1e-6).margin(1e-5));  // float GEMM vs float dots
+      if (j > 0) CHECK(best[j - 1].loss <= best[j].loss);
+    }
   }
 }
 

@@ -18,6 +18,8 @@
 ///      w_i fixed per solve (like visibility; differentiating them would let the object shrink away).
 ///      ½Σ w_i (K − g_i)² = const − K·S + ½Σ w_i g_i²: for K = 2 (above every gain of a unit feature)
 ///      minimising it raises the score S, and Gauss–Newton gets the curvature Σ w ∇g ∇gᵀ.
+///      Each vertex remembers its last four corner gains (VertexScoreState::corners): most
+///      evaluations of a solve find a vertex in the cell it was in, and skip its D-dot products.
 ///
 /// Visibility and faces are never differentiated: the shared buffers are re-computed between
 /// iterations (RefinementCallback in pose_estimator.hpp), so within one evaluation they are fixed.
@@ -272,6 +274,12 @@ struct VertexScoreState {
   const float* features = nullptr;  ///< N×D row-major vertex features C
   std::vector<double> sqrt_weight;  ///< N
   double offset = 2.0;              ///< K
+  /// N: each vertex's last corner gains (GainCorners), written during evaluations; so one state
+  /// serves one Problem evaluated on one thread. UpdateWeights clears it, and so does an
+  /// evaluation on another `level`; after changing a level's contents in place (the next
+  /// image's pyramid), call UpdateWeights before evaluating.
+  mutable std::vector<GainCorners> corners;
+  mutable const GainLevel* corners_level = nullptr;
 
   /// √w_i at T_cam_obj on the current level; returns the number of vertices scored.
   int UpdateWeights(const Rigid3d& T_cam_obj) {
@@ -279,6 +287,7 @@ struct VertexScoreState {
     const Eigen::Vector3d t = T_cam_obj.translation();
     const auto N = static_cast<std::size_t>(geometry->size());
     sqrt_weight.resize(N);
+    ClearCorners();
     int count = 0;
     for (std::size_t i = 0; i < N; ++i) {
       const auto ii = static_cast<Eigen::Index>(i);
@@ -288,6 +297,10 @@ struct VertexScoreState {
       count += w > 0;
     }
     return count;
+  }
+  void ClearCorners() const {
+    corners.assign(static_cast<std::size_t>(geometry->size()), GainCorners{});
+    corners_level = level;
   }
 };
 
@@ -309,6 +322,7 @@ class VertexScoreCost final : public ceres::CostFunction {
     PoseLinearization<Param> lin;
     lin.Compute(x);
     const Eigen::Index nv = s.geometry->size();
+    if (s.corners_level != s.level || s.corners.size() != static_cast<std::size_t>(nv)) s.ClearCorners();
     for (Eigen::Index i = 0; i < nv; ++i) {
       const double sw = s.sqrt_weight[static_cast<std::size_t>(i)];
       const Eigen::Vector3d X = s.geometry->X.row(i).transpose();
@@ -327,7 +341,8 @@ class VertexScoreCost final : public ceres::CostFunction {
       const double u = cam.fx * P.x() * iz + cam.cx, v = cam.fy * P.y() * iz + cam.cy;
       double du = 0.0, dv = 0.0;
       const float* C = s.features + static_cast<std::size_t>(i) * static_cast<std::size_t>(D);
-      const double g = SampleGain(level, C, u, v, jacobians ? &du : nullptr, jacobians ? &dv : nullptr);
+      const double g = SampleGain(level, C, u, v, jacobians ? &du : nullptr, jacobians ? &dv : nullptr,
+                                  &s.corners[static_cast<std::size_t>(i)]);
       residuals[i] = sw * (s.offset - g);
       if (!jacobians) continue;
       Eigen::Matrix<double, 2, 3> dpi;

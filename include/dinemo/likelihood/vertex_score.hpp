@@ -33,7 +33,8 @@
 ///
 /// Fast paths and their naive twins (tests compare them):
 ///   VertexGainPyramid::Build         ↔ NaiveGainLevel (pixel loops in double)
-///   SampleGain (4 corner dots)       ↔ BilinearSampler of M, then the dot product
+///   SampleGain (4 corner dots, or a GainCorners memo of them)
+///                                     ↔ BilinearSampler of M, then the dot product
 ///   ScoreViewpointsByVertices (GEMM of C by the level's pixels, then gathers)
 ///                                     ↔ VertexScore (SampleGain per vertex)
 
@@ -218,32 +219,49 @@ inline double Bilerp(const GainAxis& x, const GainAxis& y, double a, double b, d
 }
 }  // namespace detail
 
+/// The four corner gains of one SampleGain, remembered with the cell they belong to. In a
+/// refinement most vertices stay in the same pixel cell from one evaluation to the next, and
+/// there SampleGain reuses the four D-dot products instead of recomputing them (bit for bit the
+/// same values). Valid for one level's contents: reset (cell = −1) when the level changes.
+struct GainCorners {
+  std::int32_t cell = -1;  ///< y.i0 · W + x.i0 on the level they came from; −1: none
+  double a = 0.0, b = 0.0, c = 0.0, e = 0.0;
+};
+
 /// g(u, v; C) on `level` and its derivatives d/du, d/dv (may be null). `C` has D floats.
-/// Four D-dot products and a bilinear blend; no allocation.
+/// Four D-dot products and a bilinear blend, or none where `memo` (may be null) holds the cell's
+/// corners already; no allocation.
 [[nodiscard]] inline double SampleGain(const GainLevel& level, const float* C, double u, double v, double* du,
-                                       double* dv) {
+                                       double* dv, GainCorners* memo = nullptr) {
   const int W = level.M.width(), H = level.M.height(), D = level.M.dim();
   const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W);
   const detail::GainAxis y = detail::MakeGainAxis(v - 0.5, H);
-  const Eigen::Map<const Eigen::VectorXf> c(C, D);
-  // The two corners of a row are adjacent pixels (i1 = i0 + 1 unless W = 1): one 2×D GEMV reads
-  // C once for both.
-  const auto row_pair = [&](int r, double& g0, double& g1) {
-    const std::size_t p = static_cast<std::size_t>(r) * W + x.i0;
-    const float* m = level.M.data() + p * static_cast<std::size_t>(D);
-    if (x.i1 == x.i0 + 1) {
-      const Eigen::Vector2f g = Eigen::Map<const Eigen::Matrix<float, 2, Eigen::Dynamic, Eigen::RowMajor>>(m, 2, D) * c;
-      g0 = level.Gain(p, static_cast<double>(g[0]) - static_cast<double>(level.b[p]));
-      g1 = level.Gain(p + 1, static_cast<double>(g[1]) - static_cast<double>(level.b[p + 1]));
-    } else {
-      g0 = g1 = level.Gain(p, static_cast<double>(Eigen::Map<const Eigen::VectorXf>(m, D).dot(c)) -
-                                  static_cast<double>(level.b[p]));
-    }
-  };
-  double a, b, cc, e;
-  row_pair(y.i0, a, b);
-  row_pair(y.i1, cc, e);
-  return detail::Bilerp(x, y, a, b, cc, e, du, dv);
+  // (i0, i1) of an axis follow from i0 and the size, so (y.i0, x.i0) names the four corners.
+  const std::int32_t cell = y.i0 * W + x.i0;
+  GainCorners local;
+  GainCorners& k = memo ? *memo : local;
+  if (k.cell != cell) {
+    const Eigen::Map<const Eigen::VectorXf> c(C, D);
+    // The two corners of a row are adjacent pixels (i1 = i0 + 1 unless W = 1): one 2×D GEMV
+    // reads C once for both.
+    const auto row_pair = [&](int r, double& g0, double& g1) {
+      const std::size_t p = static_cast<std::size_t>(r) * W + x.i0;
+      const float* m = level.M.data() + p * static_cast<std::size_t>(D);
+      if (x.i1 == x.i0 + 1) {
+        const Eigen::Vector2f g =
+            Eigen::Map<const Eigen::Matrix<float, 2, Eigen::Dynamic, Eigen::RowMajor>>(m, 2, D) * c;
+        g0 = level.Gain(p, static_cast<double>(g[0]) - static_cast<double>(level.b[p]));
+        g1 = level.Gain(p + 1, static_cast<double>(g[1]) - static_cast<double>(level.b[p + 1]));
+      } else {
+        g0 = g1 = level.Gain(p, static_cast<double>(Eigen::Map<const Eigen::VectorXf>(m, D).dot(c)) -
+                                    static_cast<double>(level.b[p]));
+      }
+    };
+    row_pair(y.i0, k.a, k.b);
+    row_pair(y.i1, k.c, k.e);
+    k.cell = cell;
+  }
+  return detail::Bilerp(x, y, k.a, k.b, k.c, k.e, du, dv);
 }
 
 /// S(T) of the file comment on `level`, vertex by vertex (the naive twin of the grid fast path).
@@ -267,17 +285,61 @@ template <int Dim>
 /// Scores every hypothesis of `grid` by S on `level` and keeps the `k` best (highest S), best
 /// first, with loss = −S. One GEMM G = C·Mᵀ − 1 bᵀ (N × pixels) up front over the pixels whose
 /// gain is not identically 0 (with a mask: the mask's support), then four gathers per front-facing
-/// vertex and hypothesis. The members are reused workspaces.
+/// vertex and hypothesis. Hypotheses that differ only in theta share the vertex's depth, facing
+/// and weight (GroupByTheta), so those are computed once per group. The members are reused
+/// workspaces.
 ///
 /// `vertex_stride` s > 1 scores with every s-th vertex (0, s, 2s, …) and s times its area: S of
 /// that subset. The coarsest level has far fewer pixels than the template has vertices (car: 168
 /// against 1024), so a subset ranks the grid about as well at 1/s of the GEMM and the gathers.
 struct GridScoreWorkspace {
-  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> G;       ///< N × P_nz
+  /// N × (P_nz + 1): the gains, then a column of zeros for the pixels whose gain is 0.
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> G;
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> M_nz;    ///< P_nz × D
-  std::vector<std::int32_t> column;  ///< H_l·W_l: column of G, −1 where the gain is 0
-  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> P, Rn;                ///< N×3
+  std::vector<std::int32_t> column;  ///< H_l·W_l: column of G (P_nz, the zero one, where the gain is 0)
+  /// Hypotheses that differ only in theta: T_cam_obj = Rz(−θ) T_base (θ turns the image about
+  /// the optical axis, which passes through the object's origin), so they share the depth, the
+  /// facing and the weight of every vertex, and only the projection turns.
+  struct Group {
+    Eigen::Matrix<double, 3, 4> T_base;  ///< [R | t] at θ = 0
+    std::size_t begin = 0, end = 0;      ///< members[begin, end)
+  };
+  struct Member {
+    std::size_t hypothesis = 0;
+    double cos_theta = 1.0, sin_theta = 0.0;
+  };
+  std::vector<Group> groups;
+  std::vector<Member> members;
+  std::vector<double> S;  ///< hypotheses: their scores
 };
+
+/// Fills ws.groups and ws.members: the hypotheses of `grid` grouped by (azimuth, elevation,
+/// distance), each with its theta.
+inline void GroupByTheta(const std::vector<Pascal3DViewpointd>& grid, GridScoreWorkspace& ws) {
+  ws.groups.clear();
+  ws.members.clear();
+  std::vector<std::size_t> group_of(grid.size());
+  std::vector<Pascal3DViewpointd> keys;
+  for (std::size_t q = 0; q < grid.size(); ++q) {
+    const auto& vp = grid[q];
+    std::size_t gi = 0;
+    while (gi < keys.size() && !(keys[gi].azimuth == vp.azimuth && keys[gi].elevation == vp.elevation &&
+                                 keys[gi].distance == vp.distance))
+      ++gi;
+    if (gi == keys.size()) keys.push_back({vp.azimuth, vp.elevation, 0.0, vp.distance});
+    group_of[q] = gi;
+  }
+  for (std::size_t gi = 0; gi < keys.size(); ++gi) {
+    GridScoreWorkspace::Group group;
+    const Rigid3d T = ViewpointToPose(keys[gi]);
+    group.T_base << T.RotationMatrix(), T.translation();
+    group.begin = ws.members.size();
+    for (std::size_t q = 0; q < grid.size(); ++q)
+      if (group_of[q] == gi) ws.members.push_back({q, std::cos(grid[q].theta), std::sin(grid[q].theta)});
+    group.end = ws.members.size();
+    ws.groups.push_back(group);
+  }
+}
 
 template <int Dim>
 void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo, const FeatureMatrix<float, Dim>& C,
@@ -299,57 +361,74 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
       ws.column[static_cast<std::size_t>(p)] = static_cast<std::int32_t>(nz++);
   ws.M_nz.resize(nz, C.cols());
   Eigen::RowVectorXf b_nz(nz), h_nz(nz);
-  for (Eigen::Index p = 0; p < npix; ++p)
-    if (const std::int32_t j = ws.column[static_cast<std::size_t>(p)]; j >= 0) {
-      ws.M_nz.row(j) = Mall.row(p);
-      b_nz(j) = level.b[static_cast<std::size_t>(p)];
-      h_nz(j) = level.h[static_cast<std::size_t>(p)];
+  for (Eigen::Index p = 0; p < npix; ++p) {
+    std::int32_t& j = ws.column[static_cast<std::size_t>(p)];
+    if (j < 0) {
+      j = static_cast<std::int32_t>(nz);  // the zero column: the gathers need no branch
+      continue;
     }
+    ws.M_nz.row(j) = Mall.row(p);
+    b_nz(j) = level.b[static_cast<std::size_t>(p)];
+    h_nz(j) = level.h[static_cast<std::size_t>(p)];
+  }
   // Rows 0, s, 2s, … of C, without a copy.
   const Eigen::Index stride = vertex_stride, n = (C.rows() + stride - 1) / stride;
   using Strides = Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>;
   const Strides c_strides = Dim == 1 ? Strides(n * stride, stride) : Strides(stride * C.cols(), 1);
   const Eigen::Map<const FeatureMatrix<float, Dim>, 0, Strides> Cs(C.data(), n, C.cols(), c_strides);
-  ws.G.resize(n, nz);
-  ws.G.noalias() = Cs * ws.M_nz.transpose();
-  ws.G.rowwise() -= b_nz;
-  if (level.clamped) {
-    ws.G = ws.G.cwiseMax(0.0f);
-    ws.G.rowwise() -= h_nz;
+  ws.G.resize(n, nz + 1);
+  {
+    auto Gnz = ws.G.leftCols(nz);
+    Gnz.noalias() = Cs * ws.M_nz.transpose();
+    Gnz.rowwise() -= b_nz;
+    if (level.clamped) {
+      Gnz = Gnz.cwiseMax(0.0f);
+      Gnz.rowwise() -= h_nz;
+    }
+    ws.G.col(nz).setZero();
   }
   const auto& cam = level.camera;
   const std::int32_t* column = ws.column.data();
-  // The same rows of the geometry.
-  using StridedRows = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>, 0, Eigen::OuterStride<>>;
-  const StridedRows X(geo.X.data(), n, 3, Eigen::OuterStride<>(3 * stride));
-  const StridedRows nrm(geo.n.data(), n, 3, Eigen::OuterStride<>(3 * stride));
+  const double fxfy = cam.fx * cam.fy;
+  const std::size_t nh = grid.size();
+  ws.S.assign(nh, 0.0);
+  GroupByTheta(grid, ws);
+  // Vertices outer, hypotheses inner: vertex j's row of G stays in L1 for all hypotheses. Each
+  // score still sums its vertices in order 0, s, 2s, ….
+  for (Eigen::Index j = 0; j < n; ++j) {
+    const Eigen::Index i = j * stride;
+    const Eigen::Vector3d X = geo.X.row(i).transpose(), nrm = geo.n.row(i).transpose();
+    const double A = static_cast<double>(stride) * geo.area(i) * fxfy;
+    const float* g = ws.G.row(j).data();
+    const auto at = [&](int r, int c) { return static_cast<double>(g[column[static_cast<std::size_t>(r) * W + c]]); };
+    for (const auto& group : ws.groups) {
+      const auto R = group.T_base.leftCols<3>();
+      const Eigen::Vector3d P = R * X + group.T_base.col(3);
+      // VertexWeight with one division and one square root: d = |P| cos θ, and
+      // w = A cos θ fx fy / z² = A d fx fy · (1/z) · 1/(z |P|).
+      const double d = -(R * nrm).dot(P);
+      if (!(d > 0.0) || !(P.z() > kVertexScoreMinDepth)) continue;  // back-facing or behind
+      const double norm = P.norm();
+      const double inv_z_norm = 1.0 / (P.z() * norm);
+      const double iz = norm * inv_z_norm;
+      const double w = A * d * iz * inv_z_norm;
+      const double xn = P.x() * iz, yn = P.y() * iz;
+      for (std::size_t m = group.begin; m < group.end; ++m) {
+        const auto& mb = ws.members[m];
+        // Rz(−θ) on the normalised image point.
+        const double u = cam.fx * (mb.cos_theta * xn + mb.sin_theta * yn) + cam.cx;
+        const double v = cam.fy * (mb.cos_theta * yn - mb.sin_theta * xn) + cam.cy;
+        const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W), y = detail::MakeGainAxis(v - 0.5, H);
+        ws.S[mb.hypothesis] += w * detail::Bilerp(x, y, at(y.i0, x.i0), at(y.i0, x.i1), at(y.i1, x.i0),
+                                                  at(y.i1, x.i1), nullptr, nullptr);
+      }
+    }
+  }
   best.clear();
   best.reserve(k + 1);
-  for (const auto& vp : grid) {
-    const Rigid3d T = ViewpointToPose(vp);
-    const Eigen::Matrix3d R = T.RotationMatrix();
-    const Eigen::Vector3d t = T.translation();
-    // All vertices at once (vectorised), then the per-vertex weights and gathers.
-    ws.P.noalias() = X * R.transpose();
-    ws.P.rowwise() += t.transpose();
-    ws.Rn.noalias() = nrm * R.transpose();
-    double S = 0.0;
-    for (Eigen::Index j = 0; j < n; ++j) {
-      const Eigen::Index i = j * stride;
-      const Eigen::Vector3d P = ws.P.row(j).transpose();
-      if (ws.Rn.row(j).dot(P.transpose()) >= 0.0) continue;  // back-facing (VertexWeight would give 0)
-      const double w = VertexWeight(static_cast<double>(stride) * geo.area(i), P, ws.Rn.row(j).transpose(), cam);
-      if (w == 0.0) continue;
-      const double u = cam.fx * P.x() / P.z() + cam.cx, v = cam.fy * P.y() / P.z() + cam.cy;
-      const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W), y = detail::MakeGainAxis(v - 0.5, H);
-      const float* g = ws.G.row(j).data();
-      const auto at = [&](int r, int c) {
-        const std::int32_t j = column[static_cast<std::size_t>(r) * W + c];
-        return j < 0 ? 0.0 : static_cast<double>(g[j]);
-      };
-      S += w * detail::Bilerp(x, y, at(y.i0, x.i0), at(y.i0, x.i1), at(y.i1, x.i0), at(y.i1, x.i1), nullptr,
-                              nullptr);
-    }
+  for (std::size_t q = 0; q < nh; ++q) {
+    const Pascal3DViewpointd& vp = grid[q];
+    const double S = ws.S[q];
     const double loss = std::isfinite(S) ? -S : 1e300;
     if (best.size() < k || loss < best.back().loss) {
       ScoredViewpoint s{vp, loss};
