@@ -489,7 +489,9 @@ class PoseEstimator {
     const auto& a = options_.adam;
     const Pascal3DViewpointd vp0 = PoseToViewpoint(T0);
     Eigen::Vector4d x;  // C_x, C_y, C_z, θ
-    x << ViewpointCameraCentre(vp0), vp0.theta;
+    // Not `x << C, θ`: GCC 12 with AVX reads that 3-vector temporary as a 4-wide load (-Warray-bounds).
+    x.head<3>() = ViewpointCameraCentre(vp0);
+    x[3] = vp0.theta;
     Eigen::Vector4d m = Eigen::Vector4d::Zero(), v = Eigen::Vector4d::Zero();
     double lr = a.lr;
     for (int step = 0; step < a.steps; ++step) {
