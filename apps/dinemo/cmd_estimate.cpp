@@ -188,7 +188,7 @@ void Setup(CLI::App& sub) {
       ->check(CLI::Range(1, 64))->capture_default_str();
   sub.add_flag("--linear-gain", a->linear_gain,
                "Vertex score without a mask: the silhouette Z's linear gain instead of the clamped one");
-  sub.add_option("--polish", a->polish, "Vertex-score cost: dense Ceres iterations from its estimate (0: none)")
+  sub.add_option("--polish", a->polish, "Vertex-score cost: BFGS iterations on the exact likelihood from its estimate (0: none; 5 recovers the occluded precision, docs/benchmarks.md)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
   sub.add_option("--limit", a->limit, "Only the first N records of --dataset")->check(CLI::NonNegativeNumber);
   sub.callback([a] { Run(*a); });

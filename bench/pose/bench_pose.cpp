@@ -53,6 +53,12 @@ void EstimateStride(benchmark::State& state, const Setting& s, int stride) {
   o.init_vertex_stride = stride;
   Run(state, s, o);
 }
+// The default pipeline with the dense BFGS polish (dense_polish_iterations).
+void EstimatePolish(benchmark::State& state, const Setting& s, int iterations) {
+  auto o = BaseOptions(RefinementCost::kVertexScore, 1);
+  o.dense_polish_iterations = iterations;
+  Run(state, s, o);
+}
 // The same hypotheses without refinement: Estimate − InitOnly is the refinement's time.
 void InitOnly(benchmark::State& state, const Setting& s, RefinementCost cost) {
   auto o = BaseOptions(cost, 1);
@@ -89,6 +95,7 @@ void Gemm(benchmark::State& state, const Setting& s) {
 BENCHMARK_CAPTURE(Estimate, car_default_1t, Car(), Optimizer::kCeres, RefinementCost::kVertexScore, 1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Estimate, car_default_2t, Car(), Optimizer::kCeres, RefinementCost::kVertexScore, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(EstimateStride, car_init_stride2_1t, Car(), 2)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(EstimatePolish, car_polish5_1t, Car(), 5)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(InitOnly, car_default_init_only, Car(), RefinementCost::kVertexScore)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(AdamSameInit, car_adam300_same_init, Car())->Unit(benchmark::kMillisecond);
 // The previous pipeline (rasterise all 144 hypotheses, dense / featuremetric refinement).

@@ -470,22 +470,35 @@ TEST_CASE("without a mask the clamped gain keeps the occluded poses that the lin
   CHECK(Median(e_clamp) < 5.0);
 }
 
-TEST_CASE("dense polish lowers the loss of the vertex-score estimate and its error under occlusion",
+TEST_CASE("dense BFGS polish lowers the loss of the vertex-score estimate and its error under occlusion",
           "[ceres][estimator]") {
   PoseEstimator<>::Options o;
   o.compute_covariance = false;
-  // The polish is measured on LM's vertex-score estimates, which stop short under occlusion.
-  o.vertex_score_minimizer = VertexScoreMinimizer::kLevenbergMarquardt;
   std::vector<double> loss0, loss1;
   const auto e0 = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss0);
-  o.dense_polish_iterations = 15;
+  o.dense_polish_iterations = 5;
   const auto e1 = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss1);
   INFO("L3 errors without polish " << Catch::Detail::stringify(e0) << ", with " << Catch::Detail::stringify(e1));
   // The vertex-score stage is the same; the polish is kept only where it lowers the loss.
   for (std::size_t i = 0; i < loss0.size(); ++i) CHECK(loss1[i] <= loss0[i]);
   CHECK(std::inner_product(loss0.begin(), loss0.end(), loss1.begin(), 0, std::plus<>(),
-                           [](double a, double b) { return b < a; }) >= 4);
+                           [](double a, double b) { return b < a; }) >= 6);
   CHECK(Median(e1) < Median(e0));
-  o.dense_polish_trust_region = 0;
+  // The same in SE(3) (quaternion × R³ manifold).
+  o.parameterization = PoseParameterization::kSe3;
+  std::vector<double> loss2;
+  const auto e2 = RunSynth(o, synth::OcclusionLevel::kL3, 4, true, &loss2);
+  o.dense_polish_iterations = 0;
+  std::vector<double> loss3;
+  const auto e3 = RunSynth(o, synth::OcclusionLevel::kL3, 4, true, &loss3);
+  INFO("SE(3) errors " << Catch::Detail::stringify(e2) << " " << Catch::Detail::stringify(e3));
+  INFO("SE(3) losses with polish " << Catch::Detail::stringify(loss2) << ", without " << Catch::Detail::stringify(loss3));
+  for (std::size_t i = 0; i < loss2.size(); ++i) CHECK(loss2[i] <= loss3[i]);
+  // Two of the four move: image 2 has no object pixel in its mask at the estimate (gradient 0),
+  // image 3 is within 2° and the first step is rejected.
+  CHECK(std::inner_product(loss3.begin(), loss3.end(), loss2.begin(), 0, std::plus<>(),
+                           [](double a, double b) { return b < a; }) >= 2);
+  CHECK(e2[0] + e2[1] < e3[0] + e3[1]);
+  o.dense_polish_iterations = -1;
   CHECK_THROWS_AS(PoseEstimator<>(o), Error);
 }

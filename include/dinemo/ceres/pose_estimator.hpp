@@ -11,8 +11,13 @@
 #include <ceres/autodiff_cost_function.h>
 #include <ceres/covariance.h>
 #include <ceres/evaluation_callback.h>
+#include <ceres/first_order_function.h>
+#include <ceres/gradient_problem.h>
+#include <ceres/gradient_problem_solver.h>
 #include <ceres/iteration_callback.h>
 #include <ceres/loss_function.h>
+#include <ceres/manifold.h>
+#include <ceres/product_manifold.h>
 #include <ceres/problem.h>
 #include <ceres/solver.h>
 
@@ -125,14 +130,12 @@ class PoseEstimator {
     /// under occlusion (L3 Acc@π/18 72.5%). BFGS builds the curvature from gradients and gets there
     /// in the same 10 (97.5%; docs/benchmarks.md, "BFGS for the vertex score").
     VertexScoreMinimizer vertex_score_minimizer = VertexScoreMinimizer::kBfgs;
-    /// Vertex score: Ceres iterations of the dense render-and-compare cost from the vertex-score
-    /// winner (0: none). The vertex score is a surrogate: under heavy occlusion its optimum sits a
-    /// few degrees off the likelihood's, which a short dense polish recovers (docs/benchmarks.md).
+    /// Vertex score: BFGS iterations (ceres::GradientProblemSolver) on the exact likelihood loss L
+    /// from the vertex-score winner, re-rasterising at every evaluation (0: none). The vertex score
+    /// is a surrogate, less precise than L: simulated L3 MedErr 4.3–4.5° against Adam's 2.9–3.0°;
+    /// 5 iterations give 3.1–3.2° at ≈ 12 evaluations of L per image (docs/benchmarks.md, "Dense
+    /// BFGS polish"). Off by default: it costs about twice the rest of the refinement.
     int dense_polish_iterations = 0;
-    /// Largest Levenberg–Marquardt trust-region radius of the polish. Faces are fixed within an
-    /// iteration, so the dense model holds only for small steps; Ceres' default (1e16) lets it
-    /// take steps that the re-rasterised loss then rejects.
-    double dense_polish_trust_region = 1.0;
     PoseParameterization parameterization = PoseParameterization::kPascal3D;
     RobustLoss robust_loss = RobustLoss::kNone;
     double robust_scale = 0.5;     ///< Huber/Cauchy scale on the residual
@@ -157,8 +160,6 @@ class PoseEstimator {
       DINEMO_CHECK(level_iterations >= 0, source, ".level_iterations must be >= 0");
       DINEMO_CHECK(dense_polish_iterations >= 0, source, ".dense_polish_iterations must be >= 0, got ",
                    dense_polish_iterations);
-      DINEMO_CHECK(dense_polish_trust_region > 0 && std::isfinite(dense_polish_trust_region), source,
-                   ".dense_polish_trust_region must be finite and > 0, got ", dense_polish_trust_region);
       DINEMO_CHECK(min_level_size >= 1, source, ".min_level_size must be >= 1, got ", min_level_size);
       DINEMO_CHECK(robust_scale > 0 && std::isfinite(robust_scale), source, ".robust_scale must be > 0");
       DINEMO_CHECK(num_threads >= 0, source, ".num_threads must be >= 0");
@@ -238,7 +239,7 @@ class PoseEstimator {
                 ? RefineVertexScore<ceres_pose::Pascal3DParameterization>(T0)
                 : RefineVertexScore<ceres_pose::Se3Parameterization>(T0);
       } else {
-        e = RefineCeres(T0, options_.cost, options_.max_iterations, 0.0);
+        e = RefineCeres(T0, options_.cost, options_.max_iterations);
       }
       // Never worse than the hypothesis itself (the refined cost is a surrogate of the loss).
       if (loss0 < e.loss) {
@@ -250,8 +251,9 @@ class PoseEstimator {
     if (vertex_score) {
       result.loss = Loss(result.T_cam_obj);
       if (options_.dense_polish_iterations > 0) {
-        PoseEstimate polished = RefineCeres(result.T_cam_obj, RefinementCost::kDense, options_.dense_polish_iterations,
-                                            options_.dense_polish_trust_region);
+        PoseEstimate polished = options_.parameterization == PoseParameterization::kPascal3D
+                                    ? PolishDense<ceres_pose::Pascal3DParameterization>(result.T_cam_obj)
+                                    : PolishDense<ceres_pose::Se3Parameterization>(result.T_cam_obj);
         if (polished.loss < result.loss) {
           polished.iterations += result.iterations;
           result = polished;
@@ -359,15 +361,14 @@ class PoseEstimator {
   }
 
   /// Ceres on `cost` (kDense or kVertexFeature) from T0 in the configured parameterisation.
-  /// `max_trust_region` > 0 caps (and starts) the LM trust region; 0 keeps Ceres' defaults.
-  PoseEstimate RefineCeres(const Rigid3d& T0, RefinementCost cost, int max_iterations, double max_trust_region) {
+  PoseEstimate RefineCeres(const Rigid3d& T0, RefinementCost cost, int max_iterations) {
     return options_.parameterization == PoseParameterization::kPascal3D
-               ? RefineCeres<ceres_pose::Pascal3DParameterization>(T0, cost, max_iterations, max_trust_region)
-               : RefineCeres<ceres_pose::Se3Parameterization>(T0, cost, max_iterations, max_trust_region);
+               ? RefineCeres<ceres_pose::Pascal3DParameterization>(T0, cost, max_iterations)
+               : RefineCeres<ceres_pose::Se3Parameterization>(T0, cost, max_iterations);
   }
 
   template <typename Param>
-  PoseEstimate RefineCeres(const Rigid3d& T0, RefinementCost cost, int max_iterations, double max_trust_region) {
+  PoseEstimate RefineCeres(const Rigid3d& T0, RefinementCost cost, int max_iterations) {
     std::array<double, 4> b0{};
     std::array<double, 3> b1{};
     Param::FromPose(T0, b0.data(), b1.data());
@@ -389,10 +390,6 @@ class PoseEstimator {
     ceres::Solver::Options so;
     so.linear_solver_type = ceres::DENSE_QR;
     so.max_num_iterations = max_iterations;
-    if (max_trust_region > 0) {
-      so.initial_trust_region_radius = max_trust_region;
-      so.max_trust_region_radius = max_trust_region;
-    }
     so.num_threads = 1;
     so.update_state_every_iteration = true;
     so.callbacks.push_back(&iter_cb);
@@ -484,6 +481,87 @@ class PoseEstimator {
     return out;
   }
 
+  /// The exact loss L at the pose (R, t), given as Jets over N parameters x (re-rasterised
+  /// there), and ∂L/∂x into `grad` (N; may be null). The left-perturbation gradient (∇_ρ, ∇_φ) of
+  /// vmf.hpp maps to x by ∂L/∂x_k = ∇_ρ · (∂t/∂x_k − φ_k × t) + ∇_φ · φ_k, φ_k = vee(∂R/∂x_k Rᵀ).
+  template <int N>
+  double LossAndGradient(const ceres_pose::Mat3<ceres::Jet<double, N>>& R,
+                         const ceres_pose::Vec3<ceres::Jet<double, N>>& t, double* grad) {
+    Eigen::Matrix3d Rd;
+    Eigen::Vector3d td;
+    for (int i = 0; i < 3; ++i) {
+      td[i] = t[i].a;
+      for (int j = 0; j < 3; ++j) Rd(i, j) = R(i, j).a;
+    }
+    const Rigid3d T(Rd, td);
+    Rasterize(T, raster_);
+    Eigen::Matrix<double, 6, 1> g6;
+    const double loss = EvaluateLossAndGradient<Dim>(image_, raster_, *nmesh_, T, camera_, grad ? &g6 : nullptr);
+    if (!grad) return loss;
+    for (int k = 0; k < N; ++k) {
+      Eigen::Matrix3d dR;
+      Eigen::Vector3d dt;
+      for (int i = 0; i < 3; ++i) {
+        dt[i] = t[i].v[k];
+        for (int j = 0; j < 3; ++j) dR(i, j) = R(i, j).v[k];
+      }
+      const Eigen::Matrix3d W = dR * Rd.transpose();
+      const Eigen::Vector3d phi(W(2, 1), W(0, 2), W(1, 0));
+      const Eigen::Vector3d rho = dt - phi.cross(td);
+      grad[k] = g6.head<3>().dot(rho) + g6.tail<3>().dot(phi);
+    }
+    return loss;
+  }
+
+  /// L and ∂L/∂x in a parameterisation's x (its blocks stored one after the other).
+  template <typename Param>
+  struct DenseLossFunction final : ceres::FirstOrderFunction {
+    explicit DenseLossFunction(PoseEstimator* estimator) : self(estimator) {}
+    PoseEstimator* self;
+    [[nodiscard]] int NumParameters() const override { return Param::kNumParams; }
+    bool Evaluate(const double* x, double* cost, double* gradient) const override {
+      using J = ceres::Jet<double, Param::kNumParams>;
+      std::array<J, Param::kNumParams> xj;
+      for (int k = 0; k < Param::kNumParams; ++k) xj[static_cast<std::size_t>(k)] = J(x[k], k);
+      const J* blocks[2] = {xj.data(), xj.data() + Param::kBlockSizes[0]};
+      ceres_pose::Mat3<J> R;
+      ceres_pose::Vec3<J> t;
+      Param::Pose(blocks, R, t);
+      *cost = self->template LossAndGradient<Param::kNumParams>(R, t, gradient);
+      return std::isfinite(*cost);
+    }
+  };
+
+  /// BFGS on the exact loss L from T0 (dense_polish_iterations). L is only piecewise smooth:
+  /// faces change between evaluations, so the Wolfe search seldom meets its curvature condition
+  /// and spent up to Ceres' default 20 evaluations on one step; 4 give the same accuracy at half
+  /// the evaluations (≈ 12 for 5 iterations).
+  template <typename Param>
+  PoseEstimate PolishDense(const Rigid3d& T0) {
+    std::array<double, Param::kNumParams> x{};
+    Param::FromPose(T0, x.data(), x.data() + Param::kBlockSizes[0]);
+    auto* f = new DenseLossFunction<Param>(this);
+    std::unique_ptr<ceres::GradientProblem> problem;
+    if constexpr (std::is_same_v<Param, ceres_pose::Se3Parameterization>)
+      problem = std::make_unique<ceres::GradientProblem>(
+          f, new ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>>());
+    else
+      problem = std::make_unique<ceres::GradientProblem>(f);
+    ceres::GradientProblemSolver::Options so;
+    so.line_search_direction_type = ceres::BFGS;
+    so.max_num_iterations = options_.dense_polish_iterations;
+    so.max_num_line_search_step_size_iterations = 4;
+    so.logging_type = ceres::SILENT;
+    ceres::GradientProblemSolver::Summary summary;
+    ceres::Solve(so, *problem, x.data(), &summary);
+    const double* blocks[2] = {x.data(), x.data() + Param::kBlockSizes[0]};
+    PoseEstimate e;
+    e.T_cam_obj = ceres_pose::ToPose<Param>(blocks);
+    e.loss = Loss(e.T_cam_obj);
+    e.iterations = static_cast<int>(summary.iterations.size());
+    return e;
+  }
+
   /// NeMo's Adam on (C, θ) with the exact loss and its gradient, re-rasterising every step.
   PoseEstimate RefineAdam(const Rigid3d& T0) {
     const auto& a = options_.adam;
@@ -505,30 +583,8 @@ class PoseEstimator {
       using std::sqrt;
       const J d = sqrt(C0 * C0 + C1 * C1 + C2 * C2);
       ceres_pose::ViewpointPoseMatrices(atan2(C0, -C1), atan2(C2, sqrt(C0 * C0 + C1 * C1)), th, d, R, t);
-      Eigen::Matrix3d Rd;
-      Eigen::Vector3d td;
-      for (int i = 0; i < 3; ++i) {
-        td[i] = t[i].a;
-        for (int j = 0; j < 3; ++j) Rd(i, j) = R(i, j).a;
-      }
-      const Rigid3d T(Rd, td);
-      Rasterize(T, raster_);
-      Eigen::Matrix<double, 6, 1> g6;
-      EvaluateLossAndGradient<Dim>(image_, raster_, *nmesh_, T, camera_, &g6);
-      // Left perturbation of the pose per parameter: φ_k = vee(∂R/∂x_k Rᵀ), ρ_k = ∂t/∂x_k − φ_k × t.
-      Eigen::Vector4d g = Eigen::Vector4d::Zero();
-      for (int k = 0; k < 4; ++k) {
-        Eigen::Matrix3d dR;
-        Eigen::Vector3d dt;
-        for (int i = 0; i < 3; ++i) {
-          dt[i] = t[i].v[k];
-          for (int j = 0; j < 3; ++j) dR(i, j) = R(i, j).v[k];
-        }
-        const Eigen::Matrix3d W = dR * Rd.transpose();
-        const Eigen::Vector3d phi(W(2, 1), W(0, 2), W(1, 0));
-        const Eigen::Vector3d rho = dt - phi.cross(td);
-        g[k] = g6.head<3>().dot(rho) + g6.tail<3>().dot(phi);
-      }
+      Eigen::Vector4d g;
+      LossAndGradient<4>(R, t, g.data());
       m = a.beta1 * m + (1 - a.beta1) * g;
       v = a.beta2 * v + (1 - a.beta2) * g.cwiseProduct(g);
       const double bc1 = 1 - std::pow(a.beta1, step + 1), bc2 = 1 - std::pow(a.beta2, step + 1);
