@@ -470,6 +470,47 @@ TEST_CASE("without a mask the clamped gain keeps the occluded poses that the lin
   CHECK(Median(e_clamp) < 5.0);
 }
 
+// What the polish minimises: L and its gradient in the PASCAL3D+ and SE(3) parameters, against
+// central differences of L (re-rasterised at each point; steps this small rarely move a face).
+TEMPLATE_TEST_CASE("PoseEstimator::LossAndGradient matches central differences of the loss", "[ceres][estimator]",
+                   Pascal3DParameterization, Se3Parameterization) {
+  using Param = TestType;
+  synth::SynthFeatureOptions so;
+  so.seed = 5;
+  const synth::SynthFeatureGenerator gen(so);
+  for (const auto variant : {LikelihoodVariant::kDinemo, LikelihoodVariant::kNemo}) {
+    PoseEstimator<>::Options o;
+    o.compute_covariance = false;
+    o.likelihood.variant = variant;
+    PoseEstimator<> est(o);
+    const auto s = gen.Generate(2, synth::OcclusionLevel::kL1);
+    const PoseEstimate e = est.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
+    // Off the optimum, where the gradient is not small.
+    Pascal3DViewpointd vp = e.viewpoint;
+    vp.azimuth += 0.05;
+    vp.elevation -= 0.03;
+    vp.distance += 0.2;
+    std::array<double, 7> x{};
+    Param::FromPose(ViewpointToPose(vp), x.data(), x.data() + Param::kBlockSizes[0]);
+    std::array<double, 7> g{};
+    const double L = est.template LossAndGradient<Param>(x.data(), g.data());
+    CHECK(L == Approx(est.Loss(ViewpointToPose(vp))).epsilon(1e-6));  // EvaluateLoss sums in another order
+    double norm = 0;
+    for (int k = 0; k < Param::kNumParams; ++k) {
+      const double h = 1e-6;
+      auto xp = x, xm = x;
+      xp[static_cast<std::size_t>(k)] += h;
+      xm[static_cast<std::size_t>(k)] -= h;
+      const double fd = (est.template LossAndGradient<Param>(xp.data(), nullptr) -
+                         est.template LossAndGradient<Param>(xm.data(), nullptr)) / (2 * h);
+      CAPTURE(k, variant == LikelihoodVariant::kNemo);
+      CHECK(g[static_cast<std::size_t>(k)] == Approx(fd).epsilon(1e-3).margin(1e-6));
+      norm += g[static_cast<std::size_t>(k)] * g[static_cast<std::size_t>(k)];
+    }
+    CHECK(std::sqrt(norm) > 1e-3);
+  }
+}
+
 TEST_CASE("dense BFGS polish lowers the loss of the vertex-score estimate and its error under occlusion",
           "[ceres][estimator]") {
   PoseEstimator<>::Options o;

@@ -269,6 +269,21 @@ class PoseEstimator {
     return result;
   }
 
+  /// The likelihood loss L at the parameters x of `Param` (its blocks one after the other) for
+  /// the image of the last Estimate, and ∂L/∂x into `grad` (Param::kNumParams values; may be
+  /// null). Re-rasterises at x; faces are not differentiated. What the dense polish minimises.
+  template <typename Param>
+  double LossAndGradient(const double* x, double* grad) {
+    using J = ceres::Jet<double, Param::kNumParams>;
+    std::array<J, Param::kNumParams> xj;
+    for (int k = 0; k < Param::kNumParams; ++k) xj[static_cast<std::size_t>(k)] = J(x[k], k);
+    const J* blocks[2] = {xj.data(), xj.data() + Param::kBlockSizes[0]};
+    ceres_pose::Mat3<J> R;
+    ceres_pose::Vec3<J> t;
+    Param::Pose(blocks, R, t);
+    return LossAndGradientOf<Param::kNumParams>(R, t, grad);
+  }
+
   /// Vertex-score pyramid levels used on a feature map of `camera`'s size (≥ 1).
   [[nodiscard]] int PyramidLevelsFor(const PinholeCamera<double>& camera) const {
     int levels = options_.pyramid_levels;
@@ -485,7 +500,7 @@ class PoseEstimator {
   /// there), and ∂L/∂x into `grad` (N; may be null). The left-perturbation gradient (∇_ρ, ∇_φ) of
   /// vmf.hpp maps to x by ∂L/∂x_k = ∇_ρ · (∂t/∂x_k − φ_k × t) + ∇_φ · φ_k, φ_k = vee(∂R/∂x_k Rᵀ).
   template <int N>
-  double LossAndGradient(const ceres_pose::Mat3<ceres::Jet<double, N>>& R,
+  double LossAndGradientOf(const ceres_pose::Mat3<ceres::Jet<double, N>>& R,
                          const ceres_pose::Vec3<ceres::Jet<double, N>>& t, double* grad) {
     Eigen::Matrix3d Rd;
     Eigen::Vector3d td;
@@ -520,14 +535,7 @@ class PoseEstimator {
     PoseEstimator* self;
     [[nodiscard]] int NumParameters() const override { return Param::kNumParams; }
     bool Evaluate(const double* x, double* cost, double* gradient) const override {
-      using J = ceres::Jet<double, Param::kNumParams>;
-      std::array<J, Param::kNumParams> xj;
-      for (int k = 0; k < Param::kNumParams; ++k) xj[static_cast<std::size_t>(k)] = J(x[k], k);
-      const J* blocks[2] = {xj.data(), xj.data() + Param::kBlockSizes[0]};
-      ceres_pose::Mat3<J> R;
-      ceres_pose::Vec3<J> t;
-      Param::Pose(blocks, R, t);
-      *cost = self->template LossAndGradient<Param::kNumParams>(R, t, gradient);
+      *cost = self->template LossAndGradient<Param>(x, gradient);
       return std::isfinite(*cost);
     }
   };
@@ -584,7 +592,7 @@ class PoseEstimator {
       const J d = sqrt(C0 * C0 + C1 * C1 + C2 * C2);
       ceres_pose::ViewpointPoseMatrices(atan2(C0, -C1), atan2(C2, sqrt(C0 * C0 + C1 * C1)), th, d, R, t);
       Eigen::Vector4d g;
-      LossAndGradient<4>(R, t, g.data());
+      LossAndGradientOf<4>(R, t, g.data());
       m = a.beta1 * m + (1 - a.beta1) * g;
       v = a.beta2 * v + (1 - a.beta2) * g.cwiseProduct(g);
       const double bc1 = 1 - std::pow(a.beta1, step + 1), bc2 = 1 - std::pow(a.beta2, step + 1);
