@@ -535,7 +535,7 @@ TEST_CASE("dense BFGS polish lowers the loss of the vertex-score estimate and it
   INFO("SE(3) errors " << Catch::Detail::stringify(e2) << " " << Catch::Detail::stringify(e3));
   INFO("SE(3) losses with polish " << Catch::Detail::stringify(loss2) << ", without " << Catch::Detail::stringify(loss3));
   for (std::size_t i = 0; i < loss2.size(); ++i) CHECK(loss2[i] <= loss3[i]);
-  // Two of the four move: image 2 has no object pixel in its mask at the estimate (gradient 0),
+  // Two of the four move: image 2 is a failed estimate (57° off) where L's gradient is 0, and
   // image 3 is within 2° and the first step is rejected.
   CHECK(std::inner_product(loss3.begin(), loss3.end(), loss2.begin(), 0, std::plus<>(),
                            [](double a, double b) { return b < a; }) >= 2);

@@ -101,13 +101,18 @@ struct VertexGeometry {
 };
 
 /// Projected-area weight of vertex i at camera-frame position P and normal Rn (0 when back-facing
-/// or behind the camera).
+/// or behind the camera). Where it is > 0, `inv_z` (may be null) receives 1/P.z for the projection.
 [[nodiscard]] inline double VertexWeight(double area, const Eigen::Vector3d& P, const Eigen::Vector3d& Rn,
-                                         const PinholeCamera<double>& camera) {
-  if (!(P.z() > kVertexScoreMinDepth)) return 0.0;
-  const double cos_theta = -Rn.dot(P) / P.norm();
-  if (!(cos_theta > 0.0)) return 0.0;
-  return area * cos_theta * camera.fx * camera.fy / (P.z() * P.z());
+                                         const PinholeCamera<double>& camera, double* inv_z = nullptr) {
+  const double d = -Rn.dot(P);  // |P| cos θ
+  if (!(P.z() > kVertexScoreMinDepth) || !(d > 0.0)) return 0.0;
+  // A cos θ fx fy / z² = A d fx fy · (1/z) · 1/(z |P|): one division, one square root (the grid
+  // ranking calls this for every vertex and hypothesis).
+  const double norm = P.norm();
+  const double inv_z_norm = 1.0 / (P.z() * norm);
+  const double iz = norm * inv_z_norm;
+  if (inv_z) *inv_z = iz;
+  return area * d * camera.fx * camera.fy * iz * inv_z_norm;
 }
 
 /// The gain pyramid of one image (buffers reused across images: Build allocates only when a
@@ -389,7 +394,6 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
   }
   const auto& cam = level.camera;
   const std::int32_t* column = ws.column.data();
-  const double fxfy = cam.fx * cam.fy;
   const std::size_t nh = grid.size();
   ws.S.assign(nh, 0.0);
   GroupByTheta(grid, ws);
@@ -398,20 +402,15 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
   for (Eigen::Index j = 0; j < n; ++j) {
     const Eigen::Index i = j * stride;
     const Eigen::Vector3d X = geo.X.row(i).transpose(), nrm = geo.n.row(i).transpose();
-    const double A = static_cast<double>(stride) * geo.area(i) * fxfy;
+    const double A = static_cast<double>(stride) * geo.area(i);
     const float* g = ws.G.row(j).data();
     const auto at = [&](int r, int c) { return static_cast<double>(g[column[static_cast<std::size_t>(r) * W + c]]); };
     for (const auto& group : ws.groups) {
       const auto R = group.T_base.leftCols<3>();
       const Eigen::Vector3d P = R * X + group.T_base.col(3);
-      // VertexWeight with one division and one square root: d = |P| cos θ, and
-      // w = A cos θ fx fy / z² = A d fx fy · (1/z) · 1/(z |P|).
-      const double d = -(R * nrm).dot(P);
-      if (!(d > 0.0) || !(P.z() > kVertexScoreMinDepth)) continue;  // back-facing or behind
-      const double norm = P.norm();
-      const double inv_z_norm = 1.0 / (P.z() * norm);
-      const double iz = norm * inv_z_norm;
-      const double w = A * d * iz * inv_z_norm;
+      double iz = 0.0;
+      const double w = VertexWeight(A, P, R * nrm, cam, &iz);
+      if (w == 0.0) continue;  // back-facing or behind
       const double xn = P.x() * iz, yn = P.y() * iz;
       for (std::size_t m = group.begin; m < group.end; ++m) {
         const auto& mb = ws.members[m];
