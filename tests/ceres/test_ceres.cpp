@@ -154,7 +154,8 @@ TEMPLATE_TEST_CASE("dense render-and-compare cost passes GradientChecker", "[cer
   }
 }
 
-TEMPLATE_TEST_CASE("vertex-score cost passes GradientChecker", "[ceres][cost]", Pascal3DParameterization,
+TEMPLATE_TEST_CASE("vertex-score cost passes GradientChecker; its FirstOrderFunction gives ½|r|² and Jᵀr",
+                   "[ceres][cost]", Pascal3DParameterization,
                    Se3Parameterization) {
   using Param = TestType;
   Fixture fx;
@@ -209,6 +210,42 @@ TEMPLATE_TEST_CASE("vertex-score cost passes GradientChecker", "[ceres][cost]", 
       }
       CHECK(Eigen::Map<Eigen::VectorXd>(r.data(), static_cast<Eigen::Index>(r.size())).squaredNorm() ==
             Approx(ref).epsilon(1e-9));
+
+      // VertexScoreFunction (BFGS without a Problem): f = ½|r|², ∇f = Jᵀr of the checked cost,
+      // and ∇f against central differences of f.
+      constexpr int n = Param::kNumParams;
+      std::array<double, n> x{};
+      std::copy_n(b0.begin(), Param::kBlockSizes[0], x.begin());
+      std::copy_n(b1.begin(), Param::kBlockSizes[1], x.begin() + Param::kBlockSizes[0]);
+      const VertexScoreFunction<Param> fn(&state);
+      REQUIRE(fn.NumParameters() == n);
+      double f = 0.0;
+      std::array<double, n> grad{};
+      REQUIRE(fn.Evaluate(x.data(), &f, grad.data()));
+      CHECK(f == Approx(0.5 * ref).epsilon(1e-9));
+      const auto N = static_cast<Eigen::Index>(geo.size());
+      Eigen::Matrix<double, Eigen::Dynamic, n, Eigen::RowMajor> Jfull(N, n);
+      Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor> J0(N, 4);
+      Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> J1(N, 3);
+      double* jac[2] = {J0.data(), J1.data()};
+      REQUIRE(cost.Evaluate(blocks, r.data(), jac));
+      Jfull.leftCols(Param::kBlockSizes[0]) = J0.leftCols(Param::kBlockSizes[0]);
+      if constexpr (Param::kNumBlocks == 2) Jfull.rightCols(3) = J1;
+      const Eigen::Matrix<double, n, 1> jtr = Jfull.transpose() * Eigen::Map<const Eigen::VectorXd>(r.data(), N);
+      const double scale = jtr.cwiseAbs().maxCoeff();
+      REQUIRE(scale > 0.0);
+      for (int k = 0; k < n; ++k) {
+        INFO("level " << l << ", parameter " << k);
+        CHECK(grad[static_cast<std::size_t>(k)] == Approx(jtr[k]).margin(1e-9 * scale));
+        const double h = 1e-6;
+        std::array<double, n> xp = x, xm = x;
+        xp[static_cast<std::size_t>(k)] += h;
+        xm[static_cast<std::size_t>(k)] -= h;
+        double fp = 0.0, fm = 0.0;
+        REQUIRE(fn.Evaluate(xp.data(), &fp, nullptr));
+        REQUIRE(fn.Evaluate(xm.data(), &fm, nullptr));
+        CHECK(grad[static_cast<std::size_t>(k)] == Approx((fp - fm) / (2 * h)).margin(1e-5 * scale));
+      }
     }
   }
 }

@@ -139,6 +139,62 @@ TEST_CASE("SampleGain equals BilinearSampler then the dot product; derivatives m
   }
 }
 
+// The corner memo: along a random walk of small steps (staying in a cell, moving to a
+// neighbour along one axis or diagonally, jumping far, leaving the map), SampleGain with one memo
+// returns the value and derivatives of SampleGain without one, bit for bit; also on levels one
+// pixel wide or high, where the two corners of that axis are one pixel.
+TEST_CASE("SampleGain with a corner memo equals SampleGain without one, bit for bit", "[likelihood][vertex_score]") {
+  const GainScene s;
+  const LikelihoodImage image = Prepare(s, LikelihoodVariant::kDinemo, false);
+  VertexGainPyramid pyr;
+  pyr.Build(image, s.cam, 1, true);
+  const GainLevel& full = pyr.level(0);
+  // One column and one row of level 0, as levels of their own.
+  const auto strip = [&](int h, int w, int r0, int c0) {
+    GainLevel L;
+    L.M = FeatureMap<float>(h, w, full.M.dim());
+    L.b.resize(static_cast<std::size_t>(h * w));
+    L.h.resize(L.b.size());
+    L.clamped = full.clamped;
+    for (int r = 0; r < h; ++r)
+      for (int c = 0; c < w; ++c) {
+        const auto q = static_cast<std::size_t>((r0 + r) * full.M.width() + c0 + c);
+        const auto p = static_cast<std::size_t>(r * w + c);
+        std::copy_n(full.M.data() + q * full.M.dim(), full.M.dim(), L.M.data() + p * full.M.dim());
+        L.b[p] = full.b[q];
+        L.h[p] = full.h[q];
+      }
+    return L;
+  };
+  const GainLevel column = strip(full.M.height(), 1, 0, 3), row = strip(1, full.M.width(), 5, 0);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> step(-0.8, 0.8), unit(0.0, 1.0);
+  for (const GainLevel* L : {&full, &column, &row}) {
+    const float* C = s.nm.vertex_features.row(7).data();
+    GainCorners memo;
+    double u = 0.4 * L->M.width() + 0.3, v = 0.5 * L->M.height() + 0.2;
+    int moves = 0;
+    for (int k = 0; k < 400; ++k) {
+      if (unit(rng) < 0.05) {  // a jump, sometimes off the map
+        u = (unit(rng) * 1.4 - 0.2) * L->M.width();
+        v = (unit(rng) * 1.4 - 0.2) * L->M.height();
+      } else {
+        u += step(rng);
+        v += step(rng);
+      }
+      const std::int32_t cell = memo.cell;
+      double du = 0, dv = 0, du_ref = 0, dv_ref = 0;
+      const double g = SampleGain(*L, C, u, v, &du, &dv, &memo);
+      const double g_ref = SampleGain(*L, C, u, v, &du_ref, &dv_ref);
+      moves += cell >= 0 && memo.cell != cell;
+      CHECK(g == g_ref);
+      CHECK(du == du_ref);
+      CHECK(dv == dv_ref);
+    }
+    CHECK(moves > 50);
+  }
+}
+
 TEST_CASE("clamped SampleGain interpolates the per-pixel relu gains; derivatives match differences",
           "[likelihood][vertex_score]") {
   const GainScene s;

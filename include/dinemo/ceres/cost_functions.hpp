@@ -20,6 +20,7 @@
 ///      minimising it raises the score S, and Gauss–Newton gets the curvature Σ w ∇g ∇gᵀ.
 ///      Each vertex remembers its last four corner gains (VertexScoreState::corners): most
 ///      evaluations of a solve find a vertex in the cell it was in, and skip its D-dot products.
+///      VertexScoreFunction is the same ½Σ r_i² with its gradient, for BFGS without a Problem.
 ///
 /// Visibility and faces are never differentiated: the shared buffers are re-computed between
 /// iterations (RefinementCallback in pose_estimator.hpp), so within one evaluation they are fixed.
@@ -28,6 +29,7 @@
 /// ceres::GradientChecker, which bypasses callbacks, still checks them).
 
 #include <ceres/cost_function.h>
+#include <ceres/first_order_function.h>
 #include <ceres/jet.h>
 
 #include <Eigen/Core>
@@ -302,7 +304,37 @@ struct VertexScoreState {
     corners.assign(static_cast<std::size_t>(geometry->size()), GainCorners{});
     corners_level = level;
   }
+  /// Before the vertices of one evaluation: forgets the memo if the level was swapped.
+  void BeginEvaluation() const {
+    if (corners_level != level || corners.size() != static_cast<std::size_t>(geometry->size())) ClearCorners();
+  }
 };
+
+/// Vertex i of the state at the pose (R, t): r_i = √w_i (K − g_i) into `r` and, where `dr_dP` is
+/// not null, ∂r_i/∂P at its camera-frame point P = R X_i + t. False (r = 0) where the vertex does
+/// not score. Call state.BeginEvaluation() once before the vertices of an evaluation.
+inline bool VertexScoreResidual(const VertexScoreState& s, Eigen::Index i, const Eigen::Matrix3d& R,
+                                const Eigen::Vector3d& t, double& r, Eigen::RowVector3d* dr_dP) {
+  const auto ii = static_cast<std::size_t>(i);
+  const double sw = s.sqrt_weight[ii];
+  r = 0.0;
+  if (sw == 0.0) return false;  // most back-facing vertices: before the projection
+  const Eigen::Vector3d P = R * s.geometry->X.row(i).transpose() + t;
+  if (!(P.z() > kVertexScoreMinDepth)) return false;
+  const auto& cam = s.level->camera;
+  const double iz = 1.0 / P.z();
+  const double u = cam.fx * P.x() * iz + cam.cx, v = cam.fy * P.y() * iz + cam.cy;
+  double du = 0.0, dv = 0.0;
+  const float* C = s.features + ii * static_cast<std::size_t>(s.level->M.dim());
+  const double g = SampleGain(*s.level, C, u, v, dr_dP ? &du : nullptr, dr_dP ? &dv : nullptr, &s.corners[ii]);
+  r = sw * (s.offset - g);
+  if (dr_dP) {
+    // −√w (du, dv) ∂π/∂P, ∂π/∂P = [fx/z, 0, −fx x/z²; 0, fy/z, −fy y/z²].
+    const double a = -sw * cam.fx * du * iz, b = -sw * cam.fy * dv * iz;
+    *dr_dP << a, b, -(a * P.x() + b * P.y()) * iz;
+  }
+  return true;
+}
 
 template <typename Param>
 class VertexScoreCost final : public ceres::CostFunction {
@@ -316,39 +348,16 @@ class VertexScoreCost final : public ceres::CostFunction {
   bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {
     constexpr int N = Param::kNumParams;
     const VertexScoreState& s = *state_;
-    const GainLevel& level = *s.level;
-    const auto& cam = level.camera;
-    const int D = level.M.dim();
     PoseLinearization<Param> lin;
     lin.Compute(x);
-    const Eigen::Index nv = s.geometry->size();
-    if (s.corners_level != s.level || s.corners.size() != static_cast<std::size_t>(nv)) s.ClearCorners();
-    for (Eigen::Index i = 0; i < nv; ++i) {
-      const double sw = s.sqrt_weight[static_cast<std::size_t>(i)];
-      const Eigen::Vector3d X = s.geometry->X.row(i).transpose();
-      const Eigen::Vector3d P = lin.R * X + lin.t;
-      const auto zero_jac = [&] {
-        if (jacobians)
-          for (int b = 0; b < Param::kNumBlocks; ++b)
-            if (jacobians[b]) std::fill_n(jacobians[b] + i * Param::kBlockSizes[b], Param::kBlockSizes[b], 0.0);
-      };
-      if (sw == 0.0 || !(P.z() > kVertexScoreMinDepth)) {
-        residuals[i] = 0.0;
-        zero_jac();
-        continue;
-      }
-      const double iz = 1.0 / P.z();
-      const double u = cam.fx * P.x() * iz + cam.cx, v = cam.fy * P.y() * iz + cam.cy;
-      double du = 0.0, dv = 0.0;
-      const float* C = s.features + static_cast<std::size_t>(i) * static_cast<std::size_t>(D);
-      const double g = SampleGain(level, C, u, v, jacobians ? &du : nullptr, jacobians ? &dv : nullptr,
-                                  &s.corners[static_cast<std::size_t>(i)]);
-      residuals[i] = sw * (s.offset - g);
+    s.BeginEvaluation();
+    for (Eigen::Index i = 0; i < s.geometry->size(); ++i) {
+      Eigen::RowVector3d dr_dP = Eigen::RowVector3d::Zero();
+      const bool scored = VertexScoreResidual(s, i, lin.R, lin.t, residuals[i], jacobians ? &dr_dP : nullptr);
       if (!jacobians) continue;
-      Eigen::Matrix<double, 2, 3> dpi;
-      dpi << cam.fx * iz, 0, -cam.fx * P.x() * iz * iz, 0, cam.fy * iz, -cam.fy * P.y() * iz * iz;
       const Eigen::Matrix<double, 1, N> dr =
-          (-sw * (Eigen::RowVector2d(du, dv) * dpi)) * lin.PointJacobian(X);
+          scored ? Eigen::Matrix<double, 1, N>(dr_dP * lin.PointJacobian(s.geometry->X.row(i).transpose()))
+                 : Eigen::Matrix<double, 1, N>::Zero();
       int col0 = 0;
       for (int b = 0; b < Param::kNumBlocks; ++b) {
         const int nb = Param::kBlockSizes[b];
@@ -358,6 +367,46 @@ class VertexScoreCost final : public ceres::CostFunction {
       }
     }
     return true;
+  }
+
+ private:
+  const VertexScoreState* state_;
+};
+
+/// f = ½Σ r_i² of VertexScoreCost and ∂f/∂x as one ceres::FirstOrderFunction, x the blocks of
+/// Param one after the other: what BFGS (ceres::GradientProblemSolver) needs. Through a Problem,
+/// Ceres would have the N × n Jacobian written, check every entry and form Jᵀr; here the gradient
+/// is summed in (vec R, t), 12 numbers, and mapped through ∂(R, t)/∂x once per evaluation.
+template <typename Param>
+class VertexScoreFunction final : public ceres::FirstOrderFunction {
+ public:
+  explicit VertexScoreFunction(const VertexScoreState* state) : state_(state) {}
+  [[nodiscard]] int NumParameters() const override { return Param::kNumParams; }
+
+  bool Evaluate(const double* x, double* cost, double* gradient) const override {
+    const VertexScoreState& s = *state_;
+    const double* blocks[2] = {x, x + Param::kBlockSizes[0]};
+    PoseLinearization<Param> lin;
+    lin.Compute(blocks);
+    s.BeginEvaluation();
+    double f = 0.0;
+    // ∂f/∂(vec R, t): rows 3c + r for R(r, c), then t (PoseLinearization's order).
+    Eigen::Matrix<double, 12, 1> g = Eigen::Matrix<double, 12, 1>::Zero();
+    for (Eigen::Index i = 0; i < s.geometry->size(); ++i) {
+      double r = 0.0;
+      Eigen::RowVector3d dr_dP;
+      if (!VertexScoreResidual(s, i, lin.R, lin.t, r, gradient ? &dr_dP : nullptr)) continue;
+      f += r * r;
+      if (!gradient) continue;
+      const Eigen::Vector3d rd = r * dr_dP.transpose();  // ∂(½r²)/∂P
+      for (int c = 0; c < 3; ++c) g.segment<3>(3 * c) += s.geometry->X(i, c) * rd;
+      g.tail<3>() += rd;
+    }
+    *cost = 0.5 * f;
+    if (!gradient) return std::isfinite(*cost);
+    Eigen::Map<Eigen::Matrix<double, Param::kNumParams, 1>> grad(gradient);
+    grad = lin.J.transpose() * g;
+    return std::isfinite(*cost) && grad.allFinite();
   }
 
  private:

@@ -437,30 +437,59 @@ class PoseEstimator {
     return *problem;
   }
 
+  /// The reused BFGS problem of a parameterisation: VertexScoreFunction on the shared state.
+  template <typename Param>
+  ceres::GradientProblem& VertexScoreGradientProblem() {
+    constexpr bool kPascal = std::is_same_v<Param, ceres_pose::Pascal3DParameterization>;
+    auto& problem = kPascal ? vs_->pascal_bfgs : vs_->se3_bfgs;
+    if (!problem) {
+      auto* f = new ceres_pose::VertexScoreFunction<Param>(&vs_->state);
+      if constexpr (kPascal)
+        problem = std::make_unique<ceres::GradientProblem>(f);
+      else
+        problem = std::make_unique<ceres::GradientProblem>(
+            f, new ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>>());
+    }
+    return *problem;
+  }
+
   /// Coarse to fine: on each pyramid level (coarsest first) fix the weights at the current pose
-  /// and run Ceres (reused Problem, parameters in member blocks).
+  /// and minimise ½Σ r² there: BFGS on the reused GradientProblem, or LM on the reused Problem
+  /// (its parameters in the member blocks).
   template <typename Param>
   PoseEstimate RefineVertexScore(const Rigid3d& T0) {
-    ceres::Problem& problem = VertexScoreProblem<Param>();
-    Param::FromPose(T0, vs_->b0.data(), vs_->b1.data());
-    double* blocks[2] = {vs_->b0.data(), vs_->b1.data()};
+    const bool bfgs = options_.vertex_score_minimizer == VertexScoreMinimizer::kBfgs;
+    std::array<double, Param::kNumParams> x{};
+    double* blocks[2] = {x.data(), x.data() + Param::kBlockSizes[0]};
+    ceres::GradientProblemSolver::Options bo;
+    bo.line_search_direction_type = ceres::BFGS;
+    bo.max_num_iterations = options_.level_iterations;
+    bo.logging_type = ceres::SILENT;
+    bo.minimizer_progress_to_stdout = false;
     ceres::Solver::Options so;
     so.linear_solver_type = ceres::DENSE_QR;
     so.num_threads = 1;
     so.logging_type = ceres::SILENT;
     so.minimizer_progress_to_stdout = false;
     so.max_num_iterations = options_.level_iterations;
-    if (options_.vertex_score_minimizer == VertexScoreMinimizer::kBfgs) {
-      so.minimizer_type = ceres::LINE_SEARCH;
-      so.line_search_direction_type = ceres::BFGS;
-    }
+    // Built (once) before the weights are set: building resets the state.
+    ceres::Problem* lm = bfgs ? nullptr : &VertexScoreProblem<Param>();
+    ceres::GradientProblem* gp = bfgs ? &VertexScoreGradientProblem<Param>() : nullptr;
+    if (lm) blocks[0] = vs_->b0.data(), blocks[1] = vs_->b1.data();
+    Param::FromPose(T0, blocks[0], blocks[1]);
     int iterations = 0;
     for (int l = pyramid_.NumLevels() - 1; l >= 0; --l) {
       vs_->state.level = &pyramid_.level(l);
       if (vs_->state.UpdateWeights(ceres_pose::ToPose<Param>(blocks)) == 0) break;
-      ceres::Solver::Summary summary;
-      ceres::Solve(so, &problem, &summary);
-      iterations += static_cast<int>(summary.iterations.size());
+      if (bfgs) {
+        ceres::GradientProblemSolver::Summary summary;
+        ceres::Solve(bo, *gp, x.data(), &summary);
+        iterations += static_cast<int>(summary.iterations.size());
+      } else {
+        ceres::Solver::Summary summary;
+        ceres::Solve(so, lm, &summary);
+        iterations += static_cast<int>(summary.iterations.size());
+      }
     }
     PoseEstimate e;
     e.T_cam_obj = ceres_pose::ToPose<Param>(blocks);
@@ -648,13 +677,15 @@ class PoseEstimator {
   std::optional<BilinearSampler<float>> sampler_;
   ceres_pose::DenseState dense_state_;
   // Vertex-score path: geometry of the last mesh, the image's gain pyramid, grid GEMM workspace,
-  // one reused Problem per parameterisation over the member parameter blocks.
-  // The Problems point at the state and blocks, so they live on the heap (stable across moves).
+  // one reused Problem (LM, covariance; over the member parameter blocks) and GradientProblem
+  // (BFGS) per parameterisation. They point at the state and blocks, so these live on the heap
+  // (stable across moves).
   struct VertexScoreWorkspace {
     ceres_pose::VertexScoreState state;
     std::array<double, 4> b0{};
     std::array<double, 3> b1{};
-    std::unique_ptr<ceres::Problem> pascal, se3;
+    std::unique_ptr<ceres::Problem> pascal, se3;                   // LM, covariance
+    std::unique_ptr<ceres::GradientProblem> pascal_bfgs, se3_bfgs;  // BFGS
   };
   VertexGeometry geometry_;
   VertexGainPyramid pyramid_;

@@ -33,7 +33,7 @@
 ///
 /// Fast paths and their naive twins (tests compare them):
 ///   VertexGainPyramid::Build         ↔ NaiveGainLevel (pixel loops in double)
-///   SampleGain (4 corner dots, or a GainCorners memo of them)
+///   SampleGain (4 corner dots, fewer with a GainCorners memo of them)
 ///                                     ↔ BilinearSampler of M, then the dot product
 ///   ScoreViewpointsByVertices (GEMM of C by the level's pixels, then gathers)
 ///                                     ↔ VertexScore (SampleGain per vertex)
@@ -226,47 +226,54 @@ inline double Bilerp(const GainAxis& x, const GainAxis& y, double a, double b, d
 
 /// The four corner gains of one SampleGain, remembered with the cell they belong to. In a
 /// refinement most vertices stay in the same pixel cell from one evaluation to the next, and
-/// there SampleGain reuses the four D-dot products instead of recomputing them (bit for bit the
-/// same values). Valid for one level's contents: reset (cell = −1) when the level changes.
+/// there SampleGain reuses the four D-dot products instead of recomputing them; a vertex that
+/// moved to a neighbouring cell keeps the corners both cells share (two, or one diagonally).
+/// Each corner's gain is one function of its pixel, so the values are bit for bit those of a
+/// fresh computation. Valid for one level's contents: reset (cell = −1) when the level changes.
 struct GainCorners {
   std::int32_t cell = -1;  ///< y.i0 · W + x.i0 on the level they came from; −1: none
-  double a = 0.0, b = 0.0, c = 0.0, e = 0.0;
+  std::int32_t x0 = 0, y0 = 0;
+  double g[4] = {0.0, 0.0, 0.0, 0.0};  ///< (y.i0, x.i0), (y.i0, x.i1), (y.i1, x.i0), (y.i1, x.i1)
 };
 
+/// The gain of pixel p of `level` for the vertex feature C (D floats).
+[[nodiscard]] inline double PixelGain(const GainLevel& level, std::size_t p, const float* C) {
+  const auto D = static_cast<Eigen::Index>(level.M.dim());
+  const float dot = Eigen::Map<const Eigen::VectorXf>(level.M.data() + p * static_cast<std::size_t>(D), D)
+                        .dot(Eigen::Map<const Eigen::VectorXf>(C, D));
+  return level.Gain(p, static_cast<double>(dot) - static_cast<double>(level.b[p]));
+}
+
 /// g(u, v; C) on `level` and its derivatives d/du, d/dv (may be null). `C` has D floats.
-/// Four D-dot products and a bilinear blend, or none where `memo` (may be null) holds the cell's
-/// corners already; no allocation.
+/// Four D-dot products (PixelGain) and a bilinear blend; with a `memo` (may be null) only those
+/// of corners it does not hold already. No allocation.
 [[nodiscard]] inline double SampleGain(const GainLevel& level, const float* C, double u, double v, double* du,
                                        double* dv, GainCorners* memo = nullptr) {
-  const int W = level.M.width(), H = level.M.height(), D = level.M.dim();
+  const int W = level.M.width(), H = level.M.height();
   const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W);
   const detail::GainAxis y = detail::MakeGainAxis(v - 0.5, H);
-  // (i0, i1) of an axis follow from i0 and the size, so (y.i0, x.i0) names the four corners.
+  // i1 = i0 + 1 on an axis longer than 1 (i1 = i0 = 0 otherwise), so (y.i0, x.i0) names the cell.
   const std::int32_t cell = y.i0 * W + x.i0;
   GainCorners local;
   GainCorners& k = memo ? *memo : local;
   if (k.cell != cell) {
-    const Eigen::Map<const Eigen::VectorXf> c(C, D);
-    // The two corners of a row are adjacent pixels (i1 = i0 + 1 unless W = 1): one 2×D GEMV
-    // reads C once for both.
-    const auto row_pair = [&](int r, double& g0, double& g1) {
-      const std::size_t p = static_cast<std::size_t>(r) * W + x.i0;
-      const float* m = level.M.data() + p * static_cast<std::size_t>(D);
-      if (x.i1 == x.i0 + 1) {
-        const Eigen::Vector2f g =
-            Eigen::Map<const Eigen::Matrix<float, 2, Eigen::Dynamic, Eigen::RowMajor>>(m, 2, D) * c;
-        g0 = level.Gain(p, static_cast<double>(g[0]) - static_cast<double>(level.b[p]));
-        g1 = level.Gain(p + 1, static_cast<double>(g[1]) - static_cast<double>(level.b[p + 1]));
-      } else {
-        g0 = g1 = level.Gain(p, static_cast<double>(Eigen::Map<const Eigen::VectorXf>(m, D).dot(c)) -
-                                    static_cast<double>(level.b[p]));
+    // The cell's move (0 along an axis of length 1, where i0 is always 0).
+    const int dx = x.i0 - k.x0, dy = y.i0 - k.y0;
+    double g[4];
+    for (int ry = 0; ry < 2; ++ry)
+      for (int rx = 0; rx < 2; ++rx) {
+        // Corner (ry, rx) of the new cell is corner (ry + dy, rx + dx) of the old one.
+        const int oy = ry + dy, ox = rx + dx;
+        g[2 * ry + rx] = k.cell >= 0 && oy >= 0 && oy < 2 && ox >= 0 && ox < 2
+                             ? k.g[2 * oy + ox]
+                             : PixelGain(level, static_cast<std::size_t>(ry ? y.i1 : y.i0) * W + (rx ? x.i1 : x.i0), C);
       }
-    };
-    row_pair(y.i0, k.a, k.b);
-    row_pair(y.i1, k.c, k.e);
+    std::copy_n(g, 4, k.g);
     k.cell = cell;
+    k.x0 = x.i0;
+    k.y0 = y.i0;
   }
-  return detail::Bilerp(x, y, k.a, k.b, k.c, k.e, du, dv);
+  return detail::Bilerp(x, y, k.g[0], k.g[1], k.g[2], k.g[3], du, dv);
 }
 
 /// S(T) of the file comment on `level`, vertex by vertex (the naive twin of the grid fast path).
