@@ -15,6 +15,8 @@ option(DINEMO_BUILD_CERES "Build dinemo::ceres when Ceres is found" ON)
 option(DINEMO_BUILD_ONNX "Build dinemo::onnx when OpenCV's dnn module is found" ON)
 option(DINEMO_INSTALL "Generate the install rules" ${PROJECT_IS_TOP_LEVEL})
 option(DINEMO_BUILD_HEADER_CHECK "Compile every public header alone (part of the tests)" ON)
+option(DINEMO_USE_OPENBLAS
+       "Large float GEMMs through a single-threaded OpenBLAS (kernels picked for the CPU at run time)" ON)
 set(DINEMO_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Real reference data (pascal3d-sample, nemo-cuboids, gltf); tests needing it skip when absent")
 
@@ -48,6 +50,29 @@ target_include_directories(dinemo INTERFACE
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(dinemo INTERFACE cxx_std_20)
 target_link_libraries(dinemo INTERFACE Eigen3::Eigen Threads::Threads)
+# core/gemm.hpp: the serial OpenBLAS, so that dinemo's threads are the only ones. Debian installs
+# it beside the pthread and OpenMP builds, in a directory of its own.
+if(DINEMO_USE_OPENBLAS)
+  find_path(DINEMO_OPENBLAS_INCLUDE_DIR cblas.h
+    PATHS /usr/include/${CMAKE_LIBRARY_ARCHITECTURE}/openblas-serial NO_DEFAULT_PATH
+    DOC "Directory of a single-threaded OpenBLAS's cblas.h")
+  find_library(DINEMO_OPENBLAS_LIBRARY openblas
+    PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/openblas-serial NO_DEFAULT_PATH
+    DOC "A single-threaded OpenBLAS library")
+  if(NOT DINEMO_OPENBLAS_INCLUDE_DIR OR NOT DINEMO_OPENBLAS_LIBRARY)
+    message(FATAL_ERROR "DINEMO_USE_OPENBLAS is ON but no single-threaded OpenBLAS was found "
+      "(DINEMO_OPENBLAS_INCLUDE_DIR='${DINEMO_OPENBLAS_INCLUDE_DIR}', "
+      "DINEMO_OPENBLAS_LIBRARY='${DINEMO_OPENBLAS_LIBRARY}'). On Debian: apt-get install "
+      "libopenblas-serial-dev; elsewhere set both variables, or pass -DDINEMO_USE_OPENBLAS=OFF "
+      "for Eigen's GEMM.")
+  endif()
+  target_include_directories(dinemo SYSTEM INTERFACE ${DINEMO_OPENBLAS_INCLUDE_DIR})
+  target_link_libraries(dinemo INTERFACE ${DINEMO_OPENBLAS_LIBRARY})
+  target_compile_definitions(dinemo INTERFACE DINEMO_WITH_CBLAS=1)
+  message(STATUS "dinemo: GEMMs through OpenBLAS ${DINEMO_OPENBLAS_LIBRARY}")
+else()
+  message(STATUS "dinemo: GEMMs through Eigen (DINEMO_USE_OPENBLAS=OFF)")
+endif()
 set(DINEMO_EXPORTED_COMPONENTS core)
 
 # ---------------------------------------------------------------------------------------------

@@ -4,7 +4,7 @@
 # Build and library dependencies (the demo needs these).
 DINEMO_BUILD_PACKAGES=(
   build-essential cmake pkg-config
-  libeigen3-dev libceres-dev libglm-dev libtinygltf-dev nlohmann-json3-dev libstb-dev
+  libeigen3-dev libopenblas-serial-dev libceres-dev libglm-dev libtinygltf-dev nlohmann-json3-dev libstb-dev
   libtinyobjloader-dev libcli11-dev libzip-dev libmatio-dev
   gnuplot-nox
 )

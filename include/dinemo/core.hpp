@@ -3,6 +3,7 @@
 #include "dinemo/core/camera.hpp"
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/core/error.hpp"
+#include "dinemo/core/gemm.hpp"
 #include "dinemo/core/image.hpp"
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/pose.hpp"

@@ -20,8 +20,9 @@ endforeach()
 get_target_property(_deps dinemo::dinemo INTERFACE_LINK_LIBRARIES)
 message(STATUS "dinemo::dinemo links: ${_deps}")
 foreach(d IN LISTS _deps)
-  if(NOT d MATCHES "^(Eigen3::Eigen|Threads::Threads)$")
-    message(FATAL_ERROR "dinemo::dinemo links ${d}; only Eigen (and Threads) are allowed")
+  # The serial OpenBLAS of core/gemm.hpp is linked by path (DINEMO_USE_OPENBLAS).
+  if(NOT d MATCHES "^(Eigen3::Eigen|Threads::Threads)$" AND NOT d MATCHES "openblas")
+    message(FATAL_ERROR "dinemo::dinemo links ${d}; only Eigen, Threads and OpenBLAS are allowed")
   endif()
 endforeach()
 

@@ -61,6 +61,29 @@ void CheckGainDerivatives(const GainLevel& L, const float* C, double u, double v
   CHECK(du == Approx(gu).margin(1e-5));
   CHECK(dv == Approx(gv).margin(1e-5));
 }
+// The h×w window of `full` at (r0, c0) as a level of its own (its camera shifted to match).
+GainLevel SubLevel(const GainLevel& full, int h, int w, int r0, int c0) {
+  GainLevel L;
+  const int D = full.M.dim();
+  L.M = FeatureMap<float>(h, w, D);
+  L.b.resize(static_cast<std::size_t>(h * w));
+  L.h.resize(L.b.size());
+  L.clamped = full.clamped;
+  L.camera = full.camera;
+  L.camera.cx -= c0;
+  L.camera.cy -= r0;
+  L.camera.width = w;
+  L.camera.height = h;
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const auto q = static_cast<std::size_t>((r0 + r) * full.M.width() + c0 + c);
+      const auto p = static_cast<std::size_t>(r * w + c);
+      std::copy_n(full.M.data() + q * static_cast<std::size_t>(D), D, L.M.data() + p * static_cast<std::size_t>(D));
+      L.b[p] = full.b[q];
+      L.h[p] = full.h[q];
+    }
+  return L;
+}
 }  // namespace
 
 TEST_CASE("gain pyramid levels are block averages of m·F, b and h", "[likelihood][vertex_score]") {
@@ -149,24 +172,7 @@ TEST_CASE("SampleGain with a corner memo equals SampleGain without one, bit for 
   VertexGainPyramid pyr;
   pyr.Build(image, s.cam, 1, true);
   const GainLevel& full = pyr.level(0);
-  // One column and one row of level 0, as levels of their own.
-  const auto strip = [&](int h, int w, int r0, int c0) {
-    GainLevel L;
-    L.M = FeatureMap<float>(h, w, full.M.dim());
-    L.b.resize(static_cast<std::size_t>(h * w));
-    L.h.resize(L.b.size());
-    L.clamped = full.clamped;
-    for (int r = 0; r < h; ++r)
-      for (int c = 0; c < w; ++c) {
-        const auto q = static_cast<std::size_t>((r0 + r) * full.M.width() + c0 + c);
-        const auto p = static_cast<std::size_t>(r * w + c);
-        std::copy_n(full.M.data() + q * full.M.dim(), full.M.dim(), L.M.data() + p * full.M.dim());
-        L.b[p] = full.b[q];
-        L.h[p] = full.h[q];
-      }
-    return L;
-  };
-  const GainLevel column = strip(full.M.height(), 1, 0, 3), row = strip(1, full.M.width(), 5, 0);
+  const GainLevel column = SubLevel(full, full.M.height(), 1, 0, 3), row = SubLevel(full, 1, full.M.width(), 5, 0);
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> step(-0.8, 0.8), unit(0.0, 1.0);
   for (const GainLevel* L : {&full, &column, &row}) {
@@ -317,6 +323,37 @@ TEST_CASE("grid ranking scores every hypothesis of an unordered grid as the per-
       const double ref = -VertexScore<Eigen::Dynamic>(L, geo, s.nm.vertex_features, ViewpointToPose(best[j].viewpoint));
       CHECK(best[j].loss == Approx(ref).epsilon(1e-6).margin(1e-5));  // float GEMM vs float dots
       if (j > 0) CHECK(best[j - 1].loss <= best[j].loss);
+    }
+  }
+}
+
+// The blocked gathers on levels one pixel high or wide (both corners of that axis are one
+// pixel) and on a window whose size is no multiple of anything, against the per-vertex score.
+TEST_CASE("grid ranking equals the per-vertex score on levels one pixel wide or high", "[likelihood][vertex_score]") {
+  const GainScene s;
+  VertexGeometry geo;
+  geo.Compute(s.nm.mesh);
+  const auto grid = ViewpointGrid({});
+  for (const GainCase& gc : kGainCases) {
+    CAPTURE(gc.name);
+    const VertexGainPyramid pyr = Pyramid(Prepare(s, gc.variant, gc.mask), s, gc, 2);
+    const GainLevel& full = pyr.level(1);
+    const GainLevel windows[] = {SubLevel(full, full.M.height(), 1, 0, full.M.width() / 2),
+                                 SubLevel(full, 1, full.M.width(), full.M.height() / 2, 0),
+                                 SubLevel(full, full.M.height() - 3, full.M.width() - 5, 1, 2)};
+    for (const GainLevel& L : windows) {
+      CAPTURE(L.M.height(), L.M.width());
+      std::vector<ScoredViewpoint> best;
+      GridScoreWorkspace G;
+      ScoreViewpointsByVertices<Eigen::Dynamic>(L, geo, s.nm.vertex_features, grid, grid.size(), G, best);
+      REQUIRE(best.size() == grid.size());
+      int nonzero = 0;
+      for (const auto& b : best) {
+        const double ref = -VertexScore<Eigen::Dynamic>(L, geo, s.nm.vertex_features, ViewpointToPose(b.viewpoint));
+        CHECK(b.loss == Approx(ref).epsilon(1e-6).margin(1e-5));
+        nonzero += std::abs(ref) > 1e-3;
+      }
+      CHECK(nonzero > 10);
     }
   }
 }

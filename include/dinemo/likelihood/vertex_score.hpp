@@ -46,6 +46,7 @@
 
 #include "dinemo/core/camera.hpp"
 #include "dinemo/core/error.hpp"
+#include "dinemo/core/gemm.hpp"
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/pose.hpp"
 #include "dinemo/core/viewpoint.hpp"
@@ -100,19 +101,26 @@ struct VertexGeometry {
   [[nodiscard]] Eigen::Index size() const { return X.rows(); }
 };
 
+/// A fx fy cos θ / z² of a front-facing point from d = |P| cos θ, its depth z and |P|, and 1/z into
+/// `inv_z`: A d fx fy · (1/z) · 1/(z |P|), one division and one square root (taken by the caller).
+/// For double and for Eigen arrays (the grid ranking's blocks); `area_fxfy` = A fx fy.
+template <typename T>
+[[nodiscard]] T ProjectedAreaWeight(const T& area_fxfy, const T& d, const T& z, const T& norm, T& inv_z) {
+  const T inv_z_norm = 1.0 / (z * norm);
+  inv_z = norm * inv_z_norm;
+  return area_fxfy * d * inv_z * inv_z_norm;
+}
+
 /// Projected-area weight of vertex i at camera-frame position P and normal Rn (0 when back-facing
 /// or behind the camera). Where it is > 0, `inv_z` (may be null) receives 1/P.z for the projection.
 [[nodiscard]] inline double VertexWeight(double area, const Eigen::Vector3d& P, const Eigen::Vector3d& Rn,
                                          const PinholeCamera<double>& camera, double* inv_z = nullptr) {
   const double d = -Rn.dot(P);  // |P| cos θ
   if (!(P.z() > kVertexScoreMinDepth) || !(d > 0.0)) return 0.0;
-  // A cos θ fx fy / z² = A d fx fy · (1/z) · 1/(z |P|): one division, one square root (the grid
-  // ranking calls this for every vertex and hypothesis).
-  const double norm = P.norm();
-  const double inv_z_norm = 1.0 / (P.z() * norm);
-  const double iz = norm * inv_z_norm;
+  double iz = 0.0;
+  const double w = ProjectedAreaWeight(area * (camera.fx * camera.fy), d, P.z(), P.norm(), iz);
   if (inv_z) *inv_z = iz;
-  return area * d * camera.fx * camera.fy * iz * inv_z_norm;
+  return w;
 }
 
 /// The gain pyramid of one image (buffers reused across images: Build allocates only when a
@@ -295,20 +303,30 @@ template <int Dim>
 }
 
 /// Scores every hypothesis of `grid` by S on `level` and keeps the `k` best (highest S), best
-/// first, with loss = −S. One GEMM G = C·Mᵀ − 1 bᵀ (N × pixels) up front over the pixels whose
-/// gain is not identically 0 (with a mask: the mask's support), then four gathers per front-facing
-/// vertex and hypothesis. Hypotheses that differ only in theta share the vertex's depth, facing
-/// and weight (GroupByTheta), so those are computed once per group. The members are reused
-/// workspaces.
+/// first, with loss = −S. One GEMM C·Mᵀ − 1 bᵀ up front over the pixels whose gain is not
+/// identically 0 (with a mask: the mask's support), spread into G (vertex × every pixel), then
+/// four gathers per vertex and hypothesis. Hypotheses that differ only in theta share the
+/// vertex's depth, facing and weight (GroupByTheta), so those are computed once per group. The
+/// vertices go in blocks of kGridBlock, as arrays (SIMD), with the block's rows of G in L1 for
+/// every hypothesis. The members are reused workspaces.
 ///
 /// `vertex_stride` s > 1 scores with every s-th vertex (0, s, 2s, …) and s times its area: S of
 /// that subset. The coarsest level has far fewer pixels than the template has vertices (car: 168
 /// against 1024), so a subset ranks the grid about as well at 1/s of the GEMM and the gathers.
+inline constexpr Eigen::Index kGridBlock = 32;
+
 struct GridScoreWorkspace {
-  /// N × (P_nz + 1): the gains, then a column of zeros for the pixels whose gain is 0.
-  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> G;
-  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> M_nz;    ///< P_nz × D
-  std::vector<std::int32_t> column;  ///< H_l·W_l: column of G (P_nz, the zero one, where the gain is 0)
+  using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  /// n_pad × H_l·W_l: the gain of every scored vertex at every pixel (0 where it is identically
+  /// 0); n_pad rounds the n scored vertices up to blocks, the padding rows are 0.
+  RowMatrixXf G;
+  RowMatrixXf G_nz;                  ///< n × P_nz: the GEMM, over the pixels of M_nz
+  RowMatrixXf M_nz;                  ///< P_nz × D
+  std::vector<std::int32_t> column;  ///< H_l·W_l: column of G_nz, or −1 where the gain is 0
+  /// The scored vertices (n_pad, padding with area 0): X, n, n·X and |X|², for the blocks.
+  struct Vertices {
+    Eigen::ArrayXd x, y, z, nx, ny, nz, n_dot_x, sq_norm, area;
+  } vertices;
   /// Hypotheses that differ only in theta: T_cam_obj = Rz(−θ) T_base (θ turns the image about
   /// the optical axis, which passes through the object's origin), so they share the depth, the
   /// facing and the weight of every vertex, and only the projection turns.
@@ -362,6 +380,7 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
   DINEMO_CHECK(C.rows() == geo.size() && C.cols() == level.M.dim(), "ScoreViewpointsByVertices: C is ",
                C.rows(), "x", C.cols(), " but the mesh has ", geo.size(), " vertices and the map D = ",
                level.M.dim());
+  constexpr Eigen::Index B = kGridBlock;
   const int W = level.M.width(), H = level.M.height();
   const auto npix = static_cast<Eigen::Index>(W) * H;
   const auto Mall = level.M.Matrix();
@@ -374,59 +393,87 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
   ws.M_nz.resize(nz, C.cols());
   Eigen::RowVectorXf b_nz(nz), h_nz(nz);
   for (Eigen::Index p = 0; p < npix; ++p) {
-    std::int32_t& j = ws.column[static_cast<std::size_t>(p)];
-    if (j < 0) {
-      j = static_cast<std::int32_t>(nz);  // the zero column: the gathers need no branch
-      continue;
-    }
+    const std::int32_t j = ws.column[static_cast<std::size_t>(p)];
+    if (j < 0) continue;
     ws.M_nz.row(j) = Mall.row(p);
     b_nz(j) = level.b[static_cast<std::size_t>(p)];
     h_nz(j) = level.h[static_cast<std::size_t>(p)];
   }
-  // Rows 0, s, 2s, … of C, without a copy.
+  // Rows 0, s, 2s, … of C (row-major, also for D = 1), without a copy: rows s·D floats apart.
   const Eigen::Index stride = vertex_stride, n = (C.rows() + stride - 1) / stride;
-  using Strides = Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>;
-  const Strides c_strides = Dim == 1 ? Strides(n * stride, stride) : Strides(stride * C.cols(), 1);
-  const Eigen::Map<const FeatureMatrix<float, Dim>, 0, Strides> Cs(C.data(), n, C.cols(), c_strides);
-  ws.G.resize(n, nz + 1);
-  {
-    auto Gnz = ws.G.leftCols(nz);
-    Gnz.noalias() = Cs * ws.M_nz.transpose();
-    Gnz.rowwise() -= b_nz;
-    if (level.clamped) {
-      Gnz = Gnz.cwiseMax(0.0f);
-      Gnz.rowwise() -= h_nz;
-    }
-    ws.G.col(nz).setZero();
+  const Eigen::Index n_pad = (n + B - 1) / B * B;
+  ws.G_nz.resize(n, nz);
+  GemmABt(n, nz, C.cols(), C.data(), stride * C.cols(), ws.M_nz.data(), ws.M_nz.cols(), ws.G_nz.data(), nz);
+  ws.G_nz.rowwise() -= b_nz;
+  if (level.clamped) {
+    ws.G_nz = ws.G_nz.cwiseMax(0.0f);
+    ws.G_nz.rowwise() -= h_nz;
   }
-  const auto& cam = level.camera;
-  const std::int32_t* column = ws.column.data();
-  const std::size_t nh = grid.size();
-  ws.S.assign(nh, 0.0);
-  GroupByTheta(grid, ws);
-  // Vertices outer, hypotheses inner: vertex j's row of G stays in L1 for all hypotheses. Each
-  // score still sums its vertices in order 0, s, 2s, ….
+  ws.G.setZero(n_pad, npix);
+  for (Eigen::Index p = 0; p < npix; ++p)
+    if (const std::int32_t j = ws.column[static_cast<std::size_t>(p)]; j >= 0) ws.G.col(p).head(n) = ws.G_nz.col(j);
+  auto& V = ws.vertices;
+  for (Eigen::ArrayXd* a : {&V.x, &V.y, &V.z, &V.nx, &V.ny, &V.nz, &V.n_dot_x, &V.sq_norm, &V.area})
+    a->setZero(n_pad);
   for (Eigen::Index j = 0; j < n; ++j) {
     const Eigen::Index i = j * stride;
     const Eigen::Vector3d X = geo.X.row(i).transpose(), nrm = geo.n.row(i).transpose();
-    const double A = static_cast<double>(stride) * geo.area(i);
-    const float* g = ws.G.row(j).data();
-    const auto at = [&](int r, int c) { return static_cast<double>(g[column[static_cast<std::size_t>(r) * W + c]]); };
+    V.x(j) = X.x(), V.y(j) = X.y(), V.z(j) = X.z();
+    V.nx(j) = nrm.x(), V.ny(j) = nrm.y(), V.nz(j) = nrm.z();
+    V.n_dot_x(j) = nrm.dot(X);
+    V.sq_norm(j) = X.squaredNorm();
+    V.area(j) = static_cast<double>(stride) * geo.area(i);
+  }
+  const auto& cam = level.camera;
+  const std::size_t nh = grid.size();
+  ws.S.assign(nh, 0.0);
+  GroupByTheta(grid, ws);
+  using Block = Eigen::Array<double, B, 1>;
+  using BlockI = Eigen::Array<int, B, 1>;
+  // The bilinear axis of MakeGainAxis without branches: clamp to [0, n − 1], i0 = min(⌊x⌋, n − 2)
+  // (0 when n = 1), t = x − i0; the second corner is i0 + 1 (i0 where n = 1).
+  const auto axis = [](const Block& x, int size, BlockI& i0, Block& t) {
+    const Block xc = x.max(0.0).min(static_cast<double>(size - 1));
+    i0 = xc.template cast<int>().min(std::max(size - 2, 0));
+    t = xc - i0.template cast<double>();
+  };
+  const int ox = W > 1 ? 1 : 0, oy = H > 1 ? W : 0;
+  for (Eigen::Index j0 = 0; j0 < n_pad; j0 += B) {
+    const auto x = V.x.segment<B>(j0), y = V.y.segment<B>(j0), z = V.z.segment<B>(j0);
+    const float* g0 = ws.G.row(j0).data();
     for (const auto& group : ws.groups) {
-      const auto R = group.T_base.leftCols<3>();
-      const Eigen::Vector3d P = R * X + group.T_base.col(3);
-      double iz = 0.0;
-      const double w = VertexWeight(A, P, R * nrm, cam, &iz);
-      if (w == 0.0) continue;  // back-facing or behind
-      const double xn = P.x() * iz, yn = P.y() * iz;
+      const auto& T = group.T_base;
+      // P = R X + t = R (X + q) with q = Rᵀ t: the facing −(R n)·P = −(n·X + n·q) and
+      // |P| = |X + q| need no rotated normal.
+      const Eigen::Vector3d q = T.leftCols<3>().transpose() * T.col(3);
+      const Block d = -(V.n_dot_x.segment<B>(j0) + V.nx.segment<B>(j0) * q.x() + V.ny.segment<B>(j0) * q.y() +
+                        V.nz.segment<B>(j0) * q.z());
+      const Block Pz = T(2, 0) * x + T(2, 1) * y + T(2, 2) * z + T(2, 3);
+      const Eigen::Array<bool, B, 1> front = (Pz > kVertexScoreMinDepth) && (d > 0.0);
+      if (!front.any()) continue;
+      const Block norm = (V.sq_norm.segment<B>(j0) + 2.0 * (x * q.x() + y * q.y() + z * q.z()) + q.squaredNorm()).sqrt();
+      Block iz;
+      const Block area_fxfy = V.area.segment<B>(j0) * (cam.fx * cam.fy);
+      const Block w = front.select(ProjectedAreaWeight(area_fxfy, d, Pz, norm, iz), 0.0);
+      iz = front.select(iz, 0.0);  // behind the camera: project to the centre, weight 0
+      const Block xn = (T(0, 0) * x + T(0, 1) * y + T(0, 2) * z + T(0, 3)) * iz;
+      const Block yn = (T(1, 0) * x + T(1, 1) * y + T(1, 2) * z + T(1, 3)) * iz;
       for (std::size_t m = group.begin; m < group.end; ++m) {
         const auto& mb = ws.members[m];
         // Rz(−θ) on the normalised image point.
-        const double u = cam.fx * (mb.cos_theta * xn + mb.sin_theta * yn) + cam.cx;
-        const double v = cam.fy * (mb.cos_theta * yn - mb.sin_theta * xn) + cam.cy;
-        const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W), y = detail::MakeGainAxis(v - 0.5, H);
-        ws.S[mb.hypothesis] += w * detail::Bilerp(x, y, at(y.i0, x.i0), at(y.i0, x.i1), at(y.i1, x.i0),
-                                                  at(y.i1, x.i1), nullptr, nullptr);
+        const Block u = cam.fx * (mb.cos_theta * xn + mb.sin_theta * yn) + (cam.cx - 0.5);
+        const Block v = cam.fy * (mb.cos_theta * yn - mb.sin_theta * xn) + (cam.cy - 0.5);
+        BlockI ix, iy;
+        Block tx, ty;
+        axis(u, W, ix, tx);
+        axis(v, H, iy, ty);
+        Block a, b, c, e;
+        for (Eigen::Index r = 0; r < B; ++r) {
+          const float* g = g0 + r * npix + iy[r] * W + ix[r];
+          a[r] = g[0], b[r] = g[ox], c[r] = g[oy], e[r] = g[oy + ox];
+        }
+        const Block top = a + tx * (b - a), bottom = c + tx * (e - c);
+        ws.S[mb.hypothesis] += (w * (top + ty * (bottom - top))).sum();
       }
     }
   }
@@ -437,10 +484,10 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
     const double S = ws.S[q];
     const double loss = std::isfinite(S) ? -S : 1e300;
     if (best.size() < k || loss < best.back().loss) {
-      ScoredViewpoint s{vp, loss};
-      auto it = std::upper_bound(best.begin(), best.end(), s,
-                                 [](const auto& a, const auto& b) { return a.loss < b.loss; });
-      best.insert(it, s);
+      ScoredViewpoint sv{vp, loss};
+      auto it = std::upper_bound(best.begin(), best.end(), sv,
+                                 [](const auto& l, const auto& r) { return l.loss < r.loss; });
+      best.insert(it, sv);
       if (best.size() > k) best.pop_back();
     }
   }

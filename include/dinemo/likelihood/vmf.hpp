@@ -33,6 +33,7 @@
 
 #include "dinemo/core/camera.hpp"
 #include "dinemo/core/error.hpp"
+#include "dinemo/core/gemm.hpp"
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/pose.hpp"
 #include "dinemo/core/scalar.hpp"
@@ -88,7 +89,9 @@ void ClutterScores(FeatureMapView<const float> F, const FeatureMatrix<float, Dim
     c.noalias() = Fm * beta;
   } else {
     // (HW×D)·(D×K), then a row max: one GEMM, K is small.
-    const Eigen::MatrixXf s = Fm * background.transpose();
+    const Eigen::Index K = background.rows();
+    Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> s(n, K);
+    GemmABt(n, K, F.dim, F.data, F.dim, background.data(), background.cols(), s.data(), K);
     c = s.rowwise().maxCoeff();
   }
 }
