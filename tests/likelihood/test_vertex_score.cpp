@@ -188,11 +188,11 @@ TEST_CASE("SampleGain with a corner memo equals SampleGain without one, bit for 
         u += step(rng);
         v += step(rng);
       }
-      const std::int32_t cell = memo.cell;
+      const std::int32_t cell = memo.last.cell;
       double du = 0, dv = 0, du_ref = 0, dv_ref = 0;
       const double g = SampleGain(*L, C, u, v, &du, &dv, &memo);
       const double g_ref = SampleGain(*L, C, u, v, &du_ref, &dv_ref);
-      moves += cell >= 0 && memo.cell != cell;
+      moves += cell >= 0 && memo.last.cell != cell;
       CHECK(g == g_ref);
       CHECK(du == du_ref);
       CHECK(dv == dv_ref);

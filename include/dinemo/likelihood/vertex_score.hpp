@@ -232,16 +232,20 @@ inline double Bilerp(const GainAxis& x, const GainAxis& y, double a, double b, d
 }
 }  // namespace detail
 
-/// The four corner gains of one SampleGain, remembered with the cell they belong to. In a
+/// The corner gains of the last two cells one SampleGain sampled, each with its cell. In a
 /// refinement most vertices stay in the same pixel cell from one evaluation to the next, and
-/// there SampleGain reuses the four D-dot products instead of recomputing them; a vertex that
-/// moved to a neighbouring cell keeps the corners both cells share (two, or one diagonally).
-/// Each corner's gain is one function of its pixel, so the values are bit for bit those of a
-/// fresh computation. Valid for one level's contents: reset (cell = −1) when the level changes.
+/// there SampleGain reuses the four D-dot products instead of recomputing them; a line search
+/// that overshoots comes back to the cell before; a vertex that moved to a neighbouring cell keeps
+/// the corners the cells share (two, or one diagonally). Each corner's gain is one function of
+/// its pixel, so the values are bit for bit those of a fresh computation. Valid for one level's
+/// contents: reset (GainCorners{}) when the level changes.
 struct GainCorners {
-  std::int32_t cell = -1;  ///< y.i0 · W + x.i0 on the level they came from; −1: none
-  std::int32_t x0 = 0, y0 = 0;
-  double g[4] = {0.0, 0.0, 0.0, 0.0};  ///< (y.i0, x.i0), (y.i0, x.i1), (y.i1, x.i0), (y.i1, x.i1)
+  struct Cell {
+    std::int32_t cell = -1;  ///< y.i0 · W + x.i0 on the level they came from; −1: none
+    std::int32_t x0 = 0, y0 = 0;
+    double g[4] = {0.0, 0.0, 0.0, 0.0};  ///< (y.i0, x.i0), (y.i0, x.i1), (y.i1, x.i0), (y.i1, x.i1)
+  };
+  Cell last, before;  ///< the last cell sampled, the one before it
 };
 
 /// The gain of pixel p of `level` for the vertex feature C (D floats).
@@ -263,24 +267,34 @@ struct GainCorners {
   // i1 = i0 + 1 on an axis longer than 1 (i1 = i0 = 0 otherwise), so (y.i0, x.i0) names the cell.
   const std::int32_t cell = y.i0 * W + x.i0;
   GainCorners local;
-  GainCorners& k = memo ? *memo : local;
-  if (k.cell != cell) {
-    // The cell's move (0 along an axis of length 1, where i0 is always 0).
-    const int dx = x.i0 - k.x0, dy = y.i0 - k.y0;
-    double g[4];
-    for (int ry = 0; ry < 2; ++ry)
-      for (int rx = 0; rx < 2; ++rx) {
-        // Corner (ry, rx) of the new cell is corner (ry + dy, rx + dx) of the old one.
-        const int oy = ry + dy, ox = rx + dx;
-        g[2 * ry + rx] = k.cell >= 0 && oy >= 0 && oy < 2 && ox >= 0 && ox < 2
-                             ? k.g[2 * oy + ox]
-                             : PixelGain(level, static_cast<std::size_t>(ry ? y.i1 : y.i0) * W + (rx ? x.i1 : x.i0), C);
-      }
-    std::copy_n(g, 4, k.g);
-    k.cell = cell;
-    k.x0 = x.i0;
-    k.y0 = y.i0;
+  GainCorners& m = memo ? *memo : local;
+  if (m.last.cell != cell) {
+    if (m.before.cell == cell) {
+      std::swap(m.last, m.before);
+    } else {
+      GainCorners::Cell k;
+      k.cell = cell;
+      k.x0 = x.i0;
+      k.y0 = y.i0;
+      for (int ry = 0; ry < 2; ++ry)
+        for (int rx = 0; rx < 2; ++rx) {
+          // Corner (ry, rx) of the new cell is corner (ry + dy, rx + dx) of an old one that moved
+          // by (dx, dy) (0 along an axis of length 1, where i0 is always 0).
+          const auto from = [&](const GainCorners::Cell& o, double& g) {
+            const int oy = ry + y.i0 - o.y0, ox = rx + x.i0 - o.x0;
+            if (o.cell < 0 || oy < 0 || oy > 1 || ox < 0 || ox > 1) return false;
+            g = o.g[2 * oy + ox];
+            return true;
+          };
+          double& g = k.g[2 * ry + rx];
+          if (!from(m.last, g) && !from(m.before, g))
+            g = PixelGain(level, static_cast<std::size_t>(ry ? y.i1 : y.i0) * W + (rx ? x.i1 : x.i0), C);
+        }
+      m.before = m.last;
+      m.last = k;
+    }
   }
+  const GainCorners::Cell& k = m.last;
   return detail::Bilerp(x, y, k.g[0], k.g[1], k.g[2], k.g[3], du, dv);
 }
 
@@ -320,7 +334,7 @@ struct GridScoreWorkspace {
   /// n_pad × H_l·W_l: the gain of every scored vertex at every pixel (0 where it is identically
   /// 0); n_pad rounds the n scored vertices up to blocks, the padding rows are 0.
   RowMatrixXf G;
-  RowMatrixXf G_nz;                  ///< n × P_nz: the GEMM, over the pixels of M_nz
+  RowMatrixXf G_nz;                  ///< n × (P_nz + 1): the GEMM over the pixels of M_nz, then 0
   RowMatrixXf M_nz;                  ///< P_nz × D
   std::vector<std::int32_t> column;  ///< H_l·W_l: column of G_nz, or −1 where the gain is 0
   /// The scored vertices (n_pad, padding with area 0): X, n, n·X and |X|², for the blocks.
@@ -402,16 +416,28 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
   // Rows 0, s, 2s, … of C (row-major, also for D = 1), without a copy: rows s·D floats apart.
   const Eigen::Index stride = vertex_stride, n = (C.rows() + stride - 1) / stride;
   const Eigen::Index n_pad = (n + B - 1) / B * B;
-  ws.G_nz.resize(n, nz);
-  GemmABt(n, nz, C.cols(), C.data(), stride * C.cols(), ws.M_nz.data(), ws.M_nz.cols(), ws.G_nz.data(), nz);
-  ws.G_nz.rowwise() -= b_nz;
-  if (level.clamped) {
-    ws.G_nz = ws.G_nz.cwiseMax(0.0f);
-    ws.G_nz.rowwise() -= h_nz;
+  ws.G_nz.resize(n, nz + 1);
+  {
+    auto gains = ws.G_nz.leftCols(nz);
+    GemmABt(n, nz, C.cols(), C.data(), stride * C.cols(), ws.M_nz.data(), ws.M_nz.cols(), ws.G_nz.data(), nz + 1);
+    gains.rowwise() -= b_nz;
+    if (level.clamped) {
+      gains = gains.cwiseMax(0.0f);
+      gains.rowwise() -= h_nz;
+    }
+    ws.G_nz.col(nz).setZero();  // where the gain is identically 0
   }
-  ws.G.setZero(n_pad, npix);
-  for (Eigen::Index p = 0; p < npix; ++p)
-    if (const std::int32_t j = ws.column[static_cast<std::size_t>(p)]; j >= 0) ws.G.col(p).head(n) = ws.G_nz.col(j);
+  // Spread row by row (both row-major), the zero column standing in for the pixels left out.
+  ws.G.resize(n_pad, npix);
+  for (Eigen::Index r = 0; r < n; ++r) {
+    const float* src = ws.G_nz.row(r).data();
+    float* dst = ws.G.row(r).data();
+    for (Eigen::Index p = 0; p < npix; ++p) {
+      const std::int32_t j = ws.column[static_cast<std::size_t>(p)];
+      dst[p] = src[j < 0 ? nz : j];
+    }
+  }
+  ws.G.bottomRows(n_pad - n).setZero();
   auto& V = ws.vertices;
   for (Eigen::ArrayXd* a : {&V.x, &V.y, &V.z, &V.nx, &V.ny, &V.nz, &V.n_dot_x, &V.sq_norm, &V.area})
     a->setZero(n_pad);
