@@ -18,8 +18,8 @@
 ///      w_i fixed per solve (like visibility; differentiating them would let the object shrink away).
 ///      ½Σ w_i (K − g_i)² = const − K·S + ½Σ w_i g_i²: for K = 2 (above every gain of a unit feature)
 ///      minimising it raises the score S, and Gauss–Newton gets the curvature Σ w ∇g ∇gᵀ.
-///      Each vertex remembers its last four corner gains (VertexScoreState::corners): most
-///      evaluations of a solve find a vertex in the cell it was in, and skip its D-dot products.
+///      Each vertex remembers the corner gains of its last two cells (VertexScoreState::corners):
+///      most evaluations of a solve find a vertex in a cell it has seen, and skip its D-dot products.
 ///      VertexScoreFunction is the same ½Σ r_i² with its gradient, for BFGS without a Problem.
 ///
 /// Visibility and faces are never differentiated: the shared buffers are re-computed between

@@ -427,12 +427,12 @@ class PoseEstimator {
       vs_->state.level = &pyramid_.level(0);
       vs_->state.sqrt_weight.assign(static_cast<std::size_t>(geometry_.size()), 0.0);
       problem = std::make_unique<ceres::Problem>();
-      double* blocks[2] = {vs_->b0.data(), vs_->b1.data()};
-      std::vector<double*> pb(blocks, blocks + Param::kNumBlocks);
+      const auto blocks = vs_->Blocks();
+      std::vector<double*> pb(blocks.begin(), blocks.begin() + Param::kNumBlocks);
       // One block of N residuals: a robust loss would act on its whole norm, so none.
       problem->AddResidualBlock(new ceres_pose::VertexScoreCost<Param>(&vs_->state), nullptr, pb);
       for (int b = 0; b < Param::kNumBlocks; ++b)
-        if (ceres::Manifold* m = Param::NewManifold(b)) problem->SetManifold(blocks[b], m);
+        if (ceres::Manifold* m = Param::NewManifold(b)) problem->SetManifold(blocks[static_cast<std::size_t>(b)], m);
     }
     return *problem;
   }
@@ -459,8 +459,7 @@ class PoseEstimator {
   template <typename Param>
   PoseEstimate RefineVertexScore(const Rigid3d& T0) {
     const bool bfgs = options_.vertex_score_minimizer == VertexScoreMinimizer::kBfgs;
-    std::array<double, Param::kNumParams> x{};
-    double* blocks[2] = {x.data(), x.data() + Param::kBlockSizes[0]};
+    const auto blocks = vs_->Blocks();
     ceres::GradientProblemSolver::Options bo;
     bo.line_search_direction_type = ceres::BFGS;
     bo.max_num_iterations = options_.level_iterations;
@@ -475,15 +474,14 @@ class PoseEstimator {
     // Built (once) before the weights are set: building resets the state.
     ceres::Problem* lm = bfgs ? nullptr : &VertexScoreProblem<Param>();
     ceres::GradientProblem* gp = bfgs ? &VertexScoreGradientProblem<Param>() : nullptr;
-    if (lm) blocks[0] = vs_->b0.data(), blocks[1] = vs_->b1.data();
     Param::FromPose(T0, blocks[0], blocks[1]);
     int iterations = 0;
     for (int l = pyramid_.NumLevels() - 1; l >= 0; --l) {
       vs_->state.level = &pyramid_.level(l);
-      if (vs_->state.UpdateWeights(ceres_pose::ToPose<Param>(blocks)) == 0) break;
+      if (vs_->state.UpdateWeights(ceres_pose::ToPose<Param>(blocks.data())) == 0) break;
       if (bfgs) {
         ceres::GradientProblemSolver::Summary summary;
-        ceres::Solve(bo, *gp, x.data(), &summary);
+        ceres::Solve(bo, *gp, vs_->x.data(), &summary);
         iterations += static_cast<int>(summary.iterations.size());
       } else {
         ceres::Solver::Summary summary;
@@ -492,7 +490,7 @@ class PoseEstimator {
       }
     }
     PoseEstimate e;
-    e.T_cam_obj = ceres_pose::ToPose<Param>(blocks);
+    e.T_cam_obj = ceres_pose::ToPose<Param>(blocks.data());
     e.loss = -VertexScore<Dim>(pyramid_.level(0), geometry_, nmesh_->vertex_features, e.T_cam_obj);
     e.iterations = iterations;
     return e;
@@ -502,7 +500,7 @@ class PoseEstimator {
   Eigen::Vector3d VertexScoreCovariance(const Rigid3d& T) {
     using Param = ceres_pose::Pascal3DParameterization;
     ceres::Problem& problem = VertexScoreProblem<Param>();
-    Param::FromPose(T, vs_->b0.data(), nullptr);
+    Param::FromPose(T, vs_->x.data(), nullptr);
     vs_->state.level = &pyramid_.level(0);
     const int m = vs_->state.UpdateWeights(T);
     double cost = 0.0;
@@ -515,11 +513,11 @@ class PoseEstimator {
     co.algorithm_type = ceres::DENSE_SVD;
     co.null_space_rank = -1;
     ceres::Covariance cov(co);
-    std::vector<std::pair<const double*, const double*>> pairs{{vs_->b0.data(), vs_->b0.data()}};
+    std::vector<std::pair<const double*, const double*>> pairs{{vs_->x.data(), vs_->x.data()}};
     Eigen::Vector3d out = Eigen::Vector3d::Constant(std::nan(""));
     if (!cov.Compute(pairs, &problem)) return out;
     Eigen::Matrix<double, 4, 4, Eigen::RowMajor> c;
-    cov.GetCovarianceBlock(vs_->b0.data(), vs_->b0.data(), c.data());
+    cov.GetCovarianceBlock(vs_->x.data(), vs_->x.data(), c.data());
     const double sigma2 = m > 4 ? 2.0 * cost / (m - 4) : std::nan("");
     for (int k = 0; k < 3; ++k) out[k] = std::sqrt(c(k, k) * sigma2) * 180.0 / std::numbers::pi;
     return out;
@@ -677,13 +675,17 @@ class PoseEstimator {
   std::optional<BilinearSampler<float>> sampler_;
   ceres_pose::DenseState dense_state_;
   // Vertex-score path: geometry of the last mesh, the image's gain pyramid, grid GEMM workspace,
-  // one reused Problem (LM, covariance; over the member parameter blocks) and GradientProblem
-  // (BFGS) per parameterisation. They point at the state and blocks, so these live on the heap
-  // (stable across moves).
+  // one reused Problem (LM, covariance) and GradientProblem (BFGS) per parameterisation, both
+  // over the member parameters. They point at the state and the parameters, so these live on
+  // the heap (stable across moves).
   struct VertexScoreWorkspace {
     ceres_pose::VertexScoreState state;
-    std::array<double, 4> b0{};
-    std::array<double, 3> b1{};
+    /// The parameters, one block after the other: block 0 (4 values in both parameterisations)
+    /// then the SE(3) translation; what the GradientProblem sees as one x.
+    std::array<double, 7> x{};
+    static_assert(ceres_pose::Pascal3DParameterization::kBlockSizes[0] == 4 &&
+                  ceres_pose::Se3Parameterization::kBlockSizes[0] == 4);
+    [[nodiscard]] std::array<double*, 2> Blocks() { return {x.data(), x.data() + 4}; }
     std::unique_ptr<ceres::Problem> pascal, se3;                   // LM, covariance
     std::unique_ptr<ceres::GradientProblem> pascal_bfgs, se3_bfgs;  // BFGS
   };

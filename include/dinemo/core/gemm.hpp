@@ -19,6 +19,7 @@
 #include <cblas.h>  // OpenBLAS's: it declares openblas_get_parallel too
 #endif
 
+#include <algorithm>
 #include <climits>
 
 namespace dinemo {
@@ -47,26 +48,22 @@ inline void GemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float*
   DINEMO_CHECK(m >= 0 && n >= 0 && k >= 0 && lda >= k && ldb >= k && ldc >= n, "GemmABt: bad shape m=", m,
                " n=", n, " k=", k, " lda=", lda, " ldb=", ldb, " ldc=", ldc);
   if (m == 0 || n == 0) return;
+  if (k == 0) {  // an empty sum
+    for (Eigen::Index i = 0; i < m; ++i) std::fill_n(C + i * ldc, n, 0.0f);
+    return;
+  }
 #if defined(DINEMO_WITH_CBLAS)
   DINEMO_CHECK(m <= INT_MAX && n <= INT_MAX && lda <= INT_MAX && ldb <= INT_MAX && ldc <= INT_MAX,
                "GemmABt: a dimension exceeds CBLAS's int");
-  if (k > 0) {
-    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, static_cast<int>(m), static_cast<int>(n),
-                static_cast<int>(k), 1.0f, A, static_cast<int>(lda), B, static_cast<int>(ldb), 0.0f, C,
-                static_cast<int>(ldc));
-    return;
-  }
-#endif
+  cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, static_cast<int>(m), static_cast<int>(n), static_cast<int>(k),
+              1.0f, A, static_cast<int>(lda), B, static_cast<int>(ldb), 0.0f, C, static_cast<int>(ldc));
+#else
   using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   using Stride = Eigen::OuterStride<>;
   const Eigen::Map<const RowMatrix, 0, Stride> a(A, m, k, Stride(lda));
   const Eigen::Map<const RowMatrix, 0, Stride> b(B, n, k, Stride(ldb));
-  Eigen::Map<RowMatrix, 0, Stride> c(C, m, n, Stride(ldc));
-  if (k == 0) {
-    c.setZero();
-    return;
-  }
-  c.noalias() = a * b.transpose();
+  Eigen::Map<RowMatrix, 0, Stride>(C, m, n, Stride(ldc)).noalias() = a * b.transpose();
+#endif
 }
 
 }  // namespace dinemo

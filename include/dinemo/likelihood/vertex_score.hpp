@@ -336,10 +336,10 @@ struct GridScoreWorkspace {
   RowMatrixXf G;
   RowMatrixXf G_nz;                  ///< n × (P_nz + 1): the GEMM over the pixels of M_nz, then 0
   RowMatrixXf M_nz;                  ///< P_nz × D
-  std::vector<std::int32_t> column;  ///< H_l·W_l: column of G_nz, or −1 where the gain is 0
-  /// The scored vertices (n_pad, padding with area 0): X, n, n·X and |X|², for the blocks.
+  std::vector<std::int32_t> column;  ///< H_l·W_l: column of G_nz (P_nz, the zero one, where the gain is 0)
+  /// The scored vertices (n_pad, padding with area 0): X, n, n·X, |X|² and A fx fy, for the blocks.
   struct Vertices {
-    Eigen::ArrayXd x, y, z, nx, ny, nz, n_dot_x, sq_norm, area;
+    Eigen::ArrayXd x, y, z, nx, ny, nz, n_dot_x, sq_norm, area_fxfy;
   } vertices;
   /// Hypotheses that differ only in theta: T_cam_obj = Rz(−θ) T_base (θ turns the image about
   /// the optical axis, which passes through the object's origin), so they share the depth, the
@@ -407,8 +407,11 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
   ws.M_nz.resize(nz, C.cols());
   Eigen::RowVectorXf b_nz(nz), h_nz(nz);
   for (Eigen::Index p = 0; p < npix; ++p) {
-    const std::int32_t j = ws.column[static_cast<std::size_t>(p)];
-    if (j < 0) continue;
+    std::int32_t& j = ws.column[static_cast<std::size_t>(p)];
+    if (j < 0) {
+      j = static_cast<std::int32_t>(nz);  // the zero column of G_nz: the spread needs no branch
+      continue;
+    }
     ws.M_nz.row(j) = Mall.row(p);
     b_nz(j) = level.b[static_cast<std::size_t>(p)];
     h_nz(j) = level.h[static_cast<std::size_t>(p)];
@@ -432,14 +435,12 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
   for (Eigen::Index r = 0; r < n; ++r) {
     const float* src = ws.G_nz.row(r).data();
     float* dst = ws.G.row(r).data();
-    for (Eigen::Index p = 0; p < npix; ++p) {
-      const std::int32_t j = ws.column[static_cast<std::size_t>(p)];
-      dst[p] = src[j < 0 ? nz : j];
-    }
+    for (Eigen::Index p = 0; p < npix; ++p) dst[p] = src[ws.column[static_cast<std::size_t>(p)]];
   }
   ws.G.bottomRows(n_pad - n).setZero();
   auto& V = ws.vertices;
-  for (Eigen::ArrayXd* a : {&V.x, &V.y, &V.z, &V.nx, &V.ny, &V.nz, &V.n_dot_x, &V.sq_norm, &V.area})
+  const auto& cam = level.camera;
+  for (Eigen::ArrayXd* a : {&V.x, &V.y, &V.z, &V.nx, &V.ny, &V.nz, &V.n_dot_x, &V.sq_norm, &V.area_fxfy})
     a->setZero(n_pad);
   for (Eigen::Index j = 0; j < n; ++j) {
     const Eigen::Index i = j * stride;
@@ -448,9 +449,8 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
     V.nx(j) = nrm.x(), V.ny(j) = nrm.y(), V.nz(j) = nrm.z();
     V.n_dot_x(j) = nrm.dot(X);
     V.sq_norm(j) = X.squaredNorm();
-    V.area(j) = static_cast<double>(stride) * geo.area(i);
+    V.area_fxfy(j) = static_cast<double>(stride) * geo.area(i) * (cam.fx * cam.fy);
   }
-  const auto& cam = level.camera;
   const std::size_t nh = grid.size();
   ws.S.assign(nh, 0.0);
   GroupByTheta(grid, ws);
@@ -479,7 +479,7 @@ void ScoreViewpointsByVertices(const GainLevel& level, const VertexGeometry& geo
       if (!front.any()) continue;
       const Block norm = (V.sq_norm.segment<B>(j0) + 2.0 * (x * q.x() + y * q.y() + z * q.z()) + q.squaredNorm()).sqrt();
       Block iz;
-      const Block area_fxfy = V.area.segment<B>(j0) * (cam.fx * cam.fy);
+      const Block area_fxfy = V.area_fxfy.segment<B>(j0);
       const Block w = front.select(ProjectedAreaWeight(area_fxfy, d, Pz, norm, iz), 0.0);
       iz = front.select(iz, 0.0);  // behind the camera: project to the centre, weight 0
       const Block xn = (T(0, 0) * x + T(0, 1) * y + T(0, 2) * z + T(0, 3)) * iz;
