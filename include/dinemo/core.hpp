@@ -1,5 +1,6 @@
 #pragma once
-/// \file Umbrella header of the core room (Eigen only).
+/// \file
+/// Umbrella header of the core room (Eigen only).
 #include "dinemo/core/camera.hpp"
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/core/error.hpp"

@@ -1,3 +1,4 @@
 #pragma once
-/// \file Umbrella header of the correspond room.
+/// \file
+/// Umbrella header of the correspond room.
 #include "dinemo/correspond/semantic_correspondence.hpp"

@@ -1,3 +1,4 @@
 #pragma once
-/// \file Umbrella header of the eval room.
+/// \file
+/// Umbrella header of the eval room.
 #include "dinemo/eval/pose_evaluation.hpp"

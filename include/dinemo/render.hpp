@@ -1,5 +1,6 @@
 #pragma once
-/// \file Umbrella header of the render room (Eigen only): rasteriser, visibility, interpolation,
+/// \file
+/// Umbrella header of the render room (Eigen only): rasteriser, visibility, interpolation,
 /// fixed-face pose derivatives.
 #include "dinemo/render/interpolate.hpp"
 #include "dinemo/render/pose_jacobian.hpp"

@@ -1,5 +1,6 @@
 #pragma once
-/// \file Umbrella header of the synth room (Eigen only): simulated feature datasets and SynthCars.
+/// \file
+/// Umbrella header of the synth room (Eigen only): simulated feature datasets and SynthCars.
 #include "dinemo/synth/car_model.hpp"
 #include "dinemo/synth/feature_dataset.hpp"
 #include "dinemo/synth/occluder.hpp"

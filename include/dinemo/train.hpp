@@ -1,5 +1,6 @@
 #pragma once
-/// \file Umbrella header of the training room: pseudo-labels, part-contrastive loss, Adam,
+/// \file
+/// Umbrella header of the training room: pseudo-labels, part-contrastive loss, Adam,
 /// momentum bank update.
 #include "dinemo/train/contrastive_types.hpp"
 #include "dinemo/train/optimizers.hpp"

@@ -59,14 +59,14 @@ void WriteDatasetMetadata(const std::filesystem::path& path, std::span<const Met
 /// vertex_features.npy (N×D float32), background_features.npy (K×D float32), neural_mesh.glb.
 void WriteDatasetNeuralMesh(const std::filesystem::path& folder, const NeuralMesh<float>& nm);
 
-/// Writes `folder`/features/<name>.npy ((H, W, D) float32) and, when `mask` is not empty,
-/// `folder`/masks/<name>.png (8-bit grey, H·W values), creating the subfolders, and sets
+/// Writes `folder`/features/`<name>`.npy ((H, W, D) float32) and, when `mask` is not empty,
+/// `folder`/masks/`<name>`.png (8-bit grey, H·W values), creating the subfolders, and sets
 /// record.features / record.mask to those relative names.
 void WriteFeatureRecordFiles(const std::filesystem::path& folder, const std::string& name,
                              const FeatureMap<float>& features, std::span<const std::uint8_t> mask,
                              DatasetRecord& record);
 
-/// Same for an image dataset: `folder`/images/<name>.png and masks/<name>.png; sets
+/// Same for an image dataset: `folder`/images/`<name>`.png and masks/`<name>`.png; sets
 /// record.image / record.mask.
 void WriteImageRecordFiles(const std::filesystem::path& folder, const std::string& name,
                            const Image& image, std::span<const std::uint8_t> mask,
