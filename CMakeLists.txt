@@ -162,3 +162,11 @@ if(DINEMO_INSTALL)
   install(FILES "${PROJECT_BINARY_DIR}/dinemoConfig.cmake" "${PROJECT_BINARY_DIR}/dinemoConfigVersion.cmake"
     DESTINATION ${DINEMO_CMAKE_DIR})
 endif()
+
+# ---------------------------------------------------------------------------------------------
+# API reference (doxygen): the `docs` target and the ctest test docs_doxygen (docs/CMakeLists.txt).
+# ---------------------------------------------------------------------------------------------
+option(DINEMO_BUILD_DOCS "Build the doxygen API reference (target docs, test docs_doxygen)" ${PROJECT_IS_TOP_LEVEL})
+if(DINEMO_BUILD_DOCS AND DINEMO_BUILD_TESTS)
+  add_subdirectory(docs)
+endif()

@@ -10,7 +10,7 @@ DINEMO_BUILD_PACKAGES=(
 )
 # Test-only dependencies: test framework, benchmark, reference renderer, oracles.
 DINEMO_TEST_PACKAGES=(
-  catch2 libbenchmark-dev libosmesa6-dev libopencv-dev
+  catch2 libbenchmark-dev libosmesa6-dev libopencv-dev doxygen
   python3-numpy python3-scipy python3-torch python3-onnx
 )
 # Node.js and npm run the test oracles (glTF validator, onnxruntime). Machines that ship their own
