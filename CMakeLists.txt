@@ -14,11 +14,14 @@ option(DINEMO_BUILD_IO "Build dinemo::io (tinygltf, stb, tinyobjloader, libzip, 
 option(DINEMO_BUILD_CERES "Build dinemo::ceres when Ceres is found" ON)
 option(DINEMO_BUILD_ONNX "Build dinemo::onnx when OpenCV's dnn module is found" ON)
 option(DINEMO_INSTALL "Generate the install rules" ${PROJECT_IS_TOP_LEVEL})
+option(DINEMO_BUILD_STATIC
+       "Build dinemo::dinemo_static and dinemo::ceres_static (the common configurations compiled once); the CLI, tests and benchmarks link them"
+       ON)
 option(DINEMO_BUILD_HEADER_CHECK "Compile every public header alone (part of the tests)" ON)
 option(DINEMO_USE_OPENBLAS
        "Large float GEMMs through a single-threaded OpenBLAS (kernels picked for the CPU at run time)" ON)
-set(DINEMO_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
-    "Real reference data (pascal3d-sample, nemo-cuboids, gltf); tests needing it skip when absent")
+set(DINEMO_DATA_DIR "${PROJECT_SOURCE_DIR}/tests/data" CACHE PATH
+    "Real reference data (pascal3d-sample, nemo-cuboids, gltf; shipped in tests/data)")
 
 if(PROJECT_IS_TOP_LEVEL)
   set(CMAKE_CXX_STANDARD 20)
@@ -118,10 +121,28 @@ if(DINEMO_BUILD_ONNX AND EXISTS "${PROJECT_SOURCE_DIR}/src/onnx/CMakeLists.txt")
   endif()
 endif()
 
+# ---------------------------------------------------------------------------------------------
+# dinemo::dinemo_static, dinemo::ceres_static — static-library mode (include/dinemo/core/config.hpp).
+# DINEMO_LINK_CORE / DINEMO_LINK_CERES: what the CLI, tests, benchmarks and examples link.
+# ---------------------------------------------------------------------------------------------
+set(DINEMO_LINK_CORE dinemo::dinemo)
+set(DINEMO_LINK_CERES dinemo::ceres)
+if(DINEMO_BUILD_STATIC)
+  add_subdirectory(src/static)
+  list(APPEND DINEMO_EXPORTED_COMPONENTS static)
+  set(DINEMO_LINK_CORE dinemo::dinemo_static)
+  if(DINEMO_HAVE_CERES)
+    set(DINEMO_LINK_CERES dinemo::ceres_static)
+    list(APPEND DINEMO_EXPORTED_COMPONENTS ceres_static)
+  endif()
+endif()
+
 message(STATUS "dinemo ${PROJECT_VERSION}: components ${DINEMO_EXPORTED_COMPONENTS}")
 
-if(DINEMO_BUILD_APPS AND DINEMO_HAVE_IO)
+if(DINEMO_BUILD_APPS AND DINEMO_HAVE_IO AND DINEMO_HAVE_CERES)
   add_subdirectory(apps/dinemo)
+elseif(DINEMO_BUILD_APPS)
+  message(STATUS "dinemo: the CLI needs dinemo::io and dinemo::ceres (Ceres); it is not built")
 endif()
 if(DINEMO_BUILD_TESTS)
   enable_testing()
@@ -140,7 +161,7 @@ endif()
 # ---------------------------------------------------------------------------------------------
 if(DINEMO_INSTALL)
   set(DINEMO_CMAKE_DIR "${CMAKE_INSTALL_DATADIR}/cmake/dinemo")
-  install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
+  install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp" PATTERN "*.ipp")
   install(TARGETS dinemo EXPORT dinemo-core-targets)
   install(EXPORT dinemo-core-targets NAMESPACE dinemo:: DESTINATION ${DINEMO_CMAKE_DIR})
   if(DINEMO_HAVE_CERES)
@@ -150,6 +171,14 @@ if(DINEMO_INSTALL)
   if(DINEMO_HAVE_IO)
     install(TARGETS dinemo_io EXPORT dinemo-io-targets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
     install(EXPORT dinemo-io-targets NAMESPACE dinemo:: DESTINATION ${DINEMO_CMAKE_DIR})
+  endif()
+  if(DINEMO_BUILD_STATIC)
+    install(TARGETS dinemo_static EXPORT dinemo-static-targets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+    install(EXPORT dinemo-static-targets NAMESPACE dinemo:: DESTINATION ${DINEMO_CMAKE_DIR})
+    if(DINEMO_HAVE_CERES)
+      install(TARGETS dinemo_ceres_static EXPORT dinemo-ceres_static-targets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+      install(EXPORT dinemo-ceres_static-targets NAMESPACE dinemo:: DESTINATION ${DINEMO_CMAKE_DIR})
+    endif()
   endif()
   if(DINEMO_HAVE_ONNX)
     install(TARGETS dinemo_onnx EXPORT dinemo-onnx-targets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})

@@ -1,9 +1,15 @@
 # Google Benchmark suite: one executable per area; ratios are read side by side in one run.
 find_package(benchmark REQUIRED)
+# HEADER_ONLY: compile the library's definitions into the benchmark itself (with its flags, e.g.
+# -march=native) instead of linking the static libraries.
 function(dinemo_add_bench name)
-  cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(B "HEADER_ONLY" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${B_SOURCES})
-  target_link_libraries(${name} PRIVATE dinemo::dinemo benchmark::benchmark ${B_LIBS})
+  if(B_HEADER_ONLY)
+    target_link_libraries(${name} PRIVATE ${B_LIBS} dinemo::dinemo benchmark::benchmark)
+  else()
+    target_link_libraries(${name} PRIVATE ${B_LIBS} ${DINEMO_LINK_CORE} benchmark::benchmark)
+  endif()
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE DINEMO_DATA_DIR="${DINEMO_DATA_DIR}")
   dinemo_strict_warnings(${name})

@@ -23,7 +23,7 @@ if(NOT _ort_modules AND DINEMO_NODE_ORACLES_DIR)
 endif()
 dinemo_add_bench(bench_onnx SOURCES bench_onnx.cpp LIBS dinemo::onnx)
 if(TARGET dinemo::ceres)
-  target_link_libraries(bench_onnx PRIVATE dinemo::ceres)
+  target_link_libraries(bench_onnx PRIVATE ${DINEMO_LINK_CERES})
   target_compile_definitions(bench_onnx PRIVATE DINEMO_BENCH_WITH_CERES=1)
 endif()
 target_compile_definitions(bench_onnx PRIVATE

@@ -6,6 +6,7 @@
 #include <benchmark/benchmark.h>
 
 #include "dinemo/ceres.hpp"
+#include "dinemo/render/rasterizer.hpp"
 #include "likelihood/synthetic_scene.hpp"
 
 using namespace dinemo;

@@ -4,7 +4,13 @@ if(NOT TARGET dinemo::ceres)
 endif()
 dinemo_add_test(test_ceres
   SOURCES test_ceres.cpp
-  LIBS dinemo::ceres)
+  LIBS ${DINEMO_LINK_CERES})
 if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
   target_compile_definitions(test_ceres PRIVATE DINEMO_SANITIZED_WITH_PREBUILT_CERES=1)
 endif()
+
+# A fixed feature dimension (PoseEstimator<float, 128>) instantiated in the test itself: its own
+# executable, so that this second estimator compiles beside test_ceres.
+dinemo_add_test(test_ceres_fixed_dim
+  SOURCES test_fixed_dim.cpp
+  LIBS ${DINEMO_LINK_CERES})

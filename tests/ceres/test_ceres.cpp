@@ -16,6 +16,10 @@
 
 #include "../likelihood/synthetic_scene.hpp"
 #include "dinemo/ceres.hpp"
+#include "dinemo/ceres/cost_functions.hpp"
+#include "dinemo/ceres/parameterization.hpp"
+#include "dinemo/ceres/pose_loss_gradient.hpp"
+#include "dinemo/likelihood/pose_loss.hpp"
 #include "dinemo/core/rotation_metrics.hpp"
 #include "dinemo/synth/feature_dataset.hpp"
 
@@ -509,7 +513,7 @@ TEST_CASE("without a mask the clamped gain keeps the occluded poses that the lin
 
 // What the polish minimises: L and its gradient in the PASCAL3D+ and SE(3) parameters, against
 // central differences of L (re-rasterised at each point; steps this small rarely move a face).
-TEMPLATE_TEST_CASE("PoseEstimator::LossAndGradient matches central differences of the loss", "[ceres][estimator]",
+TEMPLATE_TEST_CASE("LossAndGradientIn matches central differences of the loss", "[ceres][estimator]",
                    Pascal3DParameterization, Se3Parameterization) {
   using Param = TestType;
   synth::SynthFeatureOptions so;
@@ -522,6 +526,11 @@ TEMPLATE_TEST_CASE("PoseEstimator::LossAndGradient matches central differences o
     PoseEstimator<> est(o);
     const auto s = gen.Generate(2, synth::OcclusionLevel::kL1);
     const PoseEstimate e = est.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
+    // The loss bound to this mesh and image, as the estimator scores them.
+    LikelihoodImage image;
+    image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
+    PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
+    CHECK(loss.Loss(e.T_cam_obj) == Approx(e.loss).epsilon(1e-12));
     // Off the optimum, where the gradient is not small.
     Pascal3DViewpointd vp = e.viewpoint;
     vp.azimuth += 0.05;
@@ -530,16 +539,16 @@ TEMPLATE_TEST_CASE("PoseEstimator::LossAndGradient matches central differences o
     std::array<double, 7> x{};
     Param::FromPose(ViewpointToPose(vp), x.data(), x.data() + Param::kBlockSizes[0]);
     std::array<double, 7> g{};
-    const double L = est.template LossAndGradient<Param>(x.data(), g.data());
-    CHECK(L == Approx(est.Loss(ViewpointToPose(vp))).epsilon(1e-6));  // EvaluateLoss sums in another order
+    const double L = LossAndGradientIn<Param>(loss, x.data(), g.data());
+    CHECK(L == Approx(loss.Loss(ViewpointToPose(vp))).epsilon(1e-6));  // EvaluateLoss sums in another order
     double norm = 0;
     for (int k = 0; k < Param::kNumParams; ++k) {
       const double h = 1e-6;
       auto xp = x, xm = x;
       xp[static_cast<std::size_t>(k)] += h;
       xm[static_cast<std::size_t>(k)] -= h;
-      const double fd = (est.template LossAndGradient<Param>(xp.data(), nullptr) -
-                         est.template LossAndGradient<Param>(xm.data(), nullptr)) / (2 * h);
+      const double fd = (LossAndGradientIn<Param>(loss, xp.data(), nullptr) -
+                         LossAndGradientIn<Param>(loss, xm.data(), nullptr)) / (2 * h);
       CAPTURE(k, variant == LikelihoodVariant::kNemo);
       CHECK(g[static_cast<std::size_t>(k)] == Approx(fd).epsilon(1e-3).margin(1e-6));
       norm += g[static_cast<std::size_t>(k)] * g[static_cast<std::size_t>(k)];

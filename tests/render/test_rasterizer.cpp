@@ -8,6 +8,7 @@
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/render/interpolate.hpp"
 #include "dinemo/render/rasterizer.hpp"
+#include "rasterize_reference.hpp"
 #include "render_test_util.hpp"
 
 using dinemo::PinholeCamerad;
@@ -121,7 +122,7 @@ TEST_CASE("Rasterize and RasterizeReference agree bit for bit on 240 seeded scen
     opt.cull_backfaces = seed % 5 == 0;
     opt.near = seed % 3 == 0 ? 0.5 : 1e-3;
     RasterBuffers ref, fast;
-    dinemo::RasterizeReference(mesh, pose, cam, opt, ref);
+    dinemo::test::RasterizeReference(mesh, pose, cam, opt, ref);
     opt.min_parallel_pixels = 0;  // these images are small: force the banded path
     for (int threads : {1, 2, 3}) {
       opt.num_threads = threads;
@@ -148,9 +149,9 @@ TEST_CASE("without barycentrics, face ids and depths are those of the full pass"
     opt.near = seed % 3 == 0 ? 0.5 : 1e-3;
     opt.min_parallel_pixels = 0;
     RasterBuffers full, ref, fast;
-    dinemo::RasterizeReference(mesh, Rigid3d(), cam, opt, full);
+    dinemo::test::RasterizeReference(mesh, Rigid3d(), cam, opt, full);
     opt.barycentrics = false;
-    dinemo::RasterizeReference(mesh, Rigid3d(), cam, opt, ref);
+    dinemo::test::RasterizeReference(mesh, Rigid3d(), cam, opt, ref);
     CHECK(ref.bary.empty());
     for (int threads : {1, 2}) {
       opt.num_threads = threads;
@@ -188,7 +189,7 @@ TEST_CASE("images below min_parallel_pixels give the same result on one thread",
   dinemo::Rasterize(mesh, pose, cam, opt, serial);  // 84·32 < 32768: one thread
   opt.min_parallel_pixels = 0;
   dinemo::Rasterize(mesh, pose, cam, opt, banded);
-  dinemo::RasterizeReference(mesh, pose, cam, opt, ref);
+  dinemo::test::RasterizeReference(mesh, pose, cam, opt, ref);
   RequireIdentical(ref, serial);
   RequireIdentical(ref, banded);
   CHECK(serial.scratch.chunks.size() == 1);  // one chunk of faces: the single-thread path
@@ -201,7 +202,7 @@ TEST_CASE("float meshes run the same kernel", "[render][raster]") {
   const auto mesh = dinemo::test::Icosphere(2);
   const Rigid3d pose = dinemo::test::RandomViewpointPose(rng, 3.0, 4.0);
   RasterBuffers ref, fast;
-  dinemo::RasterizeReference(mesh.Cast<float>(), pose.Cast<float>(), cam.Cast<float>(), {}, ref);
+  dinemo::test::RasterizeReference(mesh.Cast<float>(), pose.Cast<float>(), cam.Cast<float>(), {}, ref);
   dinemo::Rasterize(mesh.Cast<float>(), pose.Cast<float>(), cam.Cast<float>(), {}, fast);
   RequireIdentical(ref, fast);
   RasterBuffers d;
@@ -403,7 +404,7 @@ TEST_CASE("a floor crossing the near plane is clipped, not dropped", "[render][r
   opt.near = 0.05;
   RasterBuffers out, ref;
   dinemo::Rasterize(quad, Rigid3d(), cam, opt, out);
-  dinemo::RasterizeReference(quad, Rigid3d(), cam, opt, ref);
+  dinemo::test::RasterizeReference(quad, Rigid3d(), cam, opt, ref);
   RequireIdentical(out, ref);
   std::size_t expected = 0, wrong = 0;
   double worst = 0;
@@ -475,7 +476,7 @@ TEST_CASE("buffers are reused and the result does not depend on the previous cal
   dinemo::Rasterize(mesh, pose, cam, {}, out);
   CHECK(out.face_id.data() == ids);
   CHECK(out.depth.data() == depth);
-  dinemo::RasterizeReference(mesh, pose, cam, {}, fresh);
+  dinemo::test::RasterizeReference(mesh, pose, cam, {}, fresh);
   RequireIdentical(out, fresh);
 }
 

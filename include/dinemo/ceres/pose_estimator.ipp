@@ -1,0 +1,161 @@
+#pragma once
+/// \file
+/// Definitions of PoseEstimator (pose_estimator.hpp). Included by that header when header-only;
+/// in static mode compiled into dinemo::ceres_static, and included by a consumer only to
+/// instantiate another configuration (a fixed Dim).
+
+#include <algorithm>
+#include <chrono>
+#include <limits>
+#include <optional>
+
+#include "dinemo/ceres/adam.hpp"
+#include "dinemo/ceres/dense_polish.hpp"
+#include "dinemo/ceres/dense_refiner.hpp"
+#include "dinemo/ceres/parameterization.hpp"
+#include "dinemo/ceres/pose_estimator.hpp"
+#include "dinemo/ceres/vertex_score_refiner.hpp"
+#include "dinemo/core/error.hpp"
+#include "dinemo/likelihood/init_grid.hpp"
+#include "dinemo/likelihood/pose_loss.hpp"
+#include "dinemo/likelihood/vertex_score.hpp"
+#include "dinemo/likelihood/vmf.hpp"
+#include "dinemo/render/rasterizer.hpp"
+
+namespace dinemo {
+
+/// Everything an estimate reuses from the last one: the grid, the prepared image, the vertex-score
+/// geometry and pyramid, the grid-ranking workspace and the refiners.
+template <typename Scalar, int Dim>
+struct PoseEstimator<Scalar, Dim>::Workspace {
+  std::vector<Pascal3DViewpointd> grid;
+  RasterOptions raster_options;
+  LikelihoodImage image;
+  RasterBuffers raster;
+  std::vector<ScoredViewpoint> best;
+  VertexGeometry geometry;
+  VertexGainPyramid pyramid;
+  GridScoreWorkspace grid_ws;
+  VertexScoreRefiner vertex_score;
+  DenseRefiner<Dim> dense;
+};
+
+template <typename Scalar, int Dim>
+PoseEstimator<Scalar, Dim>::PoseEstimator(Options options)
+    : options_(std::move(options)), ws_(std::make_unique<Workspace>()) {
+  options_.Check();
+  ws_->grid = ViewpointGrid(options_.grid);
+  ws_->raster_options.num_threads = options_.num_threads;
+}
+template <typename Scalar, int Dim>
+PoseEstimator<Scalar, Dim>::PoseEstimator(const PoseEstimator& other) : PoseEstimator(other.options_) {}
+template <typename Scalar, int Dim>
+PoseEstimator<Scalar, Dim>& PoseEstimator<Scalar, Dim>::operator=(const PoseEstimator& other) {
+  if (this != &other) *this = PoseEstimator(other.options_);
+  return *this;
+}
+template <typename Scalar, int Dim>
+PoseEstimator<Scalar, Dim>::PoseEstimator(PoseEstimator&&) noexcept = default;
+template <typename Scalar, int Dim>
+PoseEstimator<Scalar, Dim>& PoseEstimator<Scalar, Dim>::operator=(PoseEstimator&&) noexcept = default;
+template <typename Scalar, int Dim>
+PoseEstimator<Scalar, Dim>::~PoseEstimator() = default;
+
+template <typename Scalar, int Dim>
+PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>& nmesh,
+                                                  const FeatureMap<Scalar>& features,
+                                                  const PinholeCamera<double>& camera,
+                                                  const std::vector<std::uint8_t>* mask) {
+  const auto t0 = std::chrono::steady_clock::now();
+  camera.Check("PoseEstimator::Estimate camera");
+  DINEMO_CHECK(camera.width == features.width() && camera.height == features.height(),
+               "PoseEstimator::Estimate: camera is ", camera.width, "x", camera.height,
+               " but the feature map is ", features.width(), "x", features.height());
+  DINEMO_CHECK(nmesh.FeatureDim() == features.dim(), "PoseEstimator::Estimate: neural mesh has D = ",
+               nmesh.FeatureDim(), " but the feature map has D = ", features.dim());
+  Workspace& w = *ws_;
+  const Options& o = options_;
+  w.image.template Prepare<Dim>(features.View(), nmesh.background_features, o.likelihood, mask);
+  PoseLoss<Dim> loss(nmesh, w.image, camera, w.raster_options);
+
+  const bool vertex_score = o.optimizer == Optimizer::kCeres && o.cost == RefinementCost::kVertexScore;
+  // The covariance of the vertex-score cost needs the pyramid too (also after Adam).
+  const bool vertex_score_covariance = o.compute_covariance && o.cost == RefinementCost::kVertexScore;
+  if (vertex_score || vertex_score_covariance || o.init_scoring == InitScoring::kVertexScore) {
+    w.geometry.Compute(nmesh.mesh);  // one pass over the faces
+    w.pyramid.Build(w.image, camera, PyramidLevelsFor(camera), o.clamp_unmasked_gain);
+    w.vertex_score.Bind(w.geometry, nmesh.vertex_features.data(), w.pyramid);
+  }
+
+  // Grid ranking.
+  const auto k = static_cast<std::size_t>(o.num_refine);
+  if (o.init_scoring == InitScoring::kVertexScore) {
+    const int top = w.pyramid.NumLevels() - 1;
+    const int l = o.init_level < 0 ? top : std::min(o.init_level, top);
+    ScoreViewpointsByVertices<Dim>(w.pyramid.level(l), w.geometry, nmesh.vertex_features, w.grid, k, w.grid_ws,
+                                   w.best, o.init_vertex_stride);
+  } else {
+    ScoreViewpoints<Dim>(w.image, nmesh, w.grid, k,
+                         [&](const Rigid3d& T, RasterBuffers& out) { loss.RasterizeInto(T, out); }, w.raster, w.best);
+  }
+
+  // Refinement of each hypothesis.
+  const auto vertex_loss = [&](const Rigid3d& T) {
+    return -VertexScore<Dim>(w.pyramid.level(0), w.geometry, nmesh.vertex_features, T);
+  };
+  PoseEstimate result;
+  result.loss = std::numeric_limits<double>::infinity();
+  for (const auto& hypothesis : w.best) {
+    PoseEstimate e;
+    const Rigid3d T0 = ViewpointToPose(hypothesis.viewpoint);
+    // What refined poses are compared by: the dense loss, or on the vertex-score path −S on
+    // level 0 (cheap; the winner's dense loss is computed once at the end).
+    const double loss0 = vertex_score ? vertex_loss(T0)
+                         : o.init_scoring == InitScoring::kDense ? hypothesis.loss
+                                                                 : loss.Loss(T0);
+    if (o.optimizer == Optimizer::kAdam) {
+      e = RefineAdam(loss, T0, o.adam);
+    } else if (vertex_score) {
+      e = o.parameterization == PoseParameterization::kPascal3D
+              ? w.vertex_score.template Refine<ceres_pose::Pascal3DParameterization>(T0, o.level_iterations,
+                                                                                     o.vertex_score_minimizer)
+              : w.vertex_score.template Refine<ceres_pose::Se3Parameterization>(T0, o.level_iterations,
+                                                                                o.vertex_score_minimizer);
+      e.loss = vertex_loss(e.T_cam_obj);
+    } else {
+      e = w.dense.Refine(loss, T0, o.cost, o);
+    }
+    // Never worse than the hypothesis itself (the refined cost is a surrogate of the loss).
+    if (loss0 < e.loss) {
+      e.T_cam_obj = T0;
+      e.loss = loss0;
+    }
+    if (e.loss < result.loss) result = e;
+  }
+
+  // Dense polish of the vertex-score winner.
+  if (vertex_score) {
+    result.loss = loss.Loss(result.T_cam_obj);
+    if (o.dense_polish_iterations > 0) {
+      PoseEstimate polished =
+          o.parameterization == PoseParameterization::kPascal3D
+              ? PolishDense<ceres_pose::Pascal3DParameterization>(loss, result.T_cam_obj, o.dense_polish_iterations)
+              : PolishDense<ceres_pose::Se3Parameterization>(loss, result.T_cam_obj, o.dense_polish_iterations);
+      if (polished.loss < result.loss) {
+        polished.iterations += result.iterations;
+        result = polished;
+      }
+    }
+  }
+
+  // Covariance.
+  if (o.compute_covariance)
+    result.covariance = vertex_score_covariance ? w.vertex_score.Covariance(result.T_cam_obj)
+                                                : w.dense.Covariance(loss, result.T_cam_obj, o.cost, o);
+  result.viewpoint = PoseToViewpoint(result.T_cam_obj);
+  result.score = -result.loss;
+  result.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return result;
+}
+
+}  // namespace dinemo

@@ -1,0 +1,130 @@
+#pragma once
+/// \file
+/// What PoseEstimator is configured with and what it returns: the refinement choices, NeMo's Adam
+/// settings, PoseEstimatorOptions and PoseEstimate. Eigen only (no Ceres header), so that a
+/// consumer of the compiled estimator parses nothing of Ceres.
+
+#include <Eigen/Core>
+#include <cmath>
+#include <string_view>
+
+#include "dinemo/core/error.hpp"
+#include "dinemo/core/pose.hpp"
+#include "dinemo/core/viewpoint.hpp"
+#include "dinemo/likelihood/init_grid.hpp"
+#include "dinemo/likelihood/vmf.hpp"
+
+namespace dinemo {
+
+enum class Optimizer { kCeres, kAdam };
+/// kVertexScore: the vertex-projection score (likelihood/vertex_score.hpp), coarse to fine;
+/// kDense: per-pixel render-and-compare residuals; kVertexFeature: featuremetric F(π(X)) − C.
+enum class RefinementCost { kDense, kVertexFeature, kVertexScore };
+/// How the grid hypotheses are ranked: kVertexScore (the vertex-projection score on a coarse
+/// pyramid level: one GEMM and gathers, no rasterisation) or kDense (rasterise and score each).
+enum class InitScoring { kDense, kVertexScore };
+enum class PoseParameterization { kPascal3D, kSe3 };
+/// Ceres minimiser of the vertex-score levels: BFGS line search, or Levenberg–Marquardt.
+enum class VertexScoreMinimizer { kBfgs, kLevenbergMarquardt };
+enum class RobustLoss { kNone, kHuber, kCauchy };
+
+struct PoseEstimate {
+  Rigid3d T_cam_obj;
+  Pascal3DViewpointd viewpoint;
+  double loss = 0.0;   ///< final likelihood loss L (vmf.hpp; lower is better)
+  double score = 0.0;  ///< −loss (higher is better)
+  /// Standard deviations of azimuth, elevation, theta in degrees from ceres::Covariance of the
+  /// PASCAL3D+ parameters, scaled by the residual variance 2·cost/(m − n); NaN when not computed
+  /// or rank-deficient.
+  Eigen::Vector3d covariance = Eigen::Vector3d::Constant(std::nan(""));
+  int iterations = 0;  ///< refinement iterations (Ceres) or steps (Adam) of the winning hypothesis
+  double milliseconds = 0.0;
+};
+
+/// NeMo's Adam on (camera centre C, theta): lr 0.05, betas (0.4, 0.6), 300 steps, lr × 0.2 every 100.
+struct AdamOptions {
+  double lr = 0.05;
+  double beta1 = 0.4;
+  double beta2 = 0.6;
+  double epsilon = 1e-8;
+  int steps = 300;
+  int decay_every = 100;
+  double decay = 0.2;
+
+  void Check(std::string_view source = "AdamOptions") const {
+    DINEMO_CHECK(lr > 0 && std::isfinite(lr), source, ".lr must be > 0");
+    DINEMO_CHECK(beta1 >= 0 && beta1 < 1 && beta2 >= 0 && beta2 < 1, source, ".beta1/.beta2 must be in [0, 1)");
+    DINEMO_CHECK(steps >= 0 && decay_every > 0 && decay > 0, source,
+                 ": steps >= 0, decay_every > 0 and decay > 0 required");
+  }
+};
+
+/// PoseEstimator's configuration (also spelled `PoseEstimator<>::Options`). Check() names the
+/// first field out of range.
+struct PoseEstimatorOptions {
+  LikelihoodOptions likelihood;
+  ViewpointGridOptions grid;
+  int num_refine = 1;  ///< best grid hypotheses refined; the lowest final loss wins
+  Optimizer optimizer = Optimizer::kCeres;
+  RefinementCost cost = RefinementCost::kVertexScore;
+  InitScoring init_scoring = InitScoring::kVertexScore;
+  int pyramid_levels = 3;        ///< vertex score: levels 0 (full) .. pyramid_levels − 1 (coarsest)
+  /// Fewer levels are used where the coarsest would have a short side below this many pixels:
+  /// there the masked gain is one blob, and the fixed-weight refinement pulls every vertex
+  /// inwards until the object shrinks away.
+  int min_level_size = 8;
+  int init_level = -1;           ///< vertex-score grid ranking level (−1: the coarsest)
+  /// Vertex-score grid ranking with every s-th template vertex (ScoreViewpointsByVertices): the
+  /// coarsest level has far fewer pixels than the template has vertices. A stride above 1 is
+  /// cheaper and loses accuracy on image features (docs/benchmarks.md), so the default keeps
+  /// every vertex.
+  int init_vertex_stride = 1;
+  int level_iterations = 10;     ///< vertex score: Ceres iterations per pyramid level
+  /// kDinemo without a mask: rank and refine with the clamped gain max(⟨F, C⟩ − c, 0) instead
+  /// of the silhouette Z's linear one, which charges every occluded pixel the object covers
+  /// (vertex_score.hpp), so that occluders do not push the pose away. Features whose clutter
+  /// score is close to ⟨F, C⟩ on the object lose a little accuracy with it (docs/benchmarks.md).
+  /// The reported loss keeps the silhouette Z.
+  bool clamp_unmasked_gain = true;
+  /// The vertex-score residuals √w (K − g) stay large at the optimum, where Gauss–Newton's JᵀJ is
+  /// a poor Hessian; BFGS builds the curvature from gradients and converges in fewer iterations
+  /// under occlusion (docs/benchmarks.md).
+  VertexScoreMinimizer vertex_score_minimizer = VertexScoreMinimizer::kBfgs;
+  /// Vertex score: BFGS iterations (ceres::GradientProblemSolver) on the exact likelihood loss L
+  /// from the vertex-score winner, re-rasterising at every evaluation (0: none). The vertex score
+  /// is a surrogate, less precise than L; the polish recovers most of what Adam reaches at a
+  /// fraction of its evaluations (docs/benchmarks.md). Off by default: it costs more than the
+  /// rest of the refinement.
+  int dense_polish_iterations = 0;
+  PoseParameterization parameterization = PoseParameterization::kPascal3D;
+  RobustLoss robust_loss = RobustLoss::kNone;
+  double robust_scale = 0.5;     ///< Huber/Cauchy scale on the residual
+  int max_iterations = 50;       ///< Ceres iterations per hypothesis
+  bool autodiff = false;         ///< vertex cost: autodiff twin instead of the analytic cost
+  bool compute_covariance = true;
+  int num_threads = 1;           ///< rasteriser threads (Ceres runs single-threaded)
+  double visibility_rel_tol = 0.01;  ///< VisibleVerticesByDepth tolerance for the vertex cost
+  AdamOptions adam;
+
+  void Check(std::string_view source = "PoseEstimator::Options") const {
+    likelihood.Check();
+    grid.Check();
+    adam.Check();
+    DINEMO_CHECK(num_refine >= 1, source, ".num_refine must be >= 1, got ", num_refine);
+    DINEMO_CHECK(max_iterations >= 0, source, ".max_iterations must be >= 0");
+    DINEMO_CHECK(pyramid_levels >= 1 && pyramid_levels <= 8, source, ".pyramid_levels must be in 1..8, got ",
+                 pyramid_levels);
+    DINEMO_CHECK(init_vertex_stride >= 1, source, ".init_vertex_stride must be >= 1, got ", init_vertex_stride);
+    DINEMO_CHECK(init_level >= -1 && init_level < pyramid_levels, source,
+                 ".init_level must be -1 or a level below pyramid_levels, got ", init_level);
+    DINEMO_CHECK(level_iterations >= 0, source, ".level_iterations must be >= 0");
+    DINEMO_CHECK(dense_polish_iterations >= 0, source, ".dense_polish_iterations must be >= 0, got ",
+                 dense_polish_iterations);
+    DINEMO_CHECK(min_level_size >= 1, source, ".min_level_size must be >= 1, got ", min_level_size);
+    DINEMO_CHECK(robust_scale > 0 && std::isfinite(robust_scale), source, ".robust_scale must be > 0");
+    DINEMO_CHECK(num_threads >= 0, source, ".num_threads must be >= 0");
+    DINEMO_CHECK(visibility_rel_tol >= 0, source, ".visibility_rel_tol must be >= 0");
+  }
+};
+
+}  // namespace dinemo
