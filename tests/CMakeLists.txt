@@ -2,6 +2,10 @@
 find_package(Catch2 2 REQUIRED)
 include(Catch)
 
+# A test that cannot run (reference data, an oracle or a tool absent) prints "*** SKIPPED: why"
+# and returns; ctest reports it as skipped, never as passed. Catch2 v2 has no skip of its own.
+set(DINEMO_SKIP_REGEX "[*][*][*] SKIPPED")
+
 # Sources shared by every test executable (Catch2's main is compiled once).
 add_library(dinemo_catch_main STATIC catch_main.cpp)
 target_link_libraries(dinemo_catch_main PUBLIC Catch2::Catch2)
@@ -14,15 +18,16 @@ target_include_directories(dinemo_catch_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 function(dinemo_add_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
-  target_link_libraries(${name} PRIVATE dinemo::dinemo dinemo_catch_main ${T_LIBS})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} ${DINEMO_LINK_CORE} dinemo_catch_main)
   dinemo_strict_warnings(${name})
   dinemo_unity_build(${name})
   catch_discover_tests(${name} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
-    PROPERTIES ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp")
+    PROPERTIES ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp"
+               SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
 endfunction()
 
 if(DINEMO_HAVE_CERES)
-  set(DINEMO_TEST_CERES_LIBS dinemo::ceres)
+  set(DINEMO_TEST_CERES_LIBS ${DINEMO_LINK_CERES})
   set(DINEMO_TEST_CERES_DEFS DINEMO_TEST_WITH_CERES=1)
 endif()
 

@@ -5,5 +5,5 @@ if(TARGET dinemo_cli)
   add_test(NAME cli_end_to_end
     COMMAND ${DINEMO_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/cli_end_to_end.sh $<TARGET_FILE:dinemo_cli>
             ${CMAKE_CURRENT_BINARY_DIR}/cli_work ${DINEMO_DATA_DIR})
-  set_tests_properties(cli_end_to_end PROPERTIES TIMEOUT 600)
+  set_tests_properties(cli_end_to_end PROPERTIES TIMEOUT 600 SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
 endif()

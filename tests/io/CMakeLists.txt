@@ -31,12 +31,13 @@ target_compile_definitions(test_io PRIVATE ${_io_defs})
 
 # The validator tests need the npm fixture, so they live in their own executable.
 add_executable(test_io_node test_neural_mesh_io.cpp)
-target_link_libraries(test_io_node PRIVATE dinemo::dinemo dinemo::io dinemo_catch_main)
+target_link_libraries(test_io_node PRIVATE ${DINEMO_LINK_CORE} dinemo::io dinemo_catch_main)
 target_compile_definitions(test_io_node PRIVATE ${_io_defs})
 dinemo_strict_warnings(test_io_node)
 catch_discover_tests(test_io_node WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
   PROPERTIES ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp"
-             FIXTURES_REQUIRED dinemo_node_oracles)
+             FIXTURES_REQUIRED dinemo_node_oracles
+             SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
 
 # An installed-package consumer of dinemo::io (find_package(dinemo COMPONENTS io)).
 add_test(NAME io_consumer_installed_package

@@ -28,7 +28,7 @@ if(NOT _ort_modules AND DINEMO_NODE_ORACLES_DIR)
 endif()
 
 add_executable(test_onnx test_onnx_extractor.cpp test_onnx_segmenter.cpp)
-target_link_libraries(test_onnx PRIVATE dinemo::dinemo dinemo::onnx dinemo_catch_main)
+target_link_libraries(test_onnx PRIVATE ${DINEMO_LINK_CORE} dinemo::onnx dinemo_catch_main)
 dinemo_strict_warnings(test_onnx)
 dinemo_unity_build(test_onnx)
 # Locations as compile definitions (environment variables of the same names override them):
@@ -41,7 +41,8 @@ catch_discover_tests(test_onnx WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
   PROPERTIES
     ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp"
     FIXTURES_REQUIRED dinemo_onnx_models
-    LABELS onnx)
+    LABELS onnx
+    SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
 
 # The export script's PyTorch side: official key layout, checkpoint loading, positional resize.
 add_test(NAME onnx_export_script COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_export_script.py)
