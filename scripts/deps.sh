@@ -3,7 +3,7 @@
 
 # Build and library dependencies (the demo needs these).
 DINEMO_BUILD_PACKAGES=(
-  build-essential cmake pkg-config
+  build-essential cmake ninja-build pkg-config
   libeigen3-dev libopenblas-serial-dev libceres-dev libglm-dev libtinygltf-dev nlohmann-json3-dev libstb-dev
   libtinyobjloader-dev libcli11-dev libzip-dev libmatio-dev
   gnuplot-nox

@@ -1,4 +1,4 @@
-// dinemo synth-cars: SynthCars images with keypoints and SPair-style pairs (issue 5 §2).
+// dinemo synth-cars: SynthCars images with keypoints and SPair-style pairs.
 #include <iostream>
 
 #include "command.hpp"

@@ -1,4 +1,4 @@
-// dinemo synth-features: simulated feature datasets (issue 4 §4) in the interchange layout.
+// dinemo synth-features: simulated feature datasets in the interchange layout.
 #include <iostream>
 
 #include "command.hpp"

@@ -24,6 +24,7 @@
 
 #include "dinemo/ceres/pose_estimator.hpp"
 #include "dinemo/core/cuboid_template.hpp"
+#include "onnx/preprocess_naive.hpp"
 #endif
 
 namespace {

@@ -10,7 +10,7 @@ dinemo_add_bench(bench_pose_native HEADER_ONLY SOURCES bench_pose.cpp LIBS dinem
 set_target_properties(bench_pose_native PROPERTIES EXCLUDE_FROM_ALL TRUE)
 target_include_directories(bench_pose_native PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 dinemo_bench_native(bench_pose_native)
-# Issue 4 §7 accuracy tables (a plain executable, not a ctest; see docs/benchmarks.md).
+# Accuracy tables (a plain executable, not a ctest; see docs/benchmarks.md).
 add_executable(accuracy_table accuracy_table.cpp)
 target_link_libraries(accuracy_table PRIVATE ${DINEMO_LINK_CERES} ${DINEMO_LINK_CORE} Threads::Threads)
 dinemo_strict_warnings(accuracy_table)

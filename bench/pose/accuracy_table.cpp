@@ -1,4 +1,4 @@
-// Issue 4 §7 accuracy tables on the simulated benchmark (synth/feature_dataset.hpp), generated in
+// Accuracy tables on the simulated benchmark (synth/feature_dataset.hpp), generated in
 // memory: Ceres refinement vs NeMo's 300-step Adam from the same initialisations, NeMo vs DINeMo
 // likelihood, with and without masks, occlusion levels L0–L3, and accuracy against the front/back
 // and left/right ambiguity knobs. Prints markdown tables (Acc@π/6, Acc@π/18, MedErr, ms/image).

@@ -1,11 +1,14 @@
-// §7 timing goals, side by side in one run:
+// Pose-estimation timings, side by side in one run:
 //  - car setting (32×84, D = 128, 1024-vertex cuboid, 144 hypotheses + refinement), per image;
 //  - SD-DINO-sized features (64×64, D = 768) against one Eigen GEMM of
 //    (foreground pixels × D)·(D × vertices) measured in the same run;
-//  - Ceres vs NeMo's 300-step Adam from the same initialisation (refinement time = Estimate − InitOnly).
+//  - Ceres vs NeMo's 300-step Adam from the same initialisation (refinement time = Estimate − InitOnly);
+//  - the compile-time deployment PoseEstimator<float, 128> against <float, Eigen::Dynamic>.
 #include <benchmark/benchmark.h>
 
 #include "dinemo/ceres.hpp"
+// PoseEstimator<float, 128> is not one of the library's compiled instances: instantiated here.
+#include "dinemo/ceres/pose_estimator.ipp"
 #include "dinemo/render/rasterizer.hpp"
 #include "likelihood/synthetic_scene.hpp"
 
@@ -73,6 +76,15 @@ void AdamSameInit(benchmark::State& state, const Setting& s) {
   o.optimizer = Optimizer::kAdam;
   Run(state, s, o);
 }
+// The default pipeline with D fixed at compile time (features as fixed-size Eigen rows).
+void EstimateFixedDim128(benchmark::State& state, const Setting& s) {
+  NeuralMesh<float, 128> fixed;
+  fixed.mesh = s.nm.mesh;
+  fixed.vertex_features = s.nm.vertex_features;
+  fixed.background_features = s.nm.background_features;
+  PoseEstimator<float, 128> est(BaseOptions(RefinementCost::kVertexScore, 1));
+  for (auto _ : state) benchmark::DoNotOptimize(est.Estimate(fixed, s.img.features, s.cam, &s.img.mask));
+}
 void Raster144(benchmark::State& state, const Setting& s) {
   RasterBuffers rb;
   const auto grid = ViewpointGrid({});
@@ -94,6 +106,7 @@ void Gemm(benchmark::State& state, const Setting& s) {
 
 // Default pipeline: vertex-score grid ranking + coarse-to-fine vertex-score Ceres refinement.
 BENCHMARK_CAPTURE(Estimate, car_default_1t, Car(), Optimizer::kCeres, RefinementCost::kVertexScore, 1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(EstimateFixedDim128, car_default_1t_dim128, Car())->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Estimate, car_default_2t, Car(), Optimizer::kCeres, RefinementCost::kVertexScore, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(EstimateStride, car_init_stride2_1t, Car(), 2)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(EstimatePolish, car_polish5_1t, Car(), 5)->Unit(benchmark::kMillisecond);

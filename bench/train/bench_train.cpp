@@ -1,5 +1,5 @@
-// Training throughput with given features (issue 5 §7: >= 200 images/s at D = 128 on 2 threads),
-// pseudo-labelling one image (issue 5 §7: all template views, D = 128, 1 thread) and the classical
+// Training throughput with given features (D = 128, 2 threads),
+// pseudo-labelling one image (all template views, D = 128, 1 thread) and the classical
 // extractor.
 //
 // One "image" = a 32×84 feature map (NeMo's 256×672 car crop at stride 8), D = 128, with
@@ -18,6 +18,7 @@
 #include "dinemo/synth/car_render.hpp"
 #include "dinemo/synth/synth_cars.hpp"
 #include "dinemo/train.hpp"
+#include "features/classical_naive.hpp"
 
 namespace {
 

@@ -6,3 +6,5 @@
 #include "dinemo/train/optimizers.hpp"
 #include "dinemo/train/part_contrastive_loss.hpp"
 #include "dinemo/train/pseudo_labels.hpp"
+#include "dinemo/train/trainer.hpp"
+#include "dinemo/train/zero_shot.hpp"

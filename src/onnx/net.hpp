@@ -1,6 +1,6 @@
 #pragma once
 // Private to dinemo_onnx: the OpenCV DNN session shared by OnnxExtractor and OnnxSegmenter, and the
-// OpenCV preprocessing fast path (its reference twin is dinemo::onnx::PreprocessNaive).
+// OpenCV preprocessing fast path (its naive twin is tests/onnx/preprocess_naive.hpp).
 
 #include <opencv2/core.hpp>
 #include <opencv2/dnn.hpp>

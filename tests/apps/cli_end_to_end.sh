@@ -33,7 +33,7 @@ if [ -f "$data/pascal3d-sample/car.off" ]; then
   $py - <<'PY' || fail "project bbox"
 import json
 b = json.load(open("proj.json"))["bbox"]
-# REFERENCE.md: about (43, 91)-(473, 256), within 20 px of the annotated (45, 87)-(490, 246).
+# docs/method.md §2: about (43, 91)-(473, 256), within 20 px of the annotated (45, 87)-(490, 246).
 ann = [45.4, 86.7, 490.1, 245.5]
 assert all(abs(x - y) <= 20 for x, y in zip(b, ann)), b
 assert abs(b[0] - 43) < 1 and abs(b[3] - 256) < 1, b

@@ -28,3 +28,22 @@ endforeach()
 
 add_executable(consumer main.cpp)
 target_link_libraries(consumer PRIVATE dinemo::dinemo)
+
+# One PoseEstimator::Estimate call: header-only through add_subdirectory (dinemo::ceres), against
+# the compiled estimator when installed (dinemo::ceres_static), so that both modes are built and
+# run. Requested after the checks above, which are about the core target alone.
+if(DINEMO_SOURCE_DIR)
+  if(TARGET dinemo::ceres)
+    add_executable(consumer_pose pose_main.cpp)
+    target_link_libraries(consumer_pose PRIVATE dinemo::ceres)
+  endif()
+else()
+  find_package(dinemo 0.1 COMPONENTS ceres_static)
+  if(TARGET dinemo::ceres_static)
+    add_executable(consumer_pose pose_main.cpp)
+    target_link_libraries(consumer_pose PRIVATE dinemo::ceres_static)
+  endif()
+endif()
+if(NOT TARGET consumer_pose)
+  message(STATUS "consumer: no Ceres component, consumer_pose is not built")
+endif()

@@ -6,4 +6,5 @@ add_test(NAME consumer_installed_package
 add_test(NAME consumer_add_subdirectory
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${PROJECT_BINARY_DIR}
           -DWORK_DIR=${_work}/subdir -DMODE=subdirectory -P ${CMAKE_CURRENT_SOURCE_DIR}/run_consumer.cmake)
-set_tests_properties(consumer_installed_package consumer_add_subdirectory PROPERTIES TIMEOUT 600)
+set_tests_properties(consumer_installed_package consumer_add_subdirectory PROPERTIES TIMEOUT 600
+  SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")

@@ -9,7 +9,7 @@
 namespace {
 constexpr double kPi = std::numbers::pi;
 
-// NeMo/PASCAL3D+ projection written out step by step (REFERENCE.md §2), independent of dinemo's
+// NeMo/PASCAL3D+ projection written out step by step (docs/method.md §2), independent of dinemo's
 // pose algebra: camera centre, R = Rx(-(pi/2 - e)) Rz(-a), P = diag(M f, M f, -1) [R | -R C],
 // in-plane rotation by theta, v flip, principal point.
 Eigen::Vector2d NemoProject(const Eigen::Vector3d& X, double a, double e, double t, double d,

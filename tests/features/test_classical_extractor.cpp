@@ -8,6 +8,7 @@
 
 #include "dinemo/features.hpp"
 #include "test_support.hpp"
+#include "classical_naive.hpp"
 
 namespace {
 

@@ -16,7 +16,7 @@
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/pose.hpp"
 #include "dinemo/core/viewpoint.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 #include "dinemo/likelihood/vmf.hpp"
 
 namespace dinemo::test {
@@ -78,7 +78,7 @@ void NaiveRasterize(const TriangleMesh<MeshScalar>& mesh, const Rigid3d& T_cam_o
   }
 }
 
-/// The car feature-map camera (REFERENCE.md §2): 32×84 at focal 375, principal point centred,
+/// The car feature-map camera (docs/method.md §2): 32×84 at focal 375, principal point centred,
 /// optionally downscaled for quick tests.
 inline PinholeCamerad CarFeatureCamera(double scale = 1.0) {
   PinholeCamerad cam{375.0, 375.0, 42.0, 16.0, 84, 32};

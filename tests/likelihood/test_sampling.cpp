@@ -8,7 +8,7 @@
 
 #include <random>
 
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 
 
 using dinemo::BicubicSampler;

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Checks of scripts/export_dinov2_onnx.py that need only PyTorch (ctest: onnx_export_script).
 
-1. The module's state-dict keys are the official DINOv2 checkpoint layout (REFERENCE.md §7).
+1. The module's state-dict keys are the official DINOv2 checkpoint layout (docs/method.md §7).
 2. A checkpoint in that layout (also wrapped as {"teacher": ...} with a "backbone." prefix) round-trips:
    exporting from it gives the same PyTorch output as the seeded model it was saved from.
 3. The baked positional table is the official bicubic resize with the +0.1 offset (scale factor), which

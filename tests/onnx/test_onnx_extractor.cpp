@@ -8,6 +8,7 @@
 
 #include "dinemo/onnx/onnx_extractor.hpp"
 #include "onnx_test_support.hpp"
+#include "preprocess_naive.hpp"
 
 using dinemo::FeatureMap;
 using dinemo::ImageViewU8;

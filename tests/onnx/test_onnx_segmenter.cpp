@@ -6,6 +6,7 @@
 
 #include "dinemo/onnx/onnx_segmenter.hpp"
 #include "onnx_test_support.hpp"
+#include "preprocess_naive.hpp"
 
 using dinemo::ImageViewU8;
 using namespace dinemo::onnx;

@@ -1,4 +1,4 @@
-"""PASCAL3D+ projection oracle (numpy), written from the convention in REFERENCE.md section 2.
+"""PASCAL3D+ projection oracle (numpy), written from the convention in docs/method.md §2.
 
 usage: pascal3d_project.py MODEL.off ANNOTATION.json
 Prints the bounding box "umin vmin umax vmax" (original-image pixels, %.12f) of all projected

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """PyTorch-autograd oracle of dinemo::train::PartContrastiveLoss, AdamOptimizer and
-MomentumBankUpdate (REFERENCE.md section 4).
+MomentumBankUpdate (docs/method.md §4).
 
 Usage: torch_part_contrastive.py DIR [DIR ...]
 Each DIR holds the inputs written by tests/train/test_part_contrastive.cpp: meta.txt ("key value"

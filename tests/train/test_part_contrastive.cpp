@@ -14,6 +14,7 @@
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/train.hpp"
 #include "test_support.hpp"
+#include "part_contrastive_naive.hpp"
 
 namespace {
 

@@ -10,7 +10,7 @@
 
 #include "dinemo/core.hpp"
 #include "dinemo/features/classical_extractor.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 #include "dinemo/render/rasterizer.hpp"
 
 namespace dinemo::test {

@@ -11,6 +11,7 @@
 #include "dinemo/train/pseudo_labels.hpp"
 #include "dinemo/train/zero_shot.hpp"
 #include "colour_fixture.hpp"
+#include "naive_best_over_views.hpp"
 
 using namespace dinemo::test;
 

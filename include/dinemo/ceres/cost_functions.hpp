@@ -41,7 +41,7 @@
 #include "dinemo/ceres/parameterization.hpp"
 #include "dinemo/core/camera.hpp"
 #include "dinemo/core/neural_mesh.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 #include "dinemo/likelihood/vertex_score.hpp"
 #include "dinemo/likelihood/vmf.hpp"
 #include "dinemo/render/rasterizer.hpp"

@@ -14,15 +14,17 @@
 /// otherwise (core/config.hpp).
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cstdint>
 #include <memory>
+#include <type_traits>
 #include <vector>
 
 #include "dinemo/ceres/pose_estimator_options.hpp"
 #include "dinemo/core/camera.hpp"
 #include "dinemo/core/config.hpp"
 #include "dinemo/core/neural_mesh.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 
 namespace dinemo {
 

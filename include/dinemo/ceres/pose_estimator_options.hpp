@@ -11,8 +11,7 @@
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/pose.hpp"
 #include "dinemo/core/viewpoint.hpp"
-#include "dinemo/likelihood/init_grid.hpp"
-#include "dinemo/likelihood/vmf.hpp"
+#include "dinemo/likelihood/options.hpp"
 
 namespace dinemo {
 

@@ -11,6 +11,7 @@
 
 #include "dinemo/ceres/parameterization.hpp"
 #include "dinemo/core/pose.hpp"
+#include "dinemo/core/se3.hpp"
 #include "dinemo/likelihood/pose_loss.hpp"
 
 namespace dinemo {
@@ -37,8 +38,7 @@ double LossAndGradientOfJets(PoseLoss<Dim>& loss, const ceres_pose::Mat3<ceres::
       dt[i] = t[i].v[k];
       for (int j = 0; j < 3; ++j) dR(i, j) = R(i, j).v[k];
     }
-    const Eigen::Matrix3d W = dR * Rd.transpose();
-    const Eigen::Vector3d phi(W(2, 1), W(0, 2), W(1, 0));
+    const Eigen::Vector3d phi = Vee(Eigen::Matrix3d(dR * Rd.transpose()));
     const Eigen::Vector3d rho = dt - phi.cross(td);
     grad[k] = g6.head<3>().dot(rho) + g6.tail<3>().dot(phi);
   }

@@ -31,7 +31,7 @@ struct Box3 {
   }
 };
 
-/// Grid resolution per axis for a target vertex count (REFERENCE.md §3):
+/// Grid resolution per axis for a target vertex count (docs/method.md §3):
 /// edge = sqrt(A / target), n = int(len / edge + 1).
 [[nodiscard]] inline Eigen::Vector3i CuboidGridSize(const Box3& box, int target_vertices = 1000) {
   box.Check("CuboidGridSize");
@@ -134,7 +134,7 @@ template <typename Scalar = double>
   return BuildCuboidTemplate<Scalar>(box, CuboidGridSize(box, target_vertices));
 }
 
-/// NeMo's car box (REFERENCE.md §3 / the car cuboid of shared/data/nemo-cuboids), CAD frame:
+/// NeMo's car box (docs/method.md §3; the car cuboid of tests/data/nemo-cuboids), CAD frame:
 /// x = width, y = length, z = up.
 [[nodiscard]] inline Box3 CarBox() {
   return {Eigen::Vector3d(-0.18409, -0.4408, -0.16812), Eigen::Vector3d(0.18409, 0.43363, 0.12016)};

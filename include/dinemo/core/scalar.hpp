@@ -18,10 +18,4 @@ template <typename T>
   }
 }
 
-/// Tolerances per Scalar (float is about 1e7 times coarser than double).
-template <typename Scalar>
-struct Tolerance {
-  static constexpr double kEpsilon = std::is_same_v<Scalar, float> ? 1e-5 : 1e-10;
-};
-
 }  // namespace dinemo

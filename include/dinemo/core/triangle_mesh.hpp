@@ -108,4 +108,20 @@ struct TriangleMesh {
   }
 };
 
+/// Area-weighted unit vertex normals (N×3, object frame); zero for vertices of degenerate faces only.
+template <typename Scalar>
+[[nodiscard]] typename TriangleMesh<Scalar>::Vertices VertexNormals(const TriangleMesh<Scalar>& mesh) {
+  typename TriangleMesh<Scalar>::Vertices n =
+      TriangleMesh<Scalar>::Vertices::Zero(mesh.NumVertices(), 3);
+  for (Eigen::Index f = 0; f < mesh.NumFaces(); ++f) {
+    const auto c = mesh.FaceCross(f);  // length = twice the area: area weighting for free
+    for (int k = 0; k < 3; ++k) n.row(mesh.faces(f, k)) += c.transpose();
+  }
+  for (Eigen::Index i = 0; i < n.rows(); ++i) {
+    const Scalar len = n.row(i).norm();
+    if (len > Scalar(0)) n.row(i) /= len;
+  }
+  return n;
+}
+
 }  // namespace dinemo

@@ -14,7 +14,7 @@
 #include "dinemo/core/camera.hpp"
 #include "dinemo/core/pose.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 #include "dinemo/render/rasterizer.hpp"
 
 namespace dinemo {
@@ -105,15 +105,24 @@ struct PckCounter {
   double image_sum = 0;          ///< sum of per-pair accuracies
   long images = 0;
 
+  /// The PCK radius of a target box x1, y1, x2, y2: α · max(box height, width), in its pixels.
+  [[nodiscard]] double Threshold(const std::array<double, 4>& bbox) const {
+    return alpha * std::max(bbox[2] - bbox[0], bbox[3] - bbox[1]);
+  }
+  /// Whether `pred` lies within Threshold(bbox) of `truth` (a non-finite prediction never does).
+  [[nodiscard]] bool Correct(const Eigen::Vector2d& pred, const Eigen::Vector2d& truth,
+                             const std::array<double, 4>& bbox) const {
+    return pred.allFinite() && (pred - truth).norm() <= Threshold(bbox);
+  }
+
   /// Adds one pair: `pred` and `truth` in target pixels, `bbox` the target box x1, y1, x2, y2.
   void AddPair(const std::vector<Eigen::Vector2d>& pred, const std::vector<Eigen::Vector2d>& truth,
                const std::array<double, 4>& bbox) {
     DINEMO_CHECK(pred.size() == truth.size(), "PckCounter: ", pred.size(), " predictions for ", truth.size(),
                  " keypoints");
     if (truth.empty()) return;
-    const double thr = alpha * std::max(bbox[2] - bbox[0], bbox[3] - bbox[1]);
     long ok = 0;
-    for (std::size_t k = 0; k < truth.size(); ++k) ok += pred[k].allFinite() && (pred[k] - truth[k]).norm() <= thr;
+    for (std::size_t k = 0; k < truth.size(); ++k) ok += Correct(pred[k], truth[k], bbox);
     points += static_cast<long>(truth.size());
     correct += ok;
     image_sum += static_cast<double>(ok) / static_cast<double>(truth.size());

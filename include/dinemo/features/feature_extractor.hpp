@@ -9,7 +9,7 @@
 #include <concepts>
 
 #include "dinemo/core/image.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 
 namespace dinemo {
 

@@ -26,7 +26,7 @@
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/image.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 
 namespace dinemo {
 

@@ -19,7 +19,7 @@
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/eval/dataset.hpp"
 #include "dinemo/io/image_io.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 
 namespace dinemo::io {
 

@@ -19,7 +19,7 @@
 #include <string_view>
 #include <vector>
 
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 
 namespace dinemo::io {
 

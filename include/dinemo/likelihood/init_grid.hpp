@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "dinemo/core/error.hpp"
+#include "dinemo/likelihood/options.hpp"
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/viewpoint.hpp"
 #include "dinemo/likelihood/vmf.hpp"
@@ -18,29 +19,6 @@ namespace dinemo {
 
 /// The hypotheses: `num_azimuths` azimuths in [0, 2π) (endpoint excluded) × elevations × thetas,
 /// all at `distance`. Defaults are NeMo's 12 × {−30, 0, 30, 60}° × {−30, 0, 30}° at distance 5.
-struct ViewpointGridOptions {
-  int num_azimuths = 12;
-  std::vector<double> elevations_deg{-30.0, 0.0, 30.0, 60.0};
-  std::vector<double> thetas_deg{-30.0, 0.0, 30.0};
-  double distance = 5.0;
-
-  void Check(std::string_view source = "ViewpointGridOptions") const {
-    DINEMO_CHECK(num_azimuths > 0, source, ".num_azimuths must be > 0, got ", num_azimuths);
-    DINEMO_CHECK(!elevations_deg.empty() && !thetas_deg.empty(), source,
-                 ": elevations_deg and thetas_deg must not be empty");
-    for (double e : elevations_deg)
-      DINEMO_CHECK(std::isfinite(e) && std::abs(e) <= 90.0, source,
-                   ".elevations_deg must lie in [−90, 90], got ", e);
-    for (double t : thetas_deg)
-      DINEMO_CHECK(std::isfinite(t), source, ".thetas_deg must be finite");
-    DINEMO_CHECK(std::isfinite(distance) && distance > 0, source,
-                 ".distance must be finite and > 0, got ", distance);
-  }
-  [[nodiscard]] std::size_t Size() const {
-    return static_cast<std::size_t>(num_azimuths) * elevations_deg.size() * thetas_deg.size();
-  }
-};
-
 /// The grid, azimuth slowest, theta fastest.
 [[nodiscard]] inline std::vector<Pascal3DViewpointd> ViewpointGrid(const ViewpointGridOptions& o) {
   o.Check();

@@ -38,8 +38,8 @@ class PoseLoss {
     return EvaluateLoss<Dim>(*image_, raster_, *nmesh_);
   }
 
-  /// L at T_cam_obj and, when `gradient` is not null, ∂L/∂δ of the left perturbation
-  /// exp(δ^) T, δ = (ρ, φ) (translation first), at the faces of T.
+  /// L at T_cam_obj and, when `gradient` is not null, ∂L/∂ξ of the left twist ξ = (ρ, φ)
+  /// (core/se3.hpp) at the faces of T.
   double LossAndGradient(const Rigid3d& T_cam_obj, Eigen::Matrix<double, 6, 1>* gradient) {
     Rasterize(T_cam_obj);
     return EvaluateLossAndGradient<Dim>(*image_, raster_, *nmesh_, T_cam_obj, camera_, gradient);

@@ -50,7 +50,7 @@
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/pose.hpp"
 #include "dinemo/core/viewpoint.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 #include "dinemo/likelihood/init_grid.hpp"
 #include "dinemo/likelihood/vmf.hpp"
 

@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// von-Mises–Fisher foreground/background likelihood of a feature map given a rendered pose
-/// (REFERENCE.md §1, §5), with values and analytic pose gradients at a fixed face assignment.
+/// (docs/method.md §1, §5), with values and analytic pose gradients at a fixed face assignment.
 ///
 /// Notation (all features unit vectors, F: H×W×D, C: N×D vertex features, B: K×D background):
 ///  - object score    o_p(m) = ⟨F_p, F̄_p(m)⟩, F̄_p = Σ_j b_j C_{v_j} the barycentric interpolation
@@ -17,8 +17,8 @@
 ///                     the same for every pixel and pose, so it is left out: L is the NLL up to the
 ///                     constant HW·(−log C_D(κ))/HW. Without a mask, Z is the rendered silhouette.
 ///
-/// Gradients are with respect to a left perturbation δ = (ρ, φ) ∈ R⁶ of the pose,
-/// T_cam_obj ← Exp(δ) T_cam_obj, so ∂P/∂δ = [I | −[P]×] for a camera-frame point P. The face
+/// Gradients are with respect to a left twist ξ = (ρ, φ) ∈ R⁶ of the pose (core/se3.hpp),
+/// T_cam_obj ← Exp(ξ) T_cam_obj, so ∂P/∂ξ = [I | −[P]×] for a camera-frame point P. The face
 /// of each pixel stays fixed; its barycentrics are recomputed from the geometry
 /// (RayBarycentrics), which is the differentiable path. Re-rasterise to move faces.
 
@@ -32,29 +32,15 @@
 #include <vector>
 
 #include "dinemo/core/camera.hpp"
+#include "dinemo/likelihood/options.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/gemm.hpp"
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/pose.hpp"
 #include "dinemo/core/scalar.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 
 namespace dinemo {
-
-enum class LikelihoodVariant {
-  kNemo,    ///< per-pixel one-hot Z, clutter from the normalised mean background feature
-  kDinemo,  ///< Z fixed from a mask, clutter max over the background bank
-};
-
-struct LikelihoodOptions {
-  LikelihoodVariant variant = LikelihoodVariant::kDinemo;
-  double kappa = 1.0;  ///< vMF concentration (scales the kDinemo loss; the minimiser is unchanged)
-
-  void Check(std::string_view source = "LikelihoodOptions") const {
-    DINEMO_CHECK(std::isfinite(kappa) && kappa > 0, source, ".kappa must be finite and > 0, got ",
-                 kappa);
-  }
-};
 
 /// What the likelihood reads from a rasterisation: anything with `width`, `height`,
 /// `face_id` (H·W int32, −1 empty) and `bary` (H·W·3 float), such as render's RasterBuffers.
@@ -275,7 +261,7 @@ template <typename T, int Dim, FaceAssignment Raster>
   return image.options.variant == LikelihoodVariant::kNemo ? T(1) - sum * inv : -sum * inv;
 }
 
-/// L and ∂L/∂δ (left perturbation, (ρ, φ)) at T_cam_obj with the faces of `raster` fixed.
+/// L and ∂L/∂ξ (left twist ξ = (ρ, φ)) at T_cam_obj with the faces of `raster` fixed.
 /// Allocation-free. Returns L.
 template <int Dim, FaceAssignment Raster>
 double EvaluateLossAndGradient(const LikelihoodImage& image, const Raster& raster,
@@ -310,7 +296,7 @@ double EvaluateLossAndGradient(const LikelihoodImage& image, const Raster& raste
       double dterm = 0.0;
       sum += image.PixelTerm(p, true, o, &dterm);
       if (gradient && dterm != 0.0) {
-        // ∂o/∂P_j = Σ_i g_i ∂b_i/∂P_j;  ∂P_j/∂δ = [I | −[P_j]×]  ⇒  ∂o/∂φ = Σ_j P_j × ∂o/∂P_j.
+        // ∂o/∂P_j = Σ_i g_i ∂b_i/∂P_j;  ∂P_j/∂ξ = [I | −[P_j]×]  ⇒  ∂o/∂φ = Σ_j P_j × ∂o/∂P_j.
         const Eigen::Matrix<double, 1, 9> do_dP = g[0] * db_dP.row(0) + g[1] * db_dP.row(1) +
                                                   g[2] * db_dP.row(2);
         for (int j = 0; j < 3; ++j) {

@@ -13,7 +13,7 @@
 
 #include "dinemo/core/image.hpp"
 #include "dinemo/features/feature_extractor.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 #include "dinemo/onnx/preprocess.hpp"
 
 namespace dinemo::onnx {

@@ -15,7 +15,7 @@
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
 #include "dinemo/render/rasterizer.hpp"
-#include "dinemo/render/thread_pool.hpp"
+#include "dinemo/core/thread_pool.hpp"
 
 namespace dinemo {
 

@@ -12,13 +12,14 @@
 /// This equals the rasteriser's screen-space 1/z-corrected barycentrics (up to its 1/256 px vertex
 /// snapping) and is smooth in the vertices, so ceres::Jet can run through it.
 ///
-/// Pose perturbation: left-multiplied twist ξ = (ν, ω) ∈ R⁶ (translation first, then rotation),
-/// T_cam_obj ← Exp(ξ) · T_cam_obj, so a camera-frame point moves by dP = ν + ω × P at ξ = 0.
+/// Pose perturbation: left-multiplied twist ξ = (ρ, φ) ∈ R⁶ (translation first, then rotation),
+/// T_cam_obj ← Exp(ξ) · T_cam_obj, so a camera-frame point moves by dP = ρ + φ × P at ξ = 0.
 
 #include <Eigen/Core>
 
 #include "dinemo/core/camera.hpp"
 #include "dinemo/core/pose.hpp"
+#include "dinemo/core/se3.hpp"
 
 namespace dinemo {
 
@@ -50,17 +51,11 @@ template <typename T, typename P>
   return PerspectiveBarycentrics<T>(P0, P1, P2, camera, uv);
 }
 
-/// Barycentrics and their analytic 3×6 Jacobian with respect to the left twist ξ = (ν, ω).
+/// Barycentrics and their analytic 3×6 Jacobian with respect to the left twist ξ = (ρ, φ).
 struct BarycentricJacobian {
   Eigen::Vector3d bary;
   Eigen::Matrix<double, 3, 6> d_bary_d_xi;
 };
-
-[[nodiscard]] inline Eigen::Matrix3d Hat(const Eigen::Vector3d& w) {
-  Eigen::Matrix3d m;
-  m << 0, -w.z(), w.y(), w.z(), 0, -w.x(), -w.y(), w.x(), 0;
-  return m;
-}
 
 /// Analytic: ∂n_i = (P_k × d)ᵀ dP_j + (d × P_j)ᵀ dP_k, dP_m = [I  −[P_m]×] ξ, ∂b_i = (∂n_i − b_i ∂s)/s.
 [[nodiscard]] inline BarycentricJacobian BarycentricPoseJacobian(

@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "dinemo/render/rasterizer.hpp"
-#include "dinemo/render/thread_pool.hpp"
+#include "dinemo/core/thread_pool.hpp"
 
 namespace dinemo {
 namespace detail {

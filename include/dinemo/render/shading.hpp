@@ -27,22 +27,6 @@ inline void SilhouetteMask(const RasterBuffers& raster, std::vector<std::uint8_t
   for (std::size_t p = 0; p < raster.NumPixels(); ++p) mask[p] = raster.face_id[p] >= 0 ? 255 : 0;
 }
 
-/// Area-weighted unit vertex normals (N×3, object frame); zero for vertices of degenerate faces only.
-template <typename Scalar>
-[[nodiscard]] typename TriangleMesh<Scalar>::Vertices VertexNormals(const TriangleMesh<Scalar>& mesh) {
-  typename TriangleMesh<Scalar>::Vertices n =
-      TriangleMesh<Scalar>::Vertices::Zero(mesh.NumVertices(), 3);
-  for (Eigen::Index f = 0; f < mesh.NumFaces(); ++f) {
-    const auto c = mesh.FaceCross(f);  // length = twice the area: area weighting for free
-    for (int k = 0; k < 3; ++k) n.row(mesh.faces(f, k)) += c.transpose();
-  }
-  for (Eigen::Index i = 0; i < n.rows(); ++i) {
-    const Scalar len = n.row(i).norm();
-    if (len > Scalar(0)) n.row(i) /= len;
-  }
-  return n;
-}
-
 struct ShadingOptions {
   /// Interpolate vertex normals (smooth) instead of using the face normal (flat).
   bool smooth = false;

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// Simulated feature datasets (issue 4 §4): feature maps rendered from a neural mesh at
+/// Simulated feature datasets (docs/method.md §6): feature maps rendered from a neural mesh at
 /// PASCAL3D+-like poses, with per-pixel noise, background clutter, occluders at levels L0–L3,
 /// shape variation and the two ambiguity knobs of synth/symmetric_features.hpp.
 ///
@@ -36,7 +36,7 @@
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/viewpoint.hpp"
 #include "dinemo/eval/dataset.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 #include "dinemo/render/rasterizer.hpp"
 #include "dinemo/synth/occluder.hpp"
 #include "dinemo/synth/pose_distribution.hpp"

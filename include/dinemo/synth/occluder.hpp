@@ -2,7 +2,7 @@
 /// \file
 /// Image-space occluders that cover a prescribed fraction of an object, OccludedPASCAL3D+ style.
 ///
-/// Levels (REFERENCE.md §6): L0 none, L1 20–40 %, L2 40–60 %, L3 60–80 % of the object's pixels.
+/// Levels (docs/method.md §6): L0 none, L1 20–40 %, L2 40–60 %, L3 60–80 % of the object's pixels.
 /// Occluders are 1..max_shapes ellipses and rotated rectangles centred on random object pixels.
 /// Their common size factor s is found by bisection so that the covered fraction hits a target
 /// drawn uniformly from the level's range (shrunk by `margin`); growing every shape about its own

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// SynthCars (issue 5 §2): procedural car instances (synth/car_model.hpp) rendered with dinemo's
+/// SynthCars: procedural car instances (synth/car_model.hpp) rendered with dinemo's
 /// rasteriser over random textured backgrounds, with optional occluders (L1–L3), at
 /// PASCAL3D+-like poses in NeMo-style crops, annotated with the 12 PASCAL3D+ car keypoints.
 ///

@@ -12,7 +12,7 @@
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/scalar.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 
 namespace dinemo::train {
 

@@ -42,9 +42,9 @@
 #include "dinemo/core/triangle_mesh.hpp"
 #include "dinemo/core/viewpoint.hpp"
 #include "dinemo/features/feature_extractor.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 #include "dinemo/render/rasterizer.hpp"
-#include "dinemo/synth/symmetric_features.hpp"
+#include "dinemo/core/mesh_symmetry.hpp"
 
 namespace dinemo::train {
 
@@ -98,7 +98,7 @@ template <FeatureExtractor Extractor, TemplateRenderer Renderer>
   out.num_vertices = static_cast<int>(template_mesh.NumVertices());
   {
     double mismatch = 0.0;
-    out.mirror = synth::MirrorPartners(template_mesh, Eigen::Vector3d(-1, 1, 1), &mismatch);
+    out.mirror = MirrorPartners(template_mesh, Eigen::Vector3d(-1, 1, 1), &mismatch);
     const auto [lo, hi] = template_mesh.BoundingBox();
     const double diagonal = (hi - lo).template cast<double>().norm();
     out.mirror_mismatch = diagonal > 0 ? mismatch / diagonal : 0.0;
@@ -322,7 +322,7 @@ class PseudoLabeller {
 
   /// ws.best, ws.best_view from ws.fg: per patch and vertex the max over the views that see the
   /// vertex of the cosine similarity, and that view (the first one on ties). One GEMM per view
-  /// over its visible vertices; NaiveBestOverViews is the twin.
+  /// over its visible vertices; its naive twin is in tests/train_pseudo/.
   void BestOverViews(PseudoLabelWorkspace& ws) const {
     const Eigen::Index P = ws.fg.rows();
     const int N = templ_.num_vertices;
@@ -377,27 +377,6 @@ class PseudoLabeller {
   std::vector<std::vector<int>> view_vertices_;  // V lists of the vertices each view sees
   std::vector<RowMatrixf> view_features_;        // V × (N_v×D), their features packed
 };
-
-/// Naive twin of PseudoLabeller::BestOverViews: per patch, vertex and view one dot product in
-/// double, same tie rule (first view).
-inline void NaiveBestOverViews(const TemplateFeatures& templ, const RowMatrixf& fg, RowMatrixf& best,
-                               Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>& best_view) {
-  const int N = templ.num_vertices;
-  best.setConstant(fg.rows(), N, -std::numeric_limits<float>::infinity());
-  best_view.setConstant(fg.rows(), N, -1);
-  for (Eigen::Index p = 0; p < fg.rows(); ++p)
-    for (int v = 0; v < templ.NumViews(); ++v)
-      for (int i = 0; i < N; ++i) {
-        if (!templ.visible[static_cast<std::size_t>(v) * N + i]) continue;
-        double dot = 0.0;
-        for (Eigen::Index d = 0; d < fg.cols(); ++d)
-          dot += static_cast<double>(fg(p, d)) * templ.features(static_cast<Eigen::Index>(v) * N + i, d);
-        if (static_cast<float>(dot) > best(p, i)) {
-          best(p, i) = static_cast<float>(dot);
-          best_view(p, i) = v;
-        }
-      }
-}
 
 /// Quality of pseudo-labels against ground truth: a matched label of vertex i is correct when i
 /// is visible under the true pose (rule (a) at `camera`) and its label lies within `tolerance_px`

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "dinemo/core/error.hpp"
-#include "dinemo/likelihood/feature_map.hpp"
+#include "dinemo/core/feature_map.hpp"
 #include "dinemo/train/contrastive_types.hpp"
 #include "dinemo/train/optimizers.hpp"
 #include "dinemo/train/part_contrastive_loss.hpp"

@@ -11,6 +11,7 @@
 #include <optional>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dinemo/core/camera.hpp"
@@ -18,6 +19,7 @@
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/pose.hpp"
 #include "dinemo/render/rasterizer.hpp"
+#include "dinemo/train/contrastive_types.hpp"
 #include "dinemo/train/pseudo_labels.hpp"
 #include "dinemo/train/trainer.hpp"
 
@@ -179,6 +181,18 @@ struct LabelQualityReport {
   return r;
 }
 
+/// The neural mesh of trained `params` on `template_mesh`: the banks as unit rows
+/// (WriteBanksToNeuralMesh). What LearnNeuralMesh returns, and what a training checkpoint holds.
+[[nodiscard]] inline NeuralMesh<float> NeuralMeshFromBanks(const TriangleMesh<double>& template_mesh,
+                                                           const ContrastiveParameters<float>& params,
+                                                           std::string category) {
+  NeuralMesh<float> nm;
+  nm.mesh = template_mesh.Cast<float>();
+  nm.category = std::move(category);
+  WriteBanksToNeuralMesh(params, nm);
+  return nm;
+}
+
 /// Learns a neural mesh from `images`. `on_step` as in Train (not called for the baseline).
 /// `resume` (a checkpoint's neural mesh) and `first_epoch` continue an interrupted training.
 template <typename OnStep>
@@ -214,13 +228,7 @@ template <typename OnStep>
                                     o.seed + static_cast<std::uint32_t>(i)));
     Train(params, examples, o.training, on_step, first_epoch);
   }
-  NeuralMesh<float> nm;
-  nm.mesh = template_mesh.Cast<float>();
-  nm.vertex_features = params.vertex_bank;
-  nm.background_features = params.background_bank;
-  nm.category = std::move(category);
-  nm.Normalize();
-  return nm;
+  return NeuralMeshFromBanks(template_mesh, params, std::move(category));
 }
 
 }  // namespace dinemo::train

@@ -1,7 +1,8 @@
 #pragma once
 /// \file
-/// A small persistent thread pool for the rasteriser: workers are created once and reused across
-/// calls, so a render of a tiny feature map does not pay a thread spawn.
+/// The library's one thread pool (the rasteriser, the part-contrastive loss): workers are
+/// created once and reused across calls, so a render of a tiny feature map does not pay a thread
+/// spawn.
 
 #include <algorithm>
 #include <atomic>
