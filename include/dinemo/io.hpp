@@ -4,6 +4,7 @@
 #include "dinemo/io/annotation_io.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/dataset_io.hpp"
+#include "dinemo/io/dataset_writer.hpp"
 #include "dinemo/io/image_io.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"

@@ -26,6 +26,7 @@ add_library(dinemo_io STATIC
   image_io.cpp
   annotation_io.cpp
   dataset_io.cpp
+  dataset_writer.cpp
   predictions_io.cpp
   third_party_gltf_stb.cpp
   third_party_tinyobj.cpp)
