@@ -10,3 +10,4 @@
 #include "dinemo/io/neural_mesh_io.hpp"
 #include "dinemo/io/npy.hpp"
 #include "dinemo/io/predictions_io.hpp"
+#include "dinemo/io/record_input.hpp"

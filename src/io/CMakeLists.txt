@@ -27,6 +27,7 @@ add_library(dinemo_io STATIC
   annotation_io.cpp
   dataset_io.cpp
   dataset_writer.cpp
+  record_input.cpp
   predictions_io.cpp
   third_party_gltf_stb.cpp
   third_party_tinyobj.cpp)
