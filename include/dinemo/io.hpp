@@ -3,6 +3,7 @@
 /// Umbrella header of dinemo::io (link the dinemo::io target).
 #include "dinemo/io/annotation_io.hpp"
 #include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/checkpoint_io.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/io/dataset_writer.hpp"
 #include "dinemo/io/image_io.hpp"

@@ -28,6 +28,7 @@ add_library(dinemo_io STATIC
   dataset_io.cpp
   dataset_writer.cpp
   record_input.cpp
+  checkpoint_io.cpp
   predictions_io.cpp
   third_party_gltf_stb.cpp
   third_party_tinyobj.cpp)
