@@ -2,7 +2,8 @@
 #include <iostream>
 
 #include "command.hpp"
-#include "synth_write.hpp"
+#include "dinemo/io/dataset_writer.hpp"
+#include "dinemo/synth/synth_dataset.hpp"
 
 // A named namespace per command: the CLI builds as one unity TU.
 namespace dinemo::cli::cmd_synth_cars {
@@ -32,9 +33,11 @@ void Setup(CLI::App& app) {
   app.add_option("--pixel-noise", o.pixel_noise, "Gaussian pixel noise sigma (linear units)")->capture_default_str();
   app.callback([args] {
     args->options.seed = args->seed;
-    const auto levels = dinemo::cli::ParseLevels(args->level);
+    const auto levels = dinemo::synth::ParseOcclusionLevels(args->level, "--level");
+    DINEMO_CHECK(args->count >= 1, "synth-cars: --count must be >= 1, got ", args->count);
     const int pairs = args->pairs >= 0 ? args->pairs : args->count;
-    const auto records = dinemo::cli::WriteSynthCarDataset(args->out, args->options, args->count, levels, pairs);
+    const auto records = dinemo::synth::WriteSynthCarDataset(dinemo::io::DatasetWriter(args->out), args->options,
+                                                             args->count, levels, pairs);
     std::cout << "synth-cars: wrote " << records.size() << " records (" << args->count << " scenes x "
               << levels.size() << " levels) to " << args->out << "\n";
   });

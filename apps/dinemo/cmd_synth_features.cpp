@@ -2,7 +2,8 @@
 #include <iostream>
 
 #include "command.hpp"
-#include "synth_write.hpp"
+#include "dinemo/io/dataset_writer.hpp"
+#include "dinemo/synth/synth_dataset.hpp"
 
 // A named namespace per command: the CLI builds as one unity TU.
 namespace dinemo::cli::cmd_synth_features {
@@ -46,8 +47,10 @@ void Setup(CLI::App& app) {
   app.add_option("--stride", o.stride, "feature stride")->capture_default_str();
   app.callback([args] {
     args->options.seed = args->seed;
-    const auto levels = dinemo::cli::ParseLevels(args->level);
-    const auto records = dinemo::cli::WriteSynthFeatureDataset(args->out, args->options, args->count, levels);
+    const auto levels = dinemo::synth::ParseOcclusionLevels(args->level, "--level");
+    DINEMO_CHECK(args->count >= 1, "synth-features: --count must be >= 1, got ", args->count);
+    const auto records = dinemo::synth::WriteSynthFeatureDataset(dinemo::io::DatasetWriter(args->out), args->options,
+                                                                 args->count, levels);
     std::cout << "synth-features: wrote " << records.size() << " records (" << args->count << " scenes x "
               << levels.size() << " levels) to " << args->out << "\n";
   });

@@ -9,3 +9,4 @@
 #include "dinemo/synth/random.hpp"
 #include "dinemo/synth/symmetric_features.hpp"
 #include "dinemo/synth/synth_cars.hpp"
+#include "dinemo/synth/synth_dataset.hpp"

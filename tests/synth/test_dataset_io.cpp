@@ -1,15 +1,19 @@
 // The dataset interchange layout: record round trip, lenient reading, errors naming file, line and
-// field; whole datasets written by the CLI code path are byte-reproducible and read back exactly.
+// field; whole datasets written as the CLI writes them (synth/synth_dataset.hpp into an
+// io::DatasetWriter) are byte-reproducible and read back exactly.
 #include <catch2/catch.hpp>
 
 #include <fstream>
 #include <sstream>
 
+#include "dinemo/correspond/semantic_correspondence.hpp"
 #include "dinemo/io/dataset_io.hpp"
+#include "dinemo/io/dataset_writer.hpp"
 #include "dinemo/io/image_io.hpp"
+#include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 #include "dinemo/io/npy.hpp"
-#include "synth_write.hpp"
+#include "dinemo/synth/synth_dataset.hpp"
 #include "test_support.hpp"
 
 using namespace dinemo;
@@ -121,16 +125,16 @@ TEST_CASE("synth-features dataset: same seed gives the same bytes and reads back
   o.seed = 21;
   o.features.dim = 12;
   o.features.front_back = 0.5;
-  const auto levels = cli::ParseLevels("all");
+  const auto levels = synth::ParseOcclusionLevels("all");
   const auto a = test::ScratchDir("synth_features_a"), b = test::ScratchDir("synth_features_b");
-  const auto records = cli::WriteSynthFeatureDataset(a, o, 2, levels);
-  (void)cli::WriteSynthFeatureDataset(b, o, 2, levels);
+  const auto records = synth::WriteSynthFeatureDataset(io::DatasetWriter(a), o, 2, levels);
+  (void)synth::WriteSynthFeatureDataset(io::DatasetWriter(b), o, 2, levels);
   const auto ta = Tree(a), tb = Tree(b);
   CHECK(ta.size() == 5 + 1 + 2 * 8);  // neural mesh (4) + annotations + dataset.json + 8 npy + 8 png
   CHECK(ta == tb);
   o.seed = 22;
   const auto c = test::ScratchDir("synth_features_c");
-  (void)cli::WriteSynthFeatureDataset(c, o, 2, levels);
+  (void)synth::WriteSynthFeatureDataset(io::DatasetWriter(c), o, 2, levels);
   CHECK(Tree(c).at("features/0000.npy") != ta.at("features/0000.npy"));
 
   const auto ds = io::ReadDataset(a);
@@ -139,7 +143,7 @@ TEST_CASE("synth-features dataset: same seed gives the same bytes and reads back
   for (std::size_t i = 0; i < 8; ++i) {
     const auto& r = ds.records[i];
     CHECK(r == records[i]);
-    CHECK(r.id == cli::RecordName(i, 8));
+    CHECK(r.id == synth::DatasetRecordName(i, 8));
     CHECK(r.level == static_cast<int>(i % 4));
     const auto fm = io::ReadFeatureMapNpy(ds.Resolve(r.features));
     const auto s = gen.Generate(static_cast<int>(i / 4), levels[i % 4]);
@@ -167,10 +171,10 @@ TEST_CASE("synth-cars dataset: reproducible, pairs list visible keypoints of bot
   o.image_height = 64;
   o.image_width = 168;
   o.focal = 750;
-  const auto levels = cli::ParseLevels("L1");
+  const auto levels = synth::ParseOcclusionLevels("L1");
   const auto a = test::ScratchDir("synth_cars_a"), b = test::ScratchDir("synth_cars_b");
-  const auto records = cli::WriteSynthCarDataset(a, o, 4, levels, 5);
-  (void)cli::WriteSynthCarDataset(b, o, 4, levels, 5);
+  const auto records = synth::WriteSynthCarDataset(io::DatasetWriter(a), o, 4, levels, 5);
+  (void)synth::WriteSynthCarDataset(io::DatasetWriter(b), o, 4, levels, 5);
   CHECK(Tree(a) == Tree(b));
   const auto ds = io::ReadDataset(a);
   REQUIRE(ds.records.size() == 4);
@@ -212,4 +216,33 @@ TEST_CASE("synth-cars dataset: reproducible, pairs list visible keypoints of bot
   CHECK(n == 5);
   const auto ref = io::ReadMesh(a / "reference_car.off");
   CHECK(ref.NumVertices() == synth::BuildCar(synth::CarShape{}).mesh.NumVertices());
+}
+
+TEST_CASE("synth datasets: record names, level lists", "[synth][dataset]") {
+  CHECK(synth::DatasetRecordName(7, 10) == "0007");
+  CHECK(synth::DatasetRecordName(0, 0) == "0000");
+  CHECK(synth::DatasetRecordName(123, 12000) == "00123");
+  CHECK(synth::DatasetRecordName(12345, 12346) == "12345");
+  const auto all = synth::ParseOcclusionLevels("all");
+  REQUIRE(all.size() == 4);
+  CHECK(all[3] == synth::OcclusionLevel::kL3);
+  CHECK(synth::OcclusionLevelsText(all) == "L0,L1,L2,L3");
+  CHECK(synth::OcclusionLevelsText(synth::ParseOcclusionLevels("l2")) == "L2");
+  CHECK(ErrorOf([] { (void)synth::ParseOcclusionLevels("L4", "--level"); }).find("--level") != std::string::npos);
+}
+
+TEST_CASE("PCK of pair keypoints: radius alpha times the larger box side", "[synth][dataset][pck]") {
+  PckCounter pck{0.125};
+  const std::array<double, 4> box{10, 20, 90, 70};  // 80 wide, 50 high
+  CHECK(pck.Threshold(box) == 10.0);
+  const Eigen::Vector2d truth(50, 40);
+  CHECK(pck.Correct(truth + Eigen::Vector2d(6, 8), truth, box));  // 10 px: on the radius
+  CHECK(!pck.Correct(truth + Eigen::Vector2d(6, 8.01), truth, box));
+  CHECK(!pck.Correct(Eigen::Vector2d(std::nan(""), 40), truth, box));
+  pck.AddPair({truth, truth + Eigen::Vector2d(0, 11)}, {truth, truth}, box);
+  pck.AddPair({truth}, {truth}, box);
+  CHECK(pck.points == 3);
+  CHECK(pck.correct == 2);
+  CHECK(pck.PerPoint() == Approx(2.0 / 3.0));
+  CHECK(pck.PerImage() == Approx(0.75));
 }
