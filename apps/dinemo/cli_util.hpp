@@ -1,5 +1,6 @@
 #pragma once
-// Small helpers shared by the CLI commands: option parsing of vectors, JSON output.
+// Small helpers shared by the CLI commands: option parsing of vectors, JSON output, the input
+// options of an extractor, gnuplot pictures.
 
 #include <CLI/CLI.hpp>
 
@@ -39,9 +40,20 @@ inline nlohmann::json ToJson(const Eigen::Vector3d& v) { return {v.x(), v.y(), v
 #include <cstdlib>
 #include <filesystem>
 
+#include "dinemo/features/mask.hpp"
 #include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/record_input.hpp"
 
 namespace dinemo::cli {
+
+/// Inputs of images through `extractor` (held by reference), masks through MaskToFeatureMap.
+template <typename Extractor>
+dinemo::io::FeatureInputOptions ExtractorInputOptions(Extractor& extractor) {
+  dinemo::io::FeatureInputOptions o;
+  o.extract = [&extractor](const dinemo::ImageViewU8& image) { return extractor.Extract(image); };
+  o.mask_to_features = &dinemo::MaskToFeatureMap;
+  return o;
+}
 
 /// Draws `png` with gnuplot: `commands` are gnuplot commands after the terminal/output setup
 /// (they read CSVs the caller wrote). The PNG appears atomically (temporary name, then rename).

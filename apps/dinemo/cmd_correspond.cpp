@@ -12,10 +12,10 @@
 #include "dinemo/correspond/semantic_correspondence.hpp"
 #include "dinemo/eval/draw.hpp"
 #include "dinemo/features/classical_extractor.hpp"
-#include "dinemo/features/mask.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/io/image_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
+#include "dinemo/io/record_input.hpp"
 
 // A named namespace per command: the CLI builds as one unity TU.
 namespace dinemo::cli::cmd_correspond {
@@ -52,22 +52,22 @@ void Run(const Args& a) {
   dinemo::PoseEstimator<float, Eigen::Dynamic> estimator;
   dinemo::ClassicalExtractor extractor;
   const int stride = extractor.Stride();
+  auto input_options = dinemo::cli::ExtractorInputOptions(extractor);
+  input_options.require_image = true;
+  input_options.keep_image = true;
   std::map<std::string, View> views;
   const auto view = [&](const std::string& id) -> const View& {
     if (auto it = views.find(id); it != views.end()) return it->second;
     const auto rit = by_id.find(id);
     DINEMO_CHECK(rit != by_id.end(), dir.string(), ": a pair names record '", id, "' that annotations.jsonl lacks");
     const auto& r = *rit->second;
+    auto in = dinemo::io::LoadRecordInput(ds, r, input_options);
     View v;
-    v.image = dinemo::io::ReadImage(ds.Resolve(r.image), 3);
+    v.image = std::move(*in.image);
     v.camera = r.Camera();
-    v.features = extractor.Extract(v.image.View());
-    std::optional<std::vector<std::uint8_t>> mask;
-    if (!r.mask.empty()) {
-      const auto m = dinemo::io::ReadImage(ds.Resolve(r.mask), 1);
-      mask = dinemo::MaskToFeatureMap(m.pixels, m.width, m.height, v.features.width(), v.features.height());
-    }
-    v.T_cam_obj = estimator.Estimate(nm, v.features, v.camera.FeatureMap(stride), mask ? &*mask : nullptr).T_cam_obj;
+    v.features = std::move(in.features);
+    v.T_cam_obj =
+        estimator.Estimate(nm, v.features, in.feature_camera, in.mask ? &*in.mask : nullptr).T_cam_obj;
     return views.emplace(id, std::move(v)).first->second;
   };
 
@@ -103,11 +103,10 @@ void Run(const Args& a) {
           for (int k = 0; k < 3; ++k)
             canvas.rgb[(static_cast<std::size_t>(r) * W + c) * 3 + k] = im.pixels[(static_cast<std::size_t>(r) * im.width + cc) * 3 + k];
         }
-      const double thr = a.alpha * std::max(pair.trg_bndbox[2] - pair.trg_bndbox[0], pair.trg_bndbox[3] - pair.trg_bndbox[1]);
       const Eigen::Vector2d shift(s.image.width, 0);
       for (std::size_t k = 0; k < truth.size(); ++k) {
         const Eigen::Vector2d src(pair.src_kps[k][0], pair.src_kps[k][1]);
-        const bool ok = pred_mesh[k].allFinite() && (pred_mesh[k] - truth[k]).norm() <= thr;
+        const bool ok = mesh_pck.Correct(pred_mesh[k], truth[k], pair.trg_bndbox);
         const dinemo::Colour colour = ok ? dinemo::Colour{60, 230, 60} : dinemo::Colour{240, 50, 50};
         canvas.Dot(src, 2, {255, 255, 0});
         canvas.Dot(truth[k] + shift, 2, {255, 255, 0});

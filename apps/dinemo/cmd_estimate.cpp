@@ -1,18 +1,15 @@
 // dinemo estimate: render-and-compare pose estimation for one image or a dataset.
 #include <iostream>
-#include <optional>
 
 #include "cli_util.hpp"
 #include "command.hpp"
 #include "progress.hpp"
 #include "dinemo/ceres/pose_estimator.hpp"
 #include "dinemo/features/classical_extractor.hpp"
-#include "dinemo/features/mask.hpp"
 #include "dinemo/io/dataset_io.hpp"
-#include "dinemo/io/image_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
-#include "dinemo/io/npy.hpp"
 #include "dinemo/io/predictions_io.hpp"
+#include "dinemo/io/record_input.hpp"
 
 // A named namespace per command: the CLI builds as one unity TU.
 namespace dinemo::cli::cmd_estimate {
@@ -28,46 +25,18 @@ struct Args {
   int init_stride = Estimator::Options{}.init_vertex_stride;
 };
 
-// One image's inputs at feature resolution.
-struct Input {
-  dinemo::FeatureMap<float> features;
-  dinemo::PinholeCamerad camera;  // of the feature map
-  std::optional<std::vector<std::uint8_t>> mask;
-};
-
 dinemo::ClassicalExtractor& Extractor() {
   static dinemo::ClassicalExtractor extractor;
   return extractor;
 }
 
-// Features from a .npy (camera already in feature pixels) or from an image through the built-in
-// extractor (camera in image pixels, mapped to the feature map).
-Input Load(const fs::path& features, const fs::path& image, const fs::path& mask,
-           const dinemo::PinholeCamerad& camera, bool channels_first) {
-  Input in;
-  if (!image.empty()) {
-    const auto img = dinemo::io::ReadImage(image, 3);
-    DINEMO_CHECK(img.width == camera.width && img.height == camera.height, image.string(), ": image is ",
-                 img.width, "x", img.height, " but the camera says ", camera.width, "x", camera.height);
-    in.features = Extractor().Extract(img.View());
-    in.camera = camera.FeatureMap(Extractor().Stride());
-  } else {
-    in.features = dinemo::io::ReadFeatureMapNpy(features, channels_first);
-    in.camera = camera;
-    in.camera.width = in.features.width();
-    in.camera.height = in.features.height();
-    if (camera.width > 0) {
-      DINEMO_CHECK(camera.width == in.features.width() && camera.height == in.features.height(), features.string(),
-                   ": feature map is ", in.features.width(), "x", in.features.height(), " but the record says ",
-                   camera.width, "x", camera.height);
-    }
-  }
-  in.features.Check(image.empty() ? features.string() : image.string());
-  if (!mask.empty()) {
-    const auto m = dinemo::io::ReadImage(mask, 1);
-    in.mask = dinemo::MaskToFeatureMap(m.pixels, m.width, m.height, in.features.width(), in.features.height());
-  }
-  return in;
+// Features from a .npy (camera in feature pixels) or from an image through the built-in extractor
+// (camera in image pixels), masks brought to the feature map.
+dinemo::io::FeatureInputOptions InputOptions(const Args& a) {
+  auto o = dinemo::cli::ExtractorInputOptions(Extractor());
+  o.use_mask = !a.no_mask;
+  o.channels_first = a.channels_first;
+  return o;
 }
 
 Estimator::Options MakeOptions(const Args& a) {
@@ -103,15 +72,10 @@ dinemo::io::PosePrediction ToPrediction(const std::string& id, const dinemo::Pos
 
 void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm) {
   const auto c = dinemo::cli::ParseDoubles(a.camera, 4, "estimate --camera");
-  // For a .npy the size comes from the map; for an image from the image.
-  dinemo::PinholeCamerad cam{c[0], c[1], c[2], c[3], 0, 0};
-  if (!a.image.empty()) {
-    const auto img = dinemo::io::ReadImage(a.image, 3);
-    cam.width = img.width;
-    cam.height = img.height;
-  }
-  const Input in = Load(a.features, a.image, a.no_mask ? "" : a.mask, cam, a.channels_first);
-  const auto est = estimator.Estimate(nm, in.features, in.camera, in.mask ? &*in.mask : nullptr);
+  // Intrinsics only: the size comes from the map or the image.
+  const dinemo::PinholeCamerad cam{c[0], c[1], c[2], c[3], 0, 0};
+  const auto in = dinemo::io::LoadFeatureInput({a.features, a.image, a.mask}, cam, InputOptions(a));
+  const auto est = estimator.Estimate(nm, in.features, in.feature_camera, in.mask ? &*in.mask : nullptr);
   const auto p = ToPrediction(fs::path(a.image.empty() ? a.features : a.image).stem().string(), est);
   if (a.out.empty()) std::cout << dinemo::io::SerializePrediction(p) << "\n";
   else {
@@ -125,14 +89,13 @@ void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<fl
   const auto ds = dinemo::io::ReadDataset(dir);
   std::vector<dinemo::io::PosePrediction> out;
   const std::size_t n = a.limit > 0 ? std::min<std::size_t>(ds.records.size(), a.limit) : ds.records.size();
+  auto options = InputOptions(a);
+  options.channels_first = false;  // the layout's feature files are (H, W, D)
   dinemo::cli::ProgressBar bar("estimate", n);
   for (std::size_t i = 0; i < n; ++i) {
     const auto& r = ds.records[i];
-    const fs::path features = r.features.empty() ? fs::path() : ds.Resolve(r.features);
-    const fs::path image = r.features.empty() ? ds.Resolve(r.image) : fs::path();
-    const fs::path mask = (a.no_mask || r.mask.empty()) ? fs::path() : ds.Resolve(r.mask);
-    const Input in = Load(features, image, mask, r.Camera(), false);
-    const auto est = estimator.Estimate(nm, in.features, in.camera, in.mask ? &*in.mask : nullptr);
+    const auto in = dinemo::io::LoadRecordInput(ds, r, options);
+    const auto est = estimator.Estimate(nm, in.features, in.feature_camera, in.mask ? &*in.mask : nullptr);
     out.push_back(ToPrediction(r.id, est));
     bar.Update(i + 1);
   }

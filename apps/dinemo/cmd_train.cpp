@@ -14,10 +14,12 @@
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/features/classical_extractor.hpp"
 #include "dinemo/features/mask.hpp"
+#include "dinemo/io/checkpoint_io.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/io/image_io.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
+#include "dinemo/io/record_input.hpp"
 #include "dinemo/synth/car_render.hpp"
 #include "dinemo/synth/synth_cars.hpp"
 #include "dinemo/train/zero_shot.hpp"
@@ -83,23 +85,18 @@ std::vector<dinemo::train::ZeroShotImage> LoadImages(const fs::path& dir, int li
   const auto ds = dinemo::io::ReadDataset(dir);
   const std::size_t n = limit > 0 ? std::min<std::size_t>(ds.records.size(), limit) : ds.records.size();
   DINEMO_CHECK(n > 0, dir.string(), ": the dataset has no records");
+  auto input_options = dinemo::cli::ExtractorInputOptions(extractor);
+  input_options.require_image = true;
   std::vector<dinemo::train::ZeroShotImage> images;
   dinemo::cli::ProgressBar bar("features", n);
   for (std::size_t i = 0; i < n; ++i) {
     const auto& r = ds.records[i];
-    DINEMO_CHECK(!r.image.empty(), dir.string(), ": record '", r.id, "' has no 'image' (train needs images)");
-    const auto img = dinemo::io::ReadImage(ds.Resolve(r.image), 3);
+    auto in = dinemo::io::LoadRecordInput(ds, r, input_options);
     dinemo::train::ZeroShotImage z;
     z.id = r.id;
     z.camera = r.Camera();
-    DINEMO_CHECK(img.width == z.camera.width && img.height == z.camera.height, ds.Resolve(r.image).string(),
-                 ": image is ", img.width, "x", img.height, " but its record says ", z.camera.width, "x",
-                 z.camera.height);
-    z.features = extractor.Extract(img.View());
-    if (!r.mask.empty()) {
-      const auto m = dinemo::io::ReadImage(ds.Resolve(r.mask), 1);
-      z.mask = dinemo::MaskToFeatureMap(m.pixels, m.width, m.height, z.features.width(), z.features.height());
-    }
+    z.features = std::move(in.features);
+    if (in.mask) z.mask = std::move(*in.mask);
     z.T_cam_obj = r.T_cam_obj();
     images.push_back(std::move(z));
     bar.Update(i + 1);
@@ -171,18 +168,15 @@ void Run(const Args& a) {
   }
 
   // Resume from the last checkpoint when asked and present.
-  std::optional<dinemo::NeuralMesh<float>> resume;
+  std::optional<dinemo::io::TrainingCheckpoint> resume;
   int first_epoch = 0;
-  const fs::path ckpt = out / "checkpoint.glb", ckpt_state = out / "checkpoint.json";
   std::string loss_csv = "step,epoch,loss,cross_entropy,clutter_similarity\n";
-  if (a.resume && fs::exists(ckpt) && fs::exists(ckpt_state)) {
-    const auto state = nlohmann::json::parse(dinemo::io::ReadFileText(ckpt_state));
-    DINEMO_CHECK(state.contains("epoch") && state["epoch"].is_number_integer(), ckpt_state.string(),
-                 ": field 'epoch' is missing or not an integer");
-    first_epoch = state["epoch"].get<int>();
-    resume = dinemo::io::LoadNeuralMesh(ckpt);
-    if (fs::exists(out / "loss.csv")) loss_csv = dinemo::io::ReadFileText(out / "loss.csv");
-    std::cout << "resuming after epoch " << first_epoch << " from " << ckpt.string() << "\n";
+  if (a.resume) resume = dinemo::io::ReadTrainingCheckpoint(out);
+  if (resume) {
+    first_epoch = resume->epoch;
+    if (resume->loss_csv) loss_csv = *resume->loss_csv;
+    std::cout << "resuming after epoch " << first_epoch << " from "
+              << dinemo::io::CheckpointPaths(out).mesh.string() << "\n";
   }
   const int steps_per_epoch = static_cast<int>((images.size() + a.batch - 1) / a.batch);
   dinemo::cli::ProgressBar bar("train", static_cast<std::size_t>(std::max(0, a.epochs - first_epoch) * steps_per_epoch));
@@ -193,21 +187,13 @@ void Run(const Args& a) {
         << s.terms.clutter_similarity << "\n";
     loss_csv += row.str();
     bar.Update(static_cast<std::size_t>(++done));
-    if ((s.step + 1) % steps_per_epoch == 0) {  // end of an epoch: checkpoint (atomic writes)
-      dinemo::NeuralMesh<float> nm;
-      nm.mesh = templ.Cast<float>();
-      nm.vertex_features = p.vertex_bank;
-      nm.background_features = p.background_bank;
-      nm.category = "car";
-      nm.Normalize();
-      dinemo::io::SaveNeuralMesh(ckpt, nm);
-      dinemo::io::WriteFileAtomic(out / "loss.csv", loss_csv);
-      dinemo::io::WriteFileAtomic(ckpt_state, nlohmann::json{{"epoch", s.epoch + 1}, {"step", s.step + 1}}.dump() + "\n");
-    }
+    if ((s.step + 1) % steps_per_epoch == 0)  // end of an epoch
+      dinemo::io::WriteTrainingCheckpoint(out, dinemo::train::NeuralMeshFromBanks(templ, p, "car"), s.epoch + 1,
+                                          s.step + 1, loss_csv);
     return true;
   };
-  const auto nm = dinemo::train::LearnNeuralMesh(images, templ, tf, o, on_step, "car", resume ? &*resume : nullptr,
-                                                 first_epoch);
+  const auto nm = dinemo::train::LearnNeuralMesh(images, templ, tf, o, on_step, "car",
+                                                 resume ? &resume->neural_mesh : nullptr, first_epoch);
   bar.Finish();
   dinemo::io::SaveNeuralMesh(out / "neural_mesh.glb", nm);
   dinemo::io::WriteFileAtomic(out / "train.json", report.dump(1) + "\n");
