@@ -8,6 +8,9 @@ set(DINEMO_SKIP_REGEX "[*][*][*] SKIPPED")
 
 # Sources shared by every test executable (Catch2's main is compiled once).
 add_library(dinemo_catch_main STATIC catch_main.cpp)
+# Catch2's own implementation: neither its speed nor its instrumentation is under test, and it is
+# the largest single TU of the suite.
+set_source_files_properties(catch_main.cpp PROPERTIES COMPILE_OPTIONS "-O1;-fno-sanitize=all")
 target_link_libraries(dinemo_catch_main PUBLIC Catch2::Catch2)
 target_compile_definitions(dinemo_catch_main PUBLIC
   DINEMO_DATA_DIR="${DINEMO_DATA_DIR}"

@@ -10,7 +10,11 @@ if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
 endif()
 
 # A fixed feature dimension (PoseEstimator<float, 128>) instantiated in the test itself: its own
-# executable, so that this second estimator compiles beside test_ceres.
-dinemo_add_test(test_ceres_fixed_dim
-  SOURCES test_fixed_dim.cpp
-  LIBS ${DINEMO_LINK_CERES})
+# executable, so that this second estimator compiles beside test_ceres. It checks a compile-time
+# configuration against the dynamic one on the same code, which the sanitizer build already runs
+# through test_ceres, so it is built where no sanitizer is.
+if(NOT CMAKE_CXX_FLAGS MATCHES "-fsanitize=")
+  dinemo_add_test(test_ceres_fixed_dim
+    SOURCES test_fixed_dim.cpp
+    LIBS ${DINEMO_LINK_CERES})
+endif()

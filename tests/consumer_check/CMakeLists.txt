@@ -1,4 +1,11 @@
 # Builds tests/consumer twice from ctest: against the installed package, and via add_subdirectory.
+# The consumer is a separate project built with its own default flags, so a sanitizer build would
+# only repeat the Release build's check (and could not link its instrumented libraries): there
+# the check is left out.
+if(CMAKE_CXX_FLAGS MATCHES "-fsanitize=")
+  message(STATUS "dinemo: consumer checks run in the unsanitized build only")
+  return()
+endif()
 set(_work "${CMAKE_CURRENT_BINARY_DIR}")
 add_test(NAME consumer_installed_package
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${PROJECT_BINARY_DIR}

@@ -13,6 +13,7 @@
 #include <ceres/problem.h>
 #include <ceres/solver.h>
 
+#include <Eigen/Core>
 #include <array>
 #include <cstdint>
 #include <optional>

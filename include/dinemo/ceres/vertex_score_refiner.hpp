@@ -15,6 +15,7 @@
 #include <ceres/product_manifold.h>
 #include <ceres/solver.h>
 
+#include <Eigen/Core>
 #include <array>
 #include <memory>
 #include <type_traits>
