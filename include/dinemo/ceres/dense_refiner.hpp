@@ -34,9 +34,9 @@ class DenseRefiner {
   /// Refines from T0 on `cost` (kDense or kVertexFeature) with the options' parameterisation,
   /// robust loss, derivative mode and iteration cap; the result carries L (`loss`) at the end.
   PoseEstimate Refine(PoseLoss<Dim>& loss, const Rigid3d& T0, RefinementCost cost, const PoseEstimatorOptions& o) {
-    return o.parameterization == PoseParameterization::kPascal3D
-               ? Refine<ceres_pose::Pascal3DParameterization>(loss, T0, cost, o)
-               : Refine<ceres_pose::Se3Parameterization>(loss, T0, cost, o);
+    return ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
+      return this->template Refine<Param>(loss, T0, cost, o);
+    });
   }
 
   /// Std of (a, e, θ) in degrees (ViewpointStdDegrees) of `cost` at T, PASCAL3D+ parameters.

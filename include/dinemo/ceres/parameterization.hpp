@@ -20,6 +20,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "dinemo/ceres/pose_estimator_options.hpp"
 #include "dinemo/core/pose.hpp"
 #include "dinemo/core/viewpoint.hpp"
 
@@ -146,5 +147,13 @@ struct PoseLinearization {
     return d;
   }
 };
+
+/// fn.template operator()<Param>() with the parameterisation type that `p` names: one dispatch
+/// from the runtime option to the compile-time Param for every refinement stage.
+template <typename Fn>
+decltype(auto) WithParameterization(PoseParameterization p, Fn&& fn) {
+  if (p == PoseParameterization::kPascal3D) return fn.template operator()<Pascal3DParameterization>();
+  return fn.template operator()<Se3Parameterization>();
+}
 
 }  // namespace dinemo::ceres_pose

@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <chrono>
 #include <limits>
-#include <optional>
 
 #include "dinemo/ceres/adam.hpp"
 #include "dinemo/ceres/dense_polish.hpp"
@@ -116,11 +115,9 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     if (o.optimizer == Optimizer::kAdam) {
       e = RefineAdam(loss, T0, o.adam);
     } else if (vertex_score) {
-      e = o.parameterization == PoseParameterization::kPascal3D
-              ? w.vertex_score.template Refine<ceres_pose::Pascal3DParameterization>(T0, o.level_iterations,
-                                                                                     o.vertex_score_minimizer)
-              : w.vertex_score.template Refine<ceres_pose::Se3Parameterization>(T0, o.level_iterations,
-                                                                                o.vertex_score_minimizer);
+      e = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
+        return w.vertex_score.template Refine<Param>(T0, o.level_iterations, o.vertex_score_minimizer);
+      });
       e.loss = vertex_loss(e.T_cam_obj);
     } else {
       e = w.dense.Refine(loss, T0, o.cost, o);
@@ -137,10 +134,9 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
   if (vertex_score) {
     result.loss = loss.Loss(result.T_cam_obj);
     if (o.dense_polish_iterations > 0) {
-      PoseEstimate polished =
-          o.parameterization == PoseParameterization::kPascal3D
-              ? PolishDense<ceres_pose::Pascal3DParameterization>(loss, result.T_cam_obj, o.dense_polish_iterations)
-              : PolishDense<ceres_pose::Se3Parameterization>(loss, result.T_cam_obj, o.dense_polish_iterations);
+      PoseEstimate polished = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
+        return PolishDense<Param>(loss, result.T_cam_obj, o.dense_polish_iterations);
+      });
       if (polished.loss < result.loss) {
         polished.iterations += result.iterations;
         result = polished;
