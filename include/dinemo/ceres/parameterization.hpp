@@ -148,7 +148,7 @@ struct PoseLinearization {
   }
 };
 
-/// fn.template operator()<Param>() with the parameterisation type that `p` names: one dispatch
+/// `fn.template operator()<Param>()` with the parameterisation type that `p` names: one dispatch
 /// from the runtime option to the compile-time Param for every refinement stage.
 template <typename Fn>
 decltype(auto) WithParameterization(PoseParameterization p, Fn&& fn) {
