@@ -122,6 +122,17 @@ if(DINEMO_BUILD_ONNX AND EXISTS "${PROJECT_SOURCE_DIR}/src/onnx/CMakeLists.txt")
 endif()
 
 # ---------------------------------------------------------------------------------------------
+# dinemo::backbone — native CNN backbones from TF.js layers models; compiled in src/backbone/.
+# ---------------------------------------------------------------------------------------------
+option(DINEMO_BUILD_BACKBONE "Build dinemo::backbone (TF.js layers CNNs run natively; nlohmann-json)" ON)
+set(DINEMO_HAVE_BACKBONE OFF)
+if(DINEMO_BUILD_BACKBONE AND EXISTS "${PROJECT_SOURCE_DIR}/src/backbone/CMakeLists.txt")
+  add_subdirectory(src/backbone)
+  set(DINEMO_HAVE_BACKBONE ON)
+  list(APPEND DINEMO_EXPORTED_COMPONENTS backbone)
+endif()
+
+# ---------------------------------------------------------------------------------------------
 # dinemo::dinemo_static, dinemo::ceres_static — static-library mode (include/dinemo/core/config.hpp).
 # DINEMO_LINK_CORE / DINEMO_LINK_CERES: what the CLI, tests, benchmarks and examples link.
 # ---------------------------------------------------------------------------------------------
@@ -179,6 +190,10 @@ if(DINEMO_INSTALL)
       install(TARGETS dinemo_ceres_static EXPORT dinemo-ceres_static-targets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
       install(EXPORT dinemo-ceres_static-targets NAMESPACE dinemo:: DESTINATION ${DINEMO_CMAKE_DIR})
     endif()
+  endif()
+  if(DINEMO_HAVE_BACKBONE)
+    install(TARGETS dinemo_backbone EXPORT dinemo-backbone-targets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+    install(EXPORT dinemo-backbone-targets NAMESPACE dinemo:: DESTINATION ${DINEMO_CMAKE_DIR})
   endif()
   if(DINEMO_HAVE_ONNX)
     install(TARGETS dinemo_onnx EXPORT dinemo-onnx-targets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})

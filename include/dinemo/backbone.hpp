@@ -1,0 +1,11 @@
+#pragma once
+/// \file
+/// Umbrella header of backbone/: native CNN backbones read from TF.js layers models (the reader,
+/// the convolution kernels, the graph forward, the FeatureExtractor over them). Compiled target
+/// `dinemo::backbone`.
+
+#include "dinemo/backbone/cnn_graph.hpp"
+#include "dinemo/backbone/cnn_kernels.hpp"
+#include "dinemo/backbone/sha256.hpp"
+#include "dinemo/backbone/tfjs_cnn_extractor.hpp"
+#include "dinemo/backbone/tfjs_model.hpp"

@@ -1,0 +1,18 @@
+# dinemo::backbone — native CNN backbones read from TF.js layers models (MobileNetV2 from nsfwjs,
+# scripts/fetch_models). nlohmann-json is header-only and private: the public headers do not
+# include it.
+if(NOT TARGET nlohmann_json::nlohmann_json)
+  find_package(nlohmann_json 3 REQUIRED)
+endif()
+add_library(dinemo_backbone STATIC
+  cnn_graph.cpp
+  cnn_kernels.cpp
+  sha256.cpp
+  tfjs_cnn_extractor.cpp
+  tfjs_model.cpp)
+add_library(dinemo::backbone ALIAS dinemo_backbone)
+set_target_properties(dinemo_backbone PROPERTIES EXPORT_NAME backbone POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(dinemo_backbone
+  PUBLIC dinemo::dinemo
+  PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+dinemo_strict_warnings(dinemo_backbone)
