@@ -5,13 +5,13 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "backbone.hpp"
 #include "cli_util.hpp"
 #include "command.hpp"
 #include "progress.hpp"
 #include "dinemo/ceres/pose_estimator.hpp"
 #include "dinemo/correspond/semantic_correspondence.hpp"
 #include "dinemo/eval/draw.hpp"
-#include "dinemo/features/classical_extractor.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/io/image_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
@@ -25,6 +25,7 @@ struct Args {
   std::string dataset, mesh, out;
   int limit = 0, draw = 6;
   double alpha = 0.1;
+  dinemo::cli::BackboneArgs backbone;
 };
 
 struct View {
@@ -50,7 +51,8 @@ void Run(const Args& a) {
   const auto nm = dinemo::io::LoadNeuralMesh(a.mesh);
   const dinemo::TriangleMesh<double> mesh = nm.mesh.Cast<double>();
   dinemo::PoseEstimator<float, Eigen::Dynamic> estimator;
-  dinemo::ClassicalExtractor extractor;
+  dinemo::AnyExtractor extractor = dinemo::cli::MakeBackbone(a.backbone);
+  dinemo::CheckBackboneMatch(nm.backbone, extractor.Identity(), a.backbone.allow_mismatch, a.mesh);
   const int stride = extractor.Stride();
   auto input_options = dinemo::cli::ExtractorInputOptions(extractor);
   input_options.require_image = true;
@@ -144,6 +146,7 @@ void Setup(CLI::App& sub) {
   sub.add_option("--limit", a->limit, "Only the first N pairs")->check(CLI::NonNegativeNumber);
   sub.add_option("--out", a->out, "Folder for correspondence.json/.md and pictures");
   sub.add_option("--draw", a->draw, "Pictures of the first N pairs")->check(CLI::NonNegativeNumber)->capture_default_str();
+  dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/true);
   sub.callback([a] { Run(*a); });
 }
 

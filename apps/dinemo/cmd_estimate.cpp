@@ -1,11 +1,11 @@
 // dinemo estimate: render-and-compare pose estimation for one image or a dataset.
 #include <iostream>
 
+#include "backbone.hpp"
 #include "cli_util.hpp"
 #include "command.hpp"
 #include "progress.hpp"
 #include "dinemo/ceres/pose_estimator.hpp"
-#include "dinemo/features/classical_extractor.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 #include "dinemo/io/predictions_io.hpp"
@@ -23,17 +23,13 @@ struct Args {
   std::string vs_minimizer = "bfgs";
   int threads = 1, refine = 1, limit = 0, levels = 3, polish = 0;
   int init_stride = Estimator::Options{}.init_vertex_stride;
+  dinemo::cli::BackboneArgs backbone;
 };
 
-dinemo::ClassicalExtractor& Extractor() {
-  static dinemo::ClassicalExtractor extractor;
-  return extractor;
-}
-
-// Features from a .npy (camera in feature pixels) or from an image through the built-in extractor
-// (camera in image pixels), masks brought to the feature map.
-dinemo::io::FeatureInputOptions InputOptions(const Args& a) {
-  auto o = dinemo::cli::ExtractorInputOptions(Extractor());
+// Features from a .npy (camera in feature pixels) or from an image through the --backbone
+// extractor (camera in image pixels), masks brought to the feature map.
+dinemo::io::FeatureInputOptions InputOptions(const Args& a, dinemo::AnyExtractor& extractor) {
+  auto o = dinemo::cli::ExtractorInputOptions(extractor);
   o.use_mask = !a.no_mask;
   o.channels_first = a.channels_first;
   return o;
@@ -70,11 +66,11 @@ dinemo::io::PosePrediction ToPrediction(const std::string& id, const dinemo::Pos
   return {id, e.viewpoint, e.score, {e.covariance[0], e.covariance[1], e.covariance[2]}, e.iterations, e.milliseconds};
 }
 
-void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm) {
+void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm, dinemo::AnyExtractor& extractor) {
   const auto c = dinemo::cli::ParseDoubles(a.camera, 4, "estimate --camera");
   // Intrinsics only: the size comes from the map or the image.
   const dinemo::PinholeCamerad cam{c[0], c[1], c[2], c[3], 0, 0};
-  const auto in = dinemo::io::LoadFeatureInput({a.features, a.image, a.mask}, cam, InputOptions(a));
+  const auto in = dinemo::io::LoadFeatureInput({a.features, a.image, a.mask}, cam, InputOptions(a, extractor));
   const auto est = estimator.Estimate(nm, in.features, in.feature_camera, in.mask ? &*in.mask : nullptr);
   const auto p = ToPrediction(fs::path(a.image.empty() ? a.features : a.image).stem().string(), est);
   if (a.out.empty()) std::cout << dinemo::io::SerializePrediction(p) << "\n";
@@ -84,12 +80,12 @@ void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>
   }
 }
 
-void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm) {
+void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm,
+                dinemo::AnyExtractor& extractor, const dinemo::Dataset& ds) {
   const fs::path dir(a.dataset);
-  const auto ds = dinemo::io::ReadDataset(dir);
   std::vector<dinemo::io::PosePrediction> out;
   const std::size_t n = a.limit > 0 ? std::min<std::size_t>(ds.records.size(), a.limit) : ds.records.size();
-  auto options = InputOptions(a);
+  auto options = InputOptions(a, extractor);
   options.channels_first = false;  // the layout's feature files are (H, W, D)
   dinemo::cli::ProgressBar bar("estimate", n);
   for (std::size_t i = 0; i < n; ++i) {
@@ -120,8 +116,16 @@ void Run(const Args& a) {
   DINEMO_CHECK(!mesh.empty(), "estimate: --mesh N.glb is required");
   const auto nm = dinemo::io::LoadNeuralMesh(mesh);
   Estimator estimator(MakeOptions(a));
-  if (batch) RunDataset(a, estimator, nm);
-  else RunOne(a, estimator, nm);
+  dinemo::AnyExtractor extractor = dinemo::cli::MakeBackbone(a.backbone);
+  dinemo::Dataset ds;
+  if (batch) ds = dinemo::io::ReadDataset(a.dataset);
+  // Features the backbone computes must be the mesh's kind; precomputed .npy maps are the
+  // user's responsibility.
+  const bool from_images = !a.image.empty() || std::any_of(ds.records.begin(), ds.records.end(),
+                                                            [](const auto& r) { return r.features.empty(); });
+  if (from_images) dinemo::CheckBackboneMatch(nm.backbone, extractor.Identity(), a.backbone.allow_mismatch, mesh);
+  if (batch) RunDataset(a, estimator, nm, extractor, ds);
+  else RunOne(a, estimator, nm, extractor);
 }
 
 void Setup(CLI::App& sub) {
@@ -130,7 +134,7 @@ void Setup(CLI::App& sub) {
   sub.add_option("--features", a->features, "Feature map .npy, (H, W, D) or (D, H, W) with --channels-first")
       ->check(CLI::ExistingFile);
   sub.add_flag("--channels-first", a->channels_first, "The .npy is (D, H, W)");
-  sub.add_option("--image", a->image, "Image (PNG/JPEG): features from the built-in extractor (stride 8)")
+  sub.add_option("--image", a->image, "Image (PNG/JPEG): features from --backbone")
       ->check(CLI::ExistingFile);
   sub.add_option("--mask", a->mask, "Object mask PNG (feature or image resolution)")->check(CLI::ExistingFile);
   sub.add_option("--camera", a->camera, "fx,fy,cx,cy in the pixels of --features (or of --image)");
@@ -154,6 +158,7 @@ void Setup(CLI::App& sub) {
   sub.add_option("--polish", a->polish, "Vertex-score cost: BFGS iterations on the exact likelihood from its estimate (0: none; 5 recovers the occluded precision, docs/benchmarks.md)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
   sub.add_option("--limit", a->limit, "Only the first N records of --dataset")->check(CLI::NonNegativeNumber);
+  dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/true);
   sub.callback([a] { Run(*a); });
 }
 

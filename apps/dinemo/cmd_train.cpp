@@ -8,11 +8,11 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "backbone.hpp"
 #include "cli_util.hpp"
 #include "command.hpp"
 #include "progress.hpp"
 #include "dinemo/core/cuboid_template.hpp"
-#include "dinemo/features/classical_extractor.hpp"
 #include "dinemo/features/mask.hpp"
 #include "dinemo/io/checkpoint_io.hpp"
 #include "dinemo/io/dataset_io.hpp"
@@ -20,8 +20,7 @@
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 #include "dinemo/io/record_input.hpp"
-#include "dinemo/synth/car_render.hpp"
-#include "dinemo/synth/synth_cars.hpp"
+#include "dinemo/render/textured_shading.hpp"
 #include "dinemo/train/zero_shot.hpp"
 
 // A named namespace per command: the CLI builds as one unity TU.
@@ -29,7 +28,9 @@ namespace dinemo::cli::cmd_train {
 namespace fs = std::filesystem;
 
 struct Args {
-  std::string dataset, out, labels = "bidirectional", template_mesh, size = "336,128";
+  std::string dataset, out, labels = "bidirectional", template_mesh, size = "336,128", category;
+  std::vector<std::string> references;
+  dinemo::cli::BackboneArgs backbone;
   int epochs = 20, batch = 16, views = 12, background = 32, bins = 12, limit = 0, threads = 1;
   double lr = 0.01, penalty = 1.0;
   double max_opposite_vote = dinemo::train::PseudoLabelOptions{}.max_opposite_vote;
@@ -41,7 +42,7 @@ struct Args {
 // and .png in it (sorted by name), masks from masks/<stem>.png where present, each resized to
 // `size` (W, H) with NeMo's framing assumed for the camera (f = 3000 · W / 672, centred).
 std::vector<dinemo::train::ZeroShotImage> LoadImageFolder(const fs::path& dir, int limit, const std::string& size,
-                                                          dinemo::ClassicalExtractor& extractor) {
+                                                          dinemo::AnyExtractor& extractor) {
   const auto wh = dinemo::cli::ParseDoubles(size, 2, "train --size");
   const int W = static_cast<int>(wh[0]), H = static_cast<int>(wh[1]);
   DINEMO_CHECK(wh[0] == W && wh[1] == H && W >= 8 && H >= 8 && W <= 8192 && H <= 8192,
@@ -80,7 +81,7 @@ std::vector<dinemo::train::ZeroShotImage> LoadImageFolder(const fs::path& dir, i
 }
 
 std::vector<dinemo::train::ZeroShotImage> LoadImages(const fs::path& dir, int limit, const std::string& size,
-                                                      dinemo::ClassicalExtractor& extractor) {
+                                                      dinemo::AnyExtractor& extractor) {
   if (!fs::exists(dir / "annotations.jsonl")) return LoadImageFolder(dir, limit, size, extractor);
   const auto ds = dinemo::io::ReadDataset(dir);
   const std::size_t n = limit > 0 ? std::min<std::size_t>(ds.records.size(), limit) : ds.records.size();
@@ -97,7 +98,7 @@ std::vector<dinemo::train::ZeroShotImage> LoadImages(const fs::path& dir, int li
     z.camera = r.Camera();
     z.features = std::move(in.features);
     if (in.mask) z.mask = std::move(*in.mask);
-    z.T_cam_obj = r.T_cam_obj();
+    if (r.has_pose) z.T_cam_obj = r.T_cam_obj();
     images.push_back(std::move(z));
     bar.Update(i + 1);
   }
@@ -122,24 +123,44 @@ void Run(const Args& a) {
   o.seed = a.seed;
   o.Check();
 
-  dinemo::ClassicalExtractor extractor;
+  DINEMO_CHECK(!a.references.empty() || !a.template_mesh.empty(),
+               "train: give the category's CAD model(s) with --reference MESH..., or a --template");
+  dinemo::AnyExtractor extractor = dinemo::cli::MakeBackbone(a.backbone);
   const auto images = LoadImages(a.dataset, a.limit, a.size, extractor);
   // The crop's exclusion radius scales with the image (NeMo's 48 px at 672 px width).
   o.training.loss.exclusion_radius_px = 48.0 * images.front().camera.width / 672.0;
 
-  // The reference car stands in for the CAD model: its 99% box gives the cuboid template, its
-  // renderings give the template features.
-  const dinemo::synth::SynthCarGenerator generator(dinemo::synth::SynthCarOptions{});
-  const dinemo::synth::CarModel reference = generator.ReferenceCar();
-  const dinemo::TriangleMesh<double> templ =
-      a.template_mesh.empty() ? dinemo::BuildCuboidTemplate(dinemo::CoverageBox(std::vector{reference.mesh}), 1000)
-                              : dinemo::io::ReadMesh(a.template_mesh);
-  dinemo::synth::CarTemplateRenderer renderer(reference);
+  // The references (CAD models of the category, in its CAD frame) are rendered from the
+  // template views for the template features; their 99% box gives the cuboid template unless
+  // --template names one. Without any, the template itself is rendered, shaded and untextured.
+  std::vector<dinemo::TexturedMesh> references;
+  for (const auto& r : a.references) references.push_back(dinemo::io::ReadTexturedMesh(r));
+  std::vector<dinemo::TriangleMesh<double>> shapes;
+  for (const auto& r : references) shapes.push_back(r.mesh);
+  const dinemo::TriangleMesh<double> templ = a.template_mesh.empty()
+                                                 ? dinemo::BuildCuboidTemplate(dinemo::CoverageBox(shapes), 1000)
+                                                 : dinemo::io::ReadMesh(a.template_mesh);
+  if (references.empty()) {
+    std::cerr << "warning: train: no --reference; the template views render the template itself, shaded and "
+                 "untextured, whose features carry little of the category's appearance\n";
+    references.push_back(dinemo::TexturedMesh{templ, {}, {}, {}, {}, {}});
+  }
+  for (std::size_t i = 0; i < a.references.size(); ++i)
+    if (!references[i].HasAppearance())
+      std::cerr << "warning: train: " << a.references[i] << " has no colours or textures; it renders shaded white\n";
+  std::vector<dinemo::TexturedMeshRenderer> renderers;
+  for (const auto& r : references) renderers.emplace_back(r);
   const auto tf = dinemo::train::BuildTemplateFeatures(templ, dinemo::train::DefaultTemplateViews(a.views),
-                                                       images.front().camera, extractor, renderer);
+                                                       images.front().camera, extractor,
+                                                       std::span<dinemo::TexturedMeshRenderer>(renderers));
+  const std::string category =
+      !a.category.empty() ? a.category
+                          : !a.references.empty() ? fs::path(a.references.front()).stem().string() : std::string("object");
 
   nlohmann::json report = {{"labels", a.labels}, {"images", images.size()}, {"template_vertices", templ.NumVertices()},
-                           {"template_views", tf.NumViews()}, {"feature_dim", tf.Dim()}};
+                           {"template_views", tf.NumViews()}, {"feature_dim", tf.Dim()},
+                           {"backbone", extractor.Identity()}, {"references", a.references},
+                           {"category", category}};
   const bool has_truth = std::any_of(images.begin(), images.end(), [](const auto& z) { return z.T_cam_obj.has_value(); });
   if (has_truth && (o.labels == dinemo::train::LabelSource::kRaw || o.labels == dinemo::train::LabelSource::kBidirectional)) {
     const auto q = dinemo::train::MeasurePseudoLabels(images, templ, tf, o.pseudo);
@@ -187,13 +208,19 @@ void Run(const Args& a) {
         << s.terms.clutter_similarity << "\n";
     loss_csv += row.str();
     bar.Update(static_cast<std::size_t>(++done));
-    if ((s.step + 1) % steps_per_epoch == 0)  // end of an epoch
-      dinemo::io::WriteTrainingCheckpoint(out, dinemo::train::NeuralMeshFromBanks(templ, p, "car"), s.epoch + 1,
-                                          s.step + 1, loss_csv);
+    if ((s.step + 1) % steps_per_epoch == 0) {  // end of an epoch
+      auto checkpoint = dinemo::train::NeuralMeshFromBanks(templ, p, category);
+      checkpoint.backbone = extractor.Identity();
+      dinemo::io::WriteTrainingCheckpoint(out, checkpoint, s.epoch + 1, s.step + 1, loss_csv);
+    }
     return true;
   };
-  const auto nm = dinemo::train::LearnNeuralMesh(images, templ, tf, o, on_step, "car",
-                                                 resume ? &resume->neural_mesh : nullptr, first_epoch);
+  if (resume)
+    dinemo::CheckBackboneMatch(resume->neural_mesh.backbone, extractor.Identity(), false,
+                               dinemo::io::CheckpointPaths(out).mesh.string());
+  auto nm = dinemo::train::LearnNeuralMesh(images, templ, tf, o, on_step, category,
+                                           resume ? &resume->neural_mesh : nullptr, first_epoch);
+  nm.backbone = extractor.Identity();
   bar.Finish();
   dinemo::io::SaveNeuralMesh(out / "neural_mesh.glb", nm);
   dinemo::io::WriteFileAtomic(out / "train.json", report.dump(1) + "\n");
@@ -219,8 +246,14 @@ void Setup(CLI::App& sub) {
   sub.add_option("--out", a->out, "Output folder: neural_mesh.glb, loss.csv, loss.png, checkpoints")->required();
   sub.add_option("--labels", a->labels, "bidirectional (DINeMo) | raw | oracle (true poses) | baseline")
       ->capture_default_str();
-  sub.add_option("--template", a->template_mesh, "Template mesh (default: cuboid of the reference car's 99% box)")
+  sub.add_option("--reference", a->references,
+                 "CAD model(s) of the category in its CAD frame (x width, y length, z up): OFF (vertex colours), "
+                 "OBJ + MTL (Kd, map_Kd), glTF/GLB (base colour, textures, COLOR_0); rendered for the template features")
       ->check(CLI::ExistingFile);
+  sub.add_option("--template", a->template_mesh, "Template mesh (default: cuboid of the references' 99% box)")
+      ->check(CLI::ExistingFile);
+  sub.add_option("--category", a->category, "Category name stored in the neural mesh (default: the first reference's file stem)");
+  dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/false);
   sub.add_option("--epochs", a->epochs, "Epochs")->check(CLI::Range(0, 100000))->capture_default_str();
   sub.add_option("--batch", a->batch, "Images per step")->check(CLI::Range(1, 100000))->capture_default_str();
   sub.add_option("--lr", a->lr, "Adam learning rate")->check(CLI::PositiveNumber)->capture_default_str();

@@ -118,7 +118,8 @@ void BM_PseudoLabelImage(benchmark::State& state) {
   const dinemo::synth::CarModel reference = gen.ReferenceCar();
   const auto templ = dinemo::BuildCuboidTemplate(dinemo::CoverageBox(std::vector{reference.mesh}), 1000);
   dinemo::ClassicalExtractor ex;
-  dinemo::synth::CarTemplateRenderer renderer(reference);
+  const dinemo::TexturedMesh reference_mesh = dinemo::synth::ToTexturedMesh(reference);
+  dinemo::TexturedMeshRenderer renderer(reference_mesh);
   const auto tf = BuildTemplateFeatures(templ, DefaultTemplateViews(12), so.Camera(), ex, renderer);
   const auto sample = gen.Generate(0, dinemo::synth::OcclusionLevel::kL0);
   const auto fm = ex.Extract(dinemo::ImageViewU8{sample.rgb, so.image_height, so.image_width});

@@ -14,6 +14,7 @@
 #include "dinemo/core/rotation_metrics.hpp"
 #include "dinemo/core/scalar.hpp"
 #include "dinemo/core/se3.hpp"
+#include "dinemo/core/textured_mesh.hpp"
 #include "dinemo/core/thread_pool.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
 #include "dinemo/core/viewpoint.hpp"

@@ -6,6 +6,7 @@
 #include "dinemo/io/checkpoint_io.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/io/dataset_writer.hpp"
+#include "dinemo/io/file_digest.hpp"
 #include "dinemo/io/image_io.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"

@@ -6,3 +6,4 @@
 #include "dinemo/render/pose_jacobian.hpp"
 #include "dinemo/render/rasterizer.hpp"
 #include "dinemo/render/shading.hpp"
+#include "dinemo/render/textured_shading.hpp"

@@ -1,6 +1,6 @@
 # dinemo::io — file formats. Third-party parsers (tinygltf, stb, tinyobjloader) are compiled into
 # this library from their headers (own *_IMPLEMENTATION units), so the installed package needs
-# only the two real shared libraries, libzip and matio, which dinemoConfig re-finds.
+# only the real shared libraries, libzip, matio and libcrypto (OpenSSL), which dinemoConfig re-finds.
 find_package(PkgConfig REQUIRED)
 if(NOT TARGET nlohmann_json::nlohmann_json)
   find_package(nlohmann_json 3 REQUIRED)
@@ -12,6 +12,7 @@ pkg_check_modules(DINEMO_STB REQUIRED IMPORTED_TARGET stb)
 # These two names must match cmake/dinemoConfig.cmake.in (the export refers to them).
 pkg_check_modules(DINEMO_LIBZIP REQUIRED IMPORTED_TARGET libzip)
 pkg_check_modules(DINEMO_MATIO REQUIRED IMPORTED_TARGET matio)
+pkg_check_modules(DINEMO_LIBCRYPTO REQUIRED IMPORTED_TARGET libcrypto)
 find_path(DINEMO_TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
 find_path(DINEMO_TINYOBJ_INCLUDE_DIR tiny_obj_loader.h REQUIRED)
 
@@ -29,6 +30,7 @@ add_library(dinemo_io STATIC
   dataset_writer.cpp
   record_input.cpp
   checkpoint_io.cpp
+  file_digest.cpp
   predictions_io.cpp
   third_party_gltf_stb.cpp
   third_party_tinyobj.cpp)
@@ -41,7 +43,8 @@ target_link_libraries(dinemo_io
     $<BUILD_INTERFACE:glm::glm>
     $<BUILD_INTERFACE:PkgConfig::DINEMO_STB>
     $<LINK_ONLY:PkgConfig::DINEMO_LIBZIP>
-    $<LINK_ONLY:PkgConfig::DINEMO_MATIO>)
+    $<LINK_ONLY:PkgConfig::DINEMO_MATIO>
+    $<LINK_ONLY:PkgConfig::DINEMO_LIBCRYPTO>)
 target_include_directories(dinemo_io SYSTEM PRIVATE
   $<BUILD_INTERFACE:${DINEMO_TINYGLTF_INCLUDE_DIR}> $<BUILD_INTERFACE:${DINEMO_TINYOBJ_INCLUDE_DIR}>)
 target_include_directories(dinemo_io PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -144,10 +144,15 @@ DatasetRecord ParseDatasetRecord(std::string_view line, std::string_view source,
   r.mask = OptionalString(doc, "mask", source);
   DINEMO_CHECK(!r.features.empty() || !r.image.empty(), source,
                ": missing required field 'features' or 'image'");
-  r.viewpoint.azimuth = RequiredNumber(doc, "azimuth", source);
-  r.viewpoint.elevation = RequiredNumber(doc, "elevation", source);
-  r.viewpoint.theta = OptionalNumber(doc, "theta", source, 0.0);
-  r.viewpoint.distance = OptionalNumber(doc, "distance", source, 5.0);
+  // The pose is all or nothing: a record without any pose field is unlabeled; one with some of
+  // them needs azimuth and elevation (theta and distance have defaults).
+  r.has_pose = Find(doc, "azimuth") || Find(doc, "elevation") || Find(doc, "theta") || Find(doc, "distance");
+  if (r.has_pose) {
+    r.viewpoint.azimuth = RequiredNumber(doc, "azimuth", source);
+    r.viewpoint.elevation = RequiredNumber(doc, "elevation", source);
+    r.viewpoint.theta = OptionalNumber(doc, "theta", source, 0.0);
+    r.viewpoint.distance = OptionalNumber(doc, "distance", source, 5.0);
+  }
   r.width = RequiredInt(doc, "width", source);
   r.height = RequiredInt(doc, "height", source);
   r.fx = RequiredNumber(doc, "fx", source);
@@ -169,10 +174,12 @@ std::string SerializeDatasetRecord(const DatasetRecord& r) {
   if (!r.features.empty()) j["features"] = r.features;
   if (!r.image.empty()) j["image"] = r.image;
   if (!r.mask.empty()) j["mask"] = r.mask;
-  j["azimuth"] = r.viewpoint.azimuth;
-  j["elevation"] = r.viewpoint.elevation;
-  j["theta"] = r.viewpoint.theta;
-  j["distance"] = r.viewpoint.distance;
+  if (r.has_pose) {
+    j["azimuth"] = r.viewpoint.azimuth;
+    j["elevation"] = r.viewpoint.elevation;
+    j["theta"] = r.viewpoint.theta;
+    j["distance"] = r.viewpoint.distance;
+  }
   j["fx"] = r.fx;
   j["fy"] = r.fy;
   j["cx"] = r.cx;

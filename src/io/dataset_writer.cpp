@@ -5,6 +5,7 @@
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/image_io.hpp"
 #include "dinemo/io/mesh_io.hpp"
+#include "dinemo/io/neural_mesh_io.hpp"
 
 namespace dinemo::io {
 namespace fs = std::filesystem;
@@ -51,6 +52,10 @@ void DatasetWriter::WriteMetadata(std::span<const MetadataField> fields) const {
 
 void DatasetWriter::WriteOffMesh(const std::string& name, const TriangleMesh<double>& mesh) const {
   WriteOff(folder_ / name, mesh);
+}
+
+void DatasetWriter::WriteTexturedMesh(const std::string& name, const TexturedMesh& mesh) const {
+  WriteTexturedGltf(folder_ / name, mesh);
 }
 
 }  // namespace dinemo::io

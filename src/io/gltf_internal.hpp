@@ -17,6 +17,9 @@ struct LoadedGltf {
   nlohmann::json doc;  ///< the glTF JSON itself (for extras, read without tinygltf::Value)
 };
 
+/// `uri` with its %XX escapes decoded.
+[[nodiscard]] std::string PercentDecode(const std::string& uri);
+
 /// Refuses (dinemo::Error naming `source`) a URI that is absolute, has a scheme other than data:,
 /// or whose percent-decoded path leaves the model folder.
 void CheckGltfUri(const std::string& uri, const std::string& source, const std::string& what);

@@ -1,5 +1,8 @@
 // glTF 2.0 / GLB reading: URI policy, sandboxed file callbacks, accessor reads, scene flattening.
+#include <algorithm>
 #include <climits>
+#include <cmath>
+#include <initializer_list>
 #include <cstring>
 #include <glm/glm.hpp>
 #include <glm/gtc/matrix_transform.hpp>
@@ -8,6 +11,7 @@
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/image_io.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "gltf_internal.hpp"
 #include "internal.hpp"
@@ -80,6 +84,23 @@ bool SkipImage(tinygltf::Image*, const int, std::string*, std::string*, int, int
                const unsigned char*, int, void*) {
   return true;
 }
+
+}  // namespace
+
+std::string PercentDecode(const std::string& uri) {
+  std::string decoded;
+  for (std::size_t i = 0; i < uri.size(); ++i) {
+    if (uri[i] == '%' && i + 2 < uri.size() && HexValue(uri[i + 1]) >= 0 && HexValue(uri[i + 2]) >= 0) {
+      decoded += static_cast<char>(HexValue(uri[i + 1]) * 16 + HexValue(uri[i + 2]));
+      i += 2;
+    } else {
+      decoded += uri[i];
+    }
+  }
+  return decoded;
+}
+
+namespace {
 
 std::uint32_t ReadU32(const std::vector<std::byte>& b, std::size_t at) {
   std::uint32_t v = 0;
@@ -195,21 +216,17 @@ void CheckGltfUri(const std::string& uri, const std::string& source, const std::
     DINEMO_CHECK(i >= uri.size() || uri[i] != ':', source, ": ", what, " URI '", uri.substr(0, 64),
                  "' has a scheme; only relative paths and data: URIs are allowed");
   }
-  std::string decoded;
-  for (std::size_t i = 0; i < uri.size(); ++i) {
-    if (uri[i] == '%' && i + 2 < uri.size() && HexValue(uri[i + 1]) >= 0 && HexValue(uri[i + 2]) >= 0) {
-      decoded += static_cast<char>(HexValue(uri[i + 1]) * 16 + HexValue(uri[i + 2]));
-      i += 2;
-    } else {
-      decoded += uri[i];
-    }
-  }
-  DINEMO_CHECK(decoded.find('\0') == std::string::npos, source, ": ", what,
-               " URI contains a NUL character");
-  DINEMO_CHECK(decoded[0] != '/' && decoded[0] != '\\', source, ": ", what, " URI '",
-               uri.substr(0, 64), "' is an absolute path; only paths relative to the model are allowed");
-  DINEMO_CHECK(!(decoded.size() >= 2 && decoded[1] == ':'), source, ": ", what, " URI '",
-               uri.substr(0, 64), "' is an absolute path");
+  CheckRelativeModelPath(PercentDecode(uri), source, what + " URI");
+}
+
+void CheckRelativeModelPath(const std::string& decoded, const std::string& source, const std::string& what) {
+  DINEMO_CHECK(!decoded.empty(), source, ": ", what, " is empty");
+  const std::string shown = decoded.substr(0, 64);
+  DINEMO_CHECK(decoded.find('\0') == std::string::npos, source, ": ", what, " contains a NUL character");
+  DINEMO_CHECK(decoded[0] != '/' && decoded[0] != '\\', source, ": ", what, " '", shown,
+               "' is an absolute path; only paths relative to the model are allowed");
+  DINEMO_CHECK(!(decoded.size() >= 2 && decoded[1] == ':'), source, ": ", what, " '", shown,
+               "' is an absolute path");
   int depth = 0;
   std::size_t start = 0;
   while (start <= decoded.size()) {
@@ -218,8 +235,7 @@ void CheckGltfUri(const std::string& uri, const std::string& source, const std::
     const std::string_view part(decoded.data() + start, end - start);
     if (part == "..") {
       --depth;
-      DINEMO_CHECK(depth >= 0, source, ": ", what, " URI '", uri.substr(0, 64),
-                   "' leaves the model folder");
+      DINEMO_CHECK(depth >= 0, source, ": ", what, " '", shown, "' leaves the model folder");
     } else if (!part.empty() && part != ".") {
       ++depth;
     }
@@ -371,11 +387,20 @@ glm::dmat4 LocalTransform(const tinygltf::Node& node, const std::string& source,
 }
 
 struct Flattener {
+  Flattener(const tinygltf::Model& m, const std::string& s) : model(m), source(s), on_path(m.nodes.size(), 0) {}
+
   const tinygltf::Model& model;
   const std::string& source;
   std::vector<double> vertices;
   std::vector<std::int32_t> faces;
   std::vector<char> on_path;
+  // Appearance (ReadTexturedGltf only): per vertex linear RGB, per face material, per corner UV.
+  bool appearance = false;
+  std::vector<float> colours;
+  bool any_colour = false;
+  std::vector<std::int32_t> face_material;
+  std::vector<float> corner_uv;
+  bool any_uv = false;
 
   void Visit(int node_index, const glm::dmat4& parent, std::size_t depth) {
     DINEMO_CHECK(node_index >= 0 && static_cast<std::size_t>(node_index) < model.nodes.size(), source,
@@ -425,30 +450,191 @@ struct Flattener {
                      " is out of range [0, ", nv, ")");
         faces.push_back(static_cast<std::int32_t>(base + idx[i]));
       }
+      if (appearance) AddAppearance(prim, what, nv, idx);
     }
   }
+
+  // COLOR_0 (VEC3/VEC4; FLOAT, or normalised UNSIGNED_BYTE/SHORT), TEXCOORD_0 (VEC2, same
+  // component rules) and the material of one primitive. A primitive without colours gets white,
+  // one without texture coordinates (0, 0); a primitive without a material gets glTF's default
+  // material, which Read appends after the asset's own.
+  void AddAppearance(const tinygltf::Primitive& prim, const std::string& what, std::size_t nv,
+                     const std::vector<std::uint32_t>& idx) {
+    const auto col = prim.attributes.find("COLOR_0");
+    if (col != prim.attributes.end()) {
+      const auto c = ReadNormalised(col->second, what + " COLOR_0", {3, 4}, nv);
+      const std::size_t k = c.size() / nv;
+      for (std::size_t i = 0; i < nv; ++i) colours.insert(colours.end(), {c[k * i], c[k * i + 1], c[k * i + 2]});
+      any_colour = true;
+    } else {
+      colours.insert(colours.end(), 3 * nv, 1.0f);
+    }
+    const int material = prim.material >= 0 ? prim.material : static_cast<int>(model.materials.size());
+    DINEMO_CHECK(static_cast<std::size_t>(material) <= model.materials.size(), source, ": ", what,
+                 " refers to material ", material, " of ", model.materials.size());
+    face_material.insert(face_material.end(), idx.size() / 3, material);
+    const auto tc = prim.attributes.find("TEXCOORD_0");
+    if (tc != prim.attributes.end()) {
+      const auto uv = ReadNormalised(tc->second, what + " TEXCOORD_0", {2}, nv);
+      for (const std::uint32_t i : idx) corner_uv.insert(corner_uv.end(), {uv[2 * i], uv[2 * i + 1]});
+      any_uv = true;
+    } else {
+      corner_uv.insert(corner_uv.end(), 2 * idx.size(), 0.0f);
+    }
+  }
+
+  std::vector<float> ReadNormalised(int index, const std::string& what, std::initializer_list<std::size_t> sizes,
+                                    std::size_t count) {
+    DINEMO_CHECK(index >= 0 && static_cast<std::size_t>(index) < model.accessors.size(), source, ": ", what,
+                 " refers to accessor ", index, " of ", model.accessors.size());
+    const int type = model.accessors[static_cast<std::size_t>(index)].type;
+    const detail::AccessorData d = detail::ResolveAccessor(model, index, type, source, what);
+    DINEMO_CHECK(std::find(sizes.begin(), sizes.end(), d.num_components) != sizes.end(), source, ": ", what,
+                 " (accessor ", index, ") has ", d.num_components, " components per element");
+    DINEMO_CHECK(d.count == count, source, ": ", what, " (accessor ", index, ") has ", d.count,
+                 " elements for ", count, " vertices");
+    std::vector<float> out(d.count * d.num_components);
+    for (std::size_t i = 0; i < d.count; ++i) {
+      const unsigned char* p = d.base + i * d.stride;
+      for (std::size_t k = 0; k < d.num_components; ++k) {
+        float v = 0;
+        switch (d.component_type) {
+          case TINYGLTF_COMPONENT_TYPE_FLOAT: std::memcpy(&v, p + 4 * k, 4); break;
+          case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: v = p[k] / 255.0f; break;
+          case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+            std::uint16_t u;
+            std::memcpy(&u, p + 2 * k, 2);
+            v = u / 65535.0f;
+            break;
+          }
+          default:
+            Fail(source, ": ", what, " (accessor ", index, ") must have FLOAT or normalised UNSIGNED_BYTE/SHORT ",
+                 "components, got component type ", d.component_type);
+        }
+        DINEMO_CHECK(std::isfinite(v), source, ": ", what, " element ", i, " is not finite");
+        out[i * d.num_components + k] = v;
+      }
+    }
+    return out;
+  }
 };
+
+// Visits the default scene (scene 0 if none is marked) into `flat`.
+void FlattenScene(Flattener& flat) {
+  const auto& model = flat.model;
+  DINEMO_CHECK(!model.scenes.empty(), flat.source, ": the asset has no scene");
+  const int scene = model.defaultScene >= 0 ? model.defaultScene : 0;
+  DINEMO_CHECK(static_cast<std::size_t>(scene) < model.scenes.size(), flat.source, ": default scene ",
+               scene, " does not exist (", model.scenes.size(), " scenes)");
+  for (int root : model.scenes[static_cast<std::size_t>(scene)].nodes) flat.Visit(root, glm::dmat4(1.0), 0);
+}
+
+TriangleMesh<double> ToMesh(const Flattener& flat) {
+  TriangleMesh<double> mesh;
+  mesh.vertices.resize(static_cast<Eigen::Index>(flat.vertices.size() / 3), 3);
+  std::copy(flat.vertices.begin(), flat.vertices.end(), mesh.vertices.data());
+  mesh.faces.resize(static_cast<Eigen::Index>(flat.faces.size() / 3), 3);
+  std::copy(flat.faces.begin(), flat.faces.end(), mesh.faces.data());
+  return mesh;
+}
+
+// The encoded bytes of image `i`: a bufferView, a data: URI or a file beside the model (its URI
+// passed CheckGltfUri when the asset was loaded).
+std::vector<std::byte> ImageBytes(const tinygltf::Model& model, std::size_t i, const fs::path& folder,
+                                  const std::string& source) {
+  const auto& image = model.images[i];
+  const std::string what = source + " image " + std::to_string(i);
+  if (image.bufferView >= 0) {
+    DINEMO_CHECK(static_cast<std::size_t>(image.bufferView) < model.bufferViews.size(), what, ": bufferView ",
+                 image.bufferView, " of ", model.bufferViews.size());
+    const auto& bv = model.bufferViews[static_cast<std::size_t>(image.bufferView)];
+    DINEMO_CHECK(bv.buffer >= 0 && static_cast<std::size_t>(bv.buffer) < model.buffers.size(), what,
+                 ": bufferView refers to buffer ", bv.buffer);
+    const auto& buf = model.buffers[static_cast<std::size_t>(bv.buffer)].data;
+    DINEMO_CHECK(bv.byteOffset <= buf.size() && bv.byteLength <= buf.size() - bv.byteOffset, what,
+                 ": bufferView runs past its buffer");
+    const auto* p = reinterpret_cast<const std::byte*>(buf.data() + bv.byteOffset);
+    return {p, p + bv.byteLength};
+  }
+  DINEMO_CHECK(!image.uri.empty(), what, " has neither a bufferView nor a URI");
+  if (tinygltf::IsDataURI(image.uri)) {
+    std::vector<unsigned char> data;
+    std::string mime;
+    DINEMO_CHECK(tinygltf::DecodeDataURI(&data, mime, image.uri, 0, false), what, ": cannot decode its data: URI");
+    const auto* p = reinterpret_cast<const std::byte*>(data.data());
+    return {p, p + data.size()};
+  }
+  const fs::path file = folder / fs::path(detail::PercentDecode(image.uri));
+  DINEMO_CHECK(fs::is_regular_file(file), what, ": texture file ", file.string(), " does not exist");
+  return ReadFileBytes(file, detail::kMaxGltfBytes);
+}
 
 }  // namespace
 
 TriangleMesh<double> ReadGltf(const fs::path& path) {
   const std::string source = path.string();
   const detail::LoadedGltf gltf = detail::LoadGltf(path);
-  const auto& model = gltf.model;
-  DINEMO_CHECK(!model.scenes.empty(), source, ": the asset has no scene");
-  const int scene = model.defaultScene >= 0 ? model.defaultScene : 0;
-  DINEMO_CHECK(static_cast<std::size_t>(scene) < model.scenes.size(), source, ": default scene ",
-               scene, " does not exist (", model.scenes.size(), " scenes)");
-  Flattener flat{model, source, {}, {}, std::vector<char>(model.nodes.size(), 0)};
-  for (int root : model.scenes[static_cast<std::size_t>(scene)].nodes) flat.Visit(root, glm::dmat4(1.0), 0);
-
-  TriangleMesh<double> mesh;
-  mesh.vertices.resize(static_cast<Eigen::Index>(flat.vertices.size() / 3), 3);
-  std::copy(flat.vertices.begin(), flat.vertices.end(), mesh.vertices.data());
-  mesh.faces.resize(static_cast<Eigen::Index>(flat.faces.size() / 3), 3);
-  std::copy(flat.faces.begin(), flat.faces.end(), mesh.faces.data());
+  Flattener flat(gltf.model, source);
+  FlattenScene(flat);
+  TriangleMesh<double> mesh = ToMesh(flat);
   mesh.Check(source);
   return mesh;
+}
+
+TexturedMesh ReadTexturedGltf(const fs::path& path) {
+  const std::string source = path.string();
+  const detail::LoadedGltf gltf = detail::LoadGltf(path);
+  const auto& model = gltf.model;
+  Flattener flat(model, source);
+  flat.appearance = true;
+  FlattenScene(flat);
+  TexturedMesh out;
+  out.mesh = ToMesh(flat);
+  out.mesh.Check(source);
+  const auto nv = static_cast<Eigen::Index>(flat.vertices.size() / 3);
+  if (flat.any_colour) {
+    out.vertex_colours.resize(nv, 3);
+    std::copy(flat.colours.begin(), flat.colours.end(), out.vertex_colours.data());
+  }
+  // Materials: the asset's, then glTF's default (white, untextured) for primitives without one.
+  std::vector<int> texture_of_image(model.images.size(), -1);
+  const fs::path folder = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+  for (std::size_t m = 0; m < model.materials.size(); ++m) {
+    const auto& pbr = model.materials[m].pbrMetallicRoughness;
+    const std::string what = source + " material " + std::to_string(m);
+    SurfaceMaterial mat;
+    DINEMO_CHECK(pbr.baseColorFactor.size() == 4, what, ": baseColorFactor needs 4 values");
+    mat.base_colour = Eigen::Vector3d(pbr.baseColorFactor[0], pbr.baseColorFactor[1], pbr.baseColorFactor[2]).cast<float>();
+    if (pbr.baseColorTexture.index >= 0) {
+      const auto t = static_cast<std::size_t>(pbr.baseColorTexture.index);
+      DINEMO_CHECK(t < model.textures.size(), what, ": baseColorTexture ", t, " of ", model.textures.size());
+      DINEMO_CHECK(pbr.baseColorTexture.texCoord == 0, what, ": baseColorTexture uses TEXCOORD_",
+                   pbr.baseColorTexture.texCoord, "; only TEXCOORD_0 is supported");
+      const int img = model.textures[t].source;
+      DINEMO_CHECK(img >= 0 && static_cast<std::size_t>(img) < model.images.size(), what, ": texture ", t,
+                   " has no image source (", img, ")");
+      auto& slot = texture_of_image[static_cast<std::size_t>(img)];
+      if (slot < 0) {
+        const Image decoded =
+            DecodeImage(ImageBytes(model, static_cast<std::size_t>(img), folder, source), 3,
+                        source + " image " + std::to_string(img));
+        slot = static_cast<int>(out.textures.size());
+        out.textures.push_back({decoded.width, decoded.height, decoded.pixels});
+      }
+      mat.texture = slot;
+    }
+    out.materials.push_back(mat);
+  }
+  out.materials.push_back(SurfaceMaterial{});
+  out.face_material = std::move(flat.face_material);
+  if (flat.any_uv) {
+    out.corner_uv.resize(static_cast<Eigen::Index>(flat.corner_uv.size() / 2), 2);
+    std::copy(flat.corner_uv.begin(), flat.corner_uv.end(), out.corner_uv.data());
+  }
+  for (auto& mat : out.materials)
+    DINEMO_CHECK(mat.texture < 0 || flat.any_uv, source, ": a material has a texture but no primitive has TEXCOORD_0");
+  out.Check(source);
+  return out;
 }
 
 }  // namespace dinemo::io

@@ -48,11 +48,9 @@ void AppendToString(void* context, void* data, int size) {
 }
 }  // namespace
 
-Image ReadImage(const fs::path& path, int desired_channels) {
-  const std::string source = path.string();
+Image DecodeImage(std::span<const std::byte> bytes, int desired_channels, const std::string& source) {
   DINEMO_CHECK(desired_channels >= 0 && desired_channels <= 4, source,
                ": desired_channels must be 0..4, got ", desired_channels);
-  const auto bytes = ReadFileBytes(path);
   DINEMO_CHECK(!bytes.empty() && bytes.size() <= static_cast<std::size_t>(INT_MAX), source,
                ": empty or oversized image file");
   const auto* data = reinterpret_cast<const stbi_uc*>(bytes.data());
@@ -75,6 +73,11 @@ Image ReadImage(const fs::path& path, int desired_channels) {
                     pixels.get() + static_cast<std::size_t>(w) * h * static_cast<std::size_t>(img.channels));
   img.Check(source);
   return img;
+}
+
+Image ReadImage(const fs::path& path, int desired_channels) {
+  const auto bytes = ReadFileBytes(path);
+  return DecodeImage(bytes, desired_channels, path.string());
 }
 
 Image ResizeImage(const Image& image, int width, int height) {

@@ -49,4 +49,9 @@ inline std::optional<std::size_t> MulSize(std::size_t a, std::size_t b) {
   return a * b;
 }
 
+/// Refuses (dinemo::Error naming `source` and `what`) a file name that is empty, absolute, holds a
+/// NUL or leaves the model's folder through "..": the rule for every file a model names
+/// (glTF buffers and images, OBJ material libraries and textures).
+void CheckRelativeModelPath(const std::string& name, const std::string& source, const std::string& what);
+
 }  // namespace dinemo::io::detail

@@ -1,6 +1,7 @@
 // Neural mesh <-> glTF 2.0. The writer builds the JSON and the binary buffer itself (exact
 // control of layout, padding and min/max); the reader goes through the shared, sandboxed glTF
 // loader. Layout: docs/formats.md, "Neural mesh glTF layout".
+#include <algorithm>
 #include "dinemo/io/neural_mesh_io.hpp"
 
 #include <cstring>
@@ -84,8 +85,10 @@ struct Encoded {
   std::string bin;
 };
 
-// A plain mesh (no features, no dinemo extras) when `features` is false.
-Encoded Encode(const NeuralMesh<float>& nm, bool features = true) {
+// A plain mesh (no features, no dinemo extras) when `features` is false; `colours` (N×3 linear,
+// optional) become COLOR_0.
+Encoded Encode(const NeuralMesh<float>& nm, bool features = true,
+               const TexturedMesh::RowMatrixXf* colours = nullptr) {
   const auto nv = static_cast<std::size_t>(nm.NumVertices());
   const auto nf = static_cast<std::size_t>(nm.mesh.NumFaces());
   const auto dim = features ? static_cast<std::size_t>(nm.FeatureDim()) : std::size_t{0};
@@ -111,6 +114,11 @@ Encoded Encode(const NeuralMesh<float>& nm, bool features = true) {
                                   kUint, idx.size(), "SCALAR");
 
   json attributes = {{"POSITION", pos_acc}};
+  if (colours != nullptr && colours->rows() > 0) {
+    const std::vector<float> rgb(colours->data(), colours->data() + nv * 3);
+    attributes["COLOR_0"] =
+        AddAccessor(accessors, AddView(e.bin, views, rgb.data(), rgb.size() * 4, kArrayBuffer), kFloat, nv, "VEC3");
+  }
   std::vector<float> block(nv * 4);
   for (std::size_t b = 0; b < blocks; ++b) {
     for (std::size_t i = 0; i < nv; ++i)
@@ -129,6 +137,7 @@ Encoded Encode(const NeuralMesh<float>& nm, bool features = true) {
                  {"feature_attribute_prefix", kFeaturePrefix},
                  {"num_feature_attributes", blocks},
                  {"background_count", nbg}};
+  if (!nm.backbone.empty()) extras["backbone"] = nm.backbone;
   if (nbg > 0) {
     std::vector<float> bg(nbg * dim);
     for (std::size_t r = 0; r < nbg; ++r)
@@ -213,6 +222,19 @@ void WriteGltf(const fs::path& path, const TriangleMesh<double>& mesh, const Neu
   NeuralMesh<float> nm;
   nm.mesh = mesh.Cast<float>();
   WriteEncoded(path, Encode(nm, /*features=*/false), options);
+}
+
+void WriteTexturedGltf(const fs::path& path, const TexturedMesh& mesh, const NeuralMeshWriteOptions& options) {
+  const std::string source = path.string();
+  mesh.Check(source);
+  DINEMO_CHECK(mesh.mesh.NumVertices() > 0 && mesh.mesh.NumFaces() > 0, source,
+               ": a glTF mesh needs at least one vertex and one face");
+  DINEMO_CHECK(mesh.textures.empty() && std::all_of(mesh.materials.begin(), mesh.materials.end(),
+                                                    [](const SurfaceMaterial& m) { return m.base_colour.isOnes(); }),
+               source, ": WriteTexturedGltf writes vertex colours only, not materials or textures");
+  NeuralMesh<float> nm;
+  nm.mesh = mesh.mesh.Cast<float>();
+  WriteEncoded(path, Encode(nm, /*features=*/false, &mesh.vertex_colours), options);
 }
 
 namespace {
@@ -317,6 +339,10 @@ NeuralMesh<float> LoadNeuralMesh(const fs::path& path) {
   const json& cat = Field(ex, "category", source);
   DINEMO_CHECK(cat.is_string(), source, ": category must be a string");
   nm.category = cat.get<std::string>();
+  if (const auto bb = ex.find("backbone"); bb != ex.end()) {
+    DINEMO_CHECK(bb->is_string(), source, ": neural-mesh extras 'backbone' must be a string");
+    nm.backbone = bb->get<std::string>();
+  }
   nm.Check(source);
   return nm;
 }

@@ -8,6 +8,7 @@
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/image_io.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "internal.hpp"
 
@@ -41,17 +42,43 @@ void CheckVertexLines(std::string_view text, const std::string& source) {
     }
   }
 }
-}  // namespace
+// The mtllib files an OBJ names, concatenated. Each must be a relative path inside the OBJ's
+// folder (the rule glTF URIs follow: no absolute path, no scheme, no way out of the folder).
+std::string MaterialLibraries(std::string_view text, const fs::path& folder, const std::string& source) {
+  std::string out;
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    std::string_view line = text.substr(pos, end - pos);
+    pos = end + 1;
+    while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.remove_suffix(1);
+    if (!line.starts_with("mtllib ") && !line.starts_with("mtllib\t")) continue;
+    const std::string name(line.substr(7));
+    detail::CheckRelativeModelPath(name, source, "mtllib");
+    const fs::path file = folder / name;
+    DINEMO_CHECK(fs::is_regular_file(file), source, ": material library ", file.string(), " does not exist");
+    out += ReadFileText(file);
+    out += "\n";
+  }
+  return out;
+}
 
-TriangleMesh<double> ReadObj(const fs::path& path) {
+// ReadObj; with `appearance`, also the materials (Kd, map_Kd), per-corner texture coordinates
+// and per-face material indices.
+TriangleMesh<double> ReadObjImpl(const fs::path& path, TexturedMesh* appearance) {
   const std::string text = ReadFileText(path);
   CheckVertexLines(text, path.string());
   tinyobj::ObjReaderConfig config;
   config.triangulate = true;
   config.vertex_color = false;
   tinyobj::ObjReader reader;
-  // From a string with no material text: an OBJ never makes dinemo open other files.
-  if (!reader.ParseFromString(text, "", config) || !reader.Valid()) {
+  const fs::path folder = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+  // Without `appearance` no other file is opened; with it, only the named material libraries and
+  // textures inside the OBJ's folder.
+  const std::string mtl = appearance ? MaterialLibraries(text, folder, path.string()) : std::string();
+  if (!reader.ParseFromString(text, mtl, config) || !reader.Valid()) {
     std::string err = reader.Error();
     while (!err.empty() && (err.back() == '\n' || err.back() == '\r')) err.pop_back();
     Fail(path.string(), ": not a valid OBJ file: ", err.empty() ? "parse failed" : err);
@@ -65,7 +92,9 @@ TriangleMesh<double> ReadObj(const fs::path& path) {
   mesh.vertices.resize(static_cast<Eigen::Index>(nv), 3);
   for (std::size_t i = 0; i < nv * 3; ++i) mesh.vertices.data()[i] = attrib.vertices[i];
 
-  std::vector<std::int32_t> faces;
+  std::vector<std::int32_t> faces, face_material;
+  std::vector<float> uv;
+  bool any_uv = false;
   for (const auto& shape : reader.GetShapes()) {
     const auto& m = shape.mesh;
     std::size_t offset = 0;
@@ -80,6 +109,20 @@ TriangleMesh<double> ReadObj(const fs::path& path) {
         DINEMO_CHECK(v >= 0 && static_cast<std::size_t>(v) < nv, path.string(), ": shape '",
                      shape.name, "' face ", f, " refers to vertex ", v + 1, " of ", nv);
         faces.push_back(v);
+        if (appearance) {
+          const int t = m.indices[offset + k].texcoord_index;
+          DINEMO_CHECK(t < 0 || 2 * static_cast<std::size_t>(t) + 1 < attrib.texcoords.size(), path.string(),
+                       ": shape '", shape.name, "' face ", f, " refers to texture coordinate ", t + 1, " of ",
+                       attrib.texcoords.size() / 2);
+          // OBJ's v runs upwards from the bottom row; glTF's (TexturedMesh's) downwards from the top.
+          uv.push_back(t < 0 ? 0.0f : static_cast<float>(attrib.texcoords[2 * static_cast<std::size_t>(t)]));
+          uv.push_back(t < 0 ? 0.0f : static_cast<float>(1.0 - attrib.texcoords[2 * static_cast<std::size_t>(t) + 1]));
+          any_uv = any_uv || t >= 0;
+        }
+      }
+      if (appearance) {
+        const int id = f < m.material_ids.size() ? m.material_ids[f] : -1;
+        face_material.push_back(id >= 0 ? id : static_cast<std::int32_t>(reader.GetMaterials().size()));
       }
       offset += n;
     }
@@ -89,7 +132,46 @@ TriangleMesh<double> ReadObj(const fs::path& path) {
   mesh.faces.resize(static_cast<Eigen::Index>(faces.size() / 3), 3);
   std::copy(faces.begin(), faces.end(), mesh.faces.data());
   mesh.Check(path.string());
+  if (appearance) {
+    appearance->mesh = mesh;
+    for (const auto& mat : reader.GetMaterials()) {
+      SurfaceMaterial sm;
+      const std::string what = path.string() + " material '" + mat.name + "'";
+      for (int k = 0; k < 3; ++k) {
+        DINEMO_CHECK(std::isfinite(mat.diffuse[k]) && mat.diffuse[k] >= 0 && mat.diffuse[k] <= 1, what,
+                     ": Kd must lie in [0, 1]");
+        sm.base_colour[k] = static_cast<float>(mat.diffuse[k]);
+      }
+      if (!mat.diffuse_texname.empty()) {
+        detail::CheckRelativeModelPath(mat.diffuse_texname, what, "map_Kd");
+        const Image img = ReadImage(folder / mat.diffuse_texname, 3);
+        sm.texture = static_cast<int>(appearance->textures.size());
+        appearance->textures.push_back({img.width, img.height, img.pixels});
+      }
+      appearance->materials.push_back(sm);
+    }
+    appearance->materials.push_back(SurfaceMaterial{});  // faces without usemtl
+    appearance->face_material = std::move(face_material);
+    if (any_uv) {
+      appearance->corner_uv.resize(static_cast<Eigen::Index>(uv.size() / 2), 2);
+      std::copy(uv.begin(), uv.end(), appearance->corner_uv.data());
+    } else {
+      for (auto& sm : appearance->materials)
+        DINEMO_CHECK(sm.texture < 0, path.string(), ": a material has map_Kd but the faces have no texture coordinates");
+    }
+    appearance->Check(path.string());
+  }
   return mesh;
+}
+
+}  // namespace
+
+TriangleMesh<double> ReadObj(const fs::path& path) { return ReadObjImpl(path, nullptr); }
+
+TexturedMesh ReadTexturedObj(const fs::path& path) {
+  TexturedMesh out;
+  (void)ReadObjImpl(path, &out);
+  return out;
 }
 
 }  // namespace dinemo::io

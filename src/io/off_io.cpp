@@ -1,4 +1,5 @@
 // OFF reader/writer and the extension dispatch of ReadMesh / WriteMesh.
+#include <cmath>
 #include <climits>
 #include <string>
 #include <vector>
@@ -71,9 +72,9 @@ bool ParseHeaderKeyword(std::string_view kw, OffHeader& h) {
   return p.empty();
 }
 
-}  // namespace
-
-TriangleMesh<double> ReadOff(const fs::path& path) {
+// ReadOff; with `colours`, also the COFF vertex colours (N×3, linear; left empty without a C
+// header): integer columns are 0..255, otherwise 0..1, both sRGB-encoded display values.
+TriangleMesh<double> ReadOffImpl(const fs::path& path, TexturedMesh::RowMatrixXf* colours) {
   const std::string text = ReadFileText(path);
   LineReader in(text, path);
   std::vector<std::string_view> tok;
@@ -113,6 +114,10 @@ TriangleMesh<double> ReadOff(const fs::path& path) {
 
   TriangleMesh<double> mesh;
   mesh.vertices.resize(*nv, 3);
+  const bool want_colours = colours != nullptr && header.colours;
+  std::vector<double> rgb;
+  bool integer_colours = true;
+  if (want_colours) rgb.reserve(3 * static_cast<std::size_t>(*nv));
   for (std::int64_t i = 0; i < *nv; ++i) {
     if (!in.Next(tok))
       in.Error("file ends after " + std::to_string(i) + " of " + std::to_string(*nv) +
@@ -129,6 +134,25 @@ TriangleMesh<double> ReadOff(const fs::path& path) {
       if (!std::isfinite(*v))
         in.Error("vertex " + std::to_string(i) + " value " + std::to_string(k) + " is not finite");
       if (k < 3) mesh.vertices(i, static_cast<Eigen::Index>(k)) = *v;
+    }
+    if (want_colours) {
+      const std::size_t first = header.normals ? 6 : 3;  // x y z [nx ny nz] r g b [a] [u v]
+      for (std::size_t k = first; k < first + 3; ++k) {
+        const double c = *detail::ParseDouble(tok[k]);
+        integer_colours = integer_colours && tok[k].find_first_of(".eE") == std::string_view::npos;
+        rgb.push_back(c);
+      }
+    }
+  }
+  if (want_colours) {
+    const double scale = integer_colours ? 1.0 / 255.0 : 1.0;
+    colours->resize(*nv, 3);
+    for (std::size_t j = 0; j < rgb.size(); ++j) {
+      const double c = rgb[j] * scale;
+      if (!(c >= 0.0 && c <= 1.0))
+        Fail(path.string(), ": vertex ", j / 3, " colour value ", rgb[j], " is outside ",
+             integer_colours ? "0..255" : "0..1");
+      colours->data()[j] = SrgbToLinear(static_cast<std::uint8_t>(std::lround(255.0 * c)));
     }
   }
 
@@ -181,6 +205,17 @@ TriangleMesh<double> ReadOff(const fs::path& path) {
   return mesh;
 }
 
+}  // namespace
+
+TriangleMesh<double> ReadOff(const fs::path& path) { return ReadOffImpl(path, nullptr); }
+
+TexturedMesh ReadTexturedOff(const fs::path& path) {
+  TexturedMesh out;
+  out.mesh = ReadOffImpl(path, &out.vertex_colours);
+  out.Check(path.string());
+  return out;
+}
+
 void WriteOff(const fs::path& path, const TriangleMesh<double>& mesh) {
   mesh.Check(path.string());
   std::string out;
@@ -196,6 +231,14 @@ void WriteOff(const fs::path& path, const TriangleMesh<double>& mesh) {
            std::to_string(mesh.faces(f, 2)) + "\n";
   }
   WriteFileAtomic(path, out);
+}
+
+TexturedMesh ReadTexturedMesh(const fs::path& path) {
+  const std::string ext = detail::LowerExtension(path);
+  if (ext == ".off") return ReadTexturedOff(path);
+  if (ext == ".obj") return ReadTexturedObj(path);
+  if (ext == ".gltf" || ext == ".glb") return ReadTexturedGltf(path);
+  Fail(path.string(), ": unknown mesh extension '", ext, "' (expected .off, .obj, .gltf or .glb)");
 }
 
 TriangleMesh<double> ReadMesh(const fs::path& path) {

@@ -78,15 +78,15 @@ grep -q -- "--likelihood" err.txt || fail "likelihood message: $(cat err.txt)"
 # train: on a SynthCars folder (labels measured against the truth), then on a plain folder of the
 # same images without annotations.jsonl (resized, masks by file stem, no truth).
 "$dinemo" synth-cars --out cars --count 6 --seed 3 --level L0 > /dev/null
-"$dinemo" train --dataset cars --out model --labels bidirectional --epochs 1 --batch 3 > train.txt 2>&1 \
-  || fail "train: $(cat train.txt)"
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out model --labels bidirectional --epochs 1 \
+  --batch 3 > train.txt 2>&1 || fail "train: $(cat train.txt)"
 grep -q "orientation vote (12 azimuth bins)" train.txt || fail "train report: $(cat train.txt)"
 grep -q "mirror-completed labels: " train.txt || fail "train report (mirror): $(cat train.txt)"
 mkdir -p plain/masks
 cp cars/images/*.png plain/
 cp cars/masks/*.png plain/masks/
-"$dinemo" train --dataset plain --out plain_model --labels raw --epochs 1 --batch 3 --size 168,64 > plain.txt 2>&1 \
-  || fail "plain-folder train: $(cat plain.txt)"
+"$dinemo" train --dataset plain --reference cars/reference_car.glb --out plain_model --labels raw --epochs 1 \
+  --batch 3 --size 168,64 > plain.txt 2>&1 || fail "plain-folder train: $(cat plain.txt)"
 $py - <<'PY' || fail "train outputs"
 import json
 m = json.load(open("model/train.json"))
@@ -99,8 +99,54 @@ assert open("plain_model/neural_mesh.glb", "rb").read(4) == b"glTF"
 rows = open("plain_model/loss.csv").read().splitlines()
 assert rows[0].startswith("step,epoch,loss") and len(rows) == 3, rows
 PY
-if "$dinemo" train --dataset plain --out bad_model --labels oracle --epochs 1 2> err.txt; then fail "oracle without poses accepted"; fi
+if "$dinemo" train --dataset plain --reference cars/reference_car.glb --out bad_model --labels oracle --epochs 1 \
+  2> err.txt; then fail "oracle without poses accepted"; fi
 grep -q "needs the true pose" err.txt || fail "oracle message: $(cat err.txt)"
-if "$dinemo" train --dataset plain --out bad_model --size 100 2> err.txt; then fail "bad --size accepted"; fi
+if "$dinemo" train --dataset plain --reference cars/reference_car.glb --out bad_model --size 100 2> err.txt; then
+  fail "bad --size accepted"
+fi
 grep -q -- "--size" err.txt || fail "size message: $(cat err.txt)"
+# Neither CAD model nor template: refused. A template alone: trained with a warning.
+if "$dinemo" train --dataset cars --out bad_model --epochs 1 2> err.txt; then fail "train without --reference accepted"; fi
+grep -q -- "--reference" err.txt || fail "reference message: $(cat err.txt)"
+"$dinemo" template --car --out car_cuboid.off > /dev/null
+"$dinemo" train --dataset cars --template car_cuboid.off --out cuboid_model --labels baseline > cuboid.txt 2>&1 \
+  || fail "template-only train: $(cat cuboid.txt)"
+grep -q "warning: train: no --reference" cuboid.txt || fail "template-only warning: $(cat cuboid.txt)"
+# Records without pose fields train (unlabeled); the oracle then names the record.
+$py - <<'PY' || fail "pose-less annotations"
+import json
+rows = [json.loads(l) for l in open("cars/annotations.jsonl")]
+with open("cars/unlabeled.jsonl", "w") as f:
+    for r in rows:
+        for k in ("azimuth", "elevation", "theta", "distance"):
+            r.pop(k)
+        f.write(json.dumps(r) + "\n")
+PY
+mkdir -p unlabeled && cp -r cars/images cars/masks unlabeled/ && mv cars/unlabeled.jsonl unlabeled/annotations.jsonl
+"$dinemo" train --dataset unlabeled --reference cars/reference_car.glb --out unlabeled_model --epochs 1 --batch 3 \
+  > unlabeled.txt 2>&1 || fail "pose-less train: $(cat unlabeled.txt)"
+if grep -q "pseudo-labels within 8 px" unlabeled.txt; then fail "label quality reported without poses"; fi
+if "$dinemo" train --dataset unlabeled --reference cars/reference_car.glb --out bad_model --labels oracle \
+  --epochs 1 2> err.txt; then fail "oracle on pose-less records accepted"; fi
+grep -q "needs the true pose of image '0000'" err.txt || fail "pose-less oracle message: $(cat err.txt)"
+# The backbone's identity travels with the model: features of another backbone are refused by
+# name unless overridden (a same-length edit of the recorded identity stands in for another one).
+$py - <<'PY' || fail "backbone identity"
+import json, struct
+b = open("model/neural_mesh.glb", "rb").read()
+n = struct.unpack("<I", b[12:16])[0]
+doc = json.loads(b[20:20 + n])
+assert doc["meshes"][0]["extras"]["dinemo"]["backbone"] == "classical:stride=8:dim=128", doc["meshes"][0]["extras"]
+open("other_backbone.glb", "wb").write(b.replace(b"classical:stride=8:dim=128", b"classical:stride=8:dim=999"))
+PY
+if "$dinemo" estimate --mesh other_backbone.glb --image cars/images/0000.png --camera 3000,3000,168,64 \
+  2> err.txt > /dev/null; then fail "backbone mismatch accepted"; fi
+grep -q "trained on backbone 'classical:stride=8:dim=999' but the features come from 'classical:stride=8:dim=128'" \
+  err.txt || fail "backbone mismatch message: $(cat err.txt)"
+"$dinemo" estimate --mesh other_backbone.glb --image cars/images/0000.png --camera 3000,3000,168,64 \
+  --allow-backbone-mismatch > /dev/null || fail "--allow-backbone-mismatch refused"
+if "$dinemo" estimate --mesh model/neural_mesh.glb --image cars/images/0000.png --camera 3000,3000,168,64 \
+  --backbone nosuch 2> err.txt > /dev/null; then fail "unknown backbone accepted"; fi
+grep -q "unknown backbone 'nosuch'" err.txt || fail "unknown backbone message: $(cat err.txt)"
 echo "cli_end_to_end: all checks passed"

@@ -32,6 +32,9 @@ struct NeuralMesh {
   Features vertex_features;      ///< N×D, unit rows
   Features background_features;  ///< K×D, unit rows (K may be 0)
   std::string category;          ///< e.g. "car"
+  /// Identity of the backbone whose features these are (e.g. "classical:v1:stride=8:dim=128"),
+  /// recorded at training; empty when unknown. Estimation with another backbone is refused.
+  std::string backbone;
 
   [[nodiscard]] Eigen::Index FeatureDim() const { return vertex_features.cols(); }
   [[nodiscard]] Eigen::Index NumVertices() const { return mesh.NumVertices(); }

@@ -39,13 +39,16 @@ struct DatasetKeypoint {
 
 /// One line of annotations.jsonl. Angles in radians (PASCAL3D+ convention, core/viewpoint.hpp);
 /// the camera (fx, fy, cx, cy, width, height) is in the pixels of the record's feature map or
-/// image, continuous coordinates (pixel centres at +0.5).
+/// image, continuous coordinates (pixel centres at +0.5). The pose is optional: unlabeled
+/// training images have none (`has_pose` false), and whatever needs the truth asks for it
+/// through T_cam_obj() / ToPoseRecord(), which refuse a record without one.
 struct DatasetRecord {
   std::string id;
   std::string features;   ///< relative path of the (H, W, D) .npy, or empty
   std::string image;      ///< relative path of the image, or empty
   std::string mask;       ///< relative path of the visible-object mask, or empty
-  Pascal3DViewpointd viewpoint;
+  Pascal3DViewpointd viewpoint;           ///< meaningful only when has_pose
+  bool has_pose = true;                   ///< false: no azimuth/elevation/theta/distance fields
   double fx = 0, fy = 0, cx = 0, cy = 0;
   int width = 0, height = 0;
   int level = 0;                            ///< occlusion level 0..3
@@ -56,20 +59,33 @@ struct DatasetRecord {
   std::optional<std::array<double, 4>> bbox;
 
   [[nodiscard]] PinholeCamerad Camera() const { return {fx, fy, cx, cy, width, height}; }
-  [[nodiscard]] Rigid3d T_cam_obj() const { return ViewpointToPose(viewpoint); }
-  [[nodiscard]] PoseRecord ToPoseRecord() const { return {id, viewpoint, level}; }
+  [[nodiscard]] Rigid3d T_cam_obj() const {
+    RequirePose();
+    return ViewpointToPose(viewpoint);
+  }
+  [[nodiscard]] PoseRecord ToPoseRecord() const {
+    RequirePose();
+    return {id, viewpoint, level};
+  }
+  /// Throws dinemo::Error naming the record when it has no pose.
+  void RequirePose() const {
+    DINEMO_CHECK(has_pose, "record '", id, "' has no pose (fields 'azimuth' and 'elevation'); ground truth is "
+                 "needed here");
+  }
 
   /// Throws dinemo::Error naming `source` for a record without data file, a bad camera, a
   /// non-finite angle, a non-positive distance or a level outside 0..3.
   void Check(std::string_view source = "dataset record") const {
     DINEMO_CHECK(!features.empty() || !image.empty(), source,
                  ": record has neither 'features' nor 'image'");
-    for (auto [name, v] : {std::pair{"azimuth", viewpoint.azimuth}, {"elevation", viewpoint.elevation},
-                           {"theta", viewpoint.theta}}) {
-      DINEMO_CHECK(std::isfinite(v), source, ": field '", name, "' is not finite");
+    if (has_pose) {
+      for (auto [name, v] : {std::pair{"azimuth", viewpoint.azimuth}, {"elevation", viewpoint.elevation},
+                             {"theta", viewpoint.theta}}) {
+        DINEMO_CHECK(std::isfinite(v), source, ": field '", name, "' is not finite");
+      }
+      DINEMO_CHECK(std::isfinite(viewpoint.distance) && viewpoint.distance > 0, source,
+                   ": field 'distance' must be > 0, got ", viewpoint.distance);
     }
-    DINEMO_CHECK(std::isfinite(viewpoint.distance) && viewpoint.distance > 0, source,
-                 ": field 'distance' must be > 0, got ", viewpoint.distance);
     Camera().Check(std::string(source) + " (fx, fy, cx, cy, width, height)");
     DINEMO_CHECK(level >= 0 && level <= 3, source, ": field 'level' must be 0..3, got ", level);
     for (const auto& k : keypoints) {
@@ -79,7 +95,7 @@ struct DatasetRecord {
   }
 
   friend bool operator==(const DatasetRecord& a, const DatasetRecord& b) {
-    return a.id == b.id && a.features == b.features && a.image == b.image && a.mask == b.mask &&
+    return a.id == b.id && a.has_pose == b.has_pose && a.features == b.features && a.image == b.image && a.mask == b.mask &&
            a.viewpoint.azimuth == b.viewpoint.azimuth && a.viewpoint.elevation == b.viewpoint.elevation &&
            a.viewpoint.theta == b.viewpoint.theta && a.viewpoint.distance == b.viewpoint.distance &&
            a.fx == b.fx && a.fy == b.fy && a.cx == b.cx && a.cy == b.cy && a.width == b.width &&

@@ -19,6 +19,7 @@
 
 #include "dinemo/core/feature_map.hpp"
 #include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/core/textured_mesh.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
 #include "dinemo/eval/dataset.hpp"
 #include "dinemo/io/dataset_io.hpp"
@@ -55,6 +56,8 @@ class DatasetWriter {
   void WriteMetadata(std::span<const MetadataField> fields) const;
   /// An OFF mesh at `name` (relative to the folder).
   void WriteOffMesh(const std::string& name, const TriangleMesh<double>& mesh) const;
+  /// `name` (.glb/.gltf) with the mesh's vertex colours (WriteTexturedGltf).
+  void WriteTexturedMesh(const std::string& name, const TexturedMesh& mesh) const;
   /// A .npy array at `name` (relative to the folder): `values` in C order, prod(shape) of them.
   template <NpyElement T>
   void WriteArray(const std::string& name, std::span<const T> values, std::vector<std::size_t> shape) const {

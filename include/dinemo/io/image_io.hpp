@@ -4,6 +4,8 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <span>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -39,6 +41,9 @@ struct Image {
 /// Decodes PNG, JPEG (and BMP/TGA/GIF first frame) via stb_image. `desired_channels` 0 keeps the
 /// file's channels, 1..4 converts. Images over 2^28 pixels are refused.
 [[nodiscard]] Image ReadImage(const std::filesystem::path& path, int desired_channels = 0);
+
+/// ReadImage of bytes already in memory (an image inside a glTF buffer, say); errors name `source`.
+[[nodiscard]] Image DecodeImage(std::span<const std::byte> bytes, int desired_channels, const std::string& source);
 
 /// `image` resampled to width × height (stb_image_resize: Mitchell filter down, cubic up, clamped
 /// edges, in sRGB space). Sizes must be in 1..65536.

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 
+#include "dinemo/core/textured_mesh.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
 
 namespace dinemo::io {
@@ -31,6 +32,21 @@ void WriteOff(const std::filesystem::path& path, const TriangleMesh<double>& mes
 
 /// Dispatches on the extension (case-insensitive): .off, .obj, .gltf, .glb.
 [[nodiscard]] TriangleMesh<double> ReadMesh(const std::filesystem::path& path);
+
+/// Mesh and appearance of a CAD model (core/textured_mesh.hpp), by extension:
+/// - .off: COFF vertex colours (integer columns 0..255, otherwise 0..1; sRGB display values,
+///   converted to linear); face colours are ignored.
+/// - .obj: materials from the `mtllib` files (Kd as the linear base colour, map_Kd as its
+///   texture), texture coordinates (v flipped to glTF's top-down convention); faces without
+///   `usemtl` get a white material. Material libraries and textures must lie in the OBJ's folder.
+/// - .gltf / .glb: COLOR_0 (FLOAT or normalised UNSIGNED_BYTE/SHORT, VEC3/VEC4), the
+///   pbrMetallicRoughness base colour factor and base colour texture (TEXCOORD_0; images from
+///   buffer views, data: URIs or files inside the model's folder; PNG or JPEG).
+/// A mesh without any of these is returned with no appearance (it renders shaded white).
+[[nodiscard]] TexturedMesh ReadTexturedMesh(const std::filesystem::path& path);
+[[nodiscard]] TexturedMesh ReadTexturedOff(const std::filesystem::path& path);
+[[nodiscard]] TexturedMesh ReadTexturedObj(const std::filesystem::path& path);
+[[nodiscard]] TexturedMesh ReadTexturedGltf(const std::filesystem::path& path);
 
 /// Writes by extension: .off (WriteOff) or .gltf / .glb (WriteGltf: positions and indices only).
 void WriteMesh(const std::filesystem::path& path, const TriangleMesh<double>& mesh);

@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/core/textured_mesh.hpp"
 
 namespace dinemo::io {
 
@@ -27,6 +28,11 @@ void SaveNeuralMesh(const std::filesystem::path& path, const NeuralMesh<float>& 
 /// the same file rules as SaveNeuralMesh. Atomic.
 void WriteGltf(const std::filesystem::path& path, const TriangleMesh<double>& mesh,
                const NeuralMeshWriteOptions& options = {});
+
+/// Writes a mesh with vertex colours (COLOR_0, float) as glTF 2.0, the file rules of
+/// SaveNeuralMesh; ReadTexturedGltf reads it back. Materials and textures are refused. Atomic.
+void WriteTexturedGltf(const std::filesystem::path& path, const TexturedMesh& mesh,
+                       const NeuralMeshWriteOptions& options = {});
 
 /// Loads a neural mesh written by SaveNeuralMesh (.glb or .gltf). Throws dinemo::Error naming the
 /// file for anything missing, inconsistent or out of bounds; the result has passed Check().

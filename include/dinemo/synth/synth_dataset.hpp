@@ -21,8 +21,10 @@
 #include "dinemo/core/feature_map.hpp"
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
+#include "dinemo/core/textured_mesh.hpp"
 #include "dinemo/eval/dataset.hpp"
 #include "dinemo/synth/car_model.hpp"
+#include "dinemo/synth/car_render.hpp"
 #include "dinemo/synth/feature_dataset.hpp"
 #include "dinemo/synth/occluder.hpp"
 #include "dinemo/synth/random.hpp"
@@ -42,6 +44,7 @@ concept DatasetSink = requires(const W& w, const std::string& name, DatasetRecor
   w.WritePairs(pairs);
   w.WriteMetadata(meta);
   w.WriteOffMesh(name, TriangleMesh<double>{});
+  w.WriteTexturedMesh(name, TexturedMesh{});
   w.template WriteArray<float>(name, std::span<const float>{}, std::vector<std::size_t>{});
   w.template WriteArray<std::uint8_t>(name, bytes, std::vector<std::size_t>{});
   w.template WriteArray<double>(name, std::span<const double>{}, std::vector<std::size_t>{});
@@ -120,11 +123,13 @@ std::vector<DatasetRecord> WriteSynthFeatureDataset(const W& writer, const Synth
   return records;
 }
 
-/// The SynthCars reference instance: reference_car.off, reference_car_colours.npy (N×3 float32,
+/// The SynthCars reference instance: reference_car.glb (mesh and vertex colours, what
+/// `dinemo train --reference` reads), reference_car.off, reference_car_colours.npy (N×3 float32,
 /// linear RGB), reference_car_parts.npy (F uint8, CarPart), reference_car_keypoints.npy (12×3
 /// float64, kCarKeypointNames order).
 template <DatasetSink W>
 void WriteReferenceCar(const W& writer, const CarModel& car) {
+  writer.WriteTexturedMesh("reference_car.glb", ToTexturedMesh(car));
   writer.WriteOffMesh("reference_car.off", car.mesh);
   const std::vector<float> col(car.colours.data(), car.colours.data() + car.colours.size());
   writer.template WriteArray<float>("reference_car_colours.npy", col,

@@ -34,6 +34,8 @@
 #include <cstdint>
 #include <limits>
 #include <numbers>
+#include <span>
+#include <type_traits>
 #include <vector>
 
 #include "dinemo/core/camera.hpp"
@@ -81,15 +83,21 @@ template <typename F>
 concept TemplateRenderer = requires(F& f, const Rigid3d& T, const PinholeCamerad& cam,
                                     std::vector<std::uint8_t>& rgb) { f(T, cam, rgb); };
 
-/// Builds the template features (step 1). `image_camera` is the camera of the renderings;
-/// vertex visibility comes from rasterising `template_mesh` at the feature-map camera (rule (a)
-/// of render/: a face containing the vertex wins a pixel).
+/// Builds the template features (step 1) from several references of the category (one renderer
+/// each, e.g. one per CAD model): every reference is rendered from every view, so the result has
+/// R·V views, reference-major, and the max over views of step 2 runs over all of them.
+/// `image_camera` is the camera of the renderings; vertex visibility comes from rasterising
+/// `template_mesh` at the feature-map camera (rule (a) of render/: a face containing the vertex
+/// wins a pixel).
 template <FeatureExtractor Extractor, TemplateRenderer Renderer>
 [[nodiscard]] TemplateFeatures BuildTemplateFeatures(const TriangleMesh<double>& template_mesh,
-                                                     const std::vector<Pascal3DViewpointd>& views,
+                                                     const std::vector<Pascal3DViewpointd>& base_views,
                                                      const PinholeCamerad& image_camera,
-                                                     Extractor& extractor, Renderer&& render) {
-  DINEMO_CHECK(!views.empty(), "BuildTemplateFeatures: no views");
+                                                     Extractor& extractor, std::span<Renderer> renderers) {
+  DINEMO_CHECK(!base_views.empty(), "BuildTemplateFeatures: no views");
+  DINEMO_CHECK(!renderers.empty(), "BuildTemplateFeatures: no reference renderer");
+  std::vector<Pascal3DViewpointd> views;
+  for (std::size_t r = 0; r < renderers.size(); ++r) views.insert(views.end(), base_views.begin(), base_views.end());
   image_camera.Check("BuildTemplateFeatures camera");
   const int stride = extractor.Stride();
   const PinholeCamerad fcam = image_camera.FeatureMap(stride);
@@ -110,7 +118,7 @@ template <FeatureExtractor Extractor, TemplateRenderer Renderer>
   std::vector<float> f;
   for (std::size_t v = 0; v < views.size(); ++v) {
     const Rigid3d T_cam_obj = ViewpointToPose(views[v]);
-    render(T_cam_obj, image_camera, rgb);
+    renderers[v / base_views.size()](T_cam_obj, image_camera, rgb);
     DINEMO_CHECK(rgb.size() == static_cast<std::size_t>(image_camera.width) * image_camera.height * 3,
                  "BuildTemplateFeatures: renderer returned ", rgb.size(), " bytes for a ",
                  image_camera.width, "x", image_camera.height, " RGB image");
@@ -140,6 +148,16 @@ template <FeatureExtractor Extractor, TemplateRenderer Renderer>
     }
   }
   return out;
+}
+
+/// BuildTemplateFeatures of a single reference.
+template <FeatureExtractor Extractor, TemplateRenderer Renderer>
+[[nodiscard]] TemplateFeatures BuildTemplateFeatures(const TriangleMesh<double>& template_mesh,
+                                                     const std::vector<Pascal3DViewpointd>& views,
+                                                     const PinholeCamerad& image_camera,
+                                                     Extractor& extractor, Renderer&& render) {
+  return BuildTemplateFeatures(template_mesh, views, image_camera, extractor,
+                               std::span<std::remove_reference_t<Renderer>>(&render, 1));
 }
 
 struct PseudoLabelOptions {

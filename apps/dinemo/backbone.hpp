@@ -1,0 +1,200 @@
+#pragma once
+// --backbone SPEC for every command that extracts features: the spec names an extractor, this
+// header builds it as a dinemo::AnyExtractor with its identity. Specs (docs/backbones.md):
+//   classical                      the built-in extractor (stride 8, D = 128)
+//   onnx:FILE.onnx                 any ONNX model through dinemo::onnx, preprocessing from the
+//                                  sidecar FILE.onnx.json (or --backbone-config JSON)
+//   tfjs:MODEL.json[:LAYER,...][@SCALE]   a TF.js layers CNN run natively (dinemo::backbone)
+//   mobilenetv2                    nsfwjs' MobileNetV2 fetched by scripts/fetch_models,
+//                                  layers block_5_add,block_12_add,block_15_add at input scale 2
+
+#include <CLI/CLI.hpp>
+
+#include <array>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "dinemo/core/error.hpp"
+#include "dinemo/features/any_extractor.hpp"
+#include "dinemo/features/classical_extractor.hpp"
+#include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/file_digest.hpp"
+#if DINEMO_CLI_WITH_ONNX
+#include "dinemo/onnx/onnx_extractor.hpp"
+#endif
+#if DINEMO_CLI_WITH_BACKBONE
+#include "dinemo/backbone/tfjs_cnn_extractor.hpp"
+#endif
+
+namespace dinemo::cli {
+
+struct BackboneArgs {
+  std::string spec = "classical";
+  std::string config;  // JSON preprocessing of an onnx: model (default: FILE.onnx.json)
+  int threads = 1;
+  bool allow_mismatch = false;
+};
+
+/// Adds --backbone, --backbone-config, --backbone-threads and (with `estimating`)
+/// --allow-backbone-mismatch to `sub`.
+inline void AddBackboneOptions(CLI::App& sub, BackboneArgs& a, bool estimating) {
+  sub.add_option("--backbone", a.spec,
+                 "Feature extractor: classical | mobilenetv2 | tfjs:MODEL.json[:LAYER,...][@SCALE] | onnx:FILE.onnx")
+      ->capture_default_str();
+  sub.add_option("--backbone-config", a.config,
+                 "Preprocessing JSON of an onnx: backbone (default: the sidecar FILE.onnx.json)")
+      ->check(CLI::ExistingFile);
+  sub.add_option("--backbone-threads", a.threads, "Threads of the backbone's forward")
+      ->check(CLI::Range(1, 256))->capture_default_str();
+  if (estimating)
+    sub.add_flag("--allow-backbone-mismatch", a.allow_mismatch,
+                 "Use a neural mesh with features of another backbone (experiments only)");
+}
+
+/// The folder scripts/fetch_models fills: $DINEMO_MODELS_DIR, else build/models under the
+/// current directory.
+inline std::filesystem::path ModelsDir() {
+  const char* env = std::getenv("DINEMO_MODELS_DIR");
+  return env && *env ? std::filesystem::path(env) : std::filesystem::path("build") / "models";
+}
+
+#if DINEMO_CLI_WITH_ONNX
+/// The preprocessing of an ONNX backbone from its JSON sidecar: {"input": [H, W] or
+/// "multiple", "stride": s, "mean": [3], "std": [3], "scale": x, "channels": "RGB"|"BGR",
+/// "output": name, "normalize": bool, "fusion": bool}; absent keys keep OnnxExtractorOptions'
+/// defaults.
+inline dinemo::onnx::OnnxExtractorOptions OnnxOptionsFromJson(const std::filesystem::path& model,
+                                                               const std::filesystem::path& sidecar) {
+  using nlohmann::json;
+  const std::string source = sidecar.string();
+  json doc;
+  try {
+    doc = json::parse(dinemo::io::ReadFileText(sidecar));
+  } catch (const json::exception& e) {
+    Fail(source, ": not valid JSON (", e.what(), ")");
+  }
+  DINEMO_CHECK(doc.is_object(), source, ": the backbone config must be a JSON object");
+  dinemo::onnx::OnnxExtractorOptions o;
+  o.net.model_path = model.string();
+  const auto number = [&](const char* key) {
+    DINEMO_CHECK(doc[key].is_number(), source, ": '", key, "' must be a number");
+    return doc[key].get<double>();
+  };
+  const auto triple = [&](const char* key) {
+    const json& v = doc[key];
+    DINEMO_CHECK(v.is_array() && v.size() == 3 && v[0].is_number() && v[1].is_number() && v[2].is_number(), source,
+                 ": '", key, "' must be an array of 3 numbers");
+    return std::array<float, 3>{v[0].get<float>(), v[1].get<float>(), v[2].get<float>()};
+  };
+  for (const auto& [key, value] : doc.items()) {
+    if (key == "input") {
+      if (value.is_string()) {
+        DINEMO_CHECK(value == "multiple", source, ": 'input' must be [H, W] or \"multiple\"");
+        o.preprocess.resize = dinemo::onnx::ResizePolicy::kFitStride;
+      } else {
+        DINEMO_CHECK(value.is_array() && value.size() == 2 && value[0].is_number_integer() &&
+                         value[1].is_number_integer(),
+                     source, ": 'input' must be [H, W] or \"multiple\"");
+        o.preprocess.input_height = value[0].get<int>();
+        o.preprocess.input_width = value[1].get<int>();
+      }
+    } else if (key == "stride") {
+      o.preprocess.stride = static_cast<int>(number("stride"));
+    } else if (key == "mean") {
+      o.preprocess.mean = triple("mean");
+    } else if (key == "std") {
+      o.preprocess.std = triple("std");
+    } else if (key == "scale") {
+      o.preprocess.scale = static_cast<float>(number("scale"));
+    } else if (key == "channels") {
+      DINEMO_CHECK(value == "RGB" || value == "BGR", source, ": 'channels' must be \"RGB\" or \"BGR\"");
+      o.preprocess.channels = value == "RGB" ? dinemo::onnx::ChannelOrder::kRGB : dinemo::onnx::ChannelOrder::kBGR;
+    } else if (key == "output") {
+      DINEMO_CHECK(value.is_string(), source, ": 'output' must be a string");
+      o.net.output_name = value.get<std::string>();
+    } else if (key == "normalize" || key == "fusion") {
+      DINEMO_CHECK(value.is_boolean(), source, ": '", key, "' must be true or false");
+      (key == "normalize" ? o.normalize : o.net.enable_fusion) = value.get<bool>();
+    } else {
+      Fail(source, ": unknown key '", key, "' (input, stride, mean, std, scale, channels, output, normalize, fusion)");
+    }
+  }
+  o.Check();
+  return o;
+}
+#endif
+
+/// Builds the extractor a spec names (errors name the spec and the file).
+inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
+  namespace fs = std::filesystem;
+  const std::string& spec = a.spec;
+  if (spec == "classical") {
+    auto e = std::make_shared<dinemo::ClassicalExtractor>();
+    return {e, "classical:stride=" + std::to_string(e->Stride()) + ":dim=" + std::to_string(e->Dim())};
+  }
+  if (spec.rfind("onnx:", 0) == 0) {
+#if DINEMO_CLI_WITH_ONNX
+    const fs::path model = spec.substr(5);
+    DINEMO_CHECK(fs::is_regular_file(model), "--backbone ", spec, ": ", model.string(), " is not a file");
+    const fs::path sidecar = a.config.empty() ? fs::path(model.string() + ".json") : fs::path(a.config);
+    DINEMO_CHECK(fs::is_regular_file(sidecar), "--backbone ", spec, ": no preprocessing config ", sidecar.string(),
+                 " (write one, see docs/backbones.md, or pass --backbone-config)");
+    auto o = OnnxOptionsFromJson(model, sidecar);
+    o.net.threads = a.threads;
+    auto e = std::make_shared<dinemo::onnx::OnnxExtractor>(o);
+    std::ostringstream id;
+    id << "onnx:" << model.filename().string() << "@" << dinemo::io::Sha256File(model).substr(0, 16)
+       << ":input=" << (o.preprocess.resize == dinemo::onnx::ResizePolicy::kFitStride
+                            ? std::string("multiple")
+                            : std::to_string(o.preprocess.input_height) + "x" + std::to_string(o.preprocess.input_width))
+       << ":stride=" << e->Stride() << ":dim=" << e->Dim() << ":config@"
+       << dinemo::io::Sha256File(sidecar).substr(0, 16);
+    return {e, id.str()};
+#else
+    Fail("--backbone ", spec, ": this dinemo was built without dinemo::onnx (OpenCV's dnn module was not found)");
+#endif
+  }
+  std::string tfjs;
+  if (spec == "mobilenetv2") tfjs = (ModelsDir() / "mobilenet_v2" / "model.json").string() +
+                                    ":block_5_add,block_12_add,block_15_add@2";
+  else if (spec.rfind("tfjs:", 0) == 0) tfjs = spec.substr(5);
+  if (!tfjs.empty()) {
+#if DINEMO_CLI_WITH_BACKBONE
+    dinemo::backbone::TfjsCnnOptions o;
+    std::string rest = tfjs;
+    if (const auto at = rest.rfind('@'); at != std::string::npos) {
+      try {
+        std::size_t used = 0;
+        o.input_scale = std::stoi(rest.substr(at + 1), &used);
+        DINEMO_CHECK(used == rest.size() - at - 1, "");
+      } catch (...) {
+        Fail("--backbone ", spec, ": '", rest.substr(at + 1), "' after @ is not an integer input scale");
+      }
+      rest.resize(at);
+    }
+    if (const auto colon = rest.find(".json:"); colon != std::string::npos) {
+      o.layers.clear();
+      std::stringstream ss(rest.substr(colon + 6));
+      for (std::string layer; std::getline(ss, layer, ',');) o.layers.push_back(layer);
+      rest.resize(colon + 5);
+    }
+    o.model_path = rest;
+    o.threads = a.threads;
+    DINEMO_CHECK(fs::is_regular_file(o.model_path), "--backbone ", spec, ": ", o.model_path,
+                 " is not a file", spec == "mobilenetv2" ? " (run scripts/fetch_models, or set DINEMO_MODELS_DIR)" : "");
+    auto e = std::make_shared<dinemo::backbone::TfjsCnnExtractor>(o);
+    const std::string id = e->Identity();
+    return {e, id};
+#else
+    Fail("--backbone ", spec, ": this dinemo was built without dinemo::backbone");
+#endif
+  }
+  Fail("--backbone: unknown backbone '", spec, "' (classical, mobilenetv2, tfjs:MODEL.json[:LAYERS][@SCALE], onnx:FILE.onnx)");
+}
+
+}  // namespace dinemo::cli

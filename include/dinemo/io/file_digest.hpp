@@ -1,0 +1,14 @@
+#pragma once
+/// \file
+/// SHA-256 digests of files (OpenSSL's libcrypto): how a backbone's identity names its model file.
+
+#include <filesystem>
+#include <string>
+
+namespace dinemo::io {
+
+/// The SHA-256 of the file's bytes as 64 lowercase hex digits. Throws dinemo::Error naming the
+/// file when it cannot be read.
+[[nodiscard]] std::string Sha256File(const std::filesystem::path& path);
+
+}  // namespace dinemo::io
