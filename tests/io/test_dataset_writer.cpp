@@ -154,3 +154,22 @@ TEST_CASE("DatasetWriter: no pairs give an empty list and no pairs folder, error
                     Catch::Contains("image 'short'"));
   CHECK_THROWS_AS(dinemo::io::DatasetWriter(""), dinemo::Error);
 }
+
+TEST_CASE("records without pose fields are unlabeled and refuse to give a pose", "[io][dataset]") {
+  const auto r = dinemo::io::ParseDatasetRecord(R"({"id": "u1", "image": "a.png", "fx": 100, "width": 64, "height": 32})",
+                                                "line 1", "1");
+  CHECK_FALSE(r.has_pose);
+  CHECK_THROWS_WITH(r.T_cam_obj(), Catch::Contains("record 'u1' has no pose"));
+  CHECK_THROWS_WITH(r.ToPoseRecord(), Catch::Contains("record 'u1' has no pose"));
+  const std::string line = dinemo::io::SerializeDatasetRecord(r);
+  CHECK(line.find("azimuth") == std::string::npos);
+  CHECK(dinemo::io::ParseDatasetRecord(line, "again", "1") == r);
+  // Some pose fields but not azimuth: an error naming the missing field, not an unlabeled record.
+  CHECK_THROWS_WITH(dinemo::io::ParseDatasetRecord(R"({"image": "a.png", "elevation": 0.1, "fx": 100, "width": 64,
+                                                      "height": 32})", "line 2", "2"),
+                    Catch::Contains("azimuth"));
+  const auto labelled = dinemo::io::ParseDatasetRecord(
+      R"({"image": "a.png", "azimuth": 1, "elevation": 0.1, "fx": 100, "width": 64, "height": 32})", "line 3", "3");
+  CHECK(labelled.has_pose);
+  CHECK(labelled.viewpoint.azimuth == 1.0);
+}
