@@ -6,7 +6,6 @@
 #include <cstdlib>
 #include <iostream>
 #include <random>
-#include <regex>
 
 #include "dinemo/backbone.hpp"
 #include "onnx/npy_min.hpp"
@@ -110,8 +109,13 @@ TEST_CASE("backbone: TfjsCnnExtractor grid, stride, identity and normalisation",
   dinemo::backbone::TfjsCnnExtractor e(o);  // block_12_add at input scale 2
   CHECK(e.Stride() == 8);
   CHECK(e.Dim() == 96);
-  CHECK(std::regex_match(e.Identity(),
-                         std::regex("tfjs:mobilenet_v2@[0-9a-f]{16}:layers=block_12_add:scale=2:input=x/255")));
+  // tfjs:mobilenet_v2@<16 hex digits>:layers=block_12_add:scale=2:input=x/255
+  const std::string id = e.Identity();
+  const std::string head = "tfjs:mobilenet_v2@", tail = ":layers=block_12_add:scale=2:input=x/255";
+  REQUIRE(id.size() == head.size() + 16 + tail.size());
+  CHECK(id.starts_with(head));
+  CHECK(id.ends_with(tail));
+  CHECK(id.substr(head.size(), 16).find_first_not_of("0123456789abcdef") == std::string::npos);
 
   // 133×70: 16 × 8 cells of 8 pixels; the last 5 rows and 6 columns are not covered.
   const int H = 133, W = 70;

@@ -60,7 +60,8 @@ class TfjsCnnExtractor {
 
   /// image H×W×3 → floor(H/s) × floor(W/s) × Dim() unit vectors, stride s = Stride(). Throws
   /// dinemo::Error when the buffer is not H×W×3 or the image is smaller than s (or than the
-  /// coarsest layer needs).
+  /// coarsest layer needs). The network's buffers are reused from call to call, so one object
+  /// serves one thread at a time (copies of the model for several threads: one extractor each).
   [[nodiscard]] FeatureMap<float> Extract(const ImageViewU8& image);
 
   /// Image pixels per feature pixel.
