@@ -1,5 +1,5 @@
 // nsfwjs' pretrained MobileNetV2 (scripts/fetch_models) run natively against TensorFlow.js itself
-// (pure-JS @tensorflow/tfjs, tests/backbone/tfjs_oracle.js), and the TfjsCnnExtractor built on it.
+// (pure-JS @tensorflow/tfjs, tests/oracles/tfjs_run.js), and the TfjsCnnExtractor built on it.
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -72,7 +72,7 @@ TEST_CASE("backbone: MobileNetV2 activations match TensorFlow.js", "[backbone][o
     for (std::size_t i = 0; i < img.size(); ++i) x[i] = img[i] / 255.0f;
     const auto dir = dinemo::test::ScratchDir("backbone_tfjs_" + std::to_string(h) + "x" + std::to_string(w));
     dinemo::test::WriteNpyF32(dir / "input.npy", {h, w, 3}, x);
-    const auto script = dinemo::test::SourceDir() / "tests" / "backbone" / "tfjs_oracle.js";
+    const auto script = dinemo::test::SourceDir() / "tests" / "oracles" / "tfjs_run.js";
     std::string list;
     for (const auto& l : layers) list += (list.empty() ? "" : ",") + l;
     const std::string cmd = "NODE_PATH='" + modules + "' '" + node + "' '" + script.string() + "' --model '" +

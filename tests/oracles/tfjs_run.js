@@ -3,7 +3,7 @@
 // (H, W, C) float32 .npy input and writes the activation of each requested layer as an (h, w, c)
 // float32 .npy named <layer>.npy. Used by tests/backbone only as the reference runtime.
 //
-//   node tfjs_oracle.js --model model.json --input x.npy --layers a,b,c --out-dir dir
+//   node tfjs_run.js --model model.json --input x.npy --layers a,b,c --out-dir dir
 //
 // The topology is cut to the layers the requested ones depend on and its input shape set to the
 // input's, so that a 224x224 model runs at any size (its classifier head would not build).
@@ -12,7 +12,7 @@ const fs = require('fs');
 const path = require('path');
 
 function die(msg) {
-  process.stderr.write(`tfjs_oracle.js: ${msg}\n`);
+  process.stderr.write(`tfjs_run.js: ${msg}\n`);
   process.exit(2);
 }
 
