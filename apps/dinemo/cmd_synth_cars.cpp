@@ -1,4 +1,5 @@
-// dinemo synth-cars: SynthCars images with keypoints and SPair-style pairs.
+// dinemo synth-cars / synth-chairs: SynthCars-style images of a procedural category with
+// keypoints, SPair-style pairs and the category's reference CAD models.
 #include <iostream>
 
 #include "command.hpp"
@@ -8,18 +9,22 @@
 // A named namespace per command: the CLI builds as one unity TU.
 namespace dinemo::cli::cmd_synth_cars {
 
+enum class Category { kCar, kChair };
+
 struct Args {
   std::string out;
   int count = 100;
   std::uint64_t seed = 0;
-  std::string level = "L0";
+  std::string level = "L0", appearance = "fixed";
   int pairs = -1;
   dinemo::synth::SynthCarOptions options;
 };
 
-void Setup(CLI::App& app) {
+void Setup(CLI::App& app, Category category) {
   auto args = std::make_shared<Args>();
+  if (category == Category::kChair) args->options = dinemo::synth::DefaultChairSceneOptions();
   auto& o = args->options;
+  const std::string name = category == Category::kCar ? "synth-cars" : "synth-chairs";
   app.add_option("--out", args->out, "output dataset folder")->required();
   app.add_option("--count", args->count, "number of scenes (each written once per level)")->capture_default_str();
   app.add_option("--seed", args->seed, "random seed (same seed, same bytes)")->capture_default_str();
@@ -27,24 +32,37 @@ void Setup(CLI::App& app) {
   app.add_option("--pairs", args->pairs, "number of SPair-style pairs (default: --count)");
   app.add_option("--height", o.image_height, "image height (px)")->capture_default_str();
   app.add_option("--width", o.image_width, "image width (px)")->capture_default_str();
-  app.add_option("--focal", o.focal, "focal length (px); keep 3000*width/672 for NeMo framing")->capture_default_str();
-  app.add_option("--shape-variation", o.shape_variation, "relative variation of the car proportions")
+  app.add_option("--focal", o.focal, "focal length (px)")->capture_default_str();
+  app.add_option("--shape-variation", o.shape_variation, "relative variation of the proportions")
+      ->capture_default_str();
+  app.add_option("--appearance", args->appearance,
+                 "fixed: every instance in the reference model's part colours | varied: random colours and stripes "
+                 "per instance, so colour does not identify a part")
       ->capture_default_str();
   app.add_option("--pixel-noise", o.pixel_noise, "Gaussian pixel noise sigma (linear units)")->capture_default_str();
-  app.callback([args] {
+  app.callback([args, category, name] {
     args->options.seed = args->seed;
+    args->options.appearance = dinemo::synth::ParseCarAppearance(args->appearance);
     const auto levels = dinemo::synth::ParseOcclusionLevels(args->level, "--level");
-    DINEMO_CHECK(args->count >= 1, "synth-cars: --count must be >= 1, got ", args->count);
+    DINEMO_CHECK(args->count >= 1, name, ": --count must be >= 1, got ", args->count);
     const int pairs = args->pairs >= 0 ? args->pairs : args->count;
-    const auto records = dinemo::synth::WriteSynthCarDataset(dinemo::io::DatasetWriter(args->out), args->options,
-                                                             args->count, levels, pairs);
-    std::cout << "synth-cars: wrote " << records.size() << " records (" << args->count << " scenes x "
+    const dinemo::io::DatasetWriter writer(args->out);
+    const auto records =
+        category == Category::kCar
+            ? dinemo::synth::WriteSynthCarDataset(writer, args->options, args->count, levels, pairs)
+            : dinemo::synth::WriteSynthChairDataset(writer, args->options, args->count, levels, pairs);
+    std::cout << name << ": wrote " << records.size() << " records (" << args->count << " scenes x "
               << levels.size() << " levels) to " << args->out << "\n";
   });
 }
 
-const dinemo::cli::Registrar kReg{"synth-cars",
-                                  "SynthCars: procedural cars with keypoints, occluders and SPair-style pairs",
-                                  &Setup};
+const dinemo::cli::Registrar kRegCars{"synth-cars",
+                                      "SynthCars: procedural cars with keypoints, occluders and SPair-style pairs",
+                                      [](CLI::App& app) { Setup(app, Category::kCar); }};
+const dinemo::cli::Registrar kRegChairs{
+    "synth-chairs",
+    "SynthChairs: procedural chairs (open or solid backs, arms) with keypoints, occluders, pairs and reference "
+    "chairs",
+    [](CLI::App& app) { Setup(app, Category::kChair); }};
 
 }  // namespace dinemo::cli::cmd_synth_cars

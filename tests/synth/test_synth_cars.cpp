@@ -1,5 +1,5 @@
-// SynthCars: symmetric part colours, keypoints on the surface and on the rendered mask, occlusion
-// levels measured from the masks, reproducibility.
+// SynthCars and SynthChairs: symmetric part colours, keypoints on the surface and on the rendered mask,
+// occlusion levels measured from the masks, varied appearance, reproducibility.
 #include <catch2/catch.hpp>
 
 #include <map>
@@ -7,6 +7,8 @@
 #include "dinemo/core.hpp"
 #include "dinemo/synth/car_model.hpp"
 #include "dinemo/synth/synth_cars.hpp"
+#include "dinemo/synth/synth_chairs.hpp"
+#include "dinemo/core/mesh_symmetry.hpp"
 #include "test_support.hpp"
 
 using namespace dinemo;
@@ -168,4 +170,88 @@ TEST_CASE("synth cars: keypoint visibility follows the viewing side", "[synth][c
     CHECK(kps[2].visible == !left_visible);  // right_front_wheel
     CHECK(kps[3].visible == !left_visible);
   }
+}
+
+// ---- SynthChairs: the second category (synth/chair_model.hpp, synth/synth_chairs.hpp) ----
+
+TEST_CASE("chair model: keypoints on the surface, exactly left/right symmetric", "[synth][chairs]") {
+  for (const auto& shape : ReferenceChairShapes()) {
+    const ChairModel chair = BuildChair(shape);
+    chair.mesh.Check("chair");
+    REQUIRE(chair.face_part.size() == static_cast<std::size_t>(chair.mesh.NumFaces()));
+    for (std::size_t k = 0; k < chair.keypoints.size(); ++k) {
+      double best = 1e9;
+      for (Eigen::Index f = 0; f < chair.mesh.NumFaces(); ++f)
+        best = std::min(best, PointTriangleDistance(chair.keypoints[k], chair.mesh.Vertex(chair.mesh.faces(f, 0)),
+                                                    chair.mesh.Vertex(chair.mesh.faces(f, 1)),
+                                                    chair.mesh.Vertex(chair.mesh.faces(f, 2))));
+      INFO(kChairKeypointNames[k] << " open back " << shape.open_back << " arms " << shape.arms);
+      CHECK(best < 2e-3);
+    }
+    // Left/right keypoints are mirror images (x ↦ −x).
+    for (std::size_t k = 0; k < chair.keypoints.size(); k += 2) {
+      const Eigen::Vector3d l = chair.keypoints[k], r = chair.keypoints[k + 1];
+      CHECK((l - Eigen::Vector3d(-r.x(), r.y(), r.z())).norm() < 1e-12);
+      CHECK(l.x() > 0);
+    }
+    double mismatch = 1;
+    (void)MirrorPartners(chair.mesh, Eigen::Vector3d(-1, 1, 1), &mismatch);
+    CHECK(mismatch < 1e-12);
+  }
+}
+
+TEST_CASE("synth chairs: keypoints on the mask, the back hides the back keypoints from behind", "[synth][chairs]") {
+  SynthCarOptions o = DefaultChairSceneOptions();
+  o.seed = 3;
+  const SynthChairGenerator gen(o);
+  int visible_total = 0, seen_from_behind = 0, behind = 0;
+  for (int scene = 0; scene < 12; ++scene) {
+    const auto s = gen.Generate(scene, OcclusionLevel::kL0);
+    REQUIRE(s.record.keypoints.size() == 10);
+    for (const auto& kp : s.record.keypoints) {
+      if (!kp.visible) continue;
+      ++visible_total;
+      const int c = static_cast<int>(std::floor(kp.x)), r = static_cast<int>(std::floor(kp.y));
+      bool on = false;
+      for (int dr = -1; dr <= 1; ++dr)
+        for (int dc = -1; dc <= 1; ++dc) {
+          const int rr = r + dr, cc = c + dc;
+          if (rr >= 0 && cc >= 0 && rr < o.image_height && cc < o.image_width)
+            on |= s.mask[static_cast<std::size_t>(rr) * o.image_width + cc] != 0;
+        }
+      CHECK(on);
+    }
+    // Azimuth near π: the camera behind the chair (PASCAL3D+ azimuth 0 looks at the front, −y).
+    const double az = s.record.viewpoint.azimuth;
+    if (std::abs(std::remainder(az - std::numbers::pi, 2 * std::numbers::pi)) < 0.6) {
+      ++behind;
+      seen_from_behind += s.record.keypoints[0].visible + s.record.keypoints[1].visible;
+    }
+  }
+  CHECK(visible_total > 12 * 3);
+  CHECK(seen_from_behind == 0);
+  INFO("scenes seen from behind: " << behind);
+}
+
+TEST_CASE("varied appearance: same geometry, masks and keypoints; other colours per instance", "[synth][chairs][cars]") {
+  SynthCarOptions fixed_o = DefaultChairSceneOptions(), varied_o = fixed_o;
+  fixed_o.seed = varied_o.seed = 9;
+  varied_o.appearance = CarAppearance::kVaried;
+  const SynthChairGenerator fixed(fixed_o), varied(varied_o);
+  const auto a = fixed.Generate(2, OcclusionLevel::kL1), b = varied.Generate(2, OcclusionLevel::kL1);
+  CHECK(a.mask == b.mask);
+  CHECK(a.record == b.record);
+  CHECK(a.rgb != b.rgb);
+  // Cars too; two instances get different seat/body colours.
+  SynthCarOptions car_o;
+  car_o.appearance = CarAppearance::kVaried;
+  const SynthCarGenerator cars(car_o);
+  const auto c0 = cars.Generate(0, OcclusionLevel::kL0), c1 = cars.Generate(1, OcclusionLevel::kL0);
+  CHECK(c0.rgb != c1.rgb);
+  Rng r0(1, 2), r1(1, 3);
+  CarModel m0 = BuildCar(CarShape{}), m1 = m0;
+  RecolourCar(m0, r0);
+  RecolourCar(m1, r1);
+  CHECK((m0.colours - m1.colours).cwiseAbs().maxCoeff() > 0.05f);
+  CHECK(m0.mesh.vertices == m1.mesh.vertices);
 }

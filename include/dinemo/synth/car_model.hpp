@@ -20,6 +20,7 @@
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
+#include "dinemo/synth/part_mesh.hpp"
 #include "dinemo/synth/random.hpp"
 
 namespace dinemo::synth {
@@ -143,64 +144,16 @@ struct CarModel {
 };
 
 namespace detail {
-struct CarBuilder {
-  std::vector<Eigen::Vector3d> v;
-  std::vector<Eigen::Vector3f> col;
-  std::vector<std::array<std::int32_t, 3>> f;
-  std::vector<CarPart> part;
+struct CarBuilder : PartMeshBuilder<CarPart> {
   double length = 1;
 
-  Eigen::Vector3f Colour(CarPart p, const Eigen::Vector3d& x) const {
-    Eigen::Vector3f c = CarPartColour(p);
-    // Front-to-back gradient on the painted parts (front lighter), independent of x.
-    if (p == CarPart::kBody || p == CarPart::kRoof)
-      c *= static_cast<float>(1.0 - 0.25 * (x.y() / length));
-    return c;
-  }
-  std::int32_t Vertex(const Eigen::Vector3d& x, CarPart p) {
-    v.push_back(x);
-    col.push_back(Colour(p, x));
-    return static_cast<std::int32_t>(v.size() - 1);
-  }
-  /// A triangle oriented so its normal points away from `inside`.
-  void Tri(std::int32_t a, std::int32_t b, std::int32_t c, const Eigen::Vector3d& inside, CarPart p) {
-    const Eigen::Vector3d n = (v[static_cast<std::size_t>(b)] - v[static_cast<std::size_t>(a)])
-                                  .cross(v[static_cast<std::size_t>(c)] - v[static_cast<std::size_t>(a)]);
-    const Eigen::Vector3d centroid =
-        (v[static_cast<std::size_t>(a)] + v[static_cast<std::size_t>(b)] + v[static_cast<std::size_t>(c)]) / 3;
-    if (n.dot(centroid - inside) >= 0) f.push_back({a, b, c});
-    else f.push_back({a, c, b});
-    part.push_back(p);
-  }
-  /// Quad p0 p1 p2 p3 (in cyclic order), own vertices, outward from `inside`.
-  void Quad(const std::array<Eigen::Vector3d, 4>& q, const Eigen::Vector3d& inside, CarPart p) {
-    std::array<std::int32_t, 4> id{};
-    for (int k = 0; k < 4; ++k) id[static_cast<std::size_t>(k)] = Vertex(q[static_cast<std::size_t>(k)], p);
-    Tri(id[0], id[1], id[2], inside, p);
-    Tri(id[0], id[2], id[3], inside, p);
-  }
-  /// Hexahedron with corners c[i], i = bit0 (x+) | bit1 (y+) | bit2 (z+); parts per face
-  /// in the order −x, +x, −y, +y, −z, +z.
-  void Hexa(const std::array<Eigen::Vector3d, 8>& c, const std::array<CarPart, 6>& parts) {
-    Eigen::Vector3d inside = Eigen::Vector3d::Zero();
-    for (const auto& x : c) inside += x / 8;
-    for (int axis = 0; axis < 3; ++axis) {
-      for (int side = 0; side < 2; ++side) {
-        const int a = (axis + 1) % 3, b = (axis + 2) % 3;
-        const auto corner = [&](int ia, int ib) {
-          return c[static_cast<std::size_t>((side << axis) | (ia << a) | (ib << b))];
-        };
-        Quad({corner(0, 0), corner(1, 0), corner(1, 1), corner(0, 1)}, inside,
-             parts[static_cast<std::size_t>(2 * axis + side)]);
-      }
-    }
-  }
-  void Box(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, const std::array<CarPart, 6>& parts) {
-    std::array<Eigen::Vector3d, 8> c;
-    for (int i = 0; i < 8; ++i)
-      c[static_cast<std::size_t>(i)] = {(i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(),
-                                        (i & 4) ? hi.z() : lo.z()};
-    Hexa(c, parts);
+  CarBuilder() {
+    colour = [this](CarPart p, const Eigen::Vector3d& x) {
+      Eigen::Vector3f c = CarPartColour(p);
+      // Front-to-back gradient on the painted parts (front lighter), independent of x.
+      if (p == CarPart::kBody || p == CarPart::kRoof) c *= static_cast<float>(1.0 - 0.25 * (x.y() / length));
+      return c;
+    };
   }
   /// Wheel: cylinder along x from x0 to x1 (x1 is the outer side), centre (y, z), radius r.
   /// Returns the outer cap's centre.
@@ -294,16 +247,7 @@ inline Eigen::Vector3d Inset(const Eigen::Vector3d& corner, const Eigen::Vector3
   car.keypoints[2] = wheels[2];
   car.keypoints[3] = wheels[3];
 
-  const auto nv = static_cast<Eigen::Index>(b.v.size()), nf = static_cast<Eigen::Index>(b.f.size());
-  car.mesh.vertices.resize(nv, 3);
-  car.colours.resize(nv, 3);
-  for (Eigen::Index i = 0; i < nv; ++i) {
-    car.mesh.vertices.row(i) = b.v[static_cast<std::size_t>(i)].transpose();
-    car.colours.row(i) = b.col[static_cast<std::size_t>(i)].transpose();
-  }
-  car.mesh.faces.resize(nf, 3);
-  for (Eigen::Index k = 0; k < nf; ++k)
-    for (int j = 0; j < 3; ++j) car.mesh.faces(k, j) = b.f[static_cast<std::size_t>(k)][static_cast<std::size_t>(j)];
+  b.Finish(car.mesh, car.colours);
   car.face_part = std::move(b.part);
   return car;
 }

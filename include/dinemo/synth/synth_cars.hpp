@@ -13,8 +13,13 @@
 /// Keypoint visibility: a keypoint is visible when it projects inside the image, a pixel of the
 /// 3 × 3 block around its projection holds a face whose rasterised camera depth is within
 /// `keypoint_depth_tolerance` of the keypoint's (the depth test), and no occluder covers its pixel.
+/// Appearance: `kFixed` paints every instance with the part colours of car_model.hpp (the
+/// reference car's); `kVaried` gives every instance its own random colour per part kind and a
+/// random stripe texture on its painted parts (RecolourCar), so that colour does not identify a
+/// part and only features that see shape can match an instance to the reference car.
 /// Streams: scene s draws shape and pose from Rng(seed, SceneStream(s, 1)), background (2),
-/// noise (3), occluders at level L (4 + L), so levels of a scene differ only under occluders.
+/// noise (3), occluders at level L (4 + L), appearance (8), so levels of a scene differ only
+/// under occluders.
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -22,7 +27,9 @@
 #include <cmath>
 #include <cstdint>
 #include <numbers>
+#include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "dinemo/core/camera.hpp"
@@ -39,8 +46,25 @@
 
 namespace dinemo::synth {
 
+/// How the instances are painted (file comment).
+enum class CarAppearance { kFixed, kVaried };
+
+[[nodiscard]] inline CarAppearance ParseCarAppearance(std::string_view s) {
+  if (s == "fixed") return CarAppearance::kFixed;
+  if (s == "varied") return CarAppearance::kVaried;
+  Fail("appearance: expected fixed or varied, got '", s, "'");
+}
+
+/// Paints `car` with a random colour per part kind and, on the body and roof, a stripe texture
+/// (RecolourParts). Deterministic in `rng`.
+inline void RecolourCar(CarModel& car, Rng& rng) {
+  RecolourParts<CarPart>(car.mesh, car.face_part, static_cast<int>(CarPart::kUnderside) + 1,
+                         [](CarPart p) { return p == CarPart::kBody || p == CarPart::kRoof; }, car.colours, rng);
+}
+
 struct SynthCarOptions {
   std::uint64_t seed = 0;
+  CarAppearance appearance = CarAppearance::kFixed;
   int image_height = 128, image_width = 336;
   double focal = 1500;                 ///< pixels; 3000 · image_width / 672 keeps NeMo's framing
   PoseDistributionOptions pose;
@@ -112,15 +136,17 @@ inline std::vector<Eigen::Vector3d> Background(int w, int h, Rng& rng) {
 }
 }  // namespace detail
 
-/// Projects the 12 keypoints and tests their visibility (file comment).
-[[nodiscard]] inline std::vector<DatasetKeypoint> ProjectCarKeypoints(
-    const CarModel& car, const Rigid3d& T_cam_obj, const PinholeCamerad& cam, const RasterBuffers& raster,
-    const Occlusion* occlusion, double depth_tolerance) {
+/// Projects 3-D keypoints (CAD frame, named by `names`) and tests their visibility (file comment).
+[[nodiscard]] inline std::vector<DatasetKeypoint> ProjectKeypoints(
+    std::span<const Eigen::Vector3d> keypoints, std::span<const std::string_view> names, const Rigid3d& T_cam_obj,
+    const PinholeCamerad& cam, const RasterBuffers& raster, const Occlusion* occlusion, double depth_tolerance) {
+  DINEMO_CHECK(keypoints.size() == names.size(), "ProjectKeypoints: ", keypoints.size(), " keypoints, ",
+               names.size(), " names");
   std::vector<DatasetKeypoint> out;
-  for (std::size_t k = 0; k < car.keypoints.size(); ++k) {
-    const Eigen::Vector3d p = T_cam_obj * car.keypoints[k];
+  for (std::size_t k = 0; k < keypoints.size(); ++k) {
+    const Eigen::Vector3d p = T_cam_obj * keypoints[k];
     DatasetKeypoint kp;
-    kp.name = std::string(kCarKeypointNames[k]);
+    kp.name = std::string(names[k]);
     if (p.z() > 0) {
       const Eigen::Vector2d uv = cam.Project<double>(p);
       kp.x = uv.x();
@@ -144,6 +170,87 @@ inline std::vector<Eigen::Vector3d> Background(int w, int h, Rng& rng) {
   return out;
 }
 
+/// ProjectKeypoints of the car's 12 keypoints.
+[[nodiscard]] inline std::vector<DatasetKeypoint> ProjectCarKeypoints(
+    const CarModel& car, const Rigid3d& T_cam_obj, const PinholeCamerad& cam, const RasterBuffers& raster,
+    const Occlusion* occlusion, double depth_tolerance) {
+  return ProjectKeypoints(car.keypoints, kCarKeypointNames, T_cam_obj, cam, raster, occlusion, depth_tolerance);
+}
+
+/// One procedural instance as a scene shows it: its coloured mesh and named surface keypoints.
+struct SynthInstance {
+  TexturedMesh mesh;                              ///< vertex colours, CAD frame
+  std::span<const Eigen::Vector3d> keypoints;     ///< on the surface, CAD frame
+  std::span<const std::string_view> keypoint_names;
+};
+
+/// Scene `scene` of a SynthCars-style dataset: `instance` at `viewpoint` over the scene's random
+/// background, with the occluders of `level`, pixel noise and the keypoints' visibility (file
+/// comment; streams 2, 3 and 4 + level of the scene). `options` gives camera, shading, noise and
+/// occluders; every category's generator renders through here. `shape` is left default.
+[[nodiscard]] inline CarSample RenderSynthScene(const SynthInstance& instance, const Pascal3DViewpointd& viewpoint,
+                                                const SynthCarOptions& options, int scene, OcclusionLevel level) {
+  const PinholeCamerad cam = options.Camera();
+  const int W = cam.width, H = cam.height;
+  const auto npix = static_cast<std::size_t>(W) * H;
+  CarSample out;
+  DatasetRecord& rec = out.record;
+  rec.viewpoint = viewpoint;
+  const Rigid3d T = ViewpointToPose(rec.viewpoint);
+  RasterBuffers raster;
+  Rng rng_bg(options.seed, SceneStream(scene, 2));
+  std::vector<Eigen::Vector3d> img = detail::Background(W, H, rng_bg);
+  ShadeTexturedMesh(instance.mesh, SurfaceColourSampler(instance.mesh), T, cam, options.ambient, raster, img);
+  out.object.assign(npix, 0);
+  int c0 = W, r0 = H, c1 = -1, r1 = -1;
+  for (int r = 0; r < H; ++r)
+    for (int c = 0; c < W; ++c) {
+      const std::size_t p = static_cast<std::size_t>(r) * W + c;
+      if (raster.face_id[p] < 0) continue;
+      out.object[p] = 255;
+      c0 = std::min(c0, c); c1 = std::max(c1, c); r0 = std::min(r0, r); r1 = std::max(r1, r);
+    }
+  if (c1 >= 0) rec.bbox = std::array<double, 4>{double(c0), double(r0), double(c1 + 1), double(r1 + 1)};
+
+  Rng rng_occ(options.seed, SceneStream(scene, 4 + static_cast<int>(level)));
+  out.occlusion = GenerateOcclusion(out.object, W, H, level, options.occluders, rng_occ);
+  struct Paint { Eigen::Vector3d a, b; double fx, fy; };
+  std::vector<Paint> paints;
+  for (std::size_t k = 0; k < out.occlusion.shapes.size(); ++k) {
+    const double freq = rng_occ.Uniform(0.05, 0.3), angle = rng_occ.Uniform(0, std::numbers::pi);
+    paints.push_back({Eigen::Vector3d(rng_occ.Uniform(), rng_occ.Uniform(), rng_occ.Uniform()),
+                      Eigen::Vector3d(rng_occ.Uniform(), rng_occ.Uniform(), rng_occ.Uniform()),
+                      freq * std::cos(angle), freq * std::sin(angle)});
+  }
+  Rng rng_noise(options.seed, SceneStream(scene, 3));
+  out.rgb.resize(3 * npix);
+  out.mask.assign(npix, 0);
+  for (std::size_t p = 0; p < npix; ++p) {
+    const std::int16_t occ = out.occlusion.label[p];
+    Eigen::Vector3d v = img[p];
+    if (occ >= 0) {
+      const auto& q = paints[static_cast<std::size_t>(occ)];
+      const double s = std::sin(2 * std::numbers::pi * (q.fx * double(p % W) + q.fy * double(p / W)));
+      v = s > 0 ? q.a : q.b;
+    }
+    for (int k = 0; k < 3; ++k)
+      out.rgb[3 * p + static_cast<std::size_t>(k)] = EncodeGamma(v[k] + options.pixel_noise * rng_noise.Normal());
+    out.mask[p] = (out.object[p] && occ < 0) ? 255 : 0;
+  }
+  rec.keypoints = ProjectKeypoints(instance.keypoints, instance.keypoint_names, T, cam, raster, &out.occlusion,
+                                   options.keypoint_depth_tolerance);
+  rec.fx = cam.fx;
+  rec.fy = cam.fy;
+  rec.cx = cam.cx;
+  rec.cy = cam.cy;
+  rec.width = W;
+  rec.height = H;
+  rec.level = static_cast<int>(level);
+  rec.occlusion = out.occlusion.fraction;
+  rec.scene = scene;
+  return out;
+}
+
 class SynthCarGenerator {
  public:
   explicit SynthCarGenerator(const SynthCarOptions& options) : o_(options) { o_.Check(); }
@@ -155,66 +262,17 @@ class SynthCarGenerator {
   /// Scene `scene` at `level`. Thread-safe.
   [[nodiscard]] CarSample Generate(int scene, OcclusionLevel level) const {
     DINEMO_CHECK(scene >= 0, "SynthCarGenerator::Generate: scene must be >= 0, got ", scene);
-    const PinholeCamerad cam = o_.Camera();
-    const int W = cam.width, H = cam.height;
-    const auto npix = static_cast<std::size_t>(W) * H;
     Rng rng_scene(o_.seed, SceneStream(scene, 1));
-    CarSample out;
-    out.shape = SampleCarShape(rng_scene, o_.shape_variation);
-    const CarModel car = BuildCar(out.shape, o_.wheel_segments);
-    DatasetRecord& rec = out.record;
-    rec.viewpoint = SampleViewpoint(o_.pose, rng_scene);
-    const Rigid3d T = ViewpointToPose(rec.viewpoint);
-    RasterBuffers raster;
-    Rng rng_bg(o_.seed, SceneStream(scene, 2));
-    std::vector<Eigen::Vector3d> img = detail::Background(W, H, rng_bg);
-    ShadeCar(car, T, cam, o_.ambient, raster, img);
-    out.object.assign(npix, 0);
-    int c0 = W, r0 = H, c1 = -1, r1 = -1;
-    for (int r = 0; r < H; ++r)
-      for (int c = 0; c < W; ++c) {
-        const std::size_t p = static_cast<std::size_t>(r) * W + c;
-        if (raster.face_id[p] < 0) continue;
-        out.object[p] = 255;
-        c0 = std::min(c0, c); c1 = std::max(c1, c); r0 = std::min(r0, r); r1 = std::max(r1, r);
-      }
-    if (c1 >= 0) rec.bbox = std::array<double, 4>{double(c0), double(r0), double(c1 + 1), double(r1 + 1)};
-
-    Rng rng_occ(o_.seed, SceneStream(scene, 4 + static_cast<int>(level)));
-    out.occlusion = GenerateOcclusion(out.object, W, H, level, o_.occluders, rng_occ);
-    struct Paint { Eigen::Vector3d a, b; double fx, fy; };
-    std::vector<Paint> paints;
-    for (std::size_t k = 0; k < out.occlusion.shapes.size(); ++k) {
-      const double freq = rng_occ.Uniform(0.05, 0.3), angle = rng_occ.Uniform(0, std::numbers::pi);
-      paints.push_back({Eigen::Vector3d(rng_occ.Uniform(), rng_occ.Uniform(), rng_occ.Uniform()),
-                        Eigen::Vector3d(rng_occ.Uniform(), rng_occ.Uniform(), rng_occ.Uniform()),
-                        freq * std::cos(angle), freq * std::sin(angle)});
+    const CarShape shape = SampleCarShape(rng_scene, o_.shape_variation);
+    CarModel car = BuildCar(shape, o_.wheel_segments);
+    if (o_.appearance == CarAppearance::kVaried) {
+      Rng rng_paint(o_.seed, SceneStream(scene, 8));
+      RecolourCar(car, rng_paint);
     }
-    Rng rng_noise(o_.seed, SceneStream(scene, 3));
-    out.rgb.resize(3 * npix);
-    out.mask.assign(npix, 0);
-    for (std::size_t p = 0; p < npix; ++p) {
-      const std::int16_t occ = out.occlusion.label[p];
-      Eigen::Vector3d v = img[p];
-      if (occ >= 0) {
-        const auto& q = paints[static_cast<std::size_t>(occ)];
-        const double s = std::sin(2 * std::numbers::pi * (q.fx * double(p % W) + q.fy * double(p / W)));
-        v = s > 0 ? q.a : q.b;
-      }
-      for (int k = 0; k < 3; ++k)
-        out.rgb[3 * p + static_cast<std::size_t>(k)] = EncodeGamma(v[k] + o_.pixel_noise * rng_noise.Normal());
-      out.mask[p] = (out.object[p] && occ < 0) ? 255 : 0;
-    }
-    rec.keypoints = ProjectCarKeypoints(car, T, cam, raster, &out.occlusion, o_.keypoint_depth_tolerance);
-    rec.fx = cam.fx;
-    rec.fy = cam.fy;
-    rec.cx = cam.cx;
-    rec.cy = cam.cy;
-    rec.width = W;
-    rec.height = H;
-    rec.level = static_cast<int>(level);
-    rec.occlusion = out.occlusion.fraction;
-    rec.scene = scene;
+    const Pascal3DViewpointd viewpoint = SampleViewpoint(o_.pose, rng_scene);
+    CarSample out = RenderSynthScene({ToTexturedMesh(car), car.keypoints, kCarKeypointNames}, viewpoint, o_, scene,
+                                     level);
+    out.shape = shape;
     return out;
   }
 

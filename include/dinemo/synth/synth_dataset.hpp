@@ -29,6 +29,7 @@
 #include "dinemo/synth/occluder.hpp"
 #include "dinemo/synth/random.hpp"
 #include "dinemo/synth/synth_cars.hpp"
+#include "dinemo/synth/synth_chairs.hpp"
 
 namespace dinemo::synth {
 
@@ -142,18 +143,20 @@ void WriteReferenceCar(const W& writer, const CarModel& car) {
   writer.template WriteArray<double>("reference_car_keypoints.npy", kp, {12, 3});
 }
 
-/// A SynthCars dataset: the reference car, `count` scenes × `levels` records named as in
-/// WriteSynthFeatureDataset, annotations.jsonl, up to `num_pairs` pairs among the records of the
-/// first level (each with at least one keypoint visible in both images; Rng stream 1 of the seed)
-/// listed in pairs.txt, and dataset.json. Returns the records as written.
-template <DatasetSink W>
-std::vector<DatasetRecord> WriteSynthCarDataset(const W& writer, const SynthCarOptions& options, int count,
-                                                const std::vector<OcclusionLevel>& levels, int num_pairs) {
-  DINEMO_CHECK(count >= 1, "WriteSynthCarDataset: count must be >= 1, got ", count);
-  DINEMO_CHECK(!levels.empty(), "WriteSynthCarDataset: no occlusion level");
-  DINEMO_CHECK(num_pairs >= 0, "WriteSynthCarDataset: num_pairs must be >= 0, got ", num_pairs);
-  const SynthCarGenerator gen(options);
-  WriteReferenceCar(writer, gen.ReferenceCar());
+/// The records, pairs and metadata of a SynthCars-style dataset from `gen` (any generator with
+/// `CarSample Generate(int scene, OcclusionLevel)`): `count` scenes × `levels` records named as
+/// in WriteSynthFeatureDataset, annotations.jsonl, up to `num_pairs` pairs among the records of
+/// the first level (each with at least one keypoint visible in both images; Rng stream 1 of the
+/// seed) listed in pairs.txt, and dataset.json (`generator`, the options, `keypoint_names`).
+/// Returns the records as written.
+template <DatasetSink W, typename Generator>
+std::vector<DatasetRecord> WriteSynthSceneDataset(const W& writer, const Generator& gen, const SynthCarOptions& options,
+                                                  int count, const std::vector<OcclusionLevel>& levels, int num_pairs,
+                                                  const std::string& generator,
+                                                  std::span<const std::string_view> keypoint_names) {
+  DINEMO_CHECK(count >= 1, generator, ": count must be >= 1, got ", count);
+  DINEMO_CHECK(!levels.empty(), generator, ": no occlusion level");
+  DINEMO_CHECK(num_pairs >= 0, generator, ": num_pairs must be >= 0, got ", num_pairs);
   std::vector<DatasetRecord> records;
   const std::size_t total = static_cast<std::size_t>(count) * levels.size();
   for (int scene = 0; scene < count; ++scene) {
@@ -177,13 +180,13 @@ std::vector<DatasetRecord> WriteSynthCarDataset(const W& writer, const SynthCarO
   writer.WritePairs(pairs);
   const auto& o = options;
   using Field = typename W::MetadataField;
-  std::string keypoint_names;
-  for (auto n : kCarKeypointNames) {
-    if (!keypoint_names.empty()) keypoint_names += ',';
-    keypoint_names += n;
+  std::string names;
+  for (auto n : keypoint_names) {
+    if (!names.empty()) names += ',';
+    names += n;
   }
   const std::vector<Field> meta = {
-      {"generator", "dinemo synth-cars"},
+      {"generator", generator},
       {"seed", "", static_cast<double>(o.seed), true},
       {"count", "", static_cast<double>(count), true},
       {"levels", OcclusionLevelsText(levels)},
@@ -193,10 +196,35 @@ std::vector<DatasetRecord> WriteSynthCarDataset(const W& writer, const SynthCarO
       {"focal", "", o.focal, true},
       {"shape_variation", "", o.shape_variation, true},
       {"pixel_noise", "", o.pixel_noise, true},
-      {"keypoint_names", keypoint_names},
+      {"appearance", o.appearance == CarAppearance::kVaried ? "varied" : "fixed"},
+      {"keypoint_names", names},
   };
   writer.WriteMetadata(meta);
   return records;
+}
+
+/// A SynthCars dataset: the reference car (WriteReferenceCar) and WriteSynthSceneDataset of
+/// SynthCarGenerator.
+template <DatasetSink W>
+std::vector<DatasetRecord> WriteSynthCarDataset(const W& writer, const SynthCarOptions& options, int count,
+                                                const std::vector<OcclusionLevel>& levels, int num_pairs) {
+  const SynthCarGenerator gen(options);
+  WriteReferenceCar(writer, gen.ReferenceCar());
+  return WriteSynthSceneDataset(writer, gen, options, count, levels, num_pairs, "dinemo synth-cars",
+                                kCarKeypointNames);
+}
+
+/// A SynthChairs dataset: reference_chair_K.glb for the CAD-like reference chairs
+/// (ReferenceChairShapes, fixed part colours) and WriteSynthSceneDataset of SynthChairGenerator.
+template <DatasetSink W>
+std::vector<DatasetRecord> WriteSynthChairDataset(const W& writer, const SynthCarOptions& options, int count,
+                                                  const std::vector<OcclusionLevel>& levels, int num_pairs) {
+  const SynthChairGenerator gen(options);
+  const auto refs = ReferenceChairShapes();
+  for (std::size_t k = 0; k < refs.size(); ++k)
+    writer.WriteTexturedMesh("reference_chair_" + std::to_string(k) + ".glb", ToTexturedMesh(BuildChair(refs[k])));
+  return WriteSynthSceneDataset(writer, gen, options, count, levels, num_pairs, "dinemo synth-chairs",
+                                kChairKeypointNames);
 }
 
 }  // namespace dinemo::synth
