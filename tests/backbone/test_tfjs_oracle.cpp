@@ -180,3 +180,35 @@ TEST_CASE("backbone: several layers concatenate on the finest grid", "[backbone]
   o.layers = {"dense_3"};  // the classifier head: its pooling is not a backbone op
   CHECK_THROWS_WITH(dinemo::backbone::TfjsCnnExtractor(o), Contains("class 'AveragePooling2D'"));
 }
+
+TEST_CASE("backbone: the network input is the kept part, upsampled and scaled", "[backbone]") {
+  const std::string model_path = ModelPath();
+  if (model_path.empty()) return;
+  dinemo::backbone::TfjsCnnOptions o;
+  o.model_path = model_path;  // block_12_add, scale 2: stride 8 in the image
+  dinemo::backbone::TfjsCnnExtractor e(o);
+  const int H = 19, W = 27;  // kept: 16 × 24
+  std::vector<std::uint8_t> img(static_cast<std::size_t>(H) * W * 3);
+  for (int r = 0; r < H; ++r)
+    for (int c = 0; c < W; ++c)
+      for (int k = 0; k < 3; ++k) img[(static_cast<std::size_t>(r) * W + c) * 3 + k] = static_cast<std::uint8_t>(5 * r + 3 * c + k);
+  int h = 0, w = 0;
+  const auto x = e.NetworkInput({img, H, W}, &h, &w);
+  REQUIRE(h == 32);
+  REQUIRE(w == 48);
+  const auto at = [&](int y, int xx, int k) { return x[(static_cast<std::size_t>(y) * w + xx) * 3 + k]; };
+  const auto px = [&](double r, double c, int k) { return (5 * r + 3 * c + k) / 255.0; };
+  // Destination pixel d reads source (d + 0.5) / 2 − 0.5, clamped: 0 → 0, 1 → 0.25, 2 → 0.75.
+  CHECK(at(0, 0, 0) == Approx(px(0, 0, 0)).margin(1e-6));
+  CHECK(at(1, 2, 1) == Approx(px(0.25, 0.75, 1)).margin(1e-6));
+  CHECK(at(31, 47, 2) == Approx(px(15, 23, 2)).margin(1e-6));  // the last kept pixel, clamped
+  o.input_range = dinemo::backbone::InputRange::kMinusOneOne;
+  o.input_scale = 1;
+  dinemo::backbone::TfjsCnnExtractor e1(o);
+  CHECK(e1.Identity().ends_with(":scale=1:input=x/127.5-1"));
+  CHECK(e1.Stride() == 16);
+  const auto x1 = e1.NetworkInput({img, H, W}, &h, &w);
+  REQUIRE(h == 16);
+  REQUIRE(w == 16);
+  CHECK(x1[(5 * 16 + 7) * 3 + 2] == Approx((5 * 5 + 3 * 7 + 2) / 127.5 - 1).margin(1e-6));
+}
