@@ -169,7 +169,8 @@ void ParseConfig(const Reader& rd, const json& cfg, const std::string& where, Tf
     if (const json* a = rd.Find(cfg, "axis")) {
       const json& ax = a->is_array() && a->size() == 1 ? (*a)[0] : *a;
       const int v = rd.Int(ax, where + ".axis", -1, 3);
-      DINEMO_CHECK(v == -1 || v == 3, rd.file(), ": ", where, ".axis is ", v, ", only the channel axis (-1, 3) is supported");
+      DINEMO_CHECK(v == -1 || v == 3, rd.file(), ": ", where, ".axis is ", v,
+                   ", only the channel axis (-1, 3) is supported");
     }
   } else if (c == "ReLU") {
     if (const json* m = rd.Find(cfg, "max_value")) L.max_value = rd.Number(*m, where + ".max_value");
@@ -188,8 +189,8 @@ std::vector<std::string> ParseInbound(const Reader& rd, const json& nodes, const
   DINEMO_CHECK(nodes.size() == 1, rd.file(), ": ", where, ".inbound_nodes has ", nodes.size(),
                " nodes (a shared layer), only one is supported");
   const json& node = nodes[0];
-  DINEMO_CHECK(node.is_array(), rd.file(), ": ", where, ".inbound_nodes[0] is not a list of [layer, node, tensor, kwargs] "
-               "(Keras 3 files are not supported)");
+  DINEMO_CHECK(node.is_array(), rd.file(), ": ", where,
+               ".inbound_nodes[0] is not a list of [layer, node, tensor, kwargs] (Keras 3 files are not supported)");
   for (std::size_t i = 0; i < node.size(); ++i) {
     const json& e = node[i];
     const std::string w = where + ".inbound_nodes[0][" + std::to_string(i) + "]";

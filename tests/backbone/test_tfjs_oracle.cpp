@@ -191,7 +191,8 @@ TEST_CASE("backbone: the network input is the kept part, upsampled and scaled", 
   std::vector<std::uint8_t> img(static_cast<std::size_t>(H) * W * 3);
   for (int r = 0; r < H; ++r)
     for (int c = 0; c < W; ++c)
-      for (int k = 0; k < 3; ++k) img[(static_cast<std::size_t>(r) * W + c) * 3 + k] = static_cast<std::uint8_t>(5 * r + 3 * c + k);
+      for (int k = 0; k < 3; ++k)
+        img[(static_cast<std::size_t>(r) * W + c) * 3 + k] = static_cast<std::uint8_t>(5 * r + 3 * c + k);
   int h = 0, w = 0;
   const auto x = e.NetworkInput({img, H, W}, &h, &w);
   REQUIRE(h == 32);
