@@ -41,7 +41,8 @@ struct TfjsCnnOptions {
   /// stride n has stride n / input_scale in image pixels (must divide the finest layer's stride).
   int input_scale = 2;
   InputRange input_range = InputRange::kZeroOne;
-  /// Threads of one Extract (1 = the calling thread; cnn_kernels.hpp says what runs in parallel).
+  /// Threads of one Extract: 1 = the calling thread, 0 = one per core (cnn_kernels.hpp says what
+  /// runs in parallel).
   int threads = 1;
 
   /// Throws dinemo::Error naming the field when an option is out of range.
