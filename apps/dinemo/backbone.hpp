@@ -56,11 +56,20 @@ inline void AddBackboneOptions(CLI::App& sub, BackboneArgs& a, bool estimating) 
                  "Use a neural mesh with features of another backbone (experiments only)");
 }
 
-/// The folder scripts/fetch_models fills: $DINEMO_MODELS_DIR, else build/models under the
-/// current directory.
+/// The folder scripts/fetch_models fills: $DINEMO_MODELS_DIR; else `models` in the build tree of
+/// this executable (build/apps/dinemo/dinemo → build/models, where scripts/test and the tests'
+/// fixture put it); else build/models under the current directory.
 inline std::filesystem::path ModelsDir() {
+  namespace fs = std::filesystem;
   const char* env = std::getenv("DINEMO_MODELS_DIR");
-  return env && *env ? std::filesystem::path(env) : std::filesystem::path("build") / "models";
+  if (env && *env) return env;
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const fs::path tree = exe.parent_path().parent_path().parent_path() / "models";
+    if (fs::is_directory(tree, ec)) return tree;
+  }
+  return fs::path("build") / "models";
 }
 
 #if DINEMO_CLI_WITH_ONNX

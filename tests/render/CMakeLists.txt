@@ -6,8 +6,10 @@ if(TARGET dinemo::io)
   list(APPEND _libs dinemo::io)
   list(APPEND _defs DINEMO_TEST_WITH_IO=1)
 endif()
+# test_interpolate.cpp comes first: it includes Ceres (whose glog defines CHECK) before Catch, and
+# in the unity TU every later file must see Catch's CHECK, not glog's.
 dinemo_add_test(test_render
-  SOURCES test_rasterizer.cpp test_interpolate.cpp test_shading.cpp
+  SOURCES test_interpolate.cpp test_rasterizer.cpp test_shading.cpp test_textured_shading.cpp
   LIBS ${_libs})
 target_compile_definitions(test_render PRIVATE ${_defs})
 
