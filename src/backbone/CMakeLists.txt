@@ -4,6 +4,9 @@
 if(NOT TARGET nlohmann_json::nlohmann_json)
   find_package(nlohmann_json 3 REQUIRED)
 endif()
+find_package(PkgConfig REQUIRED)
+# The name must match cmake/dinemoConfig.cmake.in (the export refers to it).
+pkg_check_modules(DINEMO_LIBCRYPTO REQUIRED IMPORTED_TARGET libcrypto)
 add_library(dinemo_backbone STATIC
   cnn_graph.cpp
   cnn_kernels.cpp
@@ -14,5 +17,5 @@ add_library(dinemo::backbone ALIAS dinemo_backbone)
 set_target_properties(dinemo_backbone PROPERTIES EXPORT_NAME backbone POSITION_INDEPENDENT_CODE ON)
 target_link_libraries(dinemo_backbone
   PUBLIC dinemo::dinemo
-  PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+  PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json> $<LINK_ONLY:PkgConfig::DINEMO_LIBCRYPTO>)
 dinemo_strict_warnings(dinemo_backbone)

@@ -1,10 +1,9 @@
 #pragma once
 /// \file
-/// SHA-256 (FIPS 180-4), for content identities of model files.
+/// Incremental SHA-256 (OpenSSL's libcrypto), for content identities of model files.
 
-#include <array>
-#include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <string>
 
@@ -14,16 +13,16 @@ namespace dinemo::backbone {
 class Sha256 {
  public:
   Sha256();
+  ~Sha256();
+  Sha256(Sha256&&) noexcept;
+  Sha256& operator=(Sha256&&) noexcept;
   void Update(std::span<const std::uint8_t> bytes);
   /// The digest as 64 lower-case hex digits; the object is finished afterwards.
   [[nodiscard]] std::string HexDigest();
 
  private:
-  void Block(const std::uint8_t* p);
-  std::array<std::uint32_t, 8> h_{};
-  std::array<std::uint8_t, 64> buf_{};
-  std::size_t buf_len_ = 0;
-  std::uint64_t total_ = 0;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace dinemo::backbone
