@@ -13,9 +13,11 @@ DINEMO_TEST_PACKAGES=(
   catch2 libbenchmark-dev libosmesa6-dev libopencv-dev doxygen
   python3-numpy python3-scipy python3-torch python3-onnx
 )
-# Node.js and npm run the test oracles (glTF validator, onnxruntime). Machines that ship their own
-# Node (not from Debian's package) keep it; otherwise Debian's nodejs and npm are installed.
+# Node.js and npm fetch the pretrained backbone (scripts/fetch_models, for the demo too) and run
+# the test oracles (glTF validator, onnxruntime, TensorFlow.js). Machines that ship their own Node
+# (not from Debian's package) keep it; otherwise Debian's nodejs and npm are installed.
 if ! command -v node > /dev/null 2>&1 || ! command -v npm > /dev/null 2>&1; then
+  DINEMO_BUILD_PACKAGES+=(nodejs npm)
   DINEMO_TEST_PACKAGES+=(nodejs npm)
 fi
 

@@ -6,4 +6,12 @@ if(TARGET dinemo_cli)
     COMMAND ${DINEMO_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/cli_end_to_end.sh $<TARGET_FILE:dinemo_cli>
             ${CMAKE_CURRENT_BINARY_DIR}/cli_work ${DINEMO_DATA_DIR})
   set_tests_properties(cli_end_to_end PROPERTIES TIMEOUT 600 SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
+  # --backbone mobilenetv2 end to end, on the model the backbone tests' fixture fetches.
+  add_test(NAME cli_backbone
+    COMMAND ${DINEMO_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/cli_backbone.sh $<TARGET_FILE:dinemo_cli>
+            ${CMAKE_CURRENT_BINARY_DIR}/cli_backbone_work ${PROJECT_BINARY_DIR}/models)
+  set_tests_properties(cli_backbone PROPERTIES TIMEOUT 600 SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
+  if(TARGET dinemo::backbone)
+    set_tests_properties(cli_backbone PROPERTIES FIXTURES_REQUIRED dinemo_backbone_models)
+  endif()
 endif()
