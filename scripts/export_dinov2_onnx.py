@@ -34,6 +34,7 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -326,6 +327,19 @@ def save_npy(path: str, array: np.ndarray) -> None:
     atomic_write(path, write)
 
 
+def write_sidecar(onnx_path: str, h: int, w: int) -> None:
+    """<file>.onnx.json: the preprocessing `dinemo --backbone onnx:<file>.onnx` reads
+    (docs/backbones.md): the baked input size, patch stride 14, ImageNet mean/std on [0, 1] RGB."""
+    doc = {"input": [h, w], "stride": 14, "scale": 1.0 / 255.0, "mean": [0.485, 0.456, 0.406],
+           "std": [0.229, 0.224, 0.225], "channels": "RGB"}
+
+    def write(p):
+        with open(p, "w") as f:
+            json.dump(doc, f, indent=1)
+            f.write("\n")
+    atomic_write(onnx_path + ".json", write)
+
+
 def export(module: nn.Module, x: torch.Tensor, path: str, opset: int) -> None:
     import onnx
     with torch.no_grad():
@@ -410,9 +424,11 @@ def main(argv=None) -> int:
             sys.exit(f"{stem}: the rewrite differs from the official module by {err:.3g} in PyTorch")
         export(rewrite, x, stem + ".onnx", args.opset)
         check_opencv_ops(stem + ".onnx")
+        write_sidecar(stem + ".onnx", h, w)
         msg = f"{stem}.onnx: out {tuple(ref.shape)}, rewrite vs official in torch {err:.2e}"
         if args.standard:
             export(model, x, stem + "_standard.onnx", 17)
+            write_sidecar(stem + "_standard.onnx", h, w)
             msg += f"; {stem}_standard.onnx"
         if args.reference:
             save_npy(stem + "_image.npy", image)

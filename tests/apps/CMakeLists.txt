@@ -9,9 +9,17 @@ if(TARGET dinemo_cli)
   # --backbone mobilenetv2 end to end, on the model the backbone tests' fixture fetches.
   add_test(NAME cli_backbone
     COMMAND ${DINEMO_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/cli_backbone.sh $<TARGET_FILE:dinemo_cli>
-            ${CMAKE_CURRENT_BINARY_DIR}/cli_backbone_work ${PROJECT_BINARY_DIR}/models)
+            ${CMAKE_CURRENT_BINARY_DIR}/cli_backbone_work ${PROJECT_BINARY_DIR}/models
+            ${PROJECT_BINARY_DIR}/tests/onnx/models)
   set_tests_properties(cli_backbone PROPERTIES TIMEOUT 600 SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
+  set(_fixtures "")
   if(TARGET dinemo::backbone)
-    set_tests_properties(cli_backbone PROPERTIES FIXTURES_REQUIRED dinemo_backbone_models)
+    list(APPEND _fixtures dinemo_backbone_models)
+  endif()
+  if(TARGET dinemo::onnx)
+    list(APPEND _fixtures dinemo_onnx_models)
+  endif()
+  if(_fixtures)
+    set_tests_properties(cli_backbone PROPERTIES FIXTURES_REQUIRED "${_fixtures}")
   endif()
 endif()

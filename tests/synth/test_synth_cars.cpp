@@ -37,6 +37,18 @@ double PointTriangleDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
   const double denom = 1.0 / (va + vb + vc);
   return (p - (a + ab * vb * denom + ac * vc * denom)).norm();
 }
+
+// Whether a pixel of the 3 × 3 block around (x, y) is on `mask` (W × H, non-zero = object).
+bool NearMask(const std::vector<std::uint8_t>& mask, int width, int height, double x, double y) {
+  const int c = static_cast<int>(std::floor(x)), r = static_cast<int>(std::floor(y));
+  bool on = false;
+  for (int dr = -1; dr <= 1; ++dr)
+    for (int dc = -1; dc <= 1; ++dc) {
+      const int rr = r + dr, cc = c + dc;
+      if (rr >= 0 && cc >= 0 && rr < height && cc < width) on |= mask[static_cast<std::size_t>(rr) * width + cc] != 0;
+    }
+  return on;
+}
 }  // namespace
 
 TEST_CASE("car model: left/right-symmetric parts have mirrored colours", "[synth][cars]") {
@@ -96,15 +108,7 @@ TEST_CASE("synth cars: keypoints land on the mask, occlusion within the level ra
       }
       ++visible;
       // Within one pixel of a car pixel of the rendered mask.
-      const int c = static_cast<int>(std::floor(kp.x)), r = static_cast<int>(std::floor(kp.y));
-      bool on = false;
-      for (int dr = -1; dr <= 1; ++dr)
-        for (int dc = -1; dc <= 1; ++dc) {
-          const int rr = r + dr, cc = c + dc;
-          if (rr >= 0 && cc >= 0 && rr < o.image_height && cc < o.image_width)
-            on |= l0.mask[static_cast<std::size_t>(rr) * o.image_width + cc] != 0;
-        }
-      REQUIRE(on);
+      REQUIRE(NearMask(l0.mask, o.image_width, o.image_height, kp.x, kp.y));
       const auto& b = *l0.record.bbox;
       REQUIRE(kp.x >= b[0] - 1);
       REQUIRE(kp.x <= b[2] + 1);
@@ -211,15 +215,7 @@ TEST_CASE("synth chairs: keypoints on the mask, the back hides the back keypoint
     for (const auto& kp : s.record.keypoints) {
       if (!kp.visible) continue;
       ++visible_total;
-      const int c = static_cast<int>(std::floor(kp.x)), r = static_cast<int>(std::floor(kp.y));
-      bool on = false;
-      for (int dr = -1; dr <= 1; ++dr)
-        for (int dc = -1; dc <= 1; ++dc) {
-          const int rr = r + dr, cc = c + dc;
-          if (rr >= 0 && cc >= 0 && rr < o.image_height && cc < o.image_width)
-            on |= s.mask[static_cast<std::size_t>(rr) * o.image_width + cc] != 0;
-        }
-      CHECK(on);
+      CHECK(NearMask(s.mask, o.image_width, o.image_height, kp.x, kp.y));
     }
     // Azimuth near π: the camera behind the chair (PASCAL3D+ azimuth 0 looks at the front, −y).
     const double az = s.record.viewpoint.azimuth;

@@ -59,6 +59,15 @@ struct DatasetRecord {
   std::optional<std::array<double, 4>> bbox;
 
   [[nodiscard]] PinholeCamerad Camera() const { return {fx, fy, cx, cy, width, height}; }
+  /// Sets fx, fy, cx, cy, width and height from `camera`.
+  void SetCamera(const PinholeCamerad& camera) {
+    fx = camera.fx;
+    fy = camera.fy;
+    cx = camera.cx;
+    cy = camera.cy;
+    width = camera.width;
+    height = camera.height;
+  }
   [[nodiscard]] Rigid3d T_cam_obj() const {
     RequirePose();
     return ViewpointToPose(viewpoint);

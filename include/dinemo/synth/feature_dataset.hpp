@@ -226,12 +226,7 @@ class SynthFeatureGenerator {
       if (n > 0) f /= n;
       out.mask[p] = (out.object[p] && occ < 0) ? 255 : 0;
     }
-    rec.fx = cam.fx;
-    rec.fy = cam.fy;
-    rec.cx = cam.cx;
-    rec.cy = cam.cy;
-    rec.width = W;
-    rec.height = H;
+    rec.SetCamera(cam);
     rec.level = static_cast<int>(level);
     rec.occlusion = out.occlusion.fraction;
     rec.scene = scene;

@@ -239,12 +239,7 @@ struct SynthInstance {
   }
   rec.keypoints = ProjectKeypoints(instance.keypoints, instance.keypoint_names, T, cam, raster, &out.occlusion,
                                    options.keypoint_depth_tolerance);
-  rec.fx = cam.fx;
-  rec.fy = cam.fy;
-  rec.cx = cam.cx;
-  rec.cy = cam.cy;
-  rec.width = W;
-  rec.height = H;
+  rec.SetCamera(cam);
   rec.level = static_cast<int>(level);
   rec.occlusion = out.occlusion.fraction;
   rec.scene = scene;

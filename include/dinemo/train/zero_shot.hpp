@@ -199,7 +199,7 @@ template <typename OnStep>
 [[nodiscard]] NeuralMesh<float> LearnNeuralMesh(const std::vector<ZeroShotImage>& images,
                                                 const TriangleMesh<double>& template_mesh,
                                                 const TemplateFeatures& templ, const ZeroShotOptions& o,
-                                                OnStep&& on_step, std::string category = "car",
+                                                OnStep&& on_step, std::string category = "object",
                                                 const NeuralMesh<float>* resume = nullptr, int first_epoch = 0) {
   o.Check();
   DINEMO_CHECK(!images.empty(), "LearnNeuralMesh: no images");
