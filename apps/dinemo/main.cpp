@@ -18,6 +18,11 @@ int main(int argc, char** argv) {
   for (const auto& c : commands) c.setup(*app.add_subcommand(c.name, c.description));
   try {
     app.parse(argc, argv);
+    // What a command printed must have reached its destination: a full disk or a closed pipe
+    // on standard output is an error, not a silent success.
+    std::cout.flush();
+    DINEMO_CHECK(std::cout.good() && std::fflush(stdout) == 0 && !std::ferror(stdout),
+                 "cannot write standard output (disk full, or the reader went away)");
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   } catch (const dinemo::Error& e) {

@@ -386,6 +386,11 @@ glm::dmat4 LocalTransform(const tinygltf::Node& node, const std::string& source,
   return t * r * s;
 }
 
+// Limits of a flattened scene (docs/formats.md): hierarchy depth, node instances, vertices.
+constexpr std::size_t kMaxGltfNodeDepth = 256;
+constexpr std::size_t kMaxGltfNodeInstances = std::size_t(1) << 20;
+constexpr std::size_t kMaxGltfVertices = std::size_t(1) << 26;
+
 struct Flattener {
   Flattener(const tinygltf::Model& m, const std::string& s) : model(m), source(s), on_path(m.nodes.size(), 0) {}
 
@@ -394,6 +399,7 @@ struct Flattener {
   std::vector<double> vertices;
   std::vector<std::int32_t> faces;
   std::vector<char> on_path;
+  std::size_t visits = 0;
   // Appearance (ReadTexturedGltf only): per vertex linear RGB, per face material, per corner UV.
   bool appearance = false;
   std::vector<float> colours;
@@ -408,6 +414,12 @@ struct Flattener {
     const auto n = static_cast<std::size_t>(node_index);
     DINEMO_CHECK(!on_path[n] && depth <= model.nodes.size(), source, ": node ", n,
                  " is its own ancestor (the node hierarchy must be a tree)");
+    // Bounded before any work: a deep chain would exhaust the stack, and nodes that share children
+    // instance them once per path (2^depth for a doubling chain).
+    DINEMO_CHECK(depth < kMaxGltfNodeDepth, source, ": the node hierarchy is deeper than ", kMaxGltfNodeDepth,
+                 " levels (at node ", n, ")");
+    DINEMO_CHECK(++visits <= kMaxGltfNodeInstances, source, ": the scene instances more than ",
+                 kMaxGltfNodeInstances, " nodes (nodes sharing children are instanced once per path)");
     on_path[n] = 1;
     const auto& node = model.nodes[n];
     const glm::dmat4 world = parent * LocalTransform(node, source, n);
@@ -431,7 +443,8 @@ struct Flattener {
           detail::ReadFloatAccessor(model, pos->second, TINYGLTF_TYPE_VEC3, source, what + " POSITION");
       const std::size_t nv = xyz.size() / 3;
       const std::size_t base = vertices.size() / 3;
-      DINEMO_CHECK(base + nv <= static_cast<std::size_t>(INT32_MAX), source, ": too many vertices");
+      DINEMO_CHECK(base + nv <= kMaxGltfVertices, source, ": the scene has more than ", kMaxGltfVertices,
+                   " vertices (", what, " brings the count to ", base + nv, ")");
       for (std::size_t i = 0; i < nv; ++i) {
         const glm::dvec4 w = world * glm::dvec4(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2], 1.0);
         vertices.insert(vertices.end(), {w.x, w.y, w.z});

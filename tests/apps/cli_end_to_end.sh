@@ -149,4 +149,11 @@ grep -q "trained on backbone 'classical:stride=8:dim=999' but the features come 
 if "$dinemo" estimate --mesh model/neural_mesh.glb --image cars/images/0000.png --camera 3000,3000,168,64 \
   --backbone nosuch 2> err.txt > /dev/null; then fail "unknown backbone accepted"; fi
 grep -q "unknown backbone 'nosuch'" err.txt || fail "unknown backbone message: $(cat err.txt)"
+# Output that cannot be written is an error: standard output on a full device.
+if [ -w /dev/full ]; then
+  if "$dinemo" info model/neural_mesh.glb > /dev/full 2> err.txt; then fail "writing to /dev/full exited 0"; fi
+  grep -q "cannot write standard output" err.txt || fail "/dev/full message: $(cat err.txt)"
+  if "$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --camera 375,375,42,16 \
+    > /dev/full 2> err.txt; then fail "estimate to /dev/full exited 0"; fi
+fi
 echo "cli_end_to_end: all checks passed"

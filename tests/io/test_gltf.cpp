@@ -1,5 +1,8 @@
 #include <catch2/catch.hpp>
 
+#include <nlohmann/json.hpp>
+#include <vector>
+
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/npy.hpp"
 #include "io_test_support.hpp"
@@ -149,4 +152,35 @@ TEST_CASE("ReadGltf rejects non-triangle primitives and broken accessors clearly
   CHECK_THROWS_WITH(dinemo::io::ReadGltf(dir / "json.gltf"), Catch::Contains("JSON"));
   WriteText(dir / "fake.glb", "glTF\x01");
   CHECK_THROWS_WITH(dinemo::io::ReadGltf(dir / "fake.glb"), Catch::Contains("fake.glb"));
+}
+
+TEST_CASE("ReadGltf bounds the node graph: a deep chain and a doubling DAG are refused, not followed",
+          "[io][gltf][security]") {
+  const auto dir = dinemo::test::ScratchDir("gltf_graph");
+  WriteTriangleBin(dir / "tri.bin");
+  // nodes: a chain of `n` nodes, node i → i + 1 (`fan` children each, all the same next node),
+  // the last one holding the mesh.
+  const auto graph = [&](int n, int fan) {
+    auto doc = nlohmann::json::parse(TriangleGltf("tri.bin"));
+    doc["nodes"] = nlohmann::json::array();
+    for (int i = 0; i < n; ++i) {
+      nlohmann::json node = nlohmann::json::object();
+      if (i + 1 < n) node["children"] = std::vector<int>(static_cast<std::size_t>(fan), i + 1);
+      else node["mesh"] = 0;
+      doc["nodes"].push_back(node);
+    }
+    return doc.dump();
+  };
+  // Within the limits: a chain of 200, and a DAG of 2^10 paths, each instancing the triangle.
+  WriteText(dir / "chain200.gltf", graph(200, 1));
+  CHECK(dinemo::io::ReadGltf(dir / "chain200.gltf").NumFaces() == 1);
+  WriteText(dir / "dag10.gltf", graph(11, 2));
+  CHECK(dinemo::io::ReadGltf(dir / "dag10.gltf").NumFaces() == 1024);
+  // Past them: refused with the file's name before the stack or the memory run out.
+  WriteText(dir / "chain100k.gltf", graph(100000, 1));
+  CHECK_THROWS_WITH(dinemo::io::ReadGltf(dir / "chain100k.gltf"),
+                    Catch::Contains("chain100k.gltf") && Catch::Contains("deeper than 256"));
+  WriteText(dir / "dag40.gltf", graph(41, 2));
+  CHECK_THROWS_WITH(dinemo::io::ReadTexturedMesh(dir / "dag40.gltf"),
+                    Catch::Contains("dag40.gltf") && Catch::Contains("more than 1048576 nodes"));
 }
