@@ -67,6 +67,9 @@ void Run(const RenderArgs& a) {
   }
   DINEMO_CHECK(have_camera, "render: no camera; pass --camera fx,fy,cx,cy,W,H (the annotation has no image size)");
   cam.Check("render --camera");
+  // Checked before the buffers are allocated (several bytes per pixel each).
+  DINEMO_CHECK(static_cast<long long>(cam.width) * cam.height <= (1LL << 26), "render --camera: ", cam.width, "x",
+               cam.height, " pixels is more than the limit of 2^26 (8192 x 8192)");
   DINEMO_CHECK(a.visibility == "faces" || a.visibility == "depth",
                "render --visibility: expected 'faces' or 'depth', got '", a.visibility, "'");
 

@@ -22,7 +22,7 @@ struct TemplateArgs {
 void Run(const TemplateArgs& a) {
   const int sources = (a.from.empty() ? 0 : 1) + (a.box.empty() ? 0 : 1) + (a.car ? 1 : 0);
   DINEMO_CHECK(sources == 1, "template: give exactly one of --from CAD..., --box or --car");
-  DINEMO_CHECK(a.vertices >= 8, "template --vertices: need at least 8, got ", a.vertices);
+  DINEMO_CHECK(a.vertices >= 8 && a.vertices <= 1000000, "template --vertices: need 8 to 1000000, got ", a.vertices);
   dinemo::Box3 box;
   std::string source;
   if (a.car) {

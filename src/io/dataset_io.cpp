@@ -198,6 +198,10 @@ std::string SerializeDatasetRecord(const DatasetRecord& r) {
   return j.dump();
 }
 
+namespace {
+constexpr std::size_t kMaxRecordBytes = std::size_t(1) << 20;
+}  // namespace
+
 std::vector<DatasetRecord> ReadDatasetAnnotations(const fs::path& path) {
   const std::string text = ReadFileText(path);
   std::vector<DatasetRecord> out;
@@ -209,6 +213,10 @@ std::vector<DatasetRecord> ReadDatasetAnnotations(const fs::path& path) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.find_first_not_of(" \t") == std::string::npos) continue;
     const std::string source = path.string() + " line " + std::to_string(number);
+    // A record is a few hundred bytes (keypoints included); parsing a huge line as JSON costs
+    // several times its size in memory.
+    DINEMO_CHECK(line.size() <= kMaxRecordBytes, source, ": a record of ", line.size(), " bytes is longer than the ",
+                 "limit of ", kMaxRecordBytes);
     out.push_back(ParseDatasetRecord(line, source, std::to_string(number)));
   }
   return out;

@@ -16,7 +16,8 @@ namespace dinemo::io {
 namespace fs = std::filesystem;
 
 namespace {
-constexpr long long kMaxPixels = 1LL << 28;
+// 8192 x 8192: decoded before any resize, so a small file cannot ask for gigabytes.
+constexpr long long kMaxPixels = 1LL << 26;
 
 // Debian's stb_image (2022) writes past its 257-entry Huffman size list when a JPEG DHT table
 // declares more than 256 codes (fixed upstream later); such tables are invalid JPEG. Every
@@ -61,7 +62,7 @@ Image DecodeImage(std::span<const std::byte> bytes, int desired_channels, const 
   DINEMO_CHECK(stbi_info_from_memory(data, len, &w, &h, &c) == 1, source,
                ": not a decodable image (", stbi_failure_reason(), ")");
   DINEMO_CHECK(w > 0 && h > 0 && static_cast<long long>(w) * h <= kMaxPixels, source,
-               ": image size ", w, "x", h, " is out of range");
+               ": image size ", w, "x", h, " is out of range (at most 2^26 pixels, 8192 x 8192)");
   const std::unique_ptr<stbi_uc, void (*)(void*)> pixels(
       stbi_load_from_memory(data, len, &w, &h, &c, desired_channels), stbi_image_free);
   DINEMO_CHECK(pixels != nullptr, source, ": cannot decode the image (", stbi_failure_reason(), ")");

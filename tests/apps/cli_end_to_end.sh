@@ -149,6 +149,29 @@ grep -q "trained on backbone 'classical:stride=8:dim=999' but the features come 
 if "$dinemo" estimate --mesh model/neural_mesh.glb --image cars/images/0000.png --camera 3000,3000,168,64 \
   --backbone nosuch 2> err.txt > /dev/null; then fail "unknown backbone accepted"; fi
 grep -q "unknown backbone 'nosuch'" err.txt || fail "unknown backbone message: $(cat err.txt)"
+# Resource limits, checked before the allocation: template vertices, render size, image size, record size.
+if "$dinemo" template --car --vertices 1000000000 --out big.off 2> err.txt; then fail "a billion vertices accepted"; fi
+grep -q -- "--vertices: need 8 to 1000000" err.txt || fail "vertices message: $(cat err.txt)"
+if "$dinemo" render --mesh car_cuboid.off --azimuth 0.5 --elevation 0.2 --distance 5 \
+  --camera 3000,3000,10000,10000,20000,20000 --out big_render 2> err.txt; then fail "a 20000^2 render accepted"; fi
+grep -q "more than the limit of 2^26" err.txt || fail "render size message: $(cat err.txt)"
+$py - <<'PY' || fail "bomb files"
+import struct, zlib
+# A PNG header declaring 16000 x 16000 with a tiny (invalid) body: refused from the header.
+def chunk(t, d):
+    return struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d) & 0xffffffff)
+ihdr = struct.pack(">IIBBBBB", 16000, 16000, 8, 2, 0, 0, 0)
+open("bomb.png", "wb").write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0" * 64)) + chunk(b"IEND", b""))
+import os
+os.makedirs("longline", exist_ok=True)
+open("longline/annotations.jsonl", "w").write('{"id": "x", "image": "a.png", "pad": "' + "x" * (2 << 20) + '"}\n')
+PY
+if "$dinemo" estimate --mesh model/neural_mesh.glb --image bomb.png --camera 3000,3000,168,64 2> err.txt; then
+  fail "a 16000^2 PNG accepted"
+fi
+grep -q "bomb.png: image size 16000x16000 is out of range" err.txt || fail "PNG bomb message: $(cat err.txt)"
+if "$dinemo" estimate --dataset longline --mesh model/neural_mesh.glb 2> err.txt; then fail "2 MiB record accepted"; fi
+grep -q "annotations.jsonl line 1: a record of" err.txt || fail "long record message: $(cat err.txt)"
 # Output that cannot be written is an error: standard output on a full device.
 if [ -w /dev/full ]; then
   if "$dinemo" info model/neural_mesh.glb > /dev/full 2> err.txt; then fail "writing to /dev/full exited 0"; fi

@@ -39,7 +39,8 @@ struct Image {
 };
 
 /// Decodes PNG, JPEG (and BMP/TGA/GIF first frame) via stb_image. `desired_channels` 0 keeps the
-/// file's channels, 1..4 converts. Images over 2^28 pixels are refused.
+/// file's channels, 1..4 converts. Images over 2^26 pixels (8192 × 8192) are refused from the
+/// header, before decoding.
 [[nodiscard]] Image ReadImage(const std::filesystem::path& path, int desired_channels = 0);
 
 /// ReadImage of bytes already in memory (an image inside a glTF buffer, say); errors name `source`.
