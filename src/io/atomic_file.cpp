@@ -73,6 +73,13 @@ void WriteFileAtomic(const fs::path& path,
   DINEMO_CHECK(fs::is_directory(dir), path.string(), ": the folder ", dir.string(),
                " does not exist");
   DINEMO_CHECK(!fs::is_directory(path), path.string(), ": is a folder");
+  // A rename replaces whatever the name points at: a symlink (not its target), a device node or a
+  // FIFO would be swapped for a regular file. Only a regular file (or nothing) may be replaced.
+  std::error_code ec;
+  const auto status = fs::symlink_status(path, ec);
+  DINEMO_CHECK(!fs::exists(status) || fs::is_regular_file(status), path.string(), ": exists and is not a regular ",
+               "file (", fs::is_symlink(status) ? "a symbolic link" : "a device, FIFO or socket",
+               "); refusing to replace it");
   const fs::path tmp = TempPathFor(dir / path.filename());
   try {
     writer(tmp);

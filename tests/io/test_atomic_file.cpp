@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <sys/stat.h>
+
 #include "dinemo/io/atomic_file.hpp"
 #include "io_test_support.hpp"
 
@@ -54,4 +56,23 @@ TEST_CASE("WriteFileAtomic and ReadFileBytes name the file in errors", "[io][ato
   CHECK_THROWS_WITH(dinemo::io::ReadFileBytes(dir / "missing.bin"), Catch::Contains("missing.bin"));
   WriteFileAtomic(dir / "big.bin", std::string(100, 'x'));
   CHECK_THROWS_WITH(dinemo::io::ReadFileBytes(dir / "big.bin", 10), Catch::Contains("limit"));
+}
+
+TEST_CASE("WriteFileAtomic refuses to replace a symbolic link or a FIFO", "[io][atomic]") {
+  const auto dir = dinemo::test::ScratchDir("atomic_nonregular");
+  dinemo::test::WriteText(dir / "target.txt", "keep");
+  std::error_code ec;
+  fs::create_symlink(dir / "target.txt", dir / "link.txt", ec);
+  REQUIRE_FALSE(ec);
+  CHECK_THROWS_WITH(dinemo::io::WriteFileAtomic(dir / "link.txt", "new"),
+                    Catch::Contains("link.txt") && Catch::Contains("a symbolic link"));
+  CHECK(fs::is_symlink(dir / "link.txt"));
+  CHECK(dinemo::io::ReadFileText(dir / "target.txt") == "keep");
+  REQUIRE(::mkfifo((dir / "fifo").c_str(), 0600) == 0);
+  CHECK_THROWS_WITH(dinemo::io::WriteFileAtomic(dir / "fifo", "new"), Catch::Contains("a device, FIFO or socket"));
+  CHECK(fs::is_fifo(dir / "fifo"));
+  // Nothing is left behind in the folder.
+  int files = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++files;
+  CHECK(files == 3);
 }

@@ -17,7 +17,8 @@ namespace dinemo::io {
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder is written, flushed
 /// to disk and renamed onto `path`. On failure the temporary is removed and dinemo::Error names
-/// `path`. The folder must exist.
+/// `path`. The folder must exist. An existing `path` must be a regular file: a symbolic link, a
+/// device node, a FIFO or a socket is refused, not replaced.
 void WriteFileAtomic(const std::filesystem::path& path, std::string_view bytes);
 
 /// Same, for writers that need a file name (third-party libraries): `writer(tmp)` must create
