@@ -47,8 +47,8 @@ inline void AddBackboneOptions(CLI::App& sub, BackboneArgs& a, bool estimating) 
                  "Feature extractor: classical | mobilenetv2 | tfjs:MODEL.json[:LAYER,...][@SCALE] | onnx:FILE.onnx")
       ->capture_default_str();
   sub.add_option("--backbone-config", a.config,
-                 "Preprocessing JSON of an onnx: backbone (default: the sidecar FILE.onnx.json)")
-      ->check(CLI::ExistingFile);
+                 "Preprocessing of an onnx: backbone, a JSON file or the JSON itself, e.g. "
+                 "'{\"input\": [224, 224], \"stride\": 14}' (default: the sidecar FILE.onnx.json)");
   sub.add_option("--backbone-threads", a.threads, "Threads of the backbone's forward")
       ->check(CLI::Range(1, 256))->capture_default_str();
   if (estimating)
@@ -77,13 +77,16 @@ inline std::filesystem::path ModelsDir() {
 /// "multiple", "stride": s, "mean": [3], "std": [3], "scale": x, "channels": "RGB"|"BGR",
 /// "output": name, "normalize": bool, "fusion": bool}; absent keys keep OnnxExtractorOptions'
 /// defaults.
+/// `sidecar` is a file, or the JSON itself when it starts with '{' (--backbone-config on the
+/// command line).
 inline dinemo::onnx::OnnxExtractorOptions OnnxOptionsFromJson(const std::filesystem::path& model,
-                                                               const std::filesystem::path& sidecar) {
+                                                               const std::string& sidecar) {
   using nlohmann::json;
-  const std::string source = sidecar.string();
+  const bool inline_json = !sidecar.empty() && sidecar.front() == '{';
+  const std::string source = inline_json ? std::string("--backbone-config") : sidecar;
   json doc;
   try {
-    doc = json::parse(dinemo::io::ReadFileText(sidecar));
+    doc = json::parse(inline_json ? sidecar : dinemo::io::ReadFileText(sidecar));
   } catch (const json::exception& e) {
     Fail(source, ": not valid JSON (", e.what(), ")");
   }
@@ -150,9 +153,10 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
 #if DINEMO_CLI_WITH_ONNX
     const fs::path model = spec.substr(5);
     DINEMO_CHECK(fs::is_regular_file(model), "--backbone ", spec, ": ", model.string(), " is not a file");
-    const fs::path sidecar = a.config.empty() ? fs::path(model.string() + ".json") : fs::path(a.config);
-    DINEMO_CHECK(fs::is_regular_file(sidecar), "--backbone ", spec, ": no preprocessing config ", sidecar.string(),
-                 " (write one, see docs/backbones.md, or pass --backbone-config)");
+    const std::string sidecar = a.config.empty() ? model.string() + ".json" : a.config;
+    const bool inline_json = sidecar.front() == '{';
+    DINEMO_CHECK(inline_json || fs::is_regular_file(sidecar), "--backbone ", spec, ": no preprocessing config ",
+                 sidecar, " (write one, see docs/backbones.md, or pass --backbone-config FILE or JSON)");
     auto o = OnnxOptionsFromJson(model, sidecar);
     o.net.threads = a.threads;
     auto e = std::make_shared<dinemo::onnx::OnnxExtractor>(o);
@@ -162,7 +166,7 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
                             ? std::string("multiple")
                             : std::to_string(o.preprocess.input_height) + "x" + std::to_string(o.preprocess.input_width))
        << ":stride=" << e->Stride() << ":dim=" << e->Dim() << ":config@"
-       << dinemo::io::Sha256File(sidecar).substr(0, 16);
+       << (inline_json ? dinemo::io::Sha256Bytes(sidecar) : dinemo::io::Sha256File(sidecar)).substr(0, 16);
     return {e, id.str()};
 #else
     Fail("--backbone ", spec, ": this dinemo was built without dinemo::onnx (OpenCV's dnn module was not found)");

@@ -162,6 +162,8 @@ void Run(const Args& a) {
                            {"backbone", extractor.Identity()}, {"references", a.references},
                            {"category", category}};
   const bool has_truth = std::any_of(images.begin(), images.end(), [](const auto& z) { return z.T_cam_obj.has_value(); });
+  if (!has_truth && o.labels != dinemo::train::LabelSource::kOracle)
+    std::cout << "note: the records have no poses, so the quality of the pseudo-labels is not measured\n";
   if (has_truth && (o.labels == dinemo::train::LabelSource::kRaw || o.labels == dinemo::train::LabelSource::kBidirectional)) {
     const auto q = dinemo::train::MeasurePseudoLabels(images, templ, tf, o.pseudo);
     const auto acc = [](const dinemo::train::PseudoLabelQuality& x) { return x.Accuracy(); };

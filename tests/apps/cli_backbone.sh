@@ -44,6 +44,9 @@ if [ -n "$onnx_models" ] && [ -f "$onnx_models/tiny_56x56.onnx.json" ]; then
     || fail "onnx identity: $(cat onnx_model/train.json)"
   "$dinemo" estimate --dataset small --mesh onnx_model/neural_mesh.glb --backbone "onnx:$tiny" --out o.jsonl > /dev/null \
     || fail "onnx estimate"
+  # The preprocessing given inline on the command line: the same features, another identity suffix.
+  "$dinemo" estimate --dataset small --mesh onnx_model/neural_mesh.glb --backbone "onnx:$tiny" --allow-backbone-mismatch \
+    --backbone-config '{"input": [56, 56], "stride": 14}' --out o2.jsonl > /dev/null || fail "inline --backbone-config"
   printf '{"input": [56, 56], "colour": "RGB"}\n' > bad.json
   if "$dinemo" estimate --dataset small --mesh onnx_model/neural_mesh.glb --backbone "onnx:$tiny" \
     --backbone-config bad.json --out o.jsonl 2> err.txt; then fail "unknown sidecar key accepted"; fi

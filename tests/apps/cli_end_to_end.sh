@@ -127,6 +127,7 @@ mkdir -p unlabeled && cp -r cars/images cars/masks unlabeled/ && mv cars/unlabel
 "$dinemo" train --dataset unlabeled --reference cars/reference_car.glb --out unlabeled_model --epochs 1 --batch 3 \
   > unlabeled.txt 2>&1 || fail "pose-less train: $(cat unlabeled.txt)"
 if grep -q "pseudo-labels within 8 px" unlabeled.txt; then fail "label quality reported without poses"; fi
+grep -q "note: the records have no poses" unlabeled.txt || fail "no note on the skipped label quality: $(cat unlabeled.txt)"
 if "$dinemo" train --dataset unlabeled --reference cars/reference_car.glb --out bad_model --labels oracle \
   --epochs 1 2> err.txt; then fail "oracle on pose-less records accepted"; fi
 grep -q "needs the true pose of image '0000'" err.txt || fail "pose-less oracle message: $(cat err.txt)"

@@ -154,5 +154,7 @@ TEST_CASE("Sha256File matches the standard test vector", "[io][digest]") {
   const auto dir = dinemo::test::ScratchDir("sha256");
   WriteText(dir / "abc", "abc");
   CHECK(dinemo::io::Sha256File(dir / "abc") == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  CHECK(dinemo::io::Sha256Bytes("abc") == dinemo::io::Sha256File(dir / "abc"));
+  CHECK(dinemo::io::Sha256Bytes("") == "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
   CHECK_THROWS_WITH(dinemo::io::Sha256File(dir / "none"), Catch::Contains("none"));
 }

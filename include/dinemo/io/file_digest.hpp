@@ -4,11 +4,15 @@
 
 #include <filesystem>
 #include <string>
+#include <string_view>
 
 namespace dinemo::io {
 
 /// The SHA-256 of the file's bytes as 64 lowercase hex digits. Throws dinemo::Error naming the
 /// file when it cannot be read.
 [[nodiscard]] std::string Sha256File(const std::filesystem::path& path);
+
+/// The SHA-256 of `bytes`, as Sha256File.
+[[nodiscard]] std::string Sha256Bytes(std::string_view bytes);
 
 }  // namespace dinemo::io
