@@ -14,16 +14,9 @@
 #include "dinemo/render/rasterizer.hpp"
 #include "dinemo/render/textured_shading.hpp"
 #include "dinemo/synth/car_model.hpp"
+#include "dinemo/synth/part_mesh.hpp"
 
 namespace dinemo::synth {
-
-/// The car as a TexturedMesh: its mesh and per-vertex linear colours, no material or texture.
-[[nodiscard]] inline TexturedMesh ToTexturedMesh(const CarModel& car) {
-  TexturedMesh out;
-  out.mesh = car.mesh;
-  out.vertex_colours = car.colours;
-  return out;
-}
 
 /// Shades the car into `image` (H·W linear RGB, the background already there): ShadeTexturedMesh
 /// of ToTexturedMesh(car). `raster` receives the car's rasterisation.

@@ -6,11 +6,13 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <concepts>
 #include <cstdint>
 #include <functional>
 #include <numbers>
 #include <vector>
 
+#include "dinemo/core/textured_mesh.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
 #include "dinemo/synth/random.hpp"
 
@@ -86,6 +88,20 @@ struct PartMeshBuilder {
       for (int j = 0; j < 3; ++j) mesh.faces(k, j) = f[static_cast<std::size_t>(k)][static_cast<std::size_t>(j)];
   }
 };
+
+/// A procedural instance (a CarModel, a ChairModel: `mesh` and N×3 linear `colours`) as a
+/// TexturedMesh: its mesh and vertex colours, no material or texture.
+template <typename Model>
+  requires requires(const Model& m) {
+    { m.mesh } -> std::convertible_to<TriangleMesh<double>>;
+    { m.colours } -> std::convertible_to<TexturedMesh::RowMatrixXf>;
+  }
+[[nodiscard]] TexturedMesh ToTexturedMesh(const Model& model) {
+  TexturedMesh out;
+  out.mesh = model.mesh;
+  out.vertex_colours = model.colours;
+  return out;
+}
 
 /// Paints a part-labelled mesh with a random colour per part kind (`num_parts` kinds) and, on
 /// the kinds `striped` marks, a stripe texture in object coordinates (random direction,

@@ -14,14 +14,6 @@
 
 namespace dinemo::synth {
 
-/// The chair as a TexturedMesh: its mesh and per-vertex linear colours.
-[[nodiscard]] inline TexturedMesh ToTexturedMesh(const ChairModel& chair) {
-  TexturedMesh out;
-  out.mesh = chair.mesh;
-  out.vertex_colours = chair.colours;
-  return out;
-}
-
 /// Scene options that frame a chair (about 0.9 tall) as SynthCars frames a car: a square
 /// 160 × 160 image, focal 750; a keypoint depth tolerance below the back's thickness (0.03 at
 /// the least), so the depth test tells the back's two faces apart.
