@@ -5,9 +5,32 @@
 #include <cstdio>
 #include <exception>
 #include <iostream>
+#include <string>
+#include <string_view>
+#include <vector>
 
 #include "command.hpp"
 #include "dinemo/core/error.hpp"
+
+namespace {
+
+// Levenshtein distance, for the "did you mean" of a mistyped command.
+std::size_t EditDistance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = up;
+    }
+  }
+  return row[b.size()];
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"dinemo: neural mesh models for category-level 3D pose estimation"};
@@ -16,6 +39,20 @@ int main(int argc, char** argv) {
   auto& commands = dinemo::cli::Registry();
   std::sort(commands.begin(), commands.end(), [](const auto& a, const auto& b) { return a.name < b.name; });
   for (const auto& c : commands) c.setup(*app.add_subcommand(c.name, c.description));
+  // A first argument that is no option and no command is a mistyped command: say so, with the
+  // nearest command's name, rather than CLI11's "A subcommand is required".
+  if (argc > 1 && argv[1][0] != '-') {
+    const std::string_view word = argv[1];
+    const auto nearest = std::min_element(commands.begin(), commands.end(), [&](const auto& a, const auto& b) {
+      return EditDistance(word, a.name) < EditDistance(word, b.name);
+    });
+    if (nearest != commands.end() && nearest->name != word) {
+      std::cerr << "dinemo: error: unknown command '" << word << "'";
+      if (EditDistance(word, nearest->name) <= 2) std::cerr << " (did you mean '" << nearest->name << "'?)";
+      std::cerr << "; `dinemo --help` lists the commands\n";
+      return 1;
+    }
+  }
   try {
     app.parse(argc, argv);
     // What a command printed must have reached its destination: a full disk or a closed pipe

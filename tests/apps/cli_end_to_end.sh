@@ -173,6 +173,9 @@ fi
 grep -q "bomb.png: image size 16000x16000 is out of range" err.txt || fail "PNG bomb message: $(cat err.txt)"
 if "$dinemo" estimate --dataset longline --mesh model/neural_mesh.glb 2> err.txt; then fail "2 MiB record accepted"; fi
 grep -q "annotations.jsonl line 1: a record of" err.txt || fail "long record message: $(cat err.txt)"
+# A mistyped command is named, with the nearest one.
+if "$dinemo" trian --dataset cars 2> err.txt; then fail "unknown command accepted"; fi
+grep -q "unknown command 'trian' (did you mean 'train'?)" err.txt || fail "unknown command message: $(cat err.txt)"
 # Output that cannot be written is an error: standard output on a full device.
 if [ -w /dev/full ]; then
   if "$dinemo" info model/neural_mesh.glb > /dev/full 2> err.txt; then fail "writing to /dev/full exited 0"; fi
