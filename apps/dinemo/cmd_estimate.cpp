@@ -6,6 +6,7 @@
 #include "command.hpp"
 #include "progress.hpp"
 #include "dinemo/ceres/pose_estimator.hpp"
+#include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 #include "dinemo/io/predictions_io.hpp"
@@ -114,6 +115,9 @@ void Run(const Args& a) {
   std::string mesh = a.mesh;
   if (mesh.empty() && batch) mesh = (fs::path(a.dataset) / "neural_mesh.glb").string();
   DINEMO_CHECK(!mesh.empty(), "estimate: --mesh N.glb is required");
+  // The output target is checked before any pose is computed.
+  if (!a.out.empty()) dinemo::io::CheckOutputFile(a.out, "estimate --out");
+  else if (batch) dinemo::io::CheckOutputFile(fs::path(a.dataset) / "predictions.jsonl", "estimate --dataset");
   const auto nm = dinemo::io::LoadNeuralMesh(mesh);
   Estimator estimator(MakeOptions(a));
   dinemo::AnyExtractor extractor = dinemo::cli::MakeBackbone(a.backbone);

@@ -7,6 +7,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <thread>
 
 #include "backbone.hpp"
 #include "cli_util.hpp"
@@ -118,7 +119,8 @@ void Run(const Args& a) {
   o.training.batch_size = a.batch;
   o.training.adam.learning_rate = a.lr;
   o.training.seed = a.seed;
-  o.training.loss.num_threads = std::max(1, a.threads);
+  // 0 = every core, as --threads means for render and estimate.
+  o.training.loss.num_threads = a.threads > 0 ? a.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   o.num_background = a.background;
   o.seed = a.seed;
   o.Check();
@@ -267,7 +269,7 @@ void Setup(CLI::App& sub) {
   sub.add_option("--size", a->size, "W,H the images of a plain folder are resized to (camera: f = 3000 W / 672)")
       ->capture_default_str();
   sub.add_option("--limit", a->limit, "Only the first N records")->check(CLI::NonNegativeNumber);
-  sub.add_option("--threads", a->threads, "Loss threads")->check(CLI::Range(1, 256))->capture_default_str();
+  sub.add_option("--threads", a->threads, "Loss threads (0: every core)")->check(CLI::Range(0, 256))->capture_default_str();
   sub.add_option("--seed", a->seed, "Seed")->capture_default_str();
   sub.add_option("--max-opposite-vote", a->max_opposite_vote,
                  "Bidirectional: keep the raw matches where the opposite azimuth bin gets more than this "

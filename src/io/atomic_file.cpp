@@ -95,6 +95,22 @@ void WriteFileAtomic(const fs::path& path,
   }
 }
 
+void CheckOutputFile(const fs::path& path, std::string_view what) {
+  DINEMO_CHECK(!path.empty() && path.has_filename(), what, ": empty output path");
+  std::error_code ec;
+  const auto status = fs::symlink_status(path, ec);
+  DINEMO_CHECK(!fs::is_directory(status), what, ": ", path.string(), " is a folder, not a file");
+  DINEMO_CHECK(!fs::exists(status) || fs::is_regular_file(status), what, ": ", path.string(),
+               " exists and is not a regular file; refusing to replace it");
+  // The nearest existing ancestor must be a writable folder.
+  fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+  while (!dir.empty() && !fs::exists(dir, ec)) dir = dir.parent_path();
+  if (dir.empty()) dir = ".";
+  DINEMO_CHECK(fs::is_directory(dir, ec), what, ": ", dir.string(), " is not a folder, so ", path.string(),
+               " cannot be written");
+  DINEMO_CHECK(::access(dir.c_str(), W_OK) == 0, what, ": the folder ", dir.string(), " is not writable");
+}
+
 std::vector<std::byte> ReadFileBytes(const fs::path& path, std::size_t max_bytes) {
   std::error_code ec;
   DINEMO_CHECK(fs::is_regular_file(path, ec), path.string(), ": no such file");

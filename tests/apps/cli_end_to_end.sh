@@ -173,6 +173,14 @@ fi
 grep -q "bomb.png: image size 16000x16000 is out of range" err.txt || fail "PNG bomb message: $(cat err.txt)"
 if "$dinemo" estimate --dataset longline --mesh model/neural_mesh.glb 2> err.txt; then fail "2 MiB record accepted"; fi
 grep -q "annotations.jsonl line 1: a record of" err.txt || fail "long record message: $(cat err.txt)"
+# The output target is checked before the work: a folder as --out fails at once, no pose computed.
+mkdir -p out_is_a_folder
+if "$dinemo" estimate --dataset ds --out out_is_a_folder > est.txt 2> err.txt; then fail "a folder as --out accepted"; fi
+grep -q "estimate --out: out_is_a_folder is a folder, not a file" err.txt || fail "--out folder message: $(cat err.txt)"
+if grep -q "estimate \[" err.txt; then fail "poses were computed before the --out check: $(cat err.txt)"; fi
+# --threads 0 means every core for train too.
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out threads0 --labels raw --epochs 1 --batch 3 \
+  --threads 0 > /dev/null 2>&1 || fail "train --threads 0 refused"
 # A mistyped command is named, with the nearest one.
 if "$dinemo" trian --dataset cars 2> err.txt; then fail "unknown command accepted"; fi
 grep -q "unknown command 'trian' (did you mean 'train'?)" err.txt || fail "unknown command message: $(cat err.txt)"

@@ -76,3 +76,16 @@ TEST_CASE("WriteFileAtomic refuses to replace a symbolic link or a FIFO", "[io][
   for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++files;
   CHECK(files == 3);
 }
+
+TEST_CASE("CheckOutputFile accepts what WriteFileAtomic can write and names what it cannot", "[io][atomic]") {
+  const auto dir = dinemo::test::ScratchDir("check_output");
+  CHECK_NOTHROW(dinemo::io::CheckOutputFile(dir / "new.txt", "--out"));
+  CHECK_NOTHROW(dinemo::io::CheckOutputFile(dir / "a" / "b" / "new.txt", "--out"));  // folders created later
+  dinemo::test::WriteText(dir / "old.txt", "x");
+  CHECK_NOTHROW(dinemo::io::CheckOutputFile(dir / "old.txt", "--out"));
+  CHECK_THROWS_WITH(dinemo::io::CheckOutputFile(dir, "--out"), Catch::Contains("--out") && Catch::Contains("is a folder"));
+  REQUIRE(::mkfifo((dir / "fifo").c_str(), 0600) == 0);
+  CHECK_THROWS_WITH(dinemo::io::CheckOutputFile(dir / "fifo", "--out"), Catch::Contains("not a regular file"));
+  CHECK_THROWS_WITH(dinemo::io::CheckOutputFile(dir / "old.txt" / "x.txt", "--out"),
+                    Catch::Contains("is not a folder"));
+}

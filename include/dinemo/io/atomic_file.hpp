@@ -27,6 +27,11 @@ void WriteFileAtomic(const std::filesystem::path& path, std::string_view bytes);
 void WriteFileAtomic(const std::filesystem::path& path,
                      const std::function<void(const std::filesystem::path& tmp)>& writer);
 
+/// Checks, before any work, that WriteFileAtomic(path) can succeed as far as the file system
+/// tells now: `path` is not a folder or a non-regular file, and its folder exists and is writable
+/// or does not exist yet (callers create it). dinemo::Error naming `path` and `what` (a flag).
+void CheckOutputFile(const std::filesystem::path& path, std::string_view what);
+
 /// Reads a whole file into memory; dinemo::Error naming `path` when it cannot be opened or read.
 /// Refuses files larger than `max_bytes` (a guard against reading a device or a huge file by
 /// mistake).
