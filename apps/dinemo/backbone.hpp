@@ -93,17 +93,17 @@ inline dinemo::onnx::OnnxExtractorOptions OnnxOptionsFromJson(const std::filesys
   DINEMO_CHECK(doc.is_object(), source, ": the backbone config must be a JSON object");
   dinemo::onnx::OnnxExtractorOptions o;
   o.net.model_path = model.string();
-  const auto number = [&](const char* key) {
-    DINEMO_CHECK(doc[key].is_number(), source, ": '", key, "' must be a number");
-    return doc[key].get<double>();
-  };
-  const auto triple = [&](const char* key) {
-    const json& v = doc[key];
-    DINEMO_CHECK(v.is_array() && v.size() == 3 && v[0].is_number() && v[1].is_number() && v[2].is_number(), source,
-                 ": '", key, "' must be an array of 3 numbers");
-    return std::array<float, 3>{v[0].get<float>(), v[1].get<float>(), v[2].get<float>()};
-  };
   for (const auto& [key, value] : doc.items()) {
+    const auto number = [&] {
+      DINEMO_CHECK(value.is_number(), source, ": '", key, "' must be a number");
+      return value.get<double>();
+    };
+    const auto triple = [&] {
+      DINEMO_CHECK(value.is_array() && value.size() == 3 && value[0].is_number() && value[1].is_number() &&
+                       value[2].is_number(),
+                   source, ": '", key, "' must be an array of 3 numbers");
+      return std::array<float, 3>{value[0].get<float>(), value[1].get<float>(), value[2].get<float>()};
+    };
     if (key == "input") {
       if (value.is_string()) {
         DINEMO_CHECK(value == "multiple", source, ": 'input' must be [H, W] or \"multiple\"");
@@ -116,13 +116,13 @@ inline dinemo::onnx::OnnxExtractorOptions OnnxOptionsFromJson(const std::filesys
         o.preprocess.input_width = value[1].get<int>();
       }
     } else if (key == "stride") {
-      o.preprocess.stride = static_cast<int>(number("stride"));
+      o.preprocess.stride = static_cast<int>(number());
     } else if (key == "mean") {
-      o.preprocess.mean = triple("mean");
+      o.preprocess.mean = triple();
     } else if (key == "std") {
-      o.preprocess.std = triple("std");
+      o.preprocess.std = triple();
     } else if (key == "scale") {
-      o.preprocess.scale = static_cast<float>(number("scale"));
+      o.preprocess.scale = static_cast<float>(number());
     } else if (key == "channels") {
       DINEMO_CHECK(value == "RGB" || value == "BGR", source, ": 'channels' must be \"RGB\" or \"BGR\"");
       o.preprocess.channels = value == "RGB" ? dinemo::onnx::ChannelOrder::kRGB : dinemo::onnx::ChannelOrder::kBGR;

@@ -15,7 +15,7 @@
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/features.hpp"
 #include "dinemo/features/mask.hpp"
-#include "dinemo/synth/car_render.hpp"
+#include "dinemo/synth/part_mesh.hpp"
 #include "dinemo/synth/synth_cars.hpp"
 #include "dinemo/train.hpp"
 #include "features/classical_naive.hpp"

@@ -3,7 +3,6 @@
 /// Umbrella header of the synth room (Eigen only): simulated feature datasets and SynthCars.
 #include "dinemo/synth/car_model.hpp"
 #include "dinemo/synth/chair_model.hpp"
-#include "dinemo/synth/car_render.hpp"
 #include "dinemo/synth/feature_dataset.hpp"
 #include "dinemo/synth/occluder.hpp"
 #include "dinemo/synth/part_mesh.hpp"

@@ -40,7 +40,8 @@
 #include "dinemo/synth/car_model.hpp"
 #include "dinemo/synth/feature_dataset.hpp"
 #include "dinemo/synth/occluder.hpp"
-#include "dinemo/synth/car_render.hpp"
+#include "dinemo/render/textured_shading.hpp"
+#include "dinemo/synth/part_mesh.hpp"
 #include "dinemo/synth/pose_distribution.hpp"
 #include "dinemo/synth/random.hpp"
 

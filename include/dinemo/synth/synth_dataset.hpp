@@ -24,7 +24,7 @@
 #include "dinemo/core/textured_mesh.hpp"
 #include "dinemo/eval/dataset.hpp"
 #include "dinemo/synth/car_model.hpp"
-#include "dinemo/synth/car_render.hpp"
+#include "dinemo/synth/part_mesh.hpp"
 #include "dinemo/synth/feature_dataset.hpp"
 #include "dinemo/synth/occluder.hpp"
 #include "dinemo/synth/random.hpp"
