@@ -1,9 +1,10 @@
 #pragma once
 /// \file
-/// Umbrella header of backbone/: native CNN backbones read from TF.js layers models (the reader,
-/// the convolution kernels, the graph forward, the FeatureExtractor over them). Compiled target
-/// `dinemo::backbone`.
+/// Umbrella header of backbone/: native backbones — CNNs read from TF.js layers models (the
+/// reader, the convolution kernels, the graph forward, the FeatureExtractor over them) and the
+/// readers of `.pth` / `.safetensors` weight checkpoints. Compiled target `dinemo::backbone`.
 
+#include "dinemo/backbone/checkpoint.hpp"
 #include "dinemo/backbone/cnn_graph.hpp"
 #include "dinemo/backbone/cnn_kernels.hpp"
 #include "dinemo/backbone/sha256.hpp"

@@ -7,7 +7,13 @@ endif()
 find_package(PkgConfig REQUIRED)
 # The name must match cmake/dinemoConfig.cmake.in (the export refers to it).
 pkg_check_modules(DINEMO_LIBCRYPTO REQUIRED IMPORTED_TARGET libcrypto)
+# libzip reads torch.save checkpoints. It is linked by its absolute path (no imported target), so
+# the exported backbone target needs nothing more from dinemoConfig than it did.
+pkg_check_modules(DINEMO_BACKBONE_LIBZIP REQUIRED libzip)
 add_library(dinemo_backbone STATIC
+  checkpoint.cpp
+  checkpoint_safetensors.cpp
+  checkpoint_torch.cpp
   cnn_graph.cpp
   cnn_kernels.cpp
   sha256.cpp
@@ -17,5 +23,7 @@ add_library(dinemo::backbone ALIAS dinemo_backbone)
 set_target_properties(dinemo_backbone PROPERTIES EXPORT_NAME backbone POSITION_INDEPENDENT_CODE ON)
 target_link_libraries(dinemo_backbone
   PUBLIC dinemo::dinemo
-  PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json> $<LINK_ONLY:PkgConfig::DINEMO_LIBCRYPTO>)
+  PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json> $<LINK_ONLY:PkgConfig::DINEMO_LIBCRYPTO>
+          ${DINEMO_BACKBONE_LIBZIP_LINK_LIBRARIES})
+target_include_directories(dinemo_backbone SYSTEM PRIVATE $<BUILD_INTERFACE:${DINEMO_BACKBONE_LIBZIP_INCLUDE_DIRS}>)
 dinemo_strict_warnings(dinemo_backbone)

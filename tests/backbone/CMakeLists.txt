@@ -47,3 +47,18 @@ catch_discover_tests(test_backbone WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
     FIXTURES_REQUIRED dinemo_backbone_models
     LABELS backbone
     SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
+
+# The native ViT (DINOv2) and its checkpoint readers, against torch run at test time
+# (tests/oracles/torch_*.py); without torch they skip. No model fixture: every file is made here.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(DINEMO_TEST_LIBZIP REQUIRED IMPORTED_TARGET libzip)
+add_executable(test_vit test_checkpoint.cpp)
+target_link_libraries(test_vit PRIVATE dinemo::backbone ${DINEMO_LINK_CORE} PkgConfig::DINEMO_TEST_LIBZIP
+  dinemo_catch_main)
+dinemo_strict_warnings(test_vit)
+dinemo_unity_build(test_vit)
+catch_discover_tests(test_vit WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
+  PROPERTIES
+    ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp"
+    LABELS backbone
+    SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
