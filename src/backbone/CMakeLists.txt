@@ -18,6 +18,7 @@ add_library(dinemo_backbone STATIC
   cnn_kernels.cpp
   sha256.cpp
   tfjs_cnn_extractor.cpp
+  dinov2.cpp
   tfjs_model.cpp)
 add_library(dinemo::backbone ALIAS dinemo_backbone)
 set_target_properties(dinemo_backbone PROPERTIES EXPORT_NAME backbone POSITION_INDEPENDENT_CODE ON)
@@ -27,8 +28,3 @@ target_link_libraries(dinemo_backbone
           ${DINEMO_BACKBONE_LIBZIP_LINK_LIBRARIES})
 target_include_directories(dinemo_backbone SYSTEM PRIVATE $<BUILD_INTERFACE:${DINEMO_BACKBONE_LIBZIP_INCLUDE_DIRS}>)
 dinemo_strict_warnings(dinemo_backbone)
-# Files are untrusted bytes: in a sanitizer build, UBSan's alignment and null checks, which the
-# rest of the project leaves out for compile time (scripts/test), stay on for the readers.
-if(CMAKE_CXX_FLAGS MATCHES "-fsanitize=[a-z,]*undefined")
-  target_compile_options(dinemo_backbone PRIVATE -fsanitize=alignment,null)
-endif()

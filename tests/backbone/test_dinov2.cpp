@@ -1,0 +1,157 @@
+// The native DINOv2 forward against the PyTorch module of scripts/export_dinov2_onnx.py on seeded
+// random checkpoints (tests/oracles/torch_dinov2.py), and the state-dict checks.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "dinemo/backbone/checkpoint.hpp"
+#include "dinemo/backbone/dinov2.hpp"
+#include "dinemo/core/error.hpp"
+#include "torch_oracle.hpp"
+
+namespace fs = std::filesystem;
+using dinemo::backbone::Dinov2Extractor;
+using dinemo::backbone::Dinov2Options;
+
+namespace {
+
+struct Size {
+  int h, w;
+};
+constexpr Size kSizes[] = {{224, 224}, {252, 672}, {98, 182}};
+
+fs::path MakeOracle(const std::string& name, int registers, int pos_patches) {
+  const fs::path dir = dinemo::test::ScratchDir(name);
+  std::string args = dinemo::test::Quoted(dir) + " --embed-dim 64 --depth 2 --heads 2 --seed 7 --registers " +
+                     std::to_string(registers) + " --pos-patches " + std::to_string(pos_patches);
+  for (const auto& s : kSizes) args += " --size " + std::to_string(s.h) + "x" + std::to_string(s.w);
+  dinemo::test::RunOracle("torch_dinov2.py", args);
+  return dir;
+}
+
+std::string Stem(const Size& s) { return std::to_string(s.h) + "x" + std::to_string(s.w); }
+
+double MaxAbs(std::span<const float> a, const std::vector<float>& b) {
+  REQUIRE(a.size() == b.size());
+  double m = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(static_cast<double>(a[i]) - b[i]));
+  return m;
+}
+
+void CompareWithTorch(const fs::path& dir, const std::string& what) {
+  Dinov2Options o;
+  o.checkpoint_path = (dir / "model.pth").string();
+  o.heads = 2;
+  o.normalize = false;
+  Dinov2Extractor last(o);
+  CHECK(last.config().embed_dim == 64);
+  CHECK(last.config().depth == 2);
+  CHECK(last.Dim() == 64);
+  o.blocks = {0, -1};
+  o.threads = 2;
+  Dinov2Extractor both(o);
+  CHECK(both.Dim() == 128);
+  for (const auto& s : kSizes) {
+    INFO(what << " at " << Stem(s));
+    const auto pixels = dinemo::test::ReadBytes(dir / ("image_" + Stem(s) + ".u8"));
+    const dinemo::ImageViewU8 image{pixels, s.h, s.w};
+    const auto b0 = dinemo::test::ReadF32(dir / ("torch_" + Stem(s) + "_block0.f32"));
+    const auto b1 = dinemo::test::ReadF32(dir / ("torch_" + Stem(s) + "_block1.f32"));
+    const auto f = last.Extract(image);
+    CHECK(f.height() == s.h / 14);
+    CHECK(f.width() == s.w / 14);
+    CHECK(f.stride() == 14);
+    const double err = MaxAbs(f.values(), b1);
+    std::cerr << what << " " << Stem(s) << ": max |native - torch| = " << err << "\n";
+    CHECK(err <= 1e-4);
+    // Blocks 0 and 1 concatenated per pixel, on two threads.
+    const auto g = both.Extract(image);
+    std::vector<float> want;
+    for (std::size_t p = 0; p < f.NumPixels(); ++p) {
+      want.insert(want.end(), b0.begin() + static_cast<std::ptrdiff_t>(p * 64), b0.begin() + static_cast<std::ptrdiff_t>(p * 64 + 64));
+      want.insert(want.end(), b1.begin() + static_cast<std::ptrdiff_t>(p * 64), b1.begin() + static_cast<std::ptrdiff_t>(p * 64 + 64));
+    }
+    CHECK(MaxAbs(g.values(), want) <= 1e-4);
+  }
+}
+
+std::string Refusal(const dinemo::backbone::TensorDict& sd, int heads = 2) {
+  try {
+    Dinov2Options o;
+    o.heads = heads;
+    Dinov2Extractor e(sd, "sd.pth", o);
+  } catch (const dinemo::Error& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+}  // namespace
+
+TEST_CASE("DINOv2 native forward matches PyTorch: plain model", "[backbone][dinov2][oracle]") {
+  if (!dinemo::test::HaveTorch("the DINOv2 comparison")) return;
+  CompareWithTorch(MakeOracle("dinov2_plain", 0, 37), "plain");
+}
+
+TEST_CASE("DINOv2 native forward matches PyTorch: 4 registers", "[backbone][dinov2][oracle]") {
+  if (!dinemo::test::HaveTorch("the DINOv2 comparison")) return;
+  // M = 16: 224² uses the table as it is (the official early return), the other sizes resize it
+  // up and down with antialiasing.
+  CompareWithTorch(MakeOracle("dinov2_registers", 4, 16), "registers");
+}
+
+TEST_CASE("DINOv2 state dicts: safetensors equals pth and bad tensors are named", "[backbone][dinov2][oracle]") {
+  if (!dinemo::test::HaveTorch("the DINOv2 state-dict test")) return;
+  const fs::path dir = dinemo::test::ScratchDir("dinov2_checks");
+  dinemo::test::RunOracle("torch_dinov2.py", dinemo::test::Quoted(dir) + " --registers 4 --no-outputs");
+  const auto sd = dinemo::backbone::ReadCheckpoint((dir / "model.pth").string());
+  Dinov2Options o;
+  o.heads = 2;
+  o.checkpoint_path = (dir / "model.pth").string();
+  Dinov2Extractor pth(o);
+  o.checkpoint_path = (dir / "model.safetensors").string();
+  Dinov2Extractor st(o);
+  CHECK(pth.Identity().substr(pth.Identity().find('@')) == st.Identity().substr(st.Identity().find('@')));
+  CHECK(pth.Identity().rfind("dinov2:model.pth@", 0) == 0);
+  CHECK(pth.config().registers == 4);
+  std::vector<std::uint8_t> pixels(230 * 240 * 3);
+  for (std::size_t i = 0; i < pixels.size(); ++i) pixels[i] = static_cast<std::uint8_t>((i * 7919u) >> 5);
+  const auto a = pth.Extract({pixels, 230, 240});
+  CHECK(a.values().size() == st.Extract({pixels, 230, 240}).values().size());
+  CHECK(std::equal(a.values().begin(), a.values().end(), st.Extract({pixels, 230, 240}).values().begin()));
+  // The last 230 mod 14 rows and 240 mod 14 columns are dropped, nothing is resized.
+  std::vector<std::uint8_t> crop;
+  for (int r = 0; r < 224; ++r)
+    crop.insert(crop.end(), pixels.begin() + r * 240 * 3, pixels.begin() + (r * 240 + 238) * 3);
+  const auto b = pth.Extract({crop, 224, 238});
+  CHECK(a.height() == 16);
+  CHECK(a.width() == 17);
+  CHECK(std::equal(a.values().begin(), a.values().end(), b.values().begin(), b.values().end()));
+  for (std::size_t p = 0; p < a.NumPixels(); ++p) CHECK(std::abs(a.Matrix().row(static_cast<Eigen::Index>(p)).norm() - 1.0f) < 1e-5f);
+
+  // Under a prefix, the same model.
+  dinemo::backbone::TensorDict prefixed;
+  for (const auto& [k, v] : sd) prefixed["teacher.backbone." + k] = v;
+  CHECK(Refusal(prefixed) == "(accepted)");
+  auto missing = sd;
+  missing.erase("blocks.1.ls2.gamma");
+  CHECK_THAT(Refusal(missing), Catch::Contains("sd.pth: tensor 'blocks.1.ls2.gamma' is missing"));
+  auto shape = sd;
+  shape["blocks.0.mlp.fc2.weight"].shape = {256, 64};
+  CHECK_THAT(Refusal(shape), Catch::Contains("tensor 'blocks.0.mlp.fc2.weight' has shape (256, 64), expected (64, 256)"));
+  auto extra = sd;
+  extra["blocks.0.mlp.w12.weight"] = sd.at("blocks.0.mlp.fc1.weight");
+  CHECK_THAT(Refusal(extra), Catch::Contains("tensor 'blocks.0.mlp.w12.weight' is not part of the DINOv2 ViT"));
+  auto nan = sd;
+  nan["norm.bias"].values[3] = std::nanf("");
+  CHECK_THAT(Refusal(nan), Catch::Contains("tensor 'norm.bias' holds a non-finite value"));
+  auto none = sd;
+  none.erase("cls_token");
+  CHECK_THAT(Refusal(none), Catch::Contains("no tensor 'cls_token'"));
+  CHECK_THAT(Refusal(sd, 3), Catch::Contains("not divisible into 3 heads"));
+  Dinov2Options bad;
+  bad.heads = 2;
+  bad.blocks = {2};
+  CHECK_THROWS_WITH(Dinov2Extractor(sd, "sd.pth", bad), Catch::Contains("blocks holds 2, outside [-2, 2)"));
+  CHECK_THROWS_WITH(pth.Extract({pixels, 10, 10}), Catch::Contains("smaller than one 14×14 patch"));
+}
