@@ -7,6 +7,9 @@
 //   tfjs:MODEL.json[:LAYER,...][@SCALE]   a TF.js layers CNN run natively (dinemo::backbone)
 //   mobilenetv2                    nsfwjs' MobileNetV2 fetched by scripts/fetch_models,
 //                                  layers block_5_add,block_12_add,block_15_add at input scale 2
+//   dinov2:FILE.pth[:BLOCKS]       a DINOv2 ViT run natively (dinemo::backbone) from its official
+//   dinov2:FILE.safetensors[:BLOCKS]  checkpoint; BLOCKS = comma-separated block indices whose
+//                                  final-norm tokens are concatenated (default: the last block)
 
 #include <CLI/CLI.hpp>
 
@@ -28,6 +31,7 @@
 #include "dinemo/onnx/onnx_extractor.hpp"
 #endif
 #if DINEMO_CLI_WITH_BACKBONE
+#include "dinemo/backbone/dinov2.hpp"
 #include "dinemo/backbone/tfjs_cnn_extractor.hpp"
 #endif
 
@@ -44,7 +48,8 @@ struct BackboneArgs {
 /// --allow-backbone-mismatch to `sub`.
 inline void AddBackboneOptions(CLI::App& sub, BackboneArgs& a, bool estimating) {
   sub.add_option("--backbone", a.spec,
-                 "Feature extractor: classical | mobilenetv2 | tfjs:MODEL.json[:LAYER,...][@SCALE] | onnx:FILE.onnx")
+                 "Feature extractor: classical | mobilenetv2 | tfjs:MODEL.json[:LAYER,...][@SCALE] | onnx:FILE.onnx | "
+                 "dinov2:FILE.pth|FILE.safetensors[:BLOCK,...]")
       ->capture_default_str();
   sub.add_option("--backbone-config", a.config,
                  "Preprocessing of an onnx: backbone, a JSON file or the JSON itself, e.g. "
@@ -172,6 +177,35 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
     Fail("--backbone ", spec, ": this dinemo was built without dinemo::onnx (OpenCV's dnn module was not found)");
 #endif
   }
+  if (spec.rfind("dinov2:", 0) == 0) {
+#if DINEMO_CLI_WITH_BACKBONE
+    dinemo::backbone::Dinov2Options o;
+    std::string file = spec.substr(7);
+    // A trailing ":BLOCKS" is a comma-separated list of integers.
+    if (const auto colon = file.rfind(':'); colon != std::string::npos &&
+        file.find_first_not_of("-0123456789,", colon + 1) == std::string::npos && colon + 1 < file.size()) {
+      std::stringstream ss(file.substr(colon + 1));
+      for (std::string b; std::getline(ss, b, ',');) {
+        try {
+          std::size_t used = 0;
+          o.blocks.push_back(std::stoi(b, &used));
+          DINEMO_CHECK(used == b.size(), "");
+        } catch (...) {
+          Fail("--backbone ", spec, ": '", b, "' is not a block index");
+        }
+      }
+      file.resize(colon);
+    }
+    DINEMO_CHECK(fs::is_regular_file(file), "--backbone ", spec, ": ", file, " is not a file");
+    o.checkpoint_path = file;
+    o.threads = a.threads;
+    auto e = std::make_shared<dinemo::backbone::Dinov2Extractor>(o);
+    const std::string id = e->Identity();
+    return {e, id};
+#else
+    Fail("--backbone ", spec, ": this dinemo was built without dinemo::backbone");
+#endif
+  }
   std::string tfjs;
   if (spec == "mobilenetv2") tfjs = (ModelsDir() / "mobilenet_v2" / "model.json").string() +
                                     ":block_5_add,block_12_add,block_15_add@2";
@@ -207,7 +241,8 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
     Fail("--backbone ", spec, ": this dinemo was built without dinemo::backbone");
 #endif
   }
-  Fail("--backbone: unknown backbone '", spec, "' (classical, mobilenetv2, tfjs:MODEL.json[:LAYERS][@SCALE], onnx:FILE.onnx)");
+  Fail("--backbone: unknown backbone '", spec, "' (classical, mobilenetv2, tfjs:MODEL.json[:LAYERS][@SCALE], onnx:FILE.onnx, "
+       "dinov2:FILE.pth[:BLOCKS])");
 }
 
 }  // namespace dinemo::cli

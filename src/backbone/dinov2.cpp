@@ -528,8 +528,8 @@ void Dinov2Extractor::Init(const std::string& source) {
   dim_ = model_.config().embed_dim * static_cast<int>(blocks_.size());
   const VitConfig& c = model_.config();
   std::ostringstream id;
-  id << "dinov2:" << std::filesystem::path(source).filename().string() << "@" << model_.WeightsSha256().substr(0, 16)
-     << ":D=" << c.embed_dim << ":depth=" << c.depth << ":heads=" << c.heads << ":registers=" << c.registers
+  id << "dinov2:" << std::filesystem::path(source).stem().string() << "@" << model_.WeightsSha256().substr(0, 16)
+     << ":input=multiple:stride=" << kPatch << ":dim=" << dim_ << ":embed=" << c.embed_dim << ":depth=" << c.depth << ":heads=" << c.heads << ":registers=" << c.registers
      << ":blocks=";
   for (std::size_t i = 0; i < blocks_.size(); ++i) id << (i ? "," : "") << blocks_[i];
   id << ":norm=" << (options_.normalize ? 1 : 0);
@@ -565,7 +565,20 @@ FeatureMap<float> Dinov2Extractor::Extract(const ImageViewU8& image) {
   FillInput(image, input_, &h, &w);
   FeatureMap<float> fm(h / kPatch, w / kPatch, dim_, kPatch);
   model_.Forward(input_, h, w, blocks_, options_.threads, {fm.data(), fm.NumPixels() * static_cast<std::size_t>(dim_)});
-  if (options_.normalize) fm.Normalize();
+  if (options_.normalize) {
+    // Each block's part to unit length, then the pixel: every block weighs the same.
+    const int D = model_.config().embed_dim;
+    if (blocks_.size() > 1) {
+      auto m = fm.Matrix();
+      for (Eigen::Index i = 0; i < m.rows(); ++i)
+        for (std::size_t k = 0; k < blocks_.size(); ++k) {
+          auto part = m.row(i).segment(static_cast<Eigen::Index>(k) * D, D);
+          const float n = part.norm();
+          if (n > 0.0f) part /= n;
+        }
+    }
+    fm.Normalize();
+  }
   return fm;
 }
 

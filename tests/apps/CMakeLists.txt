@@ -12,6 +12,13 @@ if(TARGET dinemo_cli)
             ${CMAKE_CURRENT_BINARY_DIR}/cli_backbone_work ${PROJECT_BINARY_DIR}/models
             ${PROJECT_BINARY_DIR}/tests/onnx/models)
   set_tests_properties(cli_backbone PROPERTIES TIMEOUT 600 SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
+  # --backbone dinov2: on a seeded checkpoint torch writes at test time (skips without torch).
+  if(TARGET dinemo::backbone)
+    add_test(NAME cli_dinov2
+      COMMAND ${DINEMO_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/cli_dinov2.sh $<TARGET_FILE:dinemo_cli>
+              ${CMAKE_CURRENT_BINARY_DIR}/cli_dinov2_work ${PROJECT_SOURCE_DIR})
+    set_tests_properties(cli_dinov2 PROPERTIES TIMEOUT 600 SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
+  endif()
   set(_fixtures "")
   if(TARGET dinemo::backbone)
     list(APPEND _fixtures dinemo_backbone_models)

@@ -111,8 +111,8 @@ TEST_CASE("DINOv2 state dicts: safetensors equals pth and bad tensors are named"
   Dinov2Extractor pth(o);
   o.checkpoint_path = (dir / "model.safetensors").string();
   Dinov2Extractor st(o);
-  CHECK(pth.Identity().substr(pth.Identity().find('@')) == st.Identity().substr(st.Identity().find('@')));
-  CHECK(pth.Identity().rfind("dinov2:model.pth@", 0) == 0);
+  CHECK(pth.Identity() == st.Identity());
+  CHECK(pth.Identity().rfind("dinov2:model@", 0) == 0);
   CHECK(pth.config().registers == 4);
   std::vector<std::uint8_t> pixels(230 * 240 * 3);
   for (std::size_t i = 0; i < pixels.size(); ++i) pixels[i] = static_cast<std::uint8_t>((i * 7919u) >> 5);

@@ -80,7 +80,8 @@ struct Dinov2Options {
   /// ImageNet statistics on [0, 1] RGB, as DINOv2 was trained.
   std::array<float, 3> mean{0.485f, 0.456f, 0.406f};
   std::array<float, 3> std{0.229f, 0.224f, 0.225f};
-  /// L2-normalise every pixel's feature (what the likelihood expects; the ONNX extractor's default).
+  /// L2-normalise every pixel's feature (what the likelihood expects; the ONNX extractor's
+  /// default). With several blocks, each block's part is normalised first, so each weighs the same.
   bool normalize = true;
   /// Threads of one Extract: 1 = the calling thread, 0 = one per core.
   int threads = 1;
@@ -107,9 +108,10 @@ class Dinov2Extractor {
   [[nodiscard]] int Stride() const { return 14; }
   /// embed_dim × the number of blocks.
   [[nodiscard]] int Dim() const { return dim_; }
-  /// "dinov2:<file name>@<first 16 hex digits of WeightsSha256()>:D=<embed>:depth=<n>:heads=<h>:
-  /// registers=<r>:blocks=<a>,<b>:norm=<0|1>" — what a trained neural mesh stores so that it is
-  /// only used with the same features.
+  /// "dinov2:<file name without extension>@<first 16 hex digits of WeightsSha256()>:
+  /// input=multiple:stride=14:dim=<Dim()>:embed=<D>:depth=<n>:heads=<h>:registers=<r>:
+  /// blocks=<a>,<b>:norm=<0|1>" — what a trained neural mesh stores so that it is only used with
+  /// the same features (a `.pth` and a `.safetensors` of the same weights and name agree).
   [[nodiscard]] const std::string& Identity() const { return identity_; }
   [[nodiscard]] const Dinov2Options& options() const { return options_; }
   [[nodiscard]] const VitConfig& config() const { return model_.config(); }
