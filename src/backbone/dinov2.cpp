@@ -2,6 +2,9 @@
 // scripts/export_dinov2_onnx.py; tests/backbone/test_dinov2.cpp compares against it.
 #include "dinemo/backbone/dinov2.hpp"
 
+#include <Eigen/Core>
+#include <unsupported/Eigen/SpecialFunctions>  // the vectorised erf of Eigen arrays
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -252,11 +255,10 @@ struct Dinov2Model::Impl {
         float* o = out + static_cast<std::size_t>(i) * n;
         if (epi == Epilogue::kBias) {
           for (int j = 0; j < n; ++j) o[j] += b[j];
-        } else if (epi == Epilogue::kGelu) {
-          for (int j = 0; j < n; ++j) {
-            const float v = o[j] + b[j];
-            o[j] = 0.5f * v * (1.0f + std::erf(v * 0.70710678118654752f));
-          }
+        } else if (epi == Epilogue::kGelu) {  // exact GELU: x/2 · (1 + erf(x/√2))
+          Eigen::Map<Eigen::ArrayXf> v(o, n);
+          v += Eigen::Map<const Eigen::ArrayXf>(b.data(), n);
+          v = 0.5f * v * (1.0f + (v * 0.70710678118654752f).erf());
         } else {
           float* xi = x.data() + static_cast<std::size_t>(i) * n;
           for (int j = 0; j < n; ++j) xi[j] += (*ls)[j] * (o[j] + b[j]);
@@ -284,14 +286,9 @@ struct Dinov2Model::Impl {
         GemmABt(n_tokens, n_tokens, hd, q, 3 * dim, kk, 3 * dim, s.data(), n_tokens);
         for (std::size_t i = 0; i < nn; ++i) {
           float* row = s.data() + i * nn;
-          const float mx = *std::max_element(row, row + nn);
-          float sum = 0.0f;
-          for (std::size_t j = 0; j < nn; ++j) {
-            row[j] = std::exp((row[j] - mx) * scale);
-            sum += row[j];
-          }
-          const float inv = 1.0f / sum;
-          for (std::size_t j = 0; j < nn; ++j) row[j] *= inv;
+          Eigen::Map<Eigen::ArrayXf> r(row, static_cast<Eigen::Index>(nn));
+          r = ((r - r.maxCoeff()) * scale).exp();
+          r *= 1.0f / r.sum();
         }
         for (std::size_t j = 0; j < nn; ++j)
           for (int e = 0; e < hd; ++e) v[static_cast<std::size_t>(e) * nn + j] = vv[j * 3 * dim + e];
