@@ -4,6 +4,7 @@
 // Counters: GFLOP/s of the forward (multiply-adds counted as 2) and, once per configuration,
 // the largest difference between the two runtimes' outputs.
 #include <benchmark/benchmark.h>
+#include <sys/resource.h>
 
 #include <algorithm>
 #include <cmath>
@@ -13,6 +14,7 @@
 #include <vector>
 
 #include "dinemo/backbone/dinov2.hpp"
+#include "dinemo/core/gemm.hpp"
 #if DINEMO_BENCH_WITH_ONNX
 #include "dinemo/onnx/onnx_extractor.hpp"
 #endif
@@ -60,6 +62,27 @@ std::vector<float> Native(int h, int w, int threads) {
   return out;
 }
 
+/// Peak resident memory of the process so far, MiB.
+double PeakRssMiB() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_maxrss) / 1024.0;
+}
+
+// The machine's GEMM rate on the ViT's largest product (fc1 at 224²: 257 × 1536 × 384), one
+// thread, through the same GemmABt.
+void BM_GemmRate(benchmark::State& state) {
+  const int m = 257, n = 1536, k = 384;
+  std::vector<float> a(static_cast<std::size_t>(m) * k, 0.5f), b(static_cast<std::size_t>(n) * k, 0.25f),
+      c(static_cast<std::size_t>(m) * n);
+  for (auto _ : state) {
+    dinemo::GemmABt(m, n, k, a.data(), k, b.data(), k, c.data(), n);
+    benchmark::DoNotOptimize(c.data());
+  }
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(2.0 * m * n * k * 1e-9 * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+
 // Args: {height, width, threads}.
 void BM_NativeVitS14(benchmark::State& state) {
   if (!HaveModels(state)) return;
@@ -77,6 +100,7 @@ void BM_NativeVitS14(benchmark::State& state) {
   state.counters["threads"] = threads;
   state.counters["GFLOP/s"] = benchmark::Counter(Flops(model.config(), h, w) * 1e-9 * static_cast<double>(state.iterations()),
                                                  benchmark::Counter::kIsRate);
+  state.counters["peak_rss_MiB"] = PeakRssMiB();
 }
 
 #if DINEMO_BENCH_WITH_ONNX
@@ -118,6 +142,7 @@ void Args(benchmark::internal::Benchmark* b) {
 
 }  // namespace
 
+BENCHMARK(BM_GemmRate)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NativeVitS14)->Apply(Args);
 #if DINEMO_BENCH_WITH_ONNX
 BENCHMARK(BM_OpenCvDnnVitS14)->Apply(Args);
