@@ -592,6 +592,18 @@ class Flattener {
   std::unordered_map<std::string, Storage> storages_;
 };
 
+/// The libzip source `make(&error)` creates, or dinemo::Error naming `file`.
+template <typename Make>
+zip_source_t* MakeSource(const std::string& file, Make&& make) {
+  zip_error_t err;
+  zip_error_init(&err);
+  zip_source_t* src = make(&err);
+  const std::string msg = src == nullptr ? zip_error_strerror(&err) : "";
+  zip_error_fini(&err);
+  DINEMO_CHECK(src != nullptr, file, ": ", msg);
+  return src;
+}
+
 TensorDict ReadArchive(Archive& zip, const std::string& file, const CheckpointLimits& limits) {
   DINEMO_CHECK(zip.NumEntries() > 0, file, ": an empty zip archive");
   // torch names every record <archive>/..., the archive folder being the first entry's.
@@ -621,16 +633,10 @@ TensorDict ReadTorchCheckpointBytes(std::span<const std::uint8_t> bytes, const s
                                     const CheckpointLimits& limits) {
   limits.Check();
   RefuseNonZip(bytes.first(std::min<std::size_t>(bytes.size(), 4)), name);
-  zip_error_t err;
-  zip_error_init(&err);
-  zip_source_t* src = zip_source_buffer_create(bytes.data(), bytes.size(), 0, &err);
-  if (src == nullptr) {
-    const std::string msg = zip_error_strerror(&err);
-    zip_error_fini(&err);
-    Fail(name, ": ", msg);
-  }
-  zip_error_fini(&err);
-  Archive zip(src, name);
+  Archive zip(MakeSource(name, [&](zip_error_t* err) {
+                return zip_source_buffer_create(bytes.data(), bytes.size(), 0, err);
+              }),
+              name);
   return ReadArchive(zip, name, limits);
 }
 
@@ -645,16 +651,8 @@ TensorDict ReadTorchCheckpoint(const std::string& path, const CheckpointLimits& 
     got = static_cast<std::size_t>(in.gcount());
   }
   RefuseNonZip(std::span<const std::uint8_t>(head.data(), got), path);
-  zip_error_t err;
-  zip_error_init(&err);
-  zip_source_t* src = zip_source_file_create(path.c_str(), 0, -1, &err);
-  if (src == nullptr) {
-    const std::string msg = zip_error_strerror(&err);
-    zip_error_fini(&err);
-    Fail(path, ": ", msg);
-  }
-  zip_error_fini(&err);
-  Archive zip(src, path);
+  Archive zip(MakeSource(path, [&](zip_error_t* err) { return zip_source_file_create(path.c_str(), 0, -1, err); }),
+              path);
   return ReadArchive(zip, path, limits);
 }
 
