@@ -522,7 +522,9 @@ class Flattener {
             const CheckpointLimits& limits)
       : p_(p), zip_(zip), prefix_(std::move(prefix)), file_(file), limits_(limits) {}
 
-  void Walk(std::uint32_t dict, const std::string& name, int depth, TensorDict& out) {
+  /// Collects the tensors of `dict` (nested dicts flattened with '.') and counts the views of
+  /// each storage, so that Finish can free a storage once its last view is read.
+  void Walk(std::uint32_t dict, const std::string& name, int depth) {
     DINEMO_CHECK(depth <= limits_.max_depth, file_, ": dicts nested deeper than ", limits_.max_depth, " at '", name, "'");
     const Obj& d = p_.obj(dict);
     for (std::size_t k = 0; k + 1 < d.items.size(); k += 2) {
@@ -532,12 +534,23 @@ class Flattener {
       const std::string full = name.empty() ? key.s : name + "." + key.s;
       const Obj& v = p_.obj(d.items[k + 1]);
       if (v.kind == Kind::kDict) {
-        Walk(d.items[k + 1], full, depth + 1, out);
+        Walk(d.items[k + 1], full, depth + 1);
       } else if (v.kind == Kind::kTensor) {
-        DINEMO_CHECK(out.size() < limits_.max_tensors, file_, ": more than ", limits_.max_tensors, " tensors");
-        DINEMO_CHECK(!out.count(full), file_, ": tensor '", full, "' appears twice");
-        out.emplace(full, Materialise(v, full));
+        DINEMO_CHECK(pending_.size() < limits_.max_tensors, file_, ": more than ", limits_.max_tensors, " tensors");
+        pending_.emplace_back(full, d.items[k + 1]);
+        ++views_[p_.obj(v.storage).s];
       }
+    }
+  }
+
+  /// Reads every collected tensor; each storage is read once and freed after its last view.
+  void Finish(TensorDict& out) {
+    for (const auto& [name, index] : pending_) {
+      const Obj& t = p_.obj(index);
+      DINEMO_CHECK(!out.count(name), file_, ": tensor '", name, "' appears twice");
+      out.emplace(name, Materialise(t, name));
+      const std::string& key = p_.obj(t.storage).s;
+      if (--views_[key] == 0) storages_.erase(key);
     }
   }
 
@@ -590,6 +603,8 @@ class Flattener {
   const std::string& file_;
   const CheckpointLimits& limits_;
   std::unordered_map<std::string, Storage> storages_;
+  std::vector<std::pair<std::string, std::uint32_t>> pending_;  // name, tensor object
+  std::unordered_map<std::string, std::size_t> views_;           // storage key → unread views
 };
 
 /// The libzip source `make(&error)` creates, or dinemo::Error naming `file`.
@@ -623,7 +638,9 @@ TensorDict ReadArchive(Archive& zip, const std::string& file, const CheckpointLi
   DINEMO_CHECK(p.obj(root).kind == Kind::kDict, file, ": the pickle holds a ", KindName(p.obj(root).kind),
                ", not a state dict");
   TensorDict out;
-  Flattener(p, zip, prefix, file, limits).Walk(root, "", 0, out);
+  Flattener flat(p, zip, prefix, file, limits);
+  flat.Walk(root, "", 0);
+  flat.Finish(out);
   return out;
 }
 

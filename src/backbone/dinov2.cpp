@@ -37,7 +37,7 @@ std::string ShapeText(const std::vector<std::int64_t>& s) {
 /// Checked access to the state dict: each tensor is taken once, by its official name.
 class StateDict {
  public:
-  StateDict(const TensorDict& sd, const std::string& source) : sd_(sd), source_(source) {
+  StateDict(TensorDict& sd, const std::string& source) : sd_(sd), source_(source) {
     std::vector<std::string> prefixes;
     for (const auto& [name, t] : sd)
       if (name.size() >= 9 && name.compare(name.size() - 9, 9, "cls_token") == 0 &&
@@ -52,23 +52,24 @@ class StateDict {
     prefix_ = prefixes.front();
   }
 
-  const CheckpointTensor* Find(const std::string& name) const {
+  CheckpointTensor* Find(const std::string& name) {
     const auto it = sd_.find(prefix_ + name);
     return it == sd_.end() ? nullptr : &it->second;
   }
-  /// The tensor `name` with exactly `shape`, finite.
-  const CheckpointTensor& Get(const std::string& name, const std::vector<std::int64_t>& shape) {
-    const CheckpointTensor* t = Find(name);
+  /// The values of tensor `name`, which must have exactly `shape` and be finite, moved out of the
+  /// state dict and added to the weights' digest.
+  std::vector<float> Take(const std::string& name, const std::vector<std::int64_t>& shape) {
+    CheckpointTensor* t = Find(name);
     DINEMO_CHECK(t != nullptr, source_, ": tensor '", prefix_, name, "' is missing");
     DINEMO_CHECK(t->shape == shape, source_, ": tensor '", prefix_, name, "' has shape ", ShapeText(t->shape),
                  ", expected ", ShapeText(shape));
     for (const float v : t->values)
       DINEMO_CHECK(std::isfinite(v), source_, ": tensor '", prefix_, name, "' holds a non-finite value");
     used_.insert(name);
-    return *t;
-  }
-  std::vector<float> Take(const std::string& name, const std::vector<std::int64_t>& shape) {
-    return Get(name, shape).values;
+    sha_.Update({reinterpret_cast<const std::uint8_t*>(name.data()), name.size() + 1});
+    sha_.Update({reinterpret_cast<const std::uint8_t*>(t->shape.data()), t->shape.size() * sizeof(std::int64_t)});
+    sha_.Update({reinterpret_cast<const std::uint8_t*>(t->values.data()), t->values.size() * sizeof(float)});
+    return std::move(t->values);
   }
   /// Every tensor under the prefix was taken (mask_token aside).
   void CheckAllUsed() const {
@@ -80,24 +81,16 @@ class StateDict {
                    "docs/backbones.md)");
     }
   }
-  /// SHA-256 over the used tensors (name, shape, values) in name order.
-  std::string Sha256Hex() const {
-    Sha256 h;
-    for (const auto& name : used_) {
-      const CheckpointTensor& t = *Find(name);
-      h.Update({reinterpret_cast<const std::uint8_t*>(name.data()), name.size() + 1});
-      h.Update({reinterpret_cast<const std::uint8_t*>(t.shape.data()), t.shape.size() * sizeof(std::int64_t)});
-      h.Update({reinterpret_cast<const std::uint8_t*>(t.values.data()), t.values.size() * sizeof(float)});
-    }
-    return h.HexDigest();
-  }
+  /// SHA-256 over the tensors taken (name, shape, values), in the order taken.
+  std::string Sha256Hex() { return sha_.HexDigest(); }
   const std::string& prefix() const { return prefix_; }
 
  private:
-  const TensorDict& sd_;
+  TensorDict& sd_;
   std::string source_;
   std::string prefix_;
   std::set<std::string> used_;
+  Sha256 sha_;
 };
 
 struct Block {
@@ -322,7 +315,7 @@ struct Dinov2Model::Impl {
   }
 };
 
-Dinov2Model::Dinov2Model(const TensorDict& state_dict, int heads, const std::string& source)
+Dinov2Model::Dinov2Model(TensorDict state_dict, int heads, const std::string& source)
     : impl_(std::make_unique<Impl>()) {
   StateDict sd(state_dict, source);
   VitConfig& c = impl_->cfg;
@@ -508,8 +501,8 @@ TensorDict ReadOptionsCheckpoint(const Dinov2Options& o) {
 Dinov2Extractor::Dinov2Extractor(Dinov2Options options)
     : Dinov2Extractor(ReadOptionsCheckpoint(options), options.checkpoint_path, options) {}
 
-Dinov2Extractor::Dinov2Extractor(const TensorDict& state_dict, const std::string& source, Dinov2Options options)
-    : options_(std::move(options)), model_(state_dict, options_.heads, source) {
+Dinov2Extractor::Dinov2Extractor(TensorDict state_dict, const std::string& source, Dinov2Options options)
+    : options_(std::move(options)), model_(std::move(state_dict), options_.heads, source) {
   Init(source);
 }
 

@@ -47,14 +47,15 @@ class Dinov2Model {
   /// prefix such as `teacher.backbone.`. `heads` = 0 takes D / 64, the head width of every
   /// official DINOv2. Throws dinemo::Error naming `source` and the tensor when one is missing,
   /// has the wrong shape, is not part of the architecture, or is not finite.
-  Dinov2Model(const TensorDict& state_dict, int heads, const std::string& source);
+  Dinov2Model(TensorDict state_dict, int heads, const std::string& source);
   ~Dinov2Model();
   Dinov2Model(Dinov2Model&&) noexcept;
   Dinov2Model& operator=(Dinov2Model&&) noexcept;
 
   [[nodiscard]] const VitConfig& config() const;
   /// Hex SHA-256 of the weights as used (each tensor's name without the prefix, shape and float
-  /// values, in name order): the same for a `.pth` and a `.safetensors` of the same weights.
+  /// values, in the architecture's order): the same for a `.pth` and a `.safetensors` of the same
+  /// weights.
   [[nodiscard]] const std::string& WeightsSha256() const;
 
   /// `input` (3, H, W) normalised, H and W positive multiples of 14 → `out` (H/14 · W/14) ×
@@ -97,7 +98,7 @@ class Dinov2Extractor {
   explicit Dinov2Extractor(Dinov2Options options);
   /// The same with weights already read (options.checkpoint_path is not used); `source` names
   /// them in errors and in Identity().
-  Dinov2Extractor(const TensorDict& state_dict, const std::string& source, Dinov2Options options);
+  Dinov2Extractor(TensorDict state_dict, const std::string& source, Dinov2Options options);
 
   /// image H×W×3 → floor(H/14) × floor(W/14) × Dim(), stride 14. The last H mod 14 rows and W mod
   /// 14 columns are dropped (an image whose sides are multiples of 14 is used whole, never
