@@ -55,6 +55,12 @@ pkg_check_modules(DINEMO_TEST_LIBZIP REQUIRED IMPORTED_TARGET libzip)
 add_executable(test_vit test_checkpoint.cpp test_dinov2.cpp)
 target_link_libraries(test_vit PRIVATE dinemo::backbone ${DINEMO_LINK_CORE} PkgConfig::DINEMO_TEST_LIBZIP
   dinemo_catch_main)
+# onnxruntime-node (the npm folder of tests/oracles) for the hidden [.ort] case; onnx_test_support.hpp
+# also wants a models folder, which these tests do not use.
+target_compile_definitions(test_vit PRIVATE
+  DINEMO_NODE_DEFAULT="${DINEMO_NODE_EXECUTABLE}"
+  DINEMO_ORT_NODE_PATH_DEFAULT="${_oracles}/node_modules"
+  DINEMO_ONNX_MODELS_DEFAULT="")
 dinemo_strict_warnings(test_vit)
 dinemo_unity_build(test_vit)
 catch_discover_tests(test_vit WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
@@ -62,3 +68,11 @@ catch_discover_tests(test_vit WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
     ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp"
     LABELS backbone
     SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
+add_test(NAME dinov2_onnxruntime COMMAND test_vit "[.ort]" WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(dinov2_onnxruntime PROPERTIES
+  ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp"
+  LABELS backbone
+  SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
+if(_oracles_fixture)
+  set_tests_properties(dinov2_onnxruntime PROPERTIES FIXTURES_REQUIRED ${_oracles_fixture})
+endif()

@@ -7,6 +7,7 @@
 #include "dinemo/backbone/checkpoint.hpp"
 #include "dinemo/backbone/dinov2.hpp"
 #include "dinemo/core/error.hpp"
+#include "onnx/onnx_test_support.hpp"
 #include "torch_oracle.hpp"
 
 namespace fs = std::filesystem;
@@ -154,4 +155,59 @@ TEST_CASE("DINOv2 state dicts: safetensors equals pth and bad tensors are named"
   bad.blocks = {2};
   CHECK_THROWS_WITH(Dinov2Extractor(sd, "sd.pth", bad), Catch::Contains("blocks holds 2, outside [-2, 2)"));
   CHECK_THROWS_WITH(pth.Extract({pixels, 10, 10}), Catch::Contains("smaller than one 14×14 patch"));
+}
+
+// Hidden from discovery ([.ort]): the ctest dinov2_onnxruntime runs it after the npm fixture that
+// installs onnxruntime-node.
+TEST_CASE("DINOv2 native forward matches onnxruntime on the ONNX exports of the same checkpoint", "[.ort][dinov2]") {
+  if (!dinemo::test::HaveTorch("the onnxruntime comparison")) return;
+  if (std::system((dinemo::test::Python() + " -c 'import onnx' >/dev/null 2>&1").c_str()) != 0) {
+    std::cerr << "\n*** SKIPPED: " << dinemo::test::Python() << " cannot import onnx (python3-onnx); the "
+              << "onnxruntime comparison did not run ***\n";
+    return;
+  }
+  struct Case {
+    const char* name;
+    int registers, pos_patches;
+    Size size;
+  };
+  for (const Case& c : {Case{"plain", 0, 37, {98, 182}}, Case{"registers", 4, 16, {252, 672}}}) {
+    INFO(c.name);
+    const fs::path dir = dinemo::test::ScratchDir(std::string("dinov2_ort_") + c.name);
+    dinemo::test::RunOracle("torch_dinov2.py", dinemo::test::Quoted(dir) + " --embed-dim 64 --depth 2 --heads 2 --seed 11" +
+                                                   " --registers " + std::to_string(c.registers) + " --pos-patches " +
+                                                   std::to_string(c.pos_patches) + " --no-outputs");
+    const std::string stem = "tiny_" + Stem(c.size);
+    const std::string export_cmd = dinemo::test::Python() + " " +
+                                   dinemo::test::Quoted(dinemo::test::SourceDir() / "scripts" / "export_dinov2_onnx.py") +
+                                   " --checkpoint " + dinemo::test::Quoted(dir / "model.pth") + " --heads 2 --name tiny" +
+                                   " --size " + Stem(c.size) + (c.registers ? "" : " --standard") +
+                                   " --reference --out-dir " +
+                                   dinemo::test::Quoted(dir) + " > /dev/null";
+    INFO(export_cmd);
+    REQUIRE(std::system(export_cmd.c_str()) == 0);
+    const auto input = dinemo::test::ReadNpy<float>(dir / (stem + "_input.npy"));
+    dinemo::backbone::Dinov2Model model(dinemo::backbone::ReadCheckpoint((dir / "model.pth").string()), 2, "model.pth");
+    const int h0 = c.size.h / 14, w0 = c.size.w / 14, d = 64, last = 1;
+    std::vector<float> native(static_cast<std::size_t>(h0) * w0 * d);
+    model.Forward(input.data, c.size.h, c.size.w, {&last, 1}, 1, native);
+    // The plain export of the official module (opset 17) where torch can make one (not for the
+    // antialiased resize of register models), and the OpenCV-friendly rewrite.
+    std::vector<std::string> files{stem + ".onnx"};
+    if (!c.registers) files.push_back(stem + "_standard.onnx");
+    for (const std::string& file : files) {
+      INFO(file);
+      const fs::path out = dir / (file + ".out.npy");
+      if (!dinemo::test::RunOrt(dir / file, dir / (stem + "_input.npy"), out)) return;
+      const auto ort = dinemo::test::ReadNpy<float>(out);  // (1, D, h0, w0)
+      REQUIRE(ort.data.size() == native.size());
+      double err = 0.0;
+      for (int p = 0; p < h0 * w0; ++p)
+        for (int k = 0; k < d; ++k)
+          err = std::max(err, std::abs(static_cast<double>(ort.data[static_cast<std::size_t>(k) * h0 * w0 + p]) -
+                                       native[static_cast<std::size_t>(p) * d + k]));
+      std::cerr << c.name << " " << file << ": max |native - onnxruntime| = " << err << "\n";
+      CHECK(err <= 1e-4);
+    }
+  }
 }
