@@ -27,6 +27,16 @@ add_custom_target(dinemo_bench_dinov2_models
 dinemo_add_bench(bench_dinov2 SOURCES bench_dinov2.cpp LIBS dinemo::backbone)
 target_compile_definitions(bench_dinov2 PRIVATE DINEMO_BENCH_DINOV2_MODELS="${_dinov2}")
 if(TARGET dinemo::onnx)
+  # onnxruntime-node as in bench/onnx: DINEMO_ORT_NODE_MODULES, else the tests' npm folder.
+  find_program(DINEMO_NODE_EXECUTABLE node)
+  set(_ort_modules "${DINEMO_ORT_NODE_MODULES}")
+  if(NOT _ort_modules AND DINEMO_NODE_ORACLES_DIR)
+    set(_ort_modules "${DINEMO_NODE_ORACLES_DIR}/node_modules")
+  endif()
   target_link_libraries(bench_dinov2 PRIVATE dinemo::onnx)
-  target_compile_definitions(bench_dinov2 PRIVATE DINEMO_BENCH_WITH_ONNX=1)
+  target_include_directories(bench_dinov2 PRIVATE ${PROJECT_SOURCE_DIR}/bench)
+  target_compile_definitions(bench_dinov2 PRIVATE DINEMO_BENCH_WITH_ONNX=1
+    DINEMO_NODE_DEFAULT="${DINEMO_NODE_EXECUTABLE}"
+    DINEMO_ORT_NODE_PATH_DEFAULT="${_ort_modules}"
+    DINEMO_ORT_SCRIPT="${PROJECT_SOURCE_DIR}/tests/oracles/ort_run.js")
 endif()

@@ -1,6 +1,7 @@
-// The native DINOv2 forward (backbone/dinov2.hpp) against OpenCV DNN on the same weights: a seeded
-// ViT-S/14 checkpoint in the official layout and the ONNX files scripts/export_dinov2_onnx.py
-// makes of it (target dinemo_bench_dinov2_models), at 224² and 252×672, 1 and 2 threads.
+// The native DINOv2 forward (backbone/dinov2.hpp) against OpenCV DNN and onnxruntime-node on the
+// same weights: a seeded ViT-S/14 checkpoint in the official layout and the ONNX files
+// scripts/export_dinov2_onnx.py makes of it (target dinemo_bench_dinov2_models), at 224² and
+// 252×672, 1 and 2 threads, side by side in one run.
 // Counters: GFLOP/s of the forward (multiply-adds counted as 2) and, once per configuration,
 // the largest difference between the two runtimes' outputs.
 #include <benchmark/benchmark.h>
@@ -17,6 +18,7 @@
 #include "dinemo/core/gemm.hpp"
 #if DINEMO_BENCH_WITH_ONNX
 #include "dinemo/onnx/onnx_extractor.hpp"
+#include "onnx/ort_node.hpp"
 #endif
 
 namespace {
@@ -130,6 +132,16 @@ void BM_OpenCvDnnVitS14(benchmark::State& state) {
   state.counters["GFLOP/s"] = benchmark::Counter(Flops(Model().config(), h, w) * 1e-9 * static_cast<double>(state.iterations()),
                                                  benchmark::Counter::kIsRate);
 }
+
+// onnxruntime-node on the same file and input, timed inside node (bench/onnx/ort_node.hpp).
+void BM_OnnxRuntimeNodeVitS14(benchmark::State& state) {
+  if (!HaveModels(state)) return;
+  const int h = static_cast<int>(state.range(0)), w = static_cast<int>(state.range(1));
+  dinemo::bench::TimeOnnxRuntimeNode(state, Models() / (Stem(h, w) + ".onnx"), RandomBlob(h, w), h, w,
+                                     static_cast<int>(state.range(2)));
+  state.counters["GFLOP/s"] = benchmark::Counter(Flops(Model().config(), h, w) * 1e-9 * static_cast<double>(state.iterations()),
+                                                 benchmark::Counter::kIsRate);
+}
 #endif
 
 void Args(benchmark::internal::Benchmark* b) {
@@ -137,14 +149,15 @@ void Args(benchmark::internal::Benchmark* b) {
     b->Args({224, 224, t});
     b->Args({252, 672, t});
   }
-  b->Unit(benchmark::kMillisecond)->UseRealTime();
+  b->Unit(benchmark::kMillisecond);
 }
 
 }  // namespace
 
 BENCHMARK(BM_GemmRate)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_NativeVitS14)->Apply(Args);
+BENCHMARK(BM_NativeVitS14)->Apply(Args)->UseRealTime();
 #if DINEMO_BENCH_WITH_ONNX
-BENCHMARK(BM_OpenCvDnnVitS14)->Apply(Args);
+BENCHMARK(BM_OpenCvDnnVitS14)->Apply(Args)->UseRealTime();
+BENCHMARK(BM_OnnxRuntimeNodeVitS14)->Apply(Args)->Iterations(10)->UseManualTime();
 #endif
 BENCHMARK_MAIN();

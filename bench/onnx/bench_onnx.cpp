@@ -6,19 +6,17 @@
 // runtimes are measured around the forward call alone (no process start, no model load).
 #include <benchmark/benchmark.h>
 
-#include <cstdio>
 #include <cstdlib>
 #include <ctime>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <memory>
 #include <random>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "dinemo/onnx/onnx_extractor.hpp"
+#include "ort_node.hpp"
 #if DINEMO_BENCH_WITH_CERES
 #include <chrono>
 
@@ -32,10 +30,6 @@ namespace {
 namespace fs = std::filesystem;
 using namespace dinemo::onnx;
 
-std::string Env(const char* name, const char* fallback) {
-  const char* v = std::getenv(name);
-  return v ? v : fallback;
-}
 fs::path ModelPath(int size) {
   return fs::path(DINEMO_BENCH_ONNX_MODELS) /
          ("vits14_" + std::to_string(size) + "x" + std::to_string(size) + ".onnx");
@@ -76,67 +70,11 @@ void BM_OpenCvDnnVitS14(benchmark::State& state) {
                                   static_cast<double>(state.iterations());
 }
 
-// Writes a float32 .npy of `blob` shaped (1, 3, S, S) for the node process.
-void WriteBlobNpy(const fs::path& path, const std::vector<float>& blob, int size) {
-  std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (1, 3, " +
-                       std::to_string(size) + ", " + std::to_string(size) + "), }";
-  while ((10 + header.size() + 1) % 64) header += ' ';
-  header += '\n';
-  std::ofstream out(path, std::ios::binary);
-  out.write("\x93NUMPY\x01\x00", 8);
-  const char len[2] = {static_cast<char>(header.size() & 0xff), static_cast<char>(header.size() >> 8)};
-  out.write(len, 2);
-  out << header;
-  out.write(reinterpret_cast<const char*>(blob.data()), static_cast<std::streamsize>(blob.size() * 4));
-}
-
 // onnxruntime-node: per-run times measured inside node. Args: {size, threads}.
 void BM_OnnxRuntimeNodeVitS14(benchmark::State& state) {
   const int size = static_cast<int>(state.range(0)), threads = static_cast<int>(state.range(1));
   if (!HaveModel(state, size)) return;
-  const std::string node = Env("DINEMO_NODE", DINEMO_NODE_DEFAULT);
-  const std::string modules = Env("DINEMO_ORT_NODE_PATH", DINEMO_ORT_NODE_PATH_DEFAULT);
-  if (node.empty() || modules.empty() || !fs::exists(fs::path(modules) / "onnxruntime-node")) {
-    state.SkipWithError("onnxruntime-node not installed (set DINEMO_ORT_NODE_PATH)");
-    return;
-  }
-  const fs::path input = fs::temp_directory_path() / ("dinemo_bench_onnx_" + std::to_string(size) + ".npy");
-  WriteBlobNpy(input, RandomBlob(size), size);
-  const int runs = static_cast<int>(state.max_iterations);
-  const std::string cmd = "NODE_PATH='" + modules + "' '" + node + "' '" DINEMO_ORT_SCRIPT "' --model '" +
-                          ModelPath(size).string() + "' --input '" + input.string() + "' --bench " +
-                          std::to_string(runs) + " --warmup 2 --threads " + std::to_string(threads);
-  std::string json;
-  if (FILE* p = popen(cmd.c_str(), "r")) {
-    char buf[4096];
-    while (std::fgets(buf, sizeof buf, p)) json += buf;
-    if (pclose(p) != 0) json.clear();
-  }
-  fs::remove(input);
-  const auto open = json.find("\"run_ms\":[");
-  if (open == std::string::npos) {
-    state.SkipWithError(("node run failed: " + cmd).c_str());
-    return;
-  }
-  auto parse = [&](const std::string& key) {
-    std::vector<double> v;
-    const auto at = json.find("\"" + key + "\":[");
-    if (at == std::string::npos) return v;
-    std::stringstream ss(json.substr(at + key.size() + 4));
-    for (double x; ss >> x;) {
-      v.push_back(x);
-      if (ss.peek() == ',') ss.ignore();
-      else break;
-    }
-    return v;
-  };
-  const std::vector<double> ms = parse("run_ms"), cpu = parse("cpu_ms");
-  std::size_t i = 0;
-  for (auto _ : state) state.SetIterationTime(ms[i++ % ms.size()] / 1e3);
-  double cpu_sum = 0;
-  for (double c : cpu) cpu_sum += c;
-  state.counters["threads"] = threads;
-  state.counters["proc_cpu_ms"] = cpu.empty() ? 0.0 : cpu_sum / static_cast<double>(cpu.size());
+  dinemo::bench::TimeOnnxRuntimeNode(state, ModelPath(size), RandomBlob(size), size, size, threads);
 }
 
 void BM_PreprocessFast(benchmark::State& state) {
