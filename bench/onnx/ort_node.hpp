@@ -8,26 +8,13 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 #include <string>
 #include <vector>
 
-namespace dinemo::bench {
+#include "onnx/npy_min.hpp"  // tests/onnx: the .npy the node process reads
 
-/// Writes `blob` as a float32 .npy of shape (1, 3, h, w) for the node process.
-inline void WriteBlobNpy(const std::filesystem::path& path, const std::vector<float>& blob, int h, int w) {
-  std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (1, 3, " + std::to_string(h) + ", " +
-                       std::to_string(w) + "), }";
-  while ((10 + header.size() + 1) % 64) header += ' ';
-  header += '\n';
-  std::ofstream out(path, std::ios::binary);
-  out.write("\x93NUMPY\x01\x00", 8);
-  const char len[2] = {static_cast<char>(header.size() & 0xff), static_cast<char>(header.size() >> 8)};
-  out.write(len, 2);
-  out << header;
-  out.write(reinterpret_cast<const char*>(blob.data()), static_cast<std::streamsize>(blob.size() * 4));
-}
+namespace dinemo::bench {
 
 /// Runs `model` on `blob` (1, 3, h, w) in onnxruntime-node for state.max_iterations runs after 2
 /// warm-ups and reports each run's wall time as the iteration time (UseManualTime), with the
@@ -48,7 +35,7 @@ inline void TimeOnnxRuntimeNode(benchmark::State& state, const std::filesystem::
   }
   const fs::path input = fs::temp_directory_path() /
                          ("dinemo_bench_ort_" + std::to_string(h) + "x" + std::to_string(w) + ".npy");
-  WriteBlobNpy(input, blob, h, w);
+  dinemo::test::WriteNpyF32(input, {1, 3, h, w}, blob);
   const int runs = static_cast<int>(state.max_iterations);
   const std::string cmd = "NODE_PATH='" + modules + "' '" + node + "' '" DINEMO_ORT_SCRIPT "' --model '" +
                           model.string() + "' --input '" + input.string() + "' --bench " + std::to_string(runs) +
