@@ -10,8 +10,10 @@ function(dinemo_add_bench name)
   else()
     target_link_libraries(${name} PRIVATE ${B_LIBS} ${DINEMO_LINK_CORE} benchmark::benchmark)
   endif()
-  # tests/: the naive twins that benchmarks time beside the fast paths.
-  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
+  # tests/: the naive twins that benchmarks time beside the fast paths; bench/: helpers shared by
+  # several benchmarks (demo_car_mesh.hpp, onnx/ort_node.hpp).
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests
+                                             ${PROJECT_SOURCE_DIR}/bench)
   target_compile_definitions(${name} PRIVATE DINEMO_DATA_DIR="${DINEMO_DATA_DIR}")
   dinemo_strict_warnings(${name})
 endfunction()

@@ -34,9 +34,12 @@ if(TARGET dinemo::onnx)
     set(_ort_modules "${DINEMO_NODE_ORACLES_DIR}/node_modules")
   endif()
   target_link_libraries(bench_dinov2 PRIVATE dinemo::onnx)
-  target_include_directories(bench_dinov2 PRIVATE ${PROJECT_SOURCE_DIR}/bench)
   target_compile_definitions(bench_dinov2 PRIVATE DINEMO_BENCH_WITH_ONNX=1
     DINEMO_NODE_DEFAULT="${DINEMO_NODE_EXECUTABLE}"
     DINEMO_ORT_NODE_PATH_DEFAULT="${_ort_modules}"
     DINEMO_ORT_SCRIPT="${PROJECT_SOURCE_DIR}/tests/oracles/ort_run.js")
+endif()
+if(TARGET dinemo::ceres)  # image → features → pose
+  target_link_libraries(bench_dinov2 PRIVATE ${DINEMO_LINK_CERES})
+  target_compile_definitions(bench_dinov2 PRIVATE DINEMO_BENCH_WITH_CERES=1)
 endif()

@@ -16,6 +16,12 @@
 
 #include "dinemo/backbone/dinov2.hpp"
 #include "dinemo/core/gemm.hpp"
+#if DINEMO_BENCH_WITH_CERES
+#include <chrono>
+
+#include "demo_car_mesh.hpp"
+#include "dinemo/ceres/pose_estimator.hpp"
+#endif
 #if DINEMO_BENCH_WITH_ONNX
 #include "dinemo/onnx/onnx_extractor.hpp"
 #include "onnx/ort_node.hpp"
@@ -105,6 +111,44 @@ void BM_NativeVitS14(benchmark::State& state) {
   state.counters["peak_rss_MiB"] = PeakRssMiB();
 }
 
+#if DINEMO_BENCH_WITH_CERES
+// Image → features → pose: a seeded H×W crop (its size a multiple of 14, so it is not resized)
+// through Dinov2Extractor, then PoseEstimator with its default options on NeMo's car cuboid with
+// seeded unit features (D = 384), NeMo's crop camera (focal 3000 px, centred). Counters split the
+// wall time into backbone_ms and pose_ms. Args: {height, width, threads}.
+void BM_FullImageNativeVitS14(benchmark::State& state) {
+  if (!HaveModels(state)) return;
+  const int h = static_cast<int>(state.range(0)), w = static_cast<int>(state.range(1));
+  const int threads = static_cast<int>(state.range(2));
+  dinemo::backbone::Dinov2Options o;
+  o.checkpoint_path = (Models() / "vits14.pth").string();
+  o.threads = threads;
+  dinemo::backbone::Dinov2Extractor ex(o);
+  std::mt19937 rng(3);
+  std::vector<std::uint8_t> px(static_cast<std::size_t>(h) * w * 3);
+  for (auto& v : px) v = static_cast<std::uint8_t>(rng());
+  const dinemo::NeuralMesh<float> nm = dinemo::bench::DemoCarMesh(ex.Dim(), rng);
+  const dinemo::PinholeCamera<double> cam{3000, 3000, w / 2.0, h / 2.0, w, h};
+  dinemo::PoseEstimator<float>::Options po;
+  po.num_threads = threads;
+  dinemo::PoseEstimator<float> est(po);
+  benchmark::DoNotOptimize(est.Estimate(nm, ex.Extract({px, h, w}), cam.FeatureMap(14)));  // warm-up
+  double backbone = 0, pose = 0;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto f = ex.Extract({px, h, w});
+    const auto t1 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(est.Estimate(nm, f, cam.FeatureMap(14)));
+    const auto t2 = std::chrono::steady_clock::now();
+    backbone += std::chrono::duration<double, std::milli>(t1 - t0).count();
+    pose += std::chrono::duration<double, std::milli>(t2 - t1).count();
+  }
+  state.counters["backbone_ms"] = backbone / static_cast<double>(state.iterations());
+  state.counters["pose_ms"] = pose / static_cast<double>(state.iterations());
+  state.counters["threads"] = threads;
+}
+#endif
+
 #if DINEMO_BENCH_WITH_ONNX
 void BM_OpenCvDnnVitS14(benchmark::State& state) {
   if (!HaveModels(state)) return;
@@ -156,6 +200,9 @@ void Args(benchmark::internal::Benchmark* b) {
 
 BENCHMARK(BM_GemmRate)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NativeVitS14)->Apply(Args)->UseRealTime();
+#if DINEMO_BENCH_WITH_CERES
+BENCHMARK(BM_FullImageNativeVitS14)->Apply(Args)->MinTime(2.0)->UseRealTime();
+#endif
 #if DINEMO_BENCH_WITH_ONNX
 BENCHMARK(BM_OpenCvDnnVitS14)->Apply(Args)->UseRealTime();
 BENCHMARK(BM_OnnxRuntimeNodeVitS14)->Apply(Args)->Iterations(10)->UseManualTime();

@@ -21,7 +21,7 @@
 #include <chrono>
 
 #include "dinemo/ceres/pose_estimator.hpp"
-#include "dinemo/core/cuboid_template.hpp"
+#include "demo_car_mesh.hpp"
 #include "onnx/preprocess_naive.hpp"
 #endif
 
@@ -111,14 +111,7 @@ void BM_FullImageVitS14(benchmark::State& state) {
   std::vector<std::uint8_t> px(static_cast<std::size_t>(480) * 640 * 3);
   std::mt19937 rng(3);
   for (auto& v : px) v = static_cast<std::uint8_t>(rng());
-  dinemo::NeuralMesh<float> nm;
-  nm.mesh = dinemo::BuildCuboidTemplate<float>(dinemo::CarBox());
-  std::normal_distribution<float> n(0.0f, 1.0f);
-  nm.vertex_features.resize(nm.mesh.NumVertices(), ex.Dim());
-  nm.background_features.resize(8, ex.Dim());
-  for (Eigen::Index i = 0; i < nm.vertex_features.size(); ++i) nm.vertex_features.data()[i] = n(rng);
-  for (Eigen::Index i = 0; i < nm.background_features.size(); ++i) nm.background_features.data()[i] = n(rng);
-  nm.Normalize();
+  const dinemo::NeuralMesh<float> nm = dinemo::bench::DemoCarMesh(ex.Dim(), rng);
   // NeMo's crop camera (focal 3000 px) on the 640×480 image, stretched to the network input.
   const double sx = static_cast<double>(size) / 640, sy = static_cast<double>(size) / 480;
   const dinemo::PinholeCamera<double> cam{3000 * sx, 3000 * sy, 320 * sx, 240 * sy, size, size};
