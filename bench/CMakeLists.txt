@@ -11,7 +11,7 @@ function(dinemo_add_bench name)
     target_link_libraries(${name} PRIVATE ${B_LIBS} ${DINEMO_LINK_CORE} benchmark::benchmark)
   endif()
   # tests/: the naive twins that benchmarks time beside the fast paths; bench/: helpers shared by
-  # several benchmarks (demo_car_mesh.hpp, onnx/ort_node.hpp).
+  # several benchmarks (per_image.hpp, onnx/ort_node.hpp).
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests
                                              ${PROJECT_SOURCE_DIR}/bench)
   target_compile_definitions(${name} PRIVATE DINEMO_DATA_DIR="${DINEMO_DATA_DIR}")

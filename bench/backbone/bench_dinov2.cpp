@@ -17,9 +17,7 @@
 #include "dinemo/backbone/dinov2.hpp"
 #include "dinemo/core/gemm.hpp"
 #if DINEMO_BENCH_WITH_CERES
-#include <chrono>
-
-#include "demo_car_mesh.hpp"
+#include "per_image.hpp"
 #include "dinemo/ceres/pose_estimator.hpp"
 #endif
 #if DINEMO_BENCH_WITH_ONNX
@@ -133,18 +131,9 @@ void BM_FullImageNativeVitS14(benchmark::State& state) {
   po.num_threads = threads;
   dinemo::PoseEstimator<float> est(po);
   benchmark::DoNotOptimize(est.Estimate(nm, ex.Extract({px, h, w}), cam.FeatureMap(14)));  // warm-up
-  double backbone = 0, pose = 0;
-  for (auto _ : state) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const auto f = ex.Extract({px, h, w});
-    const auto t1 = std::chrono::steady_clock::now();
-    benchmark::DoNotOptimize(est.Estimate(nm, f, cam.FeatureMap(14)));
-    const auto t2 = std::chrono::steady_clock::now();
-    backbone += std::chrono::duration<double, std::milli>(t1 - t0).count();
-    pose += std::chrono::duration<double, std::milli>(t2 - t1).count();
-  }
-  state.counters["backbone_ms"] = backbone / static_cast<double>(state.iterations());
-  state.counters["pose_ms"] = pose / static_cast<double>(state.iterations());
+  dinemo::bench::TimeBackboneAndPose(
+      state, [&] { return ex.Extract({px, h, w}); },
+      [&](const dinemo::FeatureMap<float>& f) { return est.Estimate(nm, f, cam.FeatureMap(14)); });
   state.counters["threads"] = threads;
 }
 #endif

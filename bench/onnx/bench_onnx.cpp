@@ -18,11 +18,9 @@
 #include "dinemo/onnx/onnx_extractor.hpp"
 #include "ort_node.hpp"
 #if DINEMO_BENCH_WITH_CERES
-#include <chrono>
-
 #include "dinemo/ceres/pose_estimator.hpp"
-#include "demo_car_mesh.hpp"
 #include "onnx/preprocess_naive.hpp"
+#include "per_image.hpp"
 #endif
 
 namespace {
@@ -118,18 +116,9 @@ void BM_FullImageVitS14(benchmark::State& state) {
   dinemo::PoseEstimator<float>::Options po;
   po.num_threads = threads;
   dinemo::PoseEstimator<float> est(po);
-  double backbone = 0, pose = 0;
-  for (auto _ : state) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const auto f = ex.Extract({px, 480, 640});
-    const auto t1 = std::chrono::steady_clock::now();
-    benchmark::DoNotOptimize(est.Estimate(nm, f, cam.FeatureMap(14)));
-    const auto t2 = std::chrono::steady_clock::now();
-    backbone += std::chrono::duration<double, std::milli>(t1 - t0).count();
-    pose += std::chrono::duration<double, std::milli>(t2 - t1).count();
-  }
-  state.counters["backbone_ms"] = backbone / static_cast<double>(state.iterations());
-  state.counters["pose_ms"] = pose / static_cast<double>(state.iterations());
+  dinemo::bench::TimeBackboneAndPose(
+      state, [&] { return ex.Extract({px, 480, 640}); },
+      [&](const dinemo::FeatureMap<float>& f) { return est.Estimate(nm, f, cam.FeatureMap(14)); });
   state.counters["threads"] = threads;
 }
 BENCHMARK(BM_FullImageVitS14)->ArgsProduct({{224, 448}, {1, 2}})->Unit(benchmark::kMillisecond)
