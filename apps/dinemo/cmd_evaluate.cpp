@@ -1,4 +1,5 @@
-// dinemo evaluate: Acc@pi/6, Acc@pi/18 and MedErr per occlusion level, CSVs and a gnuplot plot.
+// dinemo evaluate: Acc@pi/6, Acc@pi/18, MedErr and the symmetric flips per occlusion level, CSVs and
+// a gnuplot plot.
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -22,13 +23,16 @@ struct Args {
 std::string Table(const dinemo::PoseEvaluation& ev) {
   std::ostringstream os;
   os << std::fixed << std::setprecision(1);
-  os << "| level | images | Acc@pi/6 | Acc@pi/18 | MedErr (deg) | failed |\n|---|---|---|---|---|---|\n";
-  const auto row = [&](const std::string& name, const dinemo::PoseAccuracy& a) {
+  os << "| level | images | Acc@pi/6 | Acc@pi/18 | MedErr (deg) | failed | front/back % | left/right % | both % |\n"
+     << "|---|---|---|---|---|---|---|---|---|\n";
+  const auto row = [&](const std::string& name, const dinemo::PoseAccuracy& a, const dinemo::ConfusionShares& c) {
     os << "| " << name << " | " << a.count << " | " << 100 * a.acc_pi_6 << " | " << 100 * a.acc_pi_18 << " | "
-       << a.median_deg << " | " << a.failed << " |\n";
+       << a.median_deg << " | " << a.failed << " | " << 100 * c.front_back << " | " << 100 * c.left_right << " | "
+       << 100 * c.front_back_left_right << " |\n";
   };
-  for (const auto& [level, acc] : ev.per_level) row("L" + std::to_string(level), acc);
-  row("all", ev.overall);
+  for (const auto& [level, acc] : ev.per_level)
+    row("L" + std::to_string(level), acc, ev.confusion_per_level.at(level));
+  row("all", ev.overall, ev.confusion_overall);
   return os.str();
 }
 
@@ -47,13 +51,16 @@ void Run(const Args& a) {
   fs::create_directories(dir);
   dinemo::io::WriteFileAtomic(dir / "metrics.md", table);
   std::ostringstream metrics;
-  metrics << "level,images,acc_pi_6,acc_pi_18,median_deg,failed\n";
-  const auto csv_row = [&](const std::string& name, const dinemo::PoseAccuracy& acc) {
+  metrics << "level,images,acc_pi_6,acc_pi_18,median_deg,failed,front_back,left_right,front_back_left_right\n";
+  const auto csv_row = [&](const std::string& name, const dinemo::PoseAccuracy& acc,
+                           const dinemo::ConfusionShares& c) {
     metrics << name << "," << acc.count << "," << acc.acc_pi_6 << "," << acc.acc_pi_18 << "," << acc.median_deg
-            << "," << acc.failed << "\n";
+            << "," << acc.failed << "," << c.front_back << "," << c.left_right << "," << c.front_back_left_right
+            << "\n";
   };
-  for (const auto& [level, acc] : ev.per_level) csv_row("L" + std::to_string(level), acc);
-  csv_row("all", ev.overall);
+  for (const auto& [level, acc] : ev.per_level)
+    csv_row("L" + std::to_string(level), acc, ev.confusion_per_level.at(level));
+  csv_row("all", ev.overall, ev.confusion_overall);
   dinemo::io::WriteFileAtomic(dir / "metrics.csv", metrics.str());
 
   // Accuracy against threshold, one column per level, for the plot.
@@ -105,6 +112,7 @@ void Setup(CLI::App& sub) {
   sub.callback([a] { Run(*a); });
 }
 
-const dinemo::cli::Registrar kRegistrar{"evaluate", "Score predictions: Acc@pi/6, Acc@pi/18, MedErr per level",
+const dinemo::cli::Registrar kRegistrar{"evaluate",
+                                        "Score predictions: Acc@pi/6, Acc@pi/18, MedErr and flips per level",
                                         &Setup};
 }  // namespace dinemo::cli::cmd_evaluate

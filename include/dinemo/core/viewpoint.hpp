@@ -79,6 +79,27 @@ template <typename Scalar>
          detail::Rz(Scalar(-vp.azimuth));
 }
 
+/// How a pose estimate relates to the truth for an object symmetric about the x mid-plane of the
+/// PASCAL3D+ CAD frame (x: width, z: up), such as a car or a chair: right, one of the truth's
+/// confused viewpoints (ConfusedViewpoint) instead, or neither (eval's ClassifyConfusion).
+enum class PoseConfusion { kCorrect, kFrontBack, kLeftRight, kFrontBackLeftRight, kOther };
+
+/// The viewpoint an object of that symmetry is confused with: turned by π about z (front/back:
+/// azimuth a + π), mirrored in the x mid-plane (left/right: −a, −θ; the image mirrored), or both
+/// (π − a, −θ). Elevation and distance are kept; kCorrect and kOther return `vp`.
+[[nodiscard]] inline Pascal3DViewpointd ConfusedViewpoint(const Pascal3DViewpointd& vp, PoseConfusion confusion) {
+  constexpr double kPi = std::numbers::pi;
+  Pascal3DViewpointd out = vp;
+  switch (confusion) {
+    case PoseConfusion::kFrontBack: out.azimuth = vp.azimuth + kPi; break;
+    case PoseConfusion::kLeftRight: out.azimuth = -vp.azimuth; out.theta = -vp.theta; break;
+    case PoseConfusion::kFrontBackLeftRight: out.azimuth = kPi - vp.azimuth; out.theta = -vp.theta; break;
+    case PoseConfusion::kCorrect:
+    case PoseConfusion::kOther: break;
+  }
+  return out;
+}
+
 /// Camera centre C of the viewpoint in the CAD frame.
 template <typename Scalar>
 [[nodiscard]] Eigen::Matrix<Scalar, 3, 1> ViewpointCameraCentre(const Pascal3DViewpoint<Scalar>& vp) {
