@@ -19,10 +19,10 @@ using Estimator = dinemo::PoseEstimator<float, Eigen::Dynamic>;
 
 struct Args {
   std::string mesh, features, image, mask, camera, dataset, out;
-  bool channels_first = false, no_mask = false, linear_gain = false;
+  bool channels_first = false, no_mask = false, linear_gain = false, refine_confusions = false;
   std::string likelihood = "dinemo", optimizer = "ceres", cost = "vertex-score", init = "vertex-score";
   std::string vs_minimizer = "bfgs";
-  int threads = 1, refine = 1, limit = 0, levels = 3, polish = 0;
+  int threads = 1, refine = 1, limit = 0, levels = 3, polish = Estimator::Options{}.dense_polish_iterations;
   int init_stride = Estimator::Options{}.init_vertex_stride;
   dinemo::cli::BackboneArgs backbone;
 };
@@ -55,6 +55,7 @@ Estimator::Options MakeOptions(const Args& a) {
   o.num_threads = a.threads;
   o.num_refine = a.refine;
   o.dense_polish_iterations = a.polish;
+  o.refine_confusions = a.refine_confusions;
   o.init_vertex_stride = a.init_stride;
   o.clamp_unmasked_gain = !a.linear_gain;
   if (a.vs_minimizer == "bfgs") o.vertex_score_minimizer = dinemo::VertexScoreMinimizer::kBfgs;
@@ -159,8 +160,11 @@ void Setup(CLI::App& sub) {
       ->check(CLI::Range(1, 64))->capture_default_str();
   sub.add_flag("--linear-gain", a->linear_gain,
                "Vertex score without a mask: the silhouette Z's linear gain instead of the clamped one");
-  sub.add_option("--polish", a->polish, "Vertex-score cost: BFGS iterations on the exact likelihood from its estimate (0: none; 5 recovers the occluded precision, docs/benchmarks.md)")
+  sub.add_option("--polish", a->polish, "Vertex-score cost: BFGS iterations on the exact likelihood from its estimate (0: none)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
+  sub.add_flag("--refine-confusions", a->refine_confusions,
+               "Vertex-score cost: also refine the winner's front/back and left/right confused viewpoints; "
+               "the lowest exact loss wins");
   sub.add_option("--limit", a->limit, "Only the first N records of --dataset")->check(CLI::NonNegativeNumber);
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/true);
   sub.callback([a] { Run(*a); });

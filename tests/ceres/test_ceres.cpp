@@ -485,6 +485,7 @@ TEST_CASE("PoseEstimator on the simulated benchmark: L0 within a few degrees, L2
 TEST_CASE("BFGS converges where LM stops short on the vertex score under occlusion", "[ceres][estimator]") {
   PoseEstimator<>::Options o;
   o.compute_covariance = false;
+  o.dense_polish_iterations = 0;  // the vertex-score stage alone
   o.vertex_score_minimizer = VertexScoreMinimizer::kLevenbergMarquardt;
   std::vector<double> loss_lm, loss_bfgs;
   const auto e_lm = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss_lm);
@@ -500,6 +501,7 @@ TEST_CASE("BFGS converges where LM stops short on the vertex score under occlusi
 TEST_CASE("without a mask the clamped gain keeps the occluded poses that the linear gain loses", "[ceres][estimator]") {
   PoseEstimator<>::Options o;
   o.compute_covariance = false;
+  o.dense_polish_iterations = 0;  // the vertex-score stage alone
   o.likelihood.variant = LikelihoodVariant::kDinemo;
   o.clamp_unmasked_gain = false;
   const auto e_lin = RunSynth(o, synth::OcclusionLevel::kL2, 8, false);
@@ -522,6 +524,7 @@ TEMPLATE_TEST_CASE("LossAndGradientIn matches central differences of the loss", 
   for (const auto variant : {LikelihoodVariant::kDinemo, LikelihoodVariant::kNemo}) {
     PoseEstimator<>::Options o;
     o.compute_covariance = false;
+    o.dense_polish_iterations = 0;  // the base point below is the vertex-score estimate
     o.likelihood.variant = variant;
     PoseEstimator<> est(o);
     const auto s = gen.Generate(2, synth::OcclusionLevel::kL1);
@@ -561,6 +564,7 @@ TEST_CASE("dense BFGS polish lowers the loss of the vertex-score estimate and it
           "[ceres][estimator]") {
   PoseEstimator<>::Options o;
   o.compute_covariance = false;
+  o.dense_polish_iterations = 0;
   std::vector<double> loss0, loss1;
   const auto e0 = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss0);
   o.dense_polish_iterations = 5;
@@ -588,4 +592,20 @@ TEST_CASE("dense BFGS polish lowers the loss of the vertex-score estimate and it
   CHECK(e2[0] + e2[1] < e3[0] + e3[1]);
   o.dense_polish_iterations = -1;
   CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+}
+
+TEST_CASE("refining the winner's confused viewpoints never ends at a higher loss", "[ceres][estimator]") {
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  o.dense_polish_iterations = 0;
+  std::vector<double> loss_off, loss_on;
+  const auto e_off = RunSynth(o, synth::OcclusionLevel::kL2, 8, true, &loss_off);
+  o.refine_confusions = true;
+  const auto e_on = RunSynth(o, synth::OcclusionLevel::kL2, 8, true, &loss_on);
+  INFO("L2 errors without " << Catch::Detail::stringify(e_off) << ", with " << Catch::Detail::stringify(e_on));
+  // The three partners are extra candidates, compared by the exact loss the estimate reports.
+  for (std::size_t i = 0; i < loss_off.size(); ++i) CHECK(loss_on[i] <= loss_off[i]);
+  // On the simulated car the features tell front from back: no estimate is flipped by it.
+  for (std::size_t i = 0; i < e_on.size(); ++i)
+    if (e_off[i] < 30.0) CHECK(e_on[i] < 30.0);
 }

@@ -130,9 +130,24 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     if (e.loss < result.loss) result = e;
   }
 
-  // Dense polish of the vertex-score winner.
   if (vertex_score) {
     result.loss = loss.Loss(result.T_cam_obj);
+    // The winner's confused viewpoints, refined and compared by the exact loss.
+    if (o.refine_confusions) {
+      const Pascal3DViewpointd vp = PoseToViewpoint(result.T_cam_obj);
+      const PoseEstimate winner = result;
+      for (PoseConfusion c :
+           {PoseConfusion::kFrontBack, PoseConfusion::kLeftRight, PoseConfusion::kFrontBackLeftRight}) {
+        const Rigid3d T0(ViewpointToPose(ConfusedViewpoint(vp, c)).RotationMatrix(),
+                         winner.T_cam_obj.translation());
+        PoseEstimate e = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
+          return w.vertex_score.template Refine<Param>(T0, o.level_iterations, o.vertex_score_minimizer);
+        });
+        e.loss = loss.Loss(e.T_cam_obj);
+        if (e.loss < result.loss) result = e;
+      }
+    }
+    // Dense polish of the vertex-score winner.
     if (o.dense_polish_iterations > 0) {
       PoseEstimate polished = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
         return PolishDense<Param>(loss, result.T_cam_obj, o.dense_polish_iterations);

@@ -91,10 +91,16 @@ struct PoseEstimatorOptions {
   VertexScoreMinimizer vertex_score_minimizer = VertexScoreMinimizer::kBfgs;
   /// Vertex score: BFGS iterations (ceres::GradientProblemSolver) on the exact likelihood loss L
   /// from the vertex-score winner, re-rasterising at every evaluation (0: none). The vertex score
-  /// is a surrogate, less precise than L; the polish recovers most of what Adam reaches at a
-  /// fraction of its evaluations (docs/benchmarks.md). Off by default: it costs more than the
-  /// rest of the refinement.
-  int dense_polish_iterations = 0;
+  /// is a surrogate whose optimum lies away from L's on features computed from images; the polish
+  /// moves the estimate to L's and mostly stops (its tolerances) well before the default budget
+  /// (docs/benchmarks.md, "Pose precision on image features").
+  int dense_polish_iterations = 20;
+  /// Vertex score: also refine from the winner's three confused viewpoints (front/back,
+  /// left/right and both; ConfusedViewpoint, core/viewpoint.hpp) and keep whichever of the four
+  /// has the lowest exact loss L. It helps where L prefers the truth but the search misses it;
+  /// where L itself scores the flip better (the meshes of docs/benchmarks.md) it adds flips, so
+  /// it is off by default and serves to tell the two cases apart.
+  bool refine_confusions = false;
   PoseParameterization parameterization = PoseParameterization::kPascal3D;
   RobustLoss robust_loss = RobustLoss::kNone;
   double robust_scale = 0.5;     ///< Huber/Cauchy scale on the residual
