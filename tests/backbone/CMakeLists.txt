@@ -52,7 +52,7 @@ catch_discover_tests(test_backbone WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
 # (tests/oracles/torch_*.py); without torch they skip. No model fixture: every file is made here.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(DINEMO_TEST_LIBZIP REQUIRED IMPORTED_TARGET libzip)
-add_executable(test_vit test_checkpoint.cpp test_dinov2.cpp)
+add_executable(test_vit test_checkpoint.cpp test_dinov2.cpp test_dinov2_alloc.cpp)
 target_link_libraries(test_vit PRIVATE dinemo::backbone ${DINEMO_LINK_CORE} PkgConfig::DINEMO_TEST_LIBZIP
   dinemo_catch_main)
 # onnxruntime-node (the npm folder of tests/oracles) for the hidden [.ort] case; onnx_test_support.hpp
@@ -63,6 +63,9 @@ target_compile_definitions(test_vit PRIVATE
   DINEMO_ONNX_MODELS_DEFAULT="")
 dinemo_strict_warnings(test_vit)
 dinemo_unity_build(test_vit)
+# Its replacement operator new/delete must stay in a TU of its own (GCC inlines them elsewhere
+# and then warns about mismatched new/delete).
+set_source_files_properties(test_dinov2_alloc.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 catch_discover_tests(test_vit WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
   PROPERTIES
     ENVIRONMENT "DINEMO_TEST_TMP=${CMAKE_CURRENT_BINARY_DIR}/tmp"
