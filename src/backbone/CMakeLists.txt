@@ -19,6 +19,7 @@ add_library(dinemo_backbone STATIC
   sha256.cpp
   tfjs_cnn_extractor.cpp
   dinov2.cpp
+  feature_pca.cpp
   tfjs_model.cpp)
 add_library(dinemo::backbone ALIAS dinemo_backbone)
 set_target_properties(dinemo_backbone PROPERTIES EXPORT_NAME backbone POSITION_INDEPENDENT_CODE ON)

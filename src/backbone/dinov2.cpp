@@ -488,6 +488,7 @@ void Dinov2Options::Check() const {
     DINEMO_CHECK(std::isfinite(mean[c]), "Dinov2Options.mean[", c, "] is not finite");
     DINEMO_CHECK(std::isfinite(std[c]) && std[c] > 0.0f, "Dinov2Options.std[", c, "] must be positive, got ", std[c]);
   }
+  if (pca) pca->Check("Dinov2Options.pca");
 }
 
 namespace {
@@ -523,6 +524,12 @@ void Dinov2Extractor::Init(const std::string& source) {
      << ":blocks=";
   for (std::size_t i = 0; i < blocks_.size(); ++i) id << (i ? "," : "") << blocks_[i];
   id << ":norm=" << (options_.normalize ? 1 : 0);
+  if (options_.pca) {
+    DINEMO_CHECK(options_.pca->InputDim() == dim_, source, ": Dinov2Options.pca takes features of dimension ",
+                 options_.pca->InputDim(), ", the blocks give ", dim_);
+    dim_ = options_.pca->OutputDim();
+    id << ":pca=" << dim_ << "@" << options_.pca->Sha256().substr(0, 16);
+  }
   identity_ = id.str();
 }
 
@@ -553,8 +560,9 @@ void Dinov2Extractor::FillInput(const ImageViewU8& image, std::vector<float>& in
 FeatureMap<float> Dinov2Extractor::Extract(const ImageViewU8& image) {
   int h = 0, w = 0;
   FillInput(image, input_, &h, &w);
-  FeatureMap<float> fm(h / kPatch, w / kPatch, dim_, kPatch);
-  model_.Forward(input_, h, w, blocks_, options_.threads, {fm.data(), fm.NumPixels() * static_cast<std::size_t>(dim_)});
+  const int dim = model_.config().embed_dim * static_cast<int>(blocks_.size());
+  FeatureMap<float> fm(h / kPatch, w / kPatch, dim, kPatch);
+  model_.Forward(input_, h, w, blocks_, options_.threads, {fm.data(), fm.NumPixels() * static_cast<std::size_t>(dim)});
   if (options_.normalize) {
     // Each block's part to unit length, then the pixel: every block weighs the same.
     const int D = model_.config().embed_dim;
@@ -569,6 +577,7 @@ FeatureMap<float> Dinov2Extractor::Extract(const ImageViewU8& image) {
     }
     fm.Normalize();
   }
+  if (options_.pca) return options_.pca->Project(fm, options_.normalize);
   return fm;
 }
 

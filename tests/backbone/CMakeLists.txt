@@ -52,7 +52,7 @@ catch_discover_tests(test_backbone WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
 # (tests/oracles/torch_*.py); without torch they skip. No model fixture: every file is made here.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(DINEMO_TEST_LIBZIP REQUIRED IMPORTED_TARGET libzip)
-add_executable(test_vit test_checkpoint.cpp test_dinov2.cpp test_dinov2_alloc.cpp)
+add_executable(test_vit test_checkpoint.cpp test_dinov2.cpp test_dinov2_alloc.cpp test_feature_pca.cpp)
 target_link_libraries(test_vit PRIVATE dinemo::backbone ${DINEMO_LINK_CORE} PkgConfig::DINEMO_TEST_LIBZIP
   dinemo_catch_main)
 # onnxruntime-node (the npm folder of tests/oracles) for the hidden [.ort] case; onnx_test_support.hpp

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "dinemo/backbone/checkpoint.hpp"
+#include "dinemo/backbone/feature_pca.hpp"
 #include "dinemo/core/feature_map.hpp"
 #include "dinemo/core/image.hpp"
 #include "dinemo/features/feature_extractor.hpp"
@@ -86,6 +87,10 @@ struct Dinov2Options {
   bool normalize = true;
   /// Threads of one Extract: 1 = the calling thread, 0 = one per core.
   int threads = 1;
+  /// Optional projection to fewer dimensions, applied to the features as they are without it
+  /// (normalised or not, per `normalize`); the projected pixels are normalised again when
+  /// `normalize`. Fit it with FitFeaturePca on Extract outputs of an extractor without `pca`.
+  std::shared_ptr<const FeaturePca> pca;
 
   /// Throws dinemo::Error naming the field when an option is out of range.
   void Check() const;
@@ -107,12 +112,13 @@ class Dinov2Extractor {
   [[nodiscard]] FeatureMap<float> Extract(const ImageViewU8& image);
 
   [[nodiscard]] int Stride() const { return 14; }
-  /// embed_dim × the number of blocks.
+  /// embed_dim × the number of blocks, or the PCA's output dimension.
   [[nodiscard]] int Dim() const { return dim_; }
   /// "dinov2:<file name without extension>@<first 16 hex digits of WeightsSha256()>:
   /// input=multiple:stride=14:dim=<Dim()>:embed=<D>:depth=<n>:heads=<h>:registers=<r>:
-  /// blocks=<a>,<b>:norm=<0|1>" — what a trained neural mesh stores so that it is only used with
-  /// the same features (a `.pth` and a `.safetensors` of the same weights and name agree).
+  /// blocks=<a>,<b>:norm=<0|1>[:pca=<D_out>@<first 16 hex digits of FeaturePca::Sha256()>]" —
+  /// what a trained neural mesh stores so that it is only used with the same features (a `.pth`
+  /// and a `.safetensors` of the same weights and name agree).
   [[nodiscard]] const std::string& Identity() const { return identity_; }
   [[nodiscard]] const Dinov2Options& options() const { return options_; }
   [[nodiscard]] const VitConfig& config() const { return model_.config(); }
