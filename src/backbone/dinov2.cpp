@@ -25,6 +25,7 @@ namespace {
 constexpr int kPatch = 14;
 constexpr int kPatchLen = 3 * kPatch * kPatch;  // one patch's pixels, in the conv weight's (c, ky, kx) order
 constexpr double kLnEps = 1e-6;
+constexpr int kMaxTokens = 16384;
 
 std::string ShapeText(const std::vector<std::int64_t>& s) {
   std::ostringstream os;
@@ -410,6 +411,9 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
     DINEMO_CHECK(b >= 0 && b < c.depth, "Dinov2Model::Forward: block ", b, " is outside [0, ", c.depth, ")");
   const int h0 = height / kPatch, w0 = width / kPatch, hw = h0 * w0;
   const int D = c.embed_dim, R = c.registers, N = 1 + R + hw;
+  // The attention holds an N×N score matrix per worker (1 GiB at the bound).
+  DINEMO_CHECK(N <= kMaxTokens, "Dinov2Model::Forward: input ", height, "×", width, " gives ", N,
+               " tokens, more than ", kMaxTokens, " (crop or resize the image)");
   const std::size_t out_dim = static_cast<std::size_t>(D) * blocks.size();
   DINEMO_CHECK(out.size() == static_cast<std::size_t>(hw) * out_dim, "Dinov2Model::Forward: output of ", out.size(),
                " values, expected ", static_cast<std::size_t>(hw) * out_dim);

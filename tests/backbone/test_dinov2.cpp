@@ -155,6 +155,8 @@ TEST_CASE("DINOv2 state dicts: safetensors equals pth and bad tensors are named"
   bad.blocks = {2};
   CHECK_THROWS_WITH(Dinov2Extractor(sd, "sd.pth", bad), Catch::Contains("blocks holds 2, outside [-2, 2)"));
   CHECK_THROWS_WITH(pth.Extract({pixels, 10, 10}), Catch::Contains("smaller than one 14×14 patch"));
+  std::vector<std::uint8_t> huge(static_cast<std::size_t>(14 * 130) * (14 * 130) * 3);
+  CHECK_THROWS_WITH(pth.Extract({huge, 14 * 130, 14 * 130}), Catch::Contains("gives 16905 tokens, more than 16384"));
 }
 
 // Hidden from discovery ([.ort]): the ctest dinov2_onnxruntime runs it after the npm fixture that

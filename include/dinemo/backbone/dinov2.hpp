@@ -62,7 +62,7 @@ class Dinov2Model {
   /// `input` (3, H, W) normalised, H and W positive multiples of 14 → `out` (H/14 · W/14) ×
   /// (D · |blocks|) row-major: per patch (row-major over the patch grid), the final norm of the
   /// patch tokens after each block in `blocks` (0-based, any order), concatenated in that order.
-  /// Throws dinemo::Error for other sizes, blocks or buffer lengths.
+  /// Throws dinemo::Error for other sizes (or more than 16384 tokens), blocks or buffer lengths.
   void Forward(std::span<const float> input, int height, int width, std::span<const int> blocks, int threads,
                std::span<float> out);
 
