@@ -109,6 +109,7 @@ BENCHMARK_CAPTURE(Estimate, car_default_1t, Car(), Optimizer::kCeres, Refinement
 BENCHMARK_CAPTURE(EstimateFixedDim128, car_default_1t_dim128, Car())->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Estimate, car_default_2t, Car(), Optimizer::kCeres, RefinementCost::kVertexScore, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(EstimateStride, car_init_stride2_1t, Car(), 2)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(EstimatePolish, car_polish0_1t, Car(), 0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(EstimatePolish, car_polish5_1t, Car(), 5)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(InitOnly, car_default_init_only, Car(), RefinementCost::kVertexScore)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(AdamSameInit, car_adam300_same_init, Car())->Unit(benchmark::kMillisecond);

@@ -94,7 +94,7 @@ struct PoseEstimatorOptions {
   /// is a surrogate whose optimum lies away from L's on features computed from images; the polish
   /// moves the estimate to L's and mostly stops (its tolerances) well before the default budget
   /// (docs/benchmarks.md, "Pose precision on image features").
-  int dense_polish_iterations = 20;
+  int dense_polish_iterations = 12;
   /// Vertex score: also refine from the winner's three confused viewpoints (front/back,
   /// left/right and both; ConfusedViewpoint, core/viewpoint.hpp) and keep whichever of the four
   /// has the lowest exact loss L. It helps where L prefers the truth but the search misses it;
