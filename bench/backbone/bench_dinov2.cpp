@@ -1,6 +1,6 @@
 // The native DINOv2 forward (backbone/dinov2.hpp) against OpenCV DNN and onnxruntime-node on the
-// same weights: a seeded ViT-S/14 checkpoint in the official layout and the ONNX files
-// scripts/export_dinov2_onnx.py makes of it (target dinemo_bench_dinov2_models), at 224² and
+// same weights: seeded ViT-S/14 and ViT-B/14 checkpoints in the official layout and the ONNX files
+// scripts/export_dinov2_onnx.py makes of them (target dinemo_bench_dinov2_models), at 224² and
 // 252×672, 1 and 2 threads, side by side in one run.
 // Counters: GFLOP/s of the forward (multiply-adds counted as 2) and, once per configuration,
 // the largest difference between the two runtimes' outputs.
@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <memory>
 #include <random>
 #include <string>
 #include <vector>
@@ -30,7 +31,10 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path Models() { return DINEMO_BENCH_DINOV2_MODELS; }
-std::string Stem(int h, int w) { return "vits14_" + std::to_string(h) + "x" + std::to_string(w); }
+/// Args index 3: 0 = ViT-S/14 (D 384, 6 heads), 1 = ViT-B/14 (D 768, 12 heads); both 12 blocks.
+const char* Arch(int a) { return a == 0 ? "vits14" : "vitb14"; }
+std::string Stem(int a, int h, int w) { return std::string(Arch(a)) + "_" + std::to_string(h) + "x" + std::to_string(w); }
+fs::path Checkpoint(int a) { return Models() / (std::string(Arch(a)) + ".pth"); }
 
 std::vector<float> RandomBlob(int h, int w) {
   std::mt19937 rng(5);
@@ -47,24 +51,26 @@ double Flops(const dinemo::backbone::VitConfig& c, int h, int w) {
   return 2 * hw * 588 * d + c.depth * block;
 }
 
-dinemo::backbone::Dinov2Model& Model() {
-  static dinemo::backbone::Dinov2Model m(dinemo::backbone::ReadCheckpoint((Models() / "vits14.pth").string()), 0,
-                                         "vits14.pth");
-  return m;
+dinemo::backbone::Dinov2Model& Model(int a) {
+  static std::unique_ptr<dinemo::backbone::Dinov2Model> m[2];
+  if (!m[a])
+    m[a] = std::make_unique<dinemo::backbone::Dinov2Model>(dinemo::backbone::ReadCheckpoint(Checkpoint(a).string()), 0,
+                                                           Checkpoint(a).filename().string());
+  return *m[a];
 }
 
 bool HaveModels(benchmark::State& state) {
-  if (fs::exists(Models() / "vits14.pth")) return true;
-  state.SkipWithError(("missing " + (Models() / "vits14.pth").string() +
+  if (fs::exists(Checkpoint(static_cast<int>(state.range(3))))) return true;
+  state.SkipWithError(("missing " + Checkpoint(static_cast<int>(state.range(3))).string() +
                        ": build the target dinemo_bench_dinov2_models first").c_str());
   return false;
 }
 
-std::vector<float> Native(int h, int w, int threads) {
-  const auto& c = Model().config();
+std::vector<float> Native(int a, int h, int w, int threads) {
+  const auto& c = Model(a).config();
   std::vector<float> out(static_cast<std::size_t>(h / 14) * (w / 14) * c.embed_dim);
   const int last = c.depth - 1;
-  Model().Forward(RandomBlob(h, w), h, w, {&last, 1}, threads, out);
+  Model(a).Forward(RandomBlob(h, w), h, w, {&last, 1}, threads, out);
   return out;
 }
 
@@ -89,12 +95,12 @@ void BM_GemmRate(benchmark::State& state) {
       benchmark::Counter(2.0 * m * n * k * 1e-9 * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
-// Args: {height, width, threads}.
-void BM_NativeVitS14(benchmark::State& state) {
+void BM_NativeVit(benchmark::State& state) {
   if (!HaveModels(state)) return;
   const int h = static_cast<int>(state.range(0)), w = static_cast<int>(state.range(1));
   const int threads = static_cast<int>(state.range(2));
-  auto& model = Model();
+  const int arch = static_cast<int>(state.range(3));
+  auto& model = Model(arch);
   const auto blob = RandomBlob(h, w);
   std::vector<float> out(static_cast<std::size_t>(h / 14) * (w / 14) * model.config().embed_dim);
   const int last = model.config().depth - 1;
@@ -113,13 +119,13 @@ void BM_NativeVitS14(benchmark::State& state) {
 // Image → features → pose: a seeded H×W crop (its size a multiple of 14, so it is not resized)
 // through Dinov2Extractor, then PoseEstimator with its default options on NeMo's car cuboid with
 // seeded unit features (D = 384), NeMo's crop camera (focal 3000 px, centred). Counters split the
-// wall time into backbone_ms and pose_ms. Args: {height, width, threads}.
+// wall time into backbone_ms and pose_ms. Args: {height, width, threads, 0}.
 void BM_FullImageNativeVitS14(benchmark::State& state) {
   if (!HaveModels(state)) return;
   const int h = static_cast<int>(state.range(0)), w = static_cast<int>(state.range(1));
   const int threads = static_cast<int>(state.range(2));
   dinemo::backbone::Dinov2Options o;
-  o.checkpoint_path = (Models() / "vits14.pth").string();
+  o.checkpoint_path = Checkpoint(0).string();
   o.threads = threads;
   dinemo::backbone::Dinov2Extractor ex(o);
   std::mt19937 rng(3);
@@ -139,12 +145,13 @@ void BM_FullImageNativeVitS14(benchmark::State& state) {
 #endif
 
 #if DINEMO_BENCH_WITH_ONNX
-void BM_OpenCvDnnVitS14(benchmark::State& state) {
+void BM_OpenCvDnnVit(benchmark::State& state) {
   if (!HaveModels(state)) return;
   const int h = static_cast<int>(state.range(0)), w = static_cast<int>(state.range(1));
   const int threads = static_cast<int>(state.range(2));
   dinemo::onnx::OnnxExtractorOptions o;
-  o.net.model_path = (Models() / (Stem(h, w) + ".onnx")).string();
+  const int arch = static_cast<int>(state.range(3));
+  o.net.model_path = (Models() / (Stem(arch, h, w) + ".onnx")).string();
   o.net.threads = threads;
   o.preprocess.input_height = h;
   o.preprocess.input_width = w;
@@ -152,8 +159,8 @@ void BM_OpenCvDnnVitS14(benchmark::State& state) {
   const auto blob = RandomBlob(h, w);
   // The same function: the largest difference from the native forward on this input.
   const auto ref = ex.Forward(blob, h, w).data;  // (1, D, h0, w0)
-  const auto native = Native(h, w, threads);  // (h0·w0, D)
-  const int d = Model().config().embed_dim, hw = (h / 14) * (w / 14);
+  const auto native = Native(arch, h, w, threads);  // (h0·w0, D)
+  const int d = Model(arch).config().embed_dim, hw = (h / 14) * (w / 14);
   double diff = 0.0;
   for (int p = 0; p < hw; ++p)
     for (int k = 0; k < d; ++k)
@@ -162,38 +169,45 @@ void BM_OpenCvDnnVitS14(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(ex.Forward(blob, h, w));
   state.counters["threads"] = threads;
   state.counters["max_abs_diff_vs_native"] = diff;
-  state.counters["GFLOP/s"] = benchmark::Counter(Flops(Model().config(), h, w) * 1e-9 * static_cast<double>(state.iterations()),
+  state.counters["GFLOP/s"] = benchmark::Counter(Flops(Model(arch).config(), h, w) * 1e-9 * static_cast<double>(state.iterations()),
                                                  benchmark::Counter::kIsRate);
 }
 
 // onnxruntime-node on the same file and input, timed inside node (bench/onnx/ort_node.hpp).
-void BM_OnnxRuntimeNodeVitS14(benchmark::State& state) {
+void BM_OnnxRuntimeNodeVit(benchmark::State& state) {
   if (!HaveModels(state)) return;
   const int h = static_cast<int>(state.range(0)), w = static_cast<int>(state.range(1));
-  dinemo::bench::TimeOnnxRuntimeNode(state, Models() / (Stem(h, w) + ".onnx"), RandomBlob(h, w), h, w,
+  const int arch = static_cast<int>(state.range(3));
+  dinemo::bench::TimeOnnxRuntimeNode(state, Models() / (Stem(arch, h, w) + ".onnx"), RandomBlob(h, w), h, w,
                                      static_cast<int>(state.range(2)));
-  state.counters["GFLOP/s"] = benchmark::Counter(Flops(Model().config(), h, w) * 1e-9 * static_cast<double>(state.iterations()),
+  state.counters["GFLOP/s"] = benchmark::Counter(Flops(Model(arch).config(), h, w) * 1e-9 * static_cast<double>(state.iterations()),
                                                  benchmark::Counter::kIsRate);
 }
 #endif
 
-void Args(benchmark::internal::Benchmark* b) {
-  for (const int t : {1, 2}) {
-    b->Args({224, 224, t});
-    b->Args({252, 672, t});
+/// {height, width, threads, arch}: ViT-S/14 and ViT-B/14 (`vit_b` false: ViT-S/14 only).
+void ArgsOf(benchmark::internal::Benchmark* b, bool vit_b) {
+  for (const int a : {0, 1}) {
+    if (a == 1 && !vit_b) continue;
+    for (const int t : {1, 2}) {
+      b->Args({224, 224, t, a});
+      b->Args({252, 672, t, a});
+    }
   }
   b->Unit(benchmark::kMillisecond);
 }
+void Args(benchmark::internal::Benchmark* b) { ArgsOf(b, true); }
+void ArgsVitS(benchmark::internal::Benchmark* b) { ArgsOf(b, false); }
 
 }  // namespace
 
 BENCHMARK(BM_GemmRate)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_NativeVitS14)->Apply(Args)->UseRealTime();
+BENCHMARK(BM_NativeVit)->Apply(Args)->UseRealTime();
 #if DINEMO_BENCH_WITH_CERES
-BENCHMARK(BM_FullImageNativeVitS14)->Apply(Args)->MinTime(2.0)->UseRealTime();
+BENCHMARK(BM_FullImageNativeVitS14)->Apply(ArgsVitS)->MinTime(2.0)->UseRealTime();
 #endif
 #if DINEMO_BENCH_WITH_ONNX
-BENCHMARK(BM_OpenCvDnnVitS14)->Apply(Args)->UseRealTime();
-BENCHMARK(BM_OnnxRuntimeNodeVitS14)->Apply(Args)->Iterations(10)->UseManualTime();
+BENCHMARK(BM_OpenCvDnnVit)->Apply(Args)->UseRealTime();
+BENCHMARK(BM_OnnxRuntimeNodeVit)->Apply(Args)->Iterations(10)->UseManualTime();
 #endif
 BENCHMARK_MAIN();
