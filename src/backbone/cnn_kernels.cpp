@@ -4,8 +4,8 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstring>
-#include <mutex>
 
+#include "concurrent_gemm.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/gemm.hpp"
 #include "dinemo/core/thread_pool.hpp"
@@ -22,7 +22,7 @@ void ForRows(int rows, int threads, Fn&& fn) {
     return;
   }
   const int blocks = std::min(rows, 4 * threads);
-  detail::ThreadPool::Instance().Run(blocks, threads, [&](int b) {
+  dinemo::detail::ThreadPool::Instance().Run(blocks, threads, [&](int b) {
     const int r0 = static_cast<int>(static_cast<long long>(rows) * b / blocks);
     const int r1 = static_cast<int>(static_cast<long long>(rows) * (b + 1) / blocks);
     fn(r0, r1);
@@ -30,13 +30,6 @@ void ForRows(int rows, int threads, Fn&& fn) {
 }
 
 /// C (m×n) = A (m×k) · B (n×k)ᵀ, all row-major and dense, with Eigen whatever BLAS is linked.
-void EigenGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, const float* B, float* C) {
-  using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-  const Eigen::Map<const RowMatrix> a(A, m, k);
-  const Eigen::Map<const RowMatrix> b(B, n, k);
-  Eigen::Map<RowMatrix>(C, m, n).noalias() = a * b.transpose();
-}
-
 }  // namespace
 
 void ConvGeometry::Check(const char* where) const {
@@ -99,21 +92,11 @@ void Conv2D(const float* in, const ConvGeometry& g, const float* weights, const 
   if (threads <= 1) {
     GemmABt(M, g.out_c, K, A, K, weights, K, out, g.out_c);
   } else {
-    // Row blocks on the pool. The serial OpenBLAS runs one block at a time (Debian builds it
-    // without USE_LOCKING, so concurrent calls may corrupt its buffers); the other threads take
-    // the remaining blocks with Eigen.
-    static std::mutex blas;
+    // Row blocks on the pool; the serial OpenBLAS runs one block at a time, the other threads
+    // take theirs with Eigen (concurrent_gemm.hpp).
     ForRows(static_cast<int>(M), threads, [&](int p0, int p1) {
-      const float* a = A + static_cast<std::size_t>(p0) * K;
-      float* c = out + static_cast<std::size_t>(p0) * g.out_c;
-      if (kGemmUsesOpenBlas) {
-        const std::unique_lock<std::mutex> lock(blas, std::try_to_lock);
-        if (lock.owns_lock()) {
-          GemmABt(p1 - p0, g.out_c, K, a, K, weights, K, c, g.out_c);
-          return;
-        }
-      }
-      EigenGemmABt(p1 - p0, g.out_c, K, a, weights, c);
+      detail::ConcurrentGemmABt(p1 - p0, g.out_c, K, A + static_cast<std::size_t>(p0) * K, K, weights, K,
+                                out + static_cast<std::size_t>(p0) * g.out_c, g.out_c);
     });
   }
   ForRows(g.out_h, threads, [&](int r0, int r1) {

@@ -6,6 +6,7 @@
 #include <unsupported/Eigen/SpecialFunctions>  // the vectorised erf of Eigen arrays
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -14,9 +15,9 @@
 #include <set>
 #include <sstream>
 
+#include "concurrent_gemm.hpp"
 #include "dinemo/backbone/sha256.hpp"
 #include "dinemo/core/error.hpp"
-#include "dinemo/core/gemm.hpp"
 #include "dinemo/core/thread_pool.hpp"
 
 namespace dinemo::backbone {
@@ -189,15 +190,17 @@ std::vector<float> Resample(const float* grid, int m, int dim, const Taps& rows,
   return out;
 }
 
-/// Runs fn(begin, end) over [0, rows) in `threads` contiguous parts on the library's pool.
+/// Runs fn(begin, end) over [0, rows) on `threads` workers of the library's pool, in about four
+/// blocks per worker handed out as workers free up (the one on OpenBLAS takes more of them than
+/// those on Eigen, concurrent_gemm.hpp).
 template <typename Fn>
 void ParallelRows(int rows, int threads, Fn&& fn) {
-  const int parts = std::max(1, std::min(threads, rows));
-  if (parts == 1) {
+  if (threads <= 1 || rows < 2) {
     fn(0, rows);
     return;
   }
-  detail::ThreadPool::Instance().Run(parts, parts, [&](int p) {
+  const int parts = std::min(rows, 4 * threads);
+  dinemo::detail::ThreadPool::Instance().Run(parts, threads, [&](int p) {
     const int begin = static_cast<int>(static_cast<long long>(rows) * p / parts);
     const int end = static_cast<int>(static_cast<long long>(rows) * (p + 1) / parts);
     if (end > begin) fn(begin, end);
@@ -243,7 +246,7 @@ struct Dinov2Model::Impl {
   void Linear(const float* in, int rows, int k, const std::vector<float>& w, const std::vector<float>& b, int n,
               float* out, int threads, Epilogue epi, const std::vector<float>* ls = nullptr) {
     ParallelRows(rows, threads, [&](int begin, int end) {
-      GemmABt(end - begin, n, k, in + static_cast<std::size_t>(begin) * k, k, w.data(), k,
+      detail::ConcurrentGemmABt(end - begin, n, k, in + static_cast<std::size_t>(begin) * k, k, w.data(), k,
               out + static_cast<std::size_t>(begin) * n, n);
       for (int i = begin; i < end; ++i) {
         float* o = out + static_cast<std::size_t>(i) * n;
@@ -268,16 +271,17 @@ struct Dinov2Model::Impl {
     scores.resize(static_cast<std::size_t>(workers));
     vt.resize(static_cast<std::size_t>(workers));
     const std::size_t nn = static_cast<std::size_t>(n_tokens);
+    std::atomic<int> next_head{0};  // heads go to the workers as they free up
     const auto run = [&](int worker) {
       auto& s = scores[static_cast<std::size_t>(worker)];
       auto& v = vt[static_cast<std::size_t>(worker)];
       s.resize(nn * nn);
       v.resize(static_cast<std::size_t>(hd) * nn);
-      for (int h = worker; h < heads; h += workers) {
+      for (int h = next_head++; h < heads; h = next_head++) {
         const float* q = qkv.data() + static_cast<std::size_t>(h) * hd;
         const float* kk = q + dim;
         const float* vv = q + 2 * dim;
-        GemmABt(n_tokens, n_tokens, hd, q, 3 * dim, kk, 3 * dim, s.data(), n_tokens);
+        detail::ConcurrentGemmABt(n_tokens, n_tokens, hd, q, 3 * dim, kk, 3 * dim, s.data(), n_tokens);
         for (std::size_t i = 0; i < nn; ++i) {
           float* row = s.data() + i * nn;
           Eigen::Map<Eigen::ArrayXf> r(row, static_cast<Eigen::Index>(nn));
@@ -286,14 +290,14 @@ struct Dinov2Model::Impl {
         }
         for (std::size_t j = 0; j < nn; ++j)
           for (int e = 0; e < hd; ++e) v[static_cast<std::size_t>(e) * nn + j] = vv[j * 3 * dim + e];
-        GemmABt(n_tokens, hd, n_tokens, s.data(), n_tokens, v.data(), n_tokens, attn.data() + static_cast<std::size_t>(h) * hd,
+        detail::ConcurrentGemmABt(n_tokens, hd, n_tokens, s.data(), n_tokens, v.data(), n_tokens, attn.data() + static_cast<std::size_t>(h) * hd,
                 dim);
       }
     };
     if (workers == 1) {
       run(0);
     } else {
-      detail::ThreadPool::Instance().Run(workers, workers, run);
+      dinemo::detail::ThreadPool::Instance().Run(workers, workers, run);
     }
   }
 
@@ -417,7 +421,7 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
   const std::size_t out_dim = static_cast<std::size_t>(D) * blocks.size();
   DINEMO_CHECK(out.size() == static_cast<std::size_t>(hw) * out_dim, "Dinov2Model::Forward: output of ", out.size(),
                " values, expected ", static_cast<std::size_t>(hw) * out_dim);
-  threads = detail::ThreadPool::Resolve(threads);
+  threads = dinemo::detail::ThreadPool::Resolve(threads);
 
   // Patch embedding: im2col rows in the weight's (c, ky, kx) order, then one GEMM.
   m.patches.resize(static_cast<std::size_t>(hw) * kPatchLen);
@@ -436,7 +440,7 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
   m.x.resize(static_cast<std::size_t>(N) * D);
   float* patch_rows = m.x.data() + static_cast<std::size_t>(1 + R) * D;
   ParallelRows(hw, threads, [&](int begin, int end) {
-    GemmABt(end - begin, D, kPatchLen, m.patches.data() + static_cast<std::size_t>(begin) * kPatchLen, kPatchLen,
+    detail::ConcurrentGemmABt(end - begin, D, kPatchLen, m.patches.data() + static_cast<std::size_t>(begin) * kPatchLen, kPatchLen,
             m.patch_w.data(), kPatchLen, patch_rows + static_cast<std::size_t>(begin) * D, D);
   });
   const std::vector<float>& pos = m.PatchPositions(h0, w0, height == width);
