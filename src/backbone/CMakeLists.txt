@@ -16,7 +16,7 @@ add_library(dinemo_backbone STATIC
   checkpoint_torch.cpp
   cnn_graph.cpp
   cnn_kernels.cpp
-  concurrent_gemm.cpp
+  parallel.cpp
   sha256.cpp
   tfjs_cnn_extractor.cpp
   dinov2.cpp

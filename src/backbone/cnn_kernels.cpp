@@ -5,32 +5,11 @@
 #include <cstddef>
 #include <cstring>
 
-#include "concurrent_gemm.hpp"
+#include "parallel.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/gemm.hpp"
-#include "dinemo/core/thread_pool.hpp"
 
 namespace dinemo::backbone {
-namespace {
-
-/// Runs fn(r0, r1) over row blocks of [0, rows) on the pool (about four blocks per thread, so
-/// uneven blocks balance).
-template <typename Fn>
-void ForRows(int rows, int threads, Fn&& fn) {
-  if (threads <= 1 || rows < 2) {
-    fn(0, rows);
-    return;
-  }
-  const int blocks = std::min(rows, 4 * threads);
-  dinemo::detail::ThreadPool::Instance().Run(blocks, threads, [&](int b) {
-    const int r0 = static_cast<int>(static_cast<long long>(rows) * b / blocks);
-    const int r1 = static_cast<int>(static_cast<long long>(rows) * (b + 1) / blocks);
-    fn(r0, r1);
-  });
-}
-
-/// C (m×n) = A (m×k) · B (n×k)ᵀ, all row-major and dense, with Eigen whatever BLAS is linked.
-}  // namespace
 
 void ConvGeometry::Check(const char* where) const {
   DINEMO_CHECK(in_h > 0 && in_w > 0 && in_c > 0 && out_h > 0 && out_w > 0 && out_c > 0, where,
@@ -68,7 +47,7 @@ void Conv2D(const float* in, const ConvGeometry& g, const float* weights, const 
   if (!direct) {
     scratch.resize(static_cast<std::size_t>(M) * K);
     float* cols = scratch.data();
-    ForRows(g.out_h, threads, [&](int r0, int r1) {
+    detail::ForRows(g.out_h, threads, [&](int r0, int r1) {
       for (int r = r0; r < r1; ++r) {
         for (int c = 0; c < g.out_w; ++c) {
           float* dst = cols + (static_cast<std::size_t>(r) * g.out_w + c) * K;
@@ -93,13 +72,13 @@ void Conv2D(const float* in, const ConvGeometry& g, const float* weights, const 
     GemmABt(M, g.out_c, K, A, K, weights, K, out, g.out_c);
   } else {
     // Row blocks on the pool; the serial OpenBLAS runs one block at a time, the other threads
-    // take theirs with Eigen (concurrent_gemm.hpp).
-    ForRows(static_cast<int>(M), threads, [&](int p0, int p1) {
+    // take theirs with Eigen (parallel.hpp).
+    detail::ForRows(static_cast<int>(M), threads, [&](int p0, int p1) {
       detail::ConcurrentGemmABt(p1 - p0, g.out_c, K, A + static_cast<std::size_t>(p0) * K, K, weights, K,
                                 out + static_cast<std::size_t>(p0) * g.out_c, g.out_c);
     });
   }
-  ForRows(g.out_h, threads, [&](int r0, int r1) {
+  detail::ForRows(g.out_h, threads, [&](int r0, int r1) {
     for (std::size_t p = static_cast<std::size_t>(r0) * g.out_w; p < static_cast<std::size_t>(r1) * g.out_w; ++p) {
       float* y = out + p * g.out_c;
       if (bias != nullptr) {
@@ -116,7 +95,7 @@ void DepthwiseConv2D(const float* in, const ConvGeometry& g, const float* weight
   g.Check("DepthwiseConv2D");
   DINEMO_CHECK(g.out_c == g.in_c, "DepthwiseConv2D: out_c ", g.out_c, " != in_c ", g.in_c);
   const int C = g.in_c;
-  ForRows(g.out_h, threads, [&](int r0, int r1) {
+  detail::ForRows(g.out_h, threads, [&](int r0, int r1) {
     for (int r = r0; r < r1; ++r) {
       for (int c = 0; c < g.out_w; ++c) {
         float* __restrict y = out + (static_cast<std::size_t>(r) * g.out_w + c) * C;

@@ -15,7 +15,7 @@
 #include <set>
 #include <sstream>
 
-#include "concurrent_gemm.hpp"
+#include "parallel.hpp"
 #include "dinemo/backbone/sha256.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/thread_pool.hpp"
@@ -190,23 +190,6 @@ std::vector<float> Resample(const float* grid, int m, int dim, const Taps& rows,
   return out;
 }
 
-/// Runs fn(begin, end) over [0, rows) on `threads` workers of the library's pool, in about four
-/// blocks per worker handed out as workers free up (the one on OpenBLAS takes more of them than
-/// those on Eigen, concurrent_gemm.hpp).
-template <typename Fn>
-void ParallelRows(int rows, int threads, Fn&& fn) {
-  if (threads <= 1 || rows < 2) {
-    fn(0, rows);
-    return;
-  }
-  const int parts = std::min(rows, 4 * threads);
-  dinemo::detail::ThreadPool::Instance().Run(parts, threads, [&](int p) {
-    const int begin = static_cast<int>(static_cast<long long>(rows) * p / parts);
-    const int end = static_cast<int>(static_cast<long long>(rows) * (p + 1) / parts);
-    if (end > begin) fn(begin, end);
-  });
-}
-
 /// y[i] = LayerNorm(x[i]) · w + b for rows [begin, end) (statistics in double).
 void LayerNormRows(const float* x, int begin, int end, int dim, const float* w, const float* b, float* y,
                    std::size_t ldy) {
@@ -245,7 +228,7 @@ struct Dinov2Model::Impl {
   /// x += ls ⊙ out), row blocks on `threads` workers.
   void Linear(const float* in, int rows, int k, const std::vector<float>& w, const std::vector<float>& b, int n,
               float* out, int threads, Epilogue epi, const std::vector<float>* ls = nullptr) {
-    ParallelRows(rows, threads, [&](int begin, int end) {
+    detail::ForRows(rows, threads, [&](int begin, int end) {
       detail::ConcurrentGemmABt(end - begin, n, k, in + static_cast<std::size_t>(begin) * k, k, w.data(), k,
               out + static_cast<std::size_t>(begin) * n, n);
       for (int i = begin; i < end; ++i) {
@@ -425,7 +408,7 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
 
   // Patch embedding: im2col rows in the weight's (c, ky, kx) order, then one GEMM.
   m.patches.resize(static_cast<std::size_t>(hw) * kPatchLen);
-  ParallelRows(h0, threads, [&](int r0, int r1) {
+  detail::ForRows(h0, threads, [&](int r0, int r1) {
     for (int r = r0; r < r1; ++r)
       for (int col = 0; col < w0; ++col) {
         float* p = m.patches.data() + (static_cast<std::size_t>(r) * w0 + col) * kPatchLen;
@@ -439,7 +422,7 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
   });
   m.x.resize(static_cast<std::size_t>(N) * D);
   float* patch_rows = m.x.data() + static_cast<std::size_t>(1 + R) * D;
-  ParallelRows(hw, threads, [&](int begin, int end) {
+  detail::ForRows(hw, threads, [&](int begin, int end) {
     detail::ConcurrentGemmABt(end - begin, D, kPatchLen, m.patches.data() + static_cast<std::size_t>(begin) * kPatchLen, kPatchLen,
             m.patch_w.data(), kPatchLen, patch_rows + static_cast<std::size_t>(begin) * D, D);
   });
@@ -464,13 +447,13 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
   const int last = *std::max_element(blocks.begin(), blocks.end());
   for (int bi = 0; bi <= last; ++bi) {
     const Block& b = m.blocks[static_cast<std::size_t>(bi)];
-    ParallelRows(N, threads, [&](int r0, int r1) {
+    detail::ForRows(N, threads, [&](int r0, int r1) {
       LayerNormRows(m.x.data(), r0, r1, D, b.n1w.data(), b.n1b.data(), m.y.data(), D);
     });
     m.Linear(m.y.data(), N, D, b.qkvw, b.qkvb, 3 * D, m.qkv.data(), threads, Epilogue::kBias);
     m.Attention(N, threads);
     m.Linear(m.attn.data(), N, D, b.projw, b.projb, D, m.tmp.data(), threads, Epilogue::kResidual, &b.ls1);
-    ParallelRows(N, threads, [&](int r0, int r1) {
+    detail::ForRows(N, threads, [&](int r0, int r1) {
       LayerNormRows(m.x.data(), r0, r1, D, b.n2w.data(), b.n2b.data(), m.y.data(), D);
     });
     m.Linear(m.y.data(), N, D, b.fc1w, b.fc1b, c.mlp_hidden, m.hid.data(), threads, Epilogue::kGelu);
@@ -481,7 +464,7 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
   }
   for (std::size_t k = 0; k < blocks.size(); ++k) {
     const float* src = m.captured.data() + static_cast<std::size_t>(slot[static_cast<std::size_t>(blocks[k])]) * hw * D;
-    ParallelRows(hw, threads, [&](int r0, int r1) {
+    detail::ForRows(hw, threads, [&](int r0, int r1) {
       LayerNormRows(src, r0, r1, D, m.norm_w.data(), m.norm_b.data(), out.data() + k * D, out_dim);
     });
   }

@@ -1,5 +1,5 @@
-// GemmABt safe under concurrent callers (concurrent_gemm.hpp).
-#include "concurrent_gemm.hpp"
+// GemmABt safe under concurrent callers (parallel.hpp).
+#include "parallel.hpp"
 
 #include <mutex>
 
