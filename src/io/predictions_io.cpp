@@ -33,17 +33,28 @@ double NumberOrNan(const json& obj, const char* key, std::string_view source, bo
   DINEMO_CHECK(it->is_number(), source, ": field '", key, "' must be a number or null");
   return it->get<double>();
 }
+
+// An angle field in radians: NAME_deg or NAME_rad (exactly one of them); a bare NAME, whose unit
+// cannot be told, is refused.
+double AngleRadians(const json& obj, const std::string& name, std::string_view source) {
+  const bool deg = obj.contains(name + "_deg"), rad = obj.contains(name + "_rad");
+  DINEMO_CHECK(!(deg && rad), source, ": both '", name, "_deg' and '", name, "_rad' are given");
+  if (deg) return NumberOrNan(obj, (name + "_deg").c_str(), source, true) / kDeg;
+  if (rad) return NumberOrNan(obj, (name + "_rad").c_str(), source, true);
+  DINEMO_CHECK(!obj.contains(name), source, ": field '", name, "' has no unit: a prediction gives '", name,
+               "_deg' or '", name, "_rad' (docs/formats.md)");
+  Fail(source, ": missing field '", name, "_deg'");
+}
 }  // namespace
 
 std::string SerializePrediction(const PosePrediction& p) {
   json j = {{"id", p.id},
-            {"azimuth", Number(p.viewpoint.azimuth * kDeg)},
-            {"elevation", Number(p.viewpoint.elevation * kDeg)},
-            {"theta", Number(p.viewpoint.theta * kDeg)},
+            {"azimuth_deg", Number(p.viewpoint.azimuth * kDeg)},
+            {"elevation_deg", Number(p.viewpoint.elevation * kDeg)},
+            {"theta_deg", Number(p.viewpoint.theta * kDeg)},
             {"distance", Number(p.viewpoint.distance)},
             {"score", Number(p.score)},
-            {"covariance", json::array({Number(p.covariance_deg[0]), Number(p.covariance_deg[1]),
-                                        Number(p.covariance_deg[2])})},
+            {"std_deg", json::array({Number(p.std_deg[0]), Number(p.std_deg[1]), Number(p.std_deg[2])})},
             {"iterations", p.iterations},
             {"time_ms", Number(p.time_ms)}};
   return j.dump();
@@ -62,16 +73,19 @@ PosePrediction ParsePrediction(std::string_view line, std::string_view source) {
   DINEMO_CHECK(id != j.end() && (id->is_string() || id->is_number_integer()), source,
                ": field 'id' must be a string or an integer");
   p.id = id->is_string() ? id->get<std::string>() : std::to_string(id->get<long long>());
-  p.viewpoint.azimuth = NumberOrNan(j, "azimuth", source, true) / kDeg;
-  p.viewpoint.elevation = NumberOrNan(j, "elevation", source, true) / kDeg;
-  p.viewpoint.theta = NumberOrNan(j, "theta", source, true) / kDeg;
+  p.viewpoint.azimuth = AngleRadians(j, "azimuth", source);
+  p.viewpoint.elevation = AngleRadians(j, "elevation", source);
+  p.viewpoint.theta = AngleRadians(j, "theta", source);
   p.viewpoint.distance = NumberOrNan(j, "distance", source, false);
   p.score = NumberOrNan(j, "score", source, false);
   p.time_ms = NumberOrNan(j, "time_ms", source, false);
-  p.covariance_deg.fill(std::numeric_limits<double>::quiet_NaN());
-  if (const auto c = j.find("covariance"); c != j.end() && c->is_array() && c->size() == 3) {
-    for (std::size_t k = 0; k < 3; ++k)
-      p.covariance_deg[k] = (*c)[k].is_number() ? (*c)[k].get<double>() : std::numeric_limits<double>::quiet_NaN();
+  p.std_deg.fill(std::numeric_limits<double>::quiet_NaN());
+  if (const auto c = j.find("std_deg"); c != j.end()) {
+    DINEMO_CHECK(c->is_array() && c->size() == 3, source, ": field 'std_deg' must be an array of 3 numbers or nulls");
+    for (std::size_t k = 0; k < 3; ++k) {
+      DINEMO_CHECK((*c)[k].is_number() || (*c)[k].is_null(), source, ": field 'std_deg' must hold numbers or nulls");
+      p.std_deg[k] = (*c)[k].is_number() ? (*c)[k].get<double>() : std::numeric_limits<double>::quiet_NaN();
+    }
   }
   if (const auto it = j.find("iterations"); it != j.end() && it->is_number_integer()) p.iterations = it->get<int>();
   return p;

@@ -63,7 +63,7 @@ import json
 a = [json.loads(l) for l in open("nomask_clamped.jsonl")]
 b = [json.loads(l) for l in open("nomask_linear.jsonl")]
 assert len(a) == len(b) == 16
-assert any(abs(x["azimuth"] - y["azimuth"]) > 1e-6 or abs(x["distance"] - y["distance"]) > 1e-6 for x, y in zip(a, b))
+assert any(abs(x["azimuth_deg"] - y["azimuth_deg"]) > 1e-6 or abs(x["distance"] - y["distance"]) > 1e-6 for x, y in zip(a, b))
 PY
 # One image from a .npy with an explicit camera.
 "$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --mask ds/masks/0000.png \

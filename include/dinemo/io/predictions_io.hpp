@@ -3,9 +3,11 @@
 /// Pose predictions as JSON lines (`predictions.jsonl`), and ground truth for `dinemo evaluate`
 /// from any supported annotation source.
 ///
-/// One line per image: {"id", "azimuth", "elevation", "theta" (DEGREES), "distance", "score",
-/// "covariance": [std azimuth, std elevation, std theta] (degrees, null when unknown),
-/// "iterations", "time_ms"}. Failed predictions carry null angles. Readers ignore unknown keys.
+/// One line per image (docs/formats.md): {"id", "azimuth_deg", "elevation_deg", "theta_deg",
+/// "distance", "score", "std_deg": [σ azimuth, σ elevation, σ theta] (null when unknown),
+/// "iterations", "time_ms"}. Every angle names its unit: the reader takes `_deg` or `_rad` and
+/// refuses a bare "azimuth" (the unit unknown) by name. Failed predictions carry null angles.
+/// Readers ignore unknown keys.
 
 #include <array>
 #include <filesystem>
@@ -21,7 +23,9 @@ struct PosePrediction {
   std::string id;
   Pascal3DViewpointd viewpoint;  ///< radians in memory; degrees in the file
   double score = 0;
-  std::array<double, 3> covariance_deg{};  ///< NaN when unknown
+  /// Standard deviations of azimuth, elevation, theta in degrees (PoseEstimate::covariance); NaN
+  /// when unknown.
+  std::array<double, 3> std_deg{};
   int iterations = 0;
   double time_ms = 0;
 
