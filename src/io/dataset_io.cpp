@@ -4,6 +4,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <unordered_map>
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
@@ -205,6 +206,7 @@ constexpr std::size_t kMaxRecordBytes = std::size_t(1) << 20;
 std::vector<DatasetRecord> ReadDatasetAnnotations(const fs::path& path) {
   const std::string text = ReadFileText(path);
   std::vector<DatasetRecord> out;
+  std::unordered_map<std::string, int> line_of_id;  // predictions and pairs name records by id
   std::istringstream in(text);
   std::string line;
   int number = 0;
@@ -218,6 +220,8 @@ std::vector<DatasetRecord> ReadDatasetAnnotations(const fs::path& path) {
     DINEMO_CHECK(line.size() <= kMaxRecordBytes, source, ": a record of ", line.size(), " bytes is longer than the ",
                  "limit of ", kMaxRecordBytes);
     out.push_back(ParseDatasetRecord(line, source, std::to_string(number)));
+    const auto [it, fresh] = line_of_id.emplace(out.back().id, number);
+    DINEMO_CHECK(fresh, source, ": id '", out.back().id, "' is also the id of line ", it->second);
   }
   return out;
 }

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <sstream>
@@ -128,8 +129,13 @@ std::vector<PoseRecord> ReadGroundTruth(const fs::path& path, int level) {
   for (const auto& e : fs::directory_iterator(path))
     if (e.is_regular_file()) files.push_back(e.path());
   std::sort(files.begin(), files.end());
+  std::map<std::string, fs::path> file_of_id;  // id = file stem: a.json and a.npz would both be 'a'
   for (const auto& f : files) {
     const std::string ext = detail::LowerExtension(f);
+    if (ext != ".mat" && ext != ".npz" && ext != ".json") continue;
+    const auto [it, fresh] = file_of_id.emplace(f.stem().string(), f);
+    DINEMO_CHECK(fresh, f.string(), ": gives the same image id '", f.stem().string(), "' as ", it->second.string(),
+                 "; keep one annotation file per image");
     if (ext == ".mat") {
       const auto objects = ReadPascal3DMat(f);
       const auto it = std::find_if(objects.begin(), objects.end(), [](const auto& o) { return o.has_viewpoint; });

@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "dinemo/io/predictions_io.hpp"
+#include "io_test_support.hpp"
 
 using dinemo::io::ParsePrediction;
 
@@ -49,4 +50,21 @@ TEST_CASE("a prediction whose angle has no unit, or two, is refused by name", "[
   CHECK_THROWS_WITH(
       ParsePrediction(R"({"id": "a", "azimuth_deg": 9, "elevation_deg": 0, "theta_deg": 0, "std_deg": 3})", "x"),
       Catch::Contains("'std_deg' must be an array"));
+}
+
+TEST_CASE("ground truth from a folder: one annotation file per image id", "[io][predictions]") {
+  const auto dir = dinemo::test::ScratchDir("gt_twins");
+  const std::string ann = R"({"azimuth": 1.5, "elevation": 0.25, "theta": -0.5, "distance": 4, "principal": [10, 20]})";
+  dinemo::test::WriteText(dir / "a.json", ann);
+  dinemo::test::WriteText(dir / "b.json", ann);
+  dinemo::test::WriteText(dir / "notes.txt", "not an annotation");
+  const auto gt = dinemo::io::ReadGroundTruth(dir, 2);
+  REQUIRE(gt.size() == 2);
+  CHECK(gt[0].id == "a");
+  CHECK(gt[1].level == 2);
+  CHECK(gt[0].viewpoint.azimuth == 1.5);
+  // a.json and its twin a.mat would both be image 'a' (counted twice before).
+  dinemo::test::WriteText(dir / "a.mat", "MATLAB 5.0");
+  CHECK_THROWS_WITH(dinemo::io::ReadGroundTruth(dir), Catch::Contains("a.mat") && Catch::Contains("'a'") &&
+                                                          Catch::Contains("a.json"));
 }

@@ -96,7 +96,9 @@ TEST_CASE("dataset reader: errors name the file, the line and the field", "[synt
   const auto dir = test::ScratchDir("dataset_errors");
   const std::string good =
       R"({"id": "a", "features": "features/0000.npy", "azimuth": 0.5, "elevation": 0.1, "theta": 0, "distance": 5, "fx": 375, "fy": 375, "cx": 42, "cy": 16, "width": 84, "height": 32, "level": 0})";
-  Spit(dir / "annotations.jsonl", good + "\n\n" + good + "\n");
+  std::string second = good;
+  second.replace(second.find(R"("id": "a")"), 9, R"("id": "b")");
+  Spit(dir / "annotations.jsonl", good + "\n\n" + second + "\n");
   const auto ds = io::ReadDataset(dir);
   REQUIRE(ds.records.size() == 2);
   CHECK(ds.Resolve(ds.records[0].features) == dir / "features/0000.npy");
@@ -117,6 +119,8 @@ TEST_CASE("dataset reader: errors name the file, the line and the field", "[synt
   expect(R"({"azimuth": 0, "elevation": 0, "fx": 1, "width": 4, "height": 4})", "'features' or 'image'");
   expect(R"({"features": "f.npy", "azimuth": 0, "elevation": 0, "fx": 1, "width": 4, "height": 4, "keypoints": {"a": [1]}})", "keypoints.a");
   expect(R"({"features": "f.npy", "azimuth": 0,)", "not valid JSON");
+  // Predictions and pairs name records by id: a repeated one is refused where it is read.
+  expect(good, "id 'a' is also the id of line 1");
   CHECK_THROWS_AS(io::ReadDataset(dir / "missing"), Error);
 }
 
