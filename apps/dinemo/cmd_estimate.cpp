@@ -165,7 +165,8 @@ void Setup(CLI::App& sub) {
   sub.add_flag("--refine-confusions", a->refine_confusions,
                "Vertex-score cost: also refine the winner's front/back and left/right confused viewpoints; "
                "the lowest exact loss wins");
-  sub.add_option("--limit", a->limit, "Only the first N records of --dataset")->check(CLI::NonNegativeNumber);
+  sub.add_option("--limit", a->limit, "Only the first N records of --dataset (N >= 1; default: all)")
+      ->check(CLI::PositiveNumber);
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/true);
   sub.callback([a] { Run(*a); });
 }

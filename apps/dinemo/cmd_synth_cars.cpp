@@ -27,9 +27,12 @@ void Setup(CLI::App& app, Category category) {
   const std::string name = category == Category::kCar ? "synth-cars" : "synth-chairs";
   app.add_option("--out", args->out, "output dataset folder")->required();
   app.add_option("--count", args->count, "number of scenes (each written once per level)")->capture_default_str();
-  app.add_option("--seed", args->seed, "random seed (same seed, same bytes)")->capture_default_str();
+  app.add_option("--seed", args->seed, "random seed (same seed, same bytes)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("--level", args->level, "occlusion level: L0, L1, L2, L3 or all")->capture_default_str();
-  app.add_option("--pairs", args->pairs, "number of SPair-style pairs (default: --count)");
+  app.add_option("--pairs", args->pairs, "number of SPair-style pairs (default: --count)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--height", o.image_height, "image height (px)")->capture_default_str();
   app.add_option("--width", o.image_width, "image width (px)")->capture_default_str();
   app.add_option("--focal", o.focal, "focal length (px)")->capture_default_str();

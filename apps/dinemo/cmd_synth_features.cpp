@@ -21,7 +21,9 @@ void Setup(CLI::App& app) {
   auto& o = args->options;
   app.add_option("--out", args->out, "output dataset folder")->required();
   app.add_option("--count", args->count, "number of scenes (each written once per level)")->capture_default_str();
-  app.add_option("--seed", args->seed, "random seed (same seed, same bytes)")->capture_default_str();
+  app.add_option("--seed", args->seed, "random seed (same seed, same bytes)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("--dim", o.features.dim, "feature dimension D (>= 9)")->capture_default_str();
   app.add_option("--level", args->level, "occlusion level: L0, L1, L2, L3 or all")->capture_default_str();
   app.add_option("--front-back", o.features.front_back,

@@ -268,9 +268,9 @@ void Setup(CLI::App& sub) {
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   sub.add_option("--size", a->size, "W,H the images of a plain folder are resized to (camera: f = 3000 W / 672)")
       ->capture_default_str();
-  sub.add_option("--limit", a->limit, "Only the first N records")->check(CLI::NonNegativeNumber);
+  sub.add_option("--limit", a->limit, "Only the first N records (N >= 1; default: all)")->check(CLI::PositiveNumber);
   sub.add_option("--threads", a->threads, "Loss threads (0: every core)")->check(CLI::Range(0, 256))->capture_default_str();
-  sub.add_option("--seed", a->seed, "Seed")->capture_default_str();
+  sub.add_option("--seed", a->seed, "Seed")->check(CLI::NonNegativeNumber)->capture_default_str();
   sub.add_option("--max-opposite-vote", a->max_opposite_vote,
                  "Bidirectional: keep the raw matches where the opposite azimuth bin gets more than this "
                  "fraction of the winning bin's vote (1: always refine)")

@@ -181,6 +181,18 @@ if grep -q "estimate \[" err.txt; then fail "poses were computed before the --ou
 # --threads 0 means every core for train too.
 "$dinemo" train --dataset cars --reference cars/reference_car.glb --out threads0 --labels raw --epochs 1 --batch 3 \
   --threads 0 > /dev/null 2>&1 || fail "train --threads 0 refused"
+# Counts and seeds out of range are refused, not taken as "all", the default or 2^64 - 1.
+for bad in "synth-cars --out neg --count 2 --pairs -3" "synth-cars --out neg --count 2 --seed -1" \
+           "estimate --dataset ds --limit 0" "train --dataset cars --out neg --seed -1"; do
+  # shellcheck disable=SC2086  # the arguments are several words
+  if "$dinemo" $bad > /dev/null 2> err.txt; then fail "accepted: dinemo $bad"; fi
+  grep -q -- "--pairs\|--seed\|--limit" err.txt || fail "message of 'dinemo $bad' names no option: $(cat err.txt)"
+done
+[ ! -e neg ] || fail "a refused synth-cars wrote its folder"
+# Predictions name their units: a file with bare angles (degrees or radians?) is refused by name.
+printf '{"id": "0000", "azimuth": 1.2, "elevation": 0.1, "theta": 0}\n' > bare.jsonl
+if "$dinemo" evaluate --predictions bare.jsonl --annotations ds > /dev/null 2> err.txt; then fail "unitless angles scored"; fi
+grep -q "bare.jsonl:1: field 'azimuth' has no unit" err.txt || fail "unit message: $(cat err.txt)"
 # A mistyped command is named, with the nearest one.
 if "$dinemo" trian --dataset cars 2> err.txt; then fail "unknown command accepted"; fi
 grep -q "unknown command 'trian' (did you mean 'train'?)" err.txt || fail "unknown command message: $(cat err.txt)"
