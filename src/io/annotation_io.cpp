@@ -177,6 +177,16 @@ bool Flag(matvar_t* s, const char* name, int index, const std::string& what) {
 
 }  // namespace
 
+void Pascal3DObject::Check(std::string_view source) const {
+  if (!has_viewpoint) return;
+  const std::pair<const char*, double> finite[] = {{"azimuth", azimuth}, {"elevation", elevation}, {"theta", theta},
+                                                   {"px", px}, {"py", py}};
+  for (const auto& [key, v] : finite) DINEMO_CHECK(std::isfinite(v), source, ": '", key, "' must be finite");
+  const std::pair<const char*, double> positive[] = {{"distance", distance}, {"focal", focal}, {"viewport", viewport}};
+  for (const auto& [key, v] : positive)
+    DINEMO_CHECK(std::isfinite(v) && v > 0, source, ": '", key, "' must be > 0, got ", v);
+}
+
 NemoAnnotation ReadNemoAnnotationJson(const fs::path& path) {
   const std::string source = path.string();
   const std::string text = ReadFileText(path, std::size_t(1) << 28);
@@ -232,6 +242,7 @@ NemoAnnotation ReadNemoAnnotationJson(const fs::path& path) {
     DINEMO_CHECK(it->is_array(), source, ": 'visible' must be an array");
     for (const auto& v : *it) a.keypoint_visible.push_back(ToInt(JsonNumber(v, "visible", source), "visible", source));
   }
+  a.Check(source);
   return a;
 }
 
@@ -275,6 +286,7 @@ NemoAnnotation ReadNemoAnnotationNpz(const fs::path& path) {
   }
   if (npz.count("visible"))
     for (double v : NpzValues(npz, "visible", source)) a.keypoint_visible.push_back(ToInt(v, "visible", source));
+  a.Check(source);
   return a;
 }
 

@@ -30,14 +30,22 @@ grep -q "truncated.off" err.txt || fail "error does not name the file: $(cat err
 if [ -f "$data/pascal3d-sample/car.off" ]; then
   "$dinemo" project --mesh "$data/pascal3d-sample/car.off" --annotation "$data/pascal3d-sample/car_annotation.json" \
     --no-points --out proj.json
-  $py - <<'PY' || fail "project bbox"
+  ANN="$data/pascal3d-sample/car_annotation.json" $py - <<'PY' || fail "project bbox"
 import json
 b = json.load(open("proj.json"))["bbox"]
 # docs/method.md §2: about (43, 91)-(473, 256), within 20 px of the annotated (45, 87)-(490, 246).
 ann = [45.4, 86.7, 490.1, 245.5]
 assert all(abs(x - y) <= 20 for x, y in zip(b, ann)), b
 assert abs(b[0] - 43) < 1 and abs(b[3] - 256) < 1, b
+a = json.load(open(__import__("os").environ["ANN"]))
+a["distance"] = 0
+json.dump(a, open("distance0.json", "w"))
 PY
+  # One validation for every reader of a viewpoint: project refuses what render refuses.
+  if "$dinemo" project --mesh "$data/pascal3d-sample/car.off" --annotation distance0.json 2> err.txt > /dev/null; then
+    fail "project accepted distance 0"
+  fi
+  grep -q "distance0.json: 'distance' must be > 0, got 0" err.txt || fail "distance 0 message: $(cat err.txt)"
 else
   echo "*** SKIPPED project check: $data/pascal3d-sample is absent ***"
 fi

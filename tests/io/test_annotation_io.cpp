@@ -72,6 +72,15 @@ TEST_CASE("NeMo annotation JSON: lenient on unknown keys, strict on required one
   CHECK_THROWS_WITH(ReadNemoAnnotationJson(dir / "c.json"), Catch::Contains("azimuth"));
   dinemo::test::WriteText(dir / "d.json", "[1, 2");
   CHECK_THROWS_WITH(ReadNemoAnnotationJson(dir / "d.json"), Catch::Contains("JSON"));
+  // A camera nothing can project with is refused where it is read (project and render used to
+  // take distance 0, viewport 0 and focal -1).
+  for (const auto& [extra, field] : {std::pair{R"("distance": 0)", "'distance' must be > 0"},
+                                     std::pair{R"("distance": 4, "viewport": 0)", "'viewport' must be > 0"},
+                                     std::pair{R"("distance": 4, "focal": -1)", "'focal' must be > 0"}}) {
+    dinemo::test::WriteText(dir / "e.json", std::string(R"({"azimuth": 1.5, "elevation": 0.25, "theta": 0, )") + extra +
+                                                R"(, "principal": [1, 2]})");
+    CHECK_THROWS_WITH(ReadNemoAnnotationJson(dir / "e.json"), Catch::Contains("e.json") && Catch::Contains(field));
+  }
 }
 
 TEST_CASE("PASCAL3D+ .mat written by scipy: objects, degrees to radians, coarse fallback", "[io][annotation][mat]") {

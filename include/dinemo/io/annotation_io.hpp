@@ -6,6 +6,7 @@
 #include <array>
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "dinemo/core/camera.hpp"
@@ -27,6 +28,12 @@ struct Pascal3DObject {
   bool truncated = false, occluded = false, difficult = false;
   bool has_viewpoint = true;     ///< false for PASCAL3D+ objects without a viewpoint
   int cad_index = 0;             ///< CAD model number (1-based in PASCAL3D+), 0 when unknown
+
+  /// What projecting with the viewpoint and its camera requires: finite angles and principal
+  /// point, distance, focal and viewport > 0. Errors name `source` and the field. The NeMo .json
+  /// and .npz readers call it; ReadPascal3DMat does not, because PASCAL3D+ has objects with a
+  /// coarse viewpoint only (distance 0), whose rotation is still evaluated.
+  void Check(std::string_view source) const;
 
   [[nodiscard]] Pascal3DViewpointd Viewpoint() const {
     return {azimuth, elevation, theta, distance};
