@@ -16,8 +16,36 @@ namespace dinemo::io {
 namespace fs = std::filesystem;
 
 namespace {
+// tinyobjloader drops a face of fewer than three corners and wraps an index beyond int into
+// another vertex; check the "f" lines' corner counts and vertex indices (1-based, or negative
+// from the end; 0 is not an index) so such files are refused with the line number.
+void CheckFaceLine(std::string_view line, const std::string& source, int line_no) {
+  int corners = 0;
+  while (true) {
+    while (!line.empty() && (line.front() == ' ' || line.front() == '\t' || line.front() == '\r')) line.remove_prefix(1);
+    if (line.empty() || line.front() == '#') break;
+    std::size_t j = 0;
+    while (j < line.size() && line[j] != ' ' && line[j] != '\t' && line[j] != '\r') ++j;
+    const std::string_view corner = line.substr(0, j);
+    const std::string_view index = corner.substr(0, corner.find('/'));
+    std::size_t k = index.starts_with('-') ? 1 : 0;
+    long long value = 0;
+    bool ok = k < index.size() && index.size() - k <= 10;
+    for (; ok && k < index.size(); ++k) {
+      ok = index[k] >= '0' && index[k] <= '9';
+      value = 10 * value + (index[k] - '0');
+    }
+    ok = ok && value >= 1 && value <= INT_MAX;
+    DINEMO_CHECK(ok, source, ":", line_no, ": face corner '", std::string(corner.substr(0, 32)),
+                 "' has no vertex index in 1..", INT_MAX, " (or -1..-", INT_MAX, ")");
+    ++corners;
+    line.remove_prefix(j);
+  }
+  DINEMO_CHECK(corners >= 3, source, ":", line_no, ": a face needs at least 3 corners, this one has ", corners);
+}
+
 // tinyobjloader turns unparsable coordinates ("nan", "1e999", "x") into numbers silently; check
-// the "v" lines first so such files are refused with the line number.
+// the "v" lines first so such files are refused with the line number. Face lines: CheckFaceLine.
 void CheckVertexLines(std::string_view text, const std::string& source) {
   std::size_t pos = 0;
   int line_no = 0;
@@ -28,6 +56,10 @@ void CheckVertexLines(std::string_view text, const std::string& source) {
     pos = end + 1;
     ++line_no;
     while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
+    if (line.size() >= 2 && line[0] == 'f' && (line[1] == ' ' || line[1] == '\t')) {
+      CheckFaceLine(line.substr(2), source, line_no);
+      continue;
+    }
     if (line.size() < 2 || line[0] != 'v' || (line[1] != ' ' && line[1] != '\t')) continue;
     line.remove_prefix(2);
     for (int k = 0; k < 3; ++k) {

@@ -130,4 +130,15 @@ TEST_CASE("ReadObj triangulates polygons and merges shapes", "[io][obj]") {
   WriteText(dir / "nan.obj", "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n");
   CHECK_THROWS_WITH(dinemo::io::ReadObj(dir / "nan.obj"), Catch::Contains("nan.obj"));
   CHECK_THROWS_WITH(dinemo::io::ReadMesh(dir / "m.ply"), Catch::Contains("unknown mesh extension"));
+  // tinyobjloader drops a two-corner face and wraps an index beyond int into another vertex.
+  WriteText(dir / "two.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2\n");
+  CHECK_THROWS_WITH(dinemo::io::ReadObj(dir / "two.obj"),
+                    Catch::Contains("two.obj:5") && Catch::Contains("at least 3 corners, this one has 2"));
+  WriteText(dir / "huge.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999\n");
+  CHECK_THROWS_WITH(dinemo::io::ReadObj(dir / "huge.obj"), Catch::Contains("huge.obj:4") && Catch::Contains("'99999999999'"));
+  WriteText(dir / "zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0/1 1 2\n");
+  CHECK_THROWS_WITH(dinemo::io::ReadObj(dir / "zero.obj"), Catch::Contains("'0/1'"));
+  // Texture references, negative indices and a trailing carriage return stay accepted.
+  WriteText(dir / "ok.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 -1/1\r\n");
+  CHECK(dinemo::io::ReadObj(dir / "ok.obj").NumFaces() == 1);
 }
