@@ -65,7 +65,15 @@ Estimator::Options MakeOptions(const Args& a) {
 }
 
 dinemo::io::PosePrediction ToPrediction(const std::string& id, const dinemo::PoseEstimate& e) {
-  return {id, e.viewpoint, e.score, {e.covariance[0], e.covariance[1], e.covariance[2]}, e.iterations, e.milliseconds};
+  return {id,           e.viewpoint,    e.score, {e.covariance[0], e.covariance[1], e.covariance[2]},
+          e.iterations, e.milliseconds, std::string(dinemo::ToString(e.status))};
+}
+
+// An estimate the inputs did not determine is kept, flagged in its "status", and named here.
+void WarnIfDegenerate(const dinemo::io::PosePrediction& p) {
+  if (p.status != "ok")
+    std::cerr << "dinemo estimate: warning: " << p.id << ": " << p.status
+              << ": the inputs do not determine the pose (its \"status\" says so)\n";
 }
 
 void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm, dinemo::AnyExtractor& extractor) {
@@ -75,6 +83,7 @@ void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>
   const auto in = dinemo::io::LoadFeatureInput({a.features, a.image, a.mask}, cam, InputOptions(a, extractor));
   const auto est = estimator.Estimate(nm, in.features, in.feature_camera, in.mask ? &*in.mask : nullptr);
   const auto p = ToPrediction(fs::path(a.image.empty() ? a.features : a.image).stem().string(), est);
+  WarnIfDegenerate(p);
   if (a.out.empty()) std::cout << dinemo::io::SerializePrediction(p) << "\n";
   else {
     if (fs::path(a.out).has_parent_path()) fs::create_directories(fs::path(a.out).parent_path());
@@ -95,6 +104,7 @@ void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<fl
     const auto in = dinemo::io::LoadRecordInput(ds, r, options);
     const auto est = estimator.Estimate(nm, in.features, in.feature_camera, in.mask ? &*in.mask : nullptr);
     out.push_back(ToPrediction(r.id, est));
+    WarnIfDegenerate(out.back());
     bar.Update(i + 1);
   }
   bar.Finish();

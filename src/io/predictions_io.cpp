@@ -57,7 +57,8 @@ std::string SerializePrediction(const PosePrediction& p) {
             {"score", Number(p.score)},
             {"std_deg", json::array({Number(p.std_deg[0]), Number(p.std_deg[1]), Number(p.std_deg[2])})},
             {"iterations", p.iterations},
-            {"time_ms", Number(p.time_ms)}};
+            {"time_ms", Number(p.time_ms)},
+            {"status", p.status}};
   return j.dump();
 }
 
@@ -89,6 +90,10 @@ PosePrediction ParsePrediction(std::string_view line, std::string_view source) {
     }
   }
   if (const auto it = j.find("iterations"); it != j.end() && it->is_number_integer()) p.iterations = it->get<int>();
+  if (const auto it = j.find("status"); it != j.end()) {
+    DINEMO_CHECK(it->is_string(), source, ": field 'status' must be a string");
+    p.status = it->get<std::string>();
+  }
   return p;
 }
 

@@ -77,6 +77,21 @@ PY
 "$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --mask ds/masks/0000.png \
   --camera 375,375,42,16 > one.jsonl
 grep -q '"id":"0000"' one.jsonl || fail "single-image estimate: $(cat one.jsonl)"
+grep -q '"status":"ok"' one.jsonl || fail "single-image status: $(cat one.jsonl)"
+# Degenerate inputs are flagged and named, not reported as confident poses: an all-black mask and
+# a principal point far outside the image.
+$py -c "import zlib, struct
+def chunk(t, d): return struct.pack('>I', len(d)) + t + d + struct.pack('>I', zlib.crc32(t + d))
+raw = b''.join(b'\0' + b'\0' * 84 for _ in range(32))
+open('black.png', 'wb').write(b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', struct.pack('>IIBBBBB', 84, 32, 8, 0, 0, 0, 0))
+                               + chunk(b'IDAT', zlib.compress(raw)) + chunk(b'IEND', b''))"
+"$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --mask black.png \
+  --camera 375,375,42,16 > black.jsonl 2> err.txt || fail "estimate with a black mask failed: $(cat err.txt)"
+grep -q '"status":"no_foreground"' black.jsonl || fail "black mask status: $(cat black.jsonl)"
+grep -q "0000: no_foreground: the inputs do not determine the pose" err.txt || fail "black mask warning: $(cat err.txt)"
+"$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --camera 375,375,4200,16 \
+  > far.jsonl 2> err.txt || fail "estimate with a far principal point failed: $(cat err.txt)"
+grep -q '"status":"outside_view"' far.jsonl || fail "far principal point status: $(cat far.jsonl)"
 # neural-mesh assembles the same neural mesh from the dataset's plain arrays.
 "$dinemo" neural-mesh --mesh ds/mesh.off --features ds/vertex_features.npy --background ds/background_features.npy \
   --category car --out nm.glb > /dev/null

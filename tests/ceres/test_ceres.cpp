@@ -609,3 +609,31 @@ TEST_CASE("refining the winner's confused viewpoints never ends at a higher loss
   for (std::size_t i = 0; i < e_on.size(); ++i)
     if (e_off[i] < 30.0) CHECK(e_on[i] < 30.0);
 }
+
+TEST_CASE("estimates from inputs that do not determine the pose are flagged", "[ceres][estimator]") {
+  synth::SynthFeatureOptions so;
+  so.seed = 11;
+  const synth::SynthFeatureGenerator gen(so);
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  PoseEstimator<> est(o);
+  const auto s = gen.Generate(0, synth::OcclusionLevel::kL0);
+  const auto camera = so.FeatureCamera();
+  CHECK(est.Estimate(gen.neural_mesh(), s.features, camera, &s.mask).status == EstimateStatus::kOk);
+  // An all-black mask: nothing is the object.
+  const std::vector<std::uint8_t> black(s.mask.size(), 0);
+  CHECK(est.Estimate(gen.neural_mesh(), s.features, camera, &black).status == EstimateStatus::kNoForeground);
+  // Every pixel the same feature (a blank image), zero or not.
+  auto flat = s.features;
+  for (int r = 0; r < flat.height(); ++r)
+    for (int c = 0; c < flat.width(); ++c) flat.At(r, c) = s.features.At(0, 0);
+  CHECK(est.Estimate(gen.neural_mesh(), flat, camera, nullptr).status == EstimateStatus::kNoFeatureContrast);
+  auto zero = s.features;
+  std::fill(zero.data(), zero.data() + std::size_t(zero.height()) * zero.width() * zero.dim(), 0.0f);
+  CHECK(est.Estimate(gen.neural_mesh(), zero, camera, nullptr).status == EstimateStatus::kNoFeatureContrast);
+  // A principal point far outside the image puts the object there.
+  auto far = camera;
+  far.cx = 50.0 * camera.width;
+  CHECK(est.Estimate(gen.neural_mesh(), s.features, far, &s.mask).status == EstimateStatus::kOutsideView);
+  CHECK(ToString(EstimateStatus::kOutsideView) == "outside_view");
+}

@@ -23,6 +23,28 @@
 
 namespace dinemo {
 
+namespace detail {
+/// EstimateStatus of an estimate from its inputs (pose_estimator_options.hpp). Feature contrast is
+/// the mean squared distance of the pixels' features from their mean; below 1e-10 the map is flat.
+template <typename Scalar>
+EstimateStatus DegenerateInput(const FeatureMap<Scalar>& features, const PinholeCamera<double>& camera,
+                               const std::vector<std::uint8_t>* mask, const Rigid3d& T_cam_obj) {
+  if (mask && std::none_of(mask->begin(), mask->end(), [](std::uint8_t m) { return m != 0; }))
+    return EstimateStatus::kNoForeground;
+  const auto view = features.View();
+  const Eigen::Index n = Eigen::Index(features.height()) * features.width(), d = features.dim();
+  const Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>> F(view.data, d, n);  // D × HW
+  const Eigen::VectorXd mean = F.template cast<double>().rowwise().mean();
+  const double contrast = n ? (F.template cast<double>().colwise() - mean).squaredNorm() / double(n) : 0.0;
+  if (!(contrast > 1e-10)) return EstimateStatus::kNoFeatureContrast;
+  const Eigen::Vector3d c = T_cam_obj.translation();
+  if (!(c.z() > 0)) return EstimateStatus::kOutsideView;
+  const double u = camera.fx * c.x() / c.z() + camera.cx, v = camera.fy * c.y() / c.z() + camera.cy;
+  if (!(u >= 0 && u <= camera.width && v >= 0 && v <= camera.height)) return EstimateStatus::kOutsideView;
+  return EstimateStatus::kOk;
+}
+}  // namespace detail
+
 /// Everything an estimate reuses from the last one: the grid, the prepared image, the vertex-score
 /// geometry and pyramid, the grid-ranking workspace and the refiners.
 template <typename Scalar, int Dim>
@@ -165,6 +187,7 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
                                                 : w.dense.Covariance(loss, result.T_cam_obj, o.cost, o);
   result.viewpoint = PoseToViewpoint(result.T_cam_obj);
   result.score = -result.loss;
+  result.status = detail::DegenerateInput(features, camera, mask, result.T_cam_obj);
   result.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return result;
 }

@@ -27,6 +27,24 @@ enum class PoseParameterization { kPascal3D, kSe3 };
 enum class VertexScoreMinimizer { kBfgs, kLevenbergMarquardt };
 enum class RobustLoss { kNone, kHuber, kCauchy };
 
+/// Whether the inputs determined the pose. Anything but kOk means they did not: the pose is still
+/// the likelihood's best, and callers should not trust it (the CLI flags it and warns).
+///  - kNoForeground: a mask was given and it is empty;
+///  - kNoFeatureContrast: every pixel has the same feature (a blank image, an all-zero map);
+///  - kOutsideView: the estimated object centre projects outside the image or behind the camera
+///    (a principal point far from the image, for one).
+enum class EstimateStatus { kOk, kNoForeground, kNoFeatureContrast, kOutsideView };
+
+[[nodiscard]] constexpr std::string_view ToString(EstimateStatus s) {
+  switch (s) {
+    case EstimateStatus::kOk: return "ok";
+    case EstimateStatus::kNoForeground: return "no_foreground";
+    case EstimateStatus::kNoFeatureContrast: return "no_feature_contrast";
+    case EstimateStatus::kOutsideView: return "outside_view";
+  }
+  return "unknown";
+}
+
 struct PoseEstimate {
   Rigid3d T_cam_obj;
   Pascal3DViewpointd viewpoint;
@@ -38,6 +56,7 @@ struct PoseEstimate {
   Eigen::Vector3d covariance = Eigen::Vector3d::Constant(std::nan(""));
   int iterations = 0;  ///< refinement iterations (Ceres) or steps (Adam) of the winning hypothesis
   double milliseconds = 0.0;
+  EstimateStatus status = EstimateStatus::kOk;
 };
 
 /// NeMo's Adam on (camera centre C, theta): lr 0.05, betas (0.4, 0.6), 300 steps, lr × 0.2 every 100.

@@ -5,7 +5,7 @@
 ///
 /// One line per image (docs/formats.md): {"id", "azimuth_deg", "elevation_deg", "theta_deg",
 /// "distance", "score", "std_deg": [σ azimuth, σ elevation, σ theta] (null when unknown),
-/// "iterations", "time_ms"}. Every angle names its unit: the reader takes `_deg` or `_rad` and
+/// "iterations", "time_ms", "status"}. Every angle names its unit: the reader takes `_deg` or `_rad` and
 /// refuses a bare "azimuth" (the unit unknown) by name. Failed predictions carry null angles.
 /// Readers ignore unknown keys.
 
@@ -28,6 +28,8 @@ struct PosePrediction {
   std::array<double, 3> std_deg{};
   int iterations = 0;
   double time_ms = 0;
+  /// "ok", or why the inputs did not determine the pose (ToString(EstimateStatus)).
+  std::string status = "ok";
 
   [[nodiscard]] PoseRecord ToPoseRecord() const { return {id, viewpoint, 0}; }
 };
