@@ -20,6 +20,9 @@ option(DINEMO_BUILD_STATIC
 option(DINEMO_BUILD_HEADER_CHECK "Compile every public header alone (part of the tests)" ON)
 option(DINEMO_USE_OPENBLAS
        "Large float GEMMs through a single-threaded OpenBLAS (kernels picked for the CPU at run time)" ON)
+option(DINEMO_BUILD_FUZZERS
+       "Build the libFuzzer targets of tests/fuzz (Clang only; dinemo::io and dinemo::backbone get ASan, UBSan and coverage)"
+       OFF)
 set(DINEMO_DATA_DIR "${PROJECT_SOURCE_DIR}/tests/data" CACHE PATH
     "Real reference data (pascal3d-sample, nemo-cuboids, gltf; shipped in tests/data)")
 
@@ -30,6 +33,15 @@ if(PROJECT_IS_TOP_LEVEL)
   if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
     set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
   endif()
+endif()
+
+# The fuzz build instruments everything it compiles; tests/fuzz/README.md gives the configuration.
+if(DINEMO_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "DINEMO_BUILD_FUZZERS needs Clang (libFuzzer); configure with CXX=clang++ CC=clang")
+  endif()
+  string(APPEND CMAKE_CXX_FLAGS " -fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined -fno-omit-frame-pointer")
+  string(APPEND CMAKE_C_FLAGS " -fsanitize=address,undefined,fuzzer-no-link -fno-omit-frame-pointer")
 endif()
 
 include(GNUInstallDirs)
@@ -158,6 +170,9 @@ endif()
 if(DINEMO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(DINEMO_BUILD_FUZZERS AND NOT DINEMO_BUILD_TESTS)
+  add_subdirectory(tests/fuzz)
 endif()
 if(DINEMO_BUILD_BENCH AND EXISTS "${PROJECT_SOURCE_DIR}/bench/CMakeLists.txt")
   add_subdirectory(bench)

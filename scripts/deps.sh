@@ -13,6 +13,9 @@ DINEMO_TEST_PACKAGES=(
   catch2 libbenchmark-dev libosmesa6-dev libopencv-dev doxygen
   python3-numpy python3-scipy python3-torch python3-onnx
 )
+# The fuzz targets (tests/fuzz, -DDINEMO_BUILD_FUZZERS=ON): clang with libFuzzer; not needed by
+# the demo or scripts/test. Install with: source scripts/deps.sh && dinemo_install_packages "${DINEMO_FUZZ_PACKAGES[@]}"
+DINEMO_FUZZ_PACKAGES=(clang-14)
 # Node.js and npm fetch the pretrained backbone (scripts/fetch_models, for the demo too) and run
 # the test oracles (glTF validator, onnxruntime, TensorFlow.js). Machines that ship their own Node
 # (not from Debian's package) keep it; otherwise Debian's nodejs and npm are installed.
