@@ -2,6 +2,7 @@
 // and write face ids, depth, barycentrics, mask, shading and vertex visibility.
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <limits>
 #include <numbers>
 #include <span>
@@ -25,14 +26,15 @@ namespace fs = std::filesystem;
 
 struct RenderArgs {
   std::string mesh, annotation, camera, out, visibility = "faces";
-  double azimuth = std::numeric_limits<double>::quiet_NaN(), elevation = 0, theta = 0, distance = 5;
+  std::optional<double> azimuth;  // given or not; a NaN given is refused as a value
+  double elevation = 0, theta = 0, distance = 5;
   bool degrees = false, cull = false;
   double near = 1e-3, rel_tol = 1e-2;
   int threads = 0;
 };
 
 void Run(const RenderArgs& a) {
-  const bool have_angles = !std::isnan(a.azimuth);
+  const bool have_angles = a.azimuth.has_value();
   DINEMO_CHECK(a.annotation.empty() != !have_angles,
                "render: give either --annotation or --azimuth (with --elevation, --theta, --distance)");
   const auto mesh = dinemo::io::ReadMesh(a.mesh);
@@ -53,10 +55,10 @@ void Run(const RenderArgs& a) {
     }
   } else {
     const double s = a.degrees ? std::numbers::pi / 180.0 : 1.0;
-    vp = {a.azimuth * s, a.elevation * s, a.theta * s, a.distance};
+    vp = {*a.azimuth * s, a.elevation * s, a.theta * s, a.distance};
     DINEMO_CHECK(std::isfinite(vp.azimuth) && std::isfinite(vp.elevation) && std::isfinite(vp.theta) &&
                      std::isfinite(vp.distance) && vp.distance > 0,
-                 "render: viewpoint angles must be finite and --distance > 0");
+                 "render: --azimuth, --elevation and --theta must be finite and --distance > 0");
   }
   if (!a.camera.empty()) {
     const auto v = dinemo::cli::ParseDoubles(a.camera, 6, "render --camera fx,fy,cx,cy,W,H");

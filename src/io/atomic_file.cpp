@@ -111,9 +111,18 @@ void CheckOutputFile(const fs::path& path, std::string_view what) {
   DINEMO_CHECK(::access(dir.c_str(), W_OK) == 0, what, ": the folder ", dir.string(), " is not writable");
 }
 
+void CheckInputFile(const fs::path& path) {
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (fs::is_regular_file(st)) return;
+  DINEMO_CHECK(fs::exists(st), path.string(), ": no such file");
+  DINEMO_CHECK(!fs::is_directory(st), path.string(), ": is a folder, not a file");
+  Fail(path.string(), ": is not a regular file (a FIFO, a device or a socket); give a file");
+}
+
 std::vector<std::byte> ReadFileBytes(const fs::path& path, std::size_t max_bytes) {
   std::error_code ec;
-  DINEMO_CHECK(fs::is_regular_file(path, ec), path.string(), ": no such file");
+  CheckInputFile(path);
   const auto size = fs::file_size(path, ec);
   DINEMO_CHECK(!ec, path.string(), ": cannot read the file size: ", ec.message());
   DINEMO_CHECK(size <= max_bytes, path.string(), ": file has ", size, " bytes, more than the limit ",

@@ -243,10 +243,14 @@ TexturedMesh ReadTexturedMesh(const fs::path& path) {
 
 TriangleMesh<double> ReadMesh(const fs::path& path) {
   const std::string ext = detail::LowerExtension(path);
-  if (ext == ".off") return ReadOff(path);
-  if (ext == ".obj") return ReadObj(path);
-  if (ext == ".gltf" || ext == ".glb") return ReadGltf(path);
-  Fail(path.string(), ": unknown mesh extension '", ext, "' (expected .off, .obj, .gltf or .glb)");
+  TriangleMesh<double> mesh;
+  if (ext == ".off") mesh = ReadOff(path);
+  else if (ext == ".obj") mesh = ReadObj(path);
+  else if (ext == ".gltf" || ext == ".glb") mesh = ReadGltf(path);
+  else Fail(path.string(), ": unknown mesh extension '", ext, "' (expected .off, .obj, .gltf or .glb)");
+  // Every use of a mesh (its box, a template, a render) needs vertices.
+  DINEMO_CHECK(mesh.NumVertices() > 0, path.string(), ": the mesh has no vertices");
+  return mesh;
 }
 
 void WriteMesh(const fs::path& path, const TriangleMesh<double>& mesh) {

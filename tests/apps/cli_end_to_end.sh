@@ -216,6 +216,9 @@ done
 printf '{"id": "0000", "azimuth": 1.2, "elevation": 0.1, "theta": 0}\n' > bare.jsonl
 if "$dinemo" evaluate --predictions bare.jsonl --annotations ds > /dev/null 2> err.txt; then fail "unitless angles scored"; fi
 grep -q "bare.jsonl:1: field 'azimuth' has no unit" err.txt || fail "unit message: $(cat err.txt)"
+# A NaN angle is named as a bad value, not as a missing option.
+if "$dinemo" render --mesh ds/mesh.off --azimuth nan --out nan_render 2> err.txt; then fail "render --azimuth nan accepted"; fi
+grep -q "render: --azimuth, --elevation and --theta must be finite" err.txt || fail "NaN message: $(cat err.txt)"
 # A mistyped command is named, with the nearest one.
 if "$dinemo" trian --dataset cars 2> err.txt; then fail "unknown command accepted"; fi
 grep -q "unknown command 'trian' (did you mean 'train'?)" err.txt || fail "unknown command message: $(cat err.txt)"

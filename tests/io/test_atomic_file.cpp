@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 
 #include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/mesh_io.hpp"
 #include "io_test_support.hpp"
 
 namespace fs = std::filesystem;
@@ -88,4 +89,17 @@ TEST_CASE("CheckOutputFile accepts what WriteFileAtomic can write and names what
   CHECK_THROWS_WITH(dinemo::io::CheckOutputFile(dir / "fifo", "--out"), Catch::Contains("not a regular file"));
   CHECK_THROWS_WITH(dinemo::io::CheckOutputFile(dir / "old.txt" / "x.txt", "--out"),
                     Catch::Contains("is not a folder"));
+}
+
+TEST_CASE("inputs that are not regular files are named for what they are", "[io][atomic]") {
+  const auto dir = dinemo::test::ScratchDir("check_input");
+  dinemo::test::WriteText(dir / "a.off", "OFF\n0 0 0\n");
+  CHECK_NOTHROW(dinemo::io::CheckInputFile(dir / "a.off"));
+  CHECK_THROWS_WITH(dinemo::io::CheckInputFile(dir / "missing.off"), Catch::Contains("missing.off: no such file"));
+  CHECK_THROWS_WITH(dinemo::io::CheckInputFile(dir), Catch::Contains("is a folder, not a file"));
+  REQUIRE(::mkfifo((dir / "fifo.off").c_str(), 0600) == 0);
+  // A FIFO would block the reader; it is refused before it is opened ("no such file" before).
+  CHECK_THROWS_WITH(dinemo::io::ReadFileText(dir / "fifo.off"), Catch::Contains("fifo.off: is not a regular file"));
+  // An empty mesh parses, but nothing can use it: the reader names it.
+  CHECK_THROWS_WITH(dinemo::io::ReadMesh(dir / "a.off"), Catch::Contains("a.off: the mesh has no vertices"));
 }

@@ -31,6 +31,9 @@ void WriteFileAtomic(const std::filesystem::path& path,
 /// tells now: `path` is not a folder or a non-regular file, and its folder exists and is writable
 /// or does not exist yet (callers create it). dinemo::Error naming `path` and `what` (a flag).
 void CheckOutputFile(const std::filesystem::path& path, std::string_view what);
+/// Refuses `path` as an input file unless it is a regular file (a symlink to one counts): the
+/// error says whether it is missing, a folder, or a FIFO, device or socket.
+void CheckInputFile(const std::filesystem::path& path);
 
 /// Reads a whole file into memory; dinemo::Error naming `path` when it cannot be opened or read.
 /// Refuses files larger than `max_bytes` (a guard against reading a device or a huge file by
