@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "command.hpp"
+#include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/dataset_writer.hpp"
 #include "dinemo/synth/synth_dataset.hpp"
 
@@ -17,6 +18,7 @@ struct Args {
   std::uint64_t seed = 0;
   std::string level = "L0", appearance = "fixed";
   int pairs = -1;
+  bool force = false;
   dinemo::synth::SynthCarOptions options;
 };
 
@@ -25,7 +27,8 @@ void Setup(CLI::App& app, Category category) {
   if (category == Category::kChair) args->options = dinemo::synth::DefaultChairSceneOptions();
   auto& o = args->options;
   const std::string name = category == Category::kCar ? "synth-cars" : "synth-chairs";
-  app.add_option("--out", args->out, "output dataset folder")->required();
+  app.add_option("--out", args->out, "output dataset folder (new or empty)")->required();
+  app.add_flag("--force", args->force, "replace the dataset already in --out");
   app.add_option("--count", args->count, "number of scenes (each written once per level)")->capture_default_str();
   app.add_option("--seed", args->seed, "random seed (same seed, same bytes)")
       ->check(CLI::NonNegativeNumber)
@@ -49,6 +52,7 @@ void Setup(CLI::App& app, Category category) {
     const auto levels = dinemo::synth::ParseOcclusionLevels(args->level, "--level");
     DINEMO_CHECK(args->count >= 1, name, ": --count must be >= 1, got ", args->count);
     const int pairs = args->pairs >= 0 ? args->pairs : args->count;
+    dinemo::io::PrepareOutputFolder(args->out, args->force, name + " --out", {"annotations.jsonl", "dataset.json"});
     const dinemo::io::DatasetWriter writer(args->out);
     const auto records =
         category == Category::kCar

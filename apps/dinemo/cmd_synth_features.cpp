@@ -2,6 +2,7 @@
 #include <iostream>
 
 #include "command.hpp"
+#include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/dataset_writer.hpp"
 #include "dinemo/synth/synth_dataset.hpp"
 
@@ -13,13 +14,15 @@ struct Args {
   int count = 100;
   std::uint64_t seed = 0;
   std::string level = "L0";
+  bool force = false;
   dinemo::synth::SynthFeatureOptions options;
 };
 
 void Setup(CLI::App& app) {
   auto args = std::make_shared<Args>();
   auto& o = args->options;
-  app.add_option("--out", args->out, "output dataset folder")->required();
+  app.add_option("--out", args->out, "output dataset folder (new or empty)")->required();
+  app.add_flag("--force", args->force, "replace the dataset already in --out");
   app.add_option("--count", args->count, "number of scenes (each written once per level)")->capture_default_str();
   app.add_option("--seed", args->seed, "random seed (same seed, same bytes)")
       ->check(CLI::NonNegativeNumber)
@@ -51,6 +54,8 @@ void Setup(CLI::App& app) {
     args->options.seed = args->seed;
     const auto levels = dinemo::synth::ParseOcclusionLevels(args->level, "--level");
     DINEMO_CHECK(args->count >= 1, "synth-features: --count must be >= 1, got ", args->count);
+    dinemo::io::PrepareOutputFolder(args->out, args->force, "synth-features --out",
+                                    {"annotations.jsonl", "dataset.json"});
     const auto records = dinemo::synth::WriteSynthFeatureDataset(dinemo::io::DatasetWriter(args->out), args->options,
                                                                  args->count, levels);
     std::cout << "synth-features: wrote " << records.size() << " records (" << args->count << " scenes x "

@@ -15,6 +15,7 @@
 #include "progress.hpp"
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/features/mask.hpp"
+#include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/checkpoint_io.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/io/image_io.hpp"
@@ -36,7 +37,7 @@ struct Args {
   double lr = 0.01, penalty = 1.0;
   double max_opposite_vote = dinemo::train::PseudoLabelOptions{}.max_opposite_vote;
   unsigned seed = 1;
-  bool resume = false, no_mirror = false;
+  bool resume = false, no_mirror = false, force = false;
 };
 
 // A folder of unlabeled images without annotations.jsonl (e.g. Stanford Cars): every .jpg, .jpeg
@@ -108,7 +109,9 @@ std::vector<dinemo::train::ZeroShotImage> LoadImages(const fs::path& dir, int li
 
 void Run(const Args& a) {
   const fs::path out(a.out);
-  fs::create_directories(out);
+  // --resume continues the run that owns the folder; otherwise the run needs it to itself.
+  if (a.resume) fs::create_directories(out);
+  else dinemo::io::PrepareOutputFolder(out, a.force, "train --out", {"train.json", "checkpoint.json", "neural_mesh.glb"});
   dinemo::train::ZeroShotOptions o;
   o.labels = dinemo::train::ParseLabelSource(a.labels);
   o.pseudo.num_azimuth_bins = a.bins;
@@ -247,7 +250,7 @@ void Setup(CLI::App& sub) {
                  ".jpg/.png images (masks/<stem>.png optional)")
       ->required()
       ->check(CLI::ExistingDirectory);
-  sub.add_option("--out", a->out, "Output folder: neural_mesh.glb, loss.csv, loss.png, checkpoints")->required();
+  sub.add_option("--out", a->out, "Output folder (new or empty, or the run to --resume): neural_mesh.glb, loss.csv, loss.png, checkpoints")->required();
   sub.add_option("--labels", a->labels, "bidirectional (DINeMo) | raw | oracle (true poses) | baseline")
       ->capture_default_str();
   sub.add_option("--reference", a->references,
@@ -277,6 +280,7 @@ void Setup(CLI::App& sub) {
       ->check(CLI::Range(0.0, 1.0))->capture_default_str();
   sub.add_flag("--no-mirror", a->no_mirror, "Bidirectional: no labels for unmatched vertices from their mirror partners");
   sub.add_flag("--resume", a->resume, "Continue from OUT/checkpoint.glb when present");
+  sub.add_flag("--force", a->force, "Replace the model already in --out (without --resume)");
   sub.callback([a] { Run(*a); });
 }
 

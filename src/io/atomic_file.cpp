@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <cstdio>
@@ -109,6 +110,25 @@ void CheckOutputFile(const fs::path& path, std::string_view what) {
   DINEMO_CHECK(fs::is_directory(dir, ec), what, ": ", dir.string(), " is not a folder, so ", path.string(),
                " cannot be written");
   DINEMO_CHECK(::access(dir.c_str(), W_OK) == 0, what, ": the folder ", dir.string(), " is not writable");
+}
+
+void PrepareOutputFolder(const fs::path& folder, bool replace, std::string_view what,
+                         std::initializer_list<std::string_view> markers) {
+  std::error_code ec;
+  if (!fs::exists(folder, ec)) {
+    fs::create_directories(folder);
+    return;
+  }
+  DINEMO_CHECK(fs::is_directory(folder, ec), what, ": ", folder.string(), " is not a folder");
+  if (fs::is_empty(folder, ec)) return;
+  DINEMO_CHECK(replace, what, ": ", folder.string(),
+               " is not empty: give a new or empty folder, or --force to replace what it holds");
+  const bool ours = std::any_of(markers.begin(), markers.end(),
+                                [&](std::string_view m) { return fs::exists(folder / std::string(m), ec); });
+  DINEMO_CHECK(ours, what, ": ", folder.string(), " holds none of the files this command writes; --force does not ",
+               "delete it");
+  fs::remove_all(folder);
+  fs::create_directories(folder);
 }
 
 void CheckInputFile(const fs::path& path) {

@@ -216,6 +216,20 @@ done
 printf '{"id": "0000", "azimuth": 1.2, "elevation": 0.1, "theta": 0}\n' > bare.jsonl
 if "$dinemo" evaluate --predictions bare.jsonl --annotations ds > /dev/null 2> err.txt; then fail "unitless angles scored"; fi
 grep -q "bare.jsonl:1: field 'azimuth' has no unit" err.txt || fail "unit message: $(cat err.txt)"
+# A command owns its output folder: a used one is refused, --force replaces it (stale files
+# gone), and a folder that is not such an output is never deleted.
+"$dinemo" synth-cars --out owned --count 1 --pairs 0 > /dev/null
+touch owned/stale.png
+if "$dinemo" synth-cars --out owned --count 1 --pairs 0 > /dev/null 2> err.txt; then fail "synth-cars into a used folder"; fi
+grep -q "synth-cars --out: owned is not empty" err.txt || fail "used folder message: $(cat err.txt)"
+"$dinemo" synth-cars --out owned --count 1 --pairs 0 --force > /dev/null || fail "synth-cars --force"
+[ ! -e owned/stale.png ] || fail "--force left a stale file"
+mkdir -p notours && touch notours/keep.txt
+if "$dinemo" synth-features --out notours --count 1 --force > /dev/null 2> err.txt; then fail "--force deleted a foreign folder"; fi
+[ -f notours/keep.txt ] || fail "a foreign folder was touched"
+if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out threads0 --labels raw --epochs 1 \
+  > /dev/null 2> err.txt; then fail "train into a used folder without --resume"; fi
+grep -q "train --out: threads0 is not empty" err.txt || fail "train used folder message: $(cat err.txt)"
 # A NaN angle is named as a bad value, not as a missing option.
 if "$dinemo" render --mesh ds/mesh.off --azimuth nan --out nan_render 2> err.txt; then fail "render --azimuth nan accepted"; fi
 grep -q "render: --azimuth, --elevation and --theta must be finite" err.txt || fail "NaN message: $(cat err.txt)"

@@ -103,3 +103,25 @@ TEST_CASE("inputs that are not regular files are named for what they are", "[io]
   // An empty mesh parses, but nothing can use it: the reader names it.
   CHECK_THROWS_WITH(dinemo::io::ReadMesh(dir / "a.off"), Catch::Contains("a.off: the mesh has no vertices"));
 }
+
+TEST_CASE("an output folder is new or empty, or replaced on request when it is the command's own", "[io][atomic]") {
+  const auto dir = dinemo::test::ScratchDir("output_folder");
+  CHECK_NOTHROW(dinemo::io::PrepareOutputFolder(dir / "new", false, "--out", {"annotations.jsonl"}));
+  CHECK(std::filesystem::is_directory(dir / "new"));
+  CHECK_NOTHROW(dinemo::io::PrepareOutputFolder(dir / "new", false, "--out", {"annotations.jsonl"}));  // empty
+  dinemo::test::WriteText(dir / "new" / "annotations.jsonl", "{}\n");
+  dinemo::test::WriteText(dir / "new" / "stale.png", "x");
+  CHECK_THROWS_WITH(dinemo::io::PrepareOutputFolder(dir / "new", false, "synth-cars --out", {"annotations.jsonl"}),
+                    Catch::Contains("synth-cars --out") && Catch::Contains("is not empty") && Catch::Contains("--force"));
+  // Replacing removes the stale files with the rest.
+  CHECK_NOTHROW(dinemo::io::PrepareOutputFolder(dir / "new", true, "--out", {"annotations.jsonl"}));
+  CHECK(std::filesystem::is_empty(dir / "new"));
+  // A folder that is not the command's output is never deleted, even with --force.
+  std::filesystem::create_directories(dir / "mine");
+  dinemo::test::WriteText(dir / "mine" / "thesis.tex", "x");
+  CHECK_THROWS_WITH(dinemo::io::PrepareOutputFolder(dir / "mine", true, "--out", {"annotations.jsonl"}),
+                    Catch::Contains("holds none of the files"));
+  CHECK(std::filesystem::exists(dir / "mine" / "thesis.tex"));
+  CHECK_THROWS_WITH(dinemo::io::PrepareOutputFolder(dir / "mine" / "thesis.tex", true, "--out", {"x"}),
+                    Catch::Contains("is not a folder"));
+}

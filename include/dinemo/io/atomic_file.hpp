@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <filesystem>
 #include <functional>
+#include <initializer_list>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -31,6 +32,13 @@ void WriteFileAtomic(const std::filesystem::path& path,
 /// tells now: `path` is not a folder or a non-regular file, and its folder exists and is writable
 /// or does not exist yet (callers create it). dinemo::Error naming `path` and `what` (a flag).
 void CheckOutputFile(const std::filesystem::path& path, std::string_view what);
+/// Makes `folder` the empty output folder of one command run (created if absent). A non-empty
+/// folder is refused unless `replace`; with `replace` it is deleted first, but only if it holds
+/// one of `markers` (files such a run writes, e.g. annotations.jsonl), so that a mistyped path is
+/// never deleted. Errors name `what` (the flag) and the folder.
+void PrepareOutputFolder(const std::filesystem::path& folder, bool replace, std::string_view what,
+                         std::initializer_list<std::string_view> markers);
+
 /// Refuses `path` as an input file unless it is a regular file (a symlink to one counts): the
 /// error says whether it is missing, a folder, or a FIFO, device or socket.
 void CheckInputFile(const std::filesystem::path& path);
