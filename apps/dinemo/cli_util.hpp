@@ -37,7 +37,12 @@ inline nlohmann::json ToJson(const Eigen::Vector3d& v) { return {v.x(), v.y(), v
 
 }  // namespace dinemo::cli
 
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 
 #include "dinemo/features/mask.hpp"
@@ -57,19 +62,41 @@ dinemo::io::FeatureInputOptions ExtractorInputOptions(Extractor& extractor) {
 
 /// Draws `png` with gnuplot: `commands` are gnuplot commands after the terminal/output setup
 /// (they read CSVs the caller wrote). The PNG appears atomically (temporary name, then rename).
+/// A path as a single-quoted gnuplot string (a quote inside is doubled, gnuplot's escape).
+inline std::string GnuplotQuoted(const std::filesystem::path& p) {
+  std::string out = "'";
+  for (char c : p.string()) out += c == '\'' ? std::string("''") : std::string(1, c);
+  return out + "'";
+}
+
+/// Draws `commands` (gnuplot, paths quoted with GnuplotQuoted) into `png`, written atomically.
+/// gnuplot runs without a shell; on failure no temporary is left and the error says how gnuplot
+/// ended.
 inline void GnuplotPng(const std::filesystem::path& png, const std::string& commands, int width = 720,
                        int height = 480) {
   const auto dir = png.parent_path().empty() ? std::filesystem::path(".") : png.parent_path();
   const auto tmp = dir / ("." + png.filename().string() + ".tmp");
   const auto gp = dir / ("." + png.filename().string() + ".gp");
   dinemo::io::WriteFileAtomic(gp, "set terminal pngcairo size " + std::to_string(width) + "," +
-                                      std::to_string(height) + "; set output '" + tmp.string() + "';\n" +
+                                      std::to_string(height) + "; set output " + GnuplotQuoted(tmp) + ";\n" +
                                       commands + "\n");
-  const std::string cmd = "gnuplot '" + gp.string() + "' 2>&1";
-  const int rc = std::system(cmd.c_str());
-  std::filesystem::remove(gp);
-  DINEMO_CHECK(rc == 0 && std::filesystem::exists(tmp), "gnuplot failed to draw ", png.string(),
-               " (is gnuplot installed?)");
+  const std::string gp_arg = gp.string();
+  char* argv[] = {const_cast<char*>("gnuplot"), const_cast<char*>(gp_arg.c_str()), nullptr};
+  pid_t pid = 0;
+  int status = -1;
+  const int spawned = ::posix_spawnp(&pid, "gnuplot", nullptr, nullptr, argv, environ);
+  if (spawned == 0) ::waitpid(pid, &status, 0);
+  std::error_code ec;
+  std::filesystem::remove(gp, ec);
+  const bool drawn =
+      spawned == 0 && WIFEXITED(status) && WEXITSTATUS(status) == 0 && std::filesystem::exists(tmp, ec);
+  if (!drawn) {
+    std::filesystem::remove(tmp, ec);
+    DINEMO_CHECK(spawned == 0, "cannot run gnuplot to draw ", png.string(), ": ", std::strerror(spawned),
+                 " (is gnuplot installed?)");
+    Fail("gnuplot failed to draw ", png.string(), " (exit status ", WIFEXITED(status) ? WEXITSTATUS(status) : -1,
+         "; its message is above)");
+  }
   std::filesystem::rename(tmp, png);
 }
 

@@ -91,8 +91,8 @@ void Run(const Args& a) {
          << "set xlabel 'rotation error threshold (degrees)'; set ylabel 'accuracy';"
          << "set yrange [0:1]; set xrange [0:90];"
          << "set arrow from 30,0 to 30,1 nohead dt 2; set arrow from 10,0 to 10,1 nohead dt 2;"
-         << "plot for [c=2:" << (columns.size() + 1) << "] '" << csv.string()
-         << "' using 1:c with lines lw 2 title columnheader(c)";
+         << "plot for [c=2:" << (columns.size() + 1) << "] " << dinemo::cli::GnuplotQuoted(csv)
+         << " using 1:c with lines lw 2 title columnheader(c)";
   dinemo::cli::GnuplotPng(png, script.str());
   std::cout << "wrote " << (dir / "metrics.csv").string() << ", " << csv.string() << ", " << png.string() << "\n";
 }

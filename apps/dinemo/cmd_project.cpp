@@ -83,7 +83,7 @@ void Setup(CLI::App& sub) {
       ->check(CLI::ExistingFile);
   sub.add_option("--image-size", args->image_size, "Image size W H (default: from the annotation)")
       ->expected(2);
-  sub.add_option("--out", args->out, "Write the JSON here instead of stdout");
+  sub.add_option("--out", args->out, "Output .json file (default: stdout)");
   sub.add_flag("--no-points", args->no_points, "Only the bounding box, not every projected vertex");
   sub.callback([args] { Run(*args); });
 }

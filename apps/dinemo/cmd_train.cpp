@@ -233,11 +233,15 @@ void Run(const Args& a) {
   dinemo::io::WriteFileAtomic(out / "train.json", report.dump(1) + "\n");
   if (o.labels != dinemo::train::LabelSource::kBaseline) {
     dinemo::io::WriteFileAtomic(out / "loss.csv", loss_csv);
-    dinemo::cli::GnuplotPng(out / "loss.png",
-                            "set datafile separator ','; set grid; set xlabel 'step'; set ylabel 'loss';"
-                            "plot '" + (out / "loss.csv").string() +
-                                "' using 1:3 skip 1 with lines lw 2 title 'loss', '' using 1:4 skip 1 with lines "
-                                "title 'cross-entropy'");
+    // A curve needs a step: with --epochs 0 (the pseudo-labels' mesh untrained) there is none.
+    if (std::count(loss_csv.begin(), loss_csv.end(), '\n') > 1)
+      dinemo::cli::GnuplotPng(out / "loss.png",
+                              "set datafile separator ','; set grid; set xlabel 'step'; set ylabel 'loss';"
+                              "plot " + dinemo::cli::GnuplotQuoted(out / "loss.csv") +
+                                  " using 1:3 skip 1 with lines lw 2 title 'loss', '' using 1:4 skip 1 with lines "
+                                  "title 'cross-entropy'");
+    else
+      std::cout << "no loss curve: no training step was run\n";
   }
   std::cout << "trained (" << a.labels << ") on " << images.size() << " images -> " << (out / "neural_mesh.glb").string()
             << "\n";

@@ -230,6 +230,15 @@ if "$dinemo" synth-features --out notours --count 1 --force > /dev/null 2> err.t
 if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out threads0 --labels raw --epochs 1 \
   > /dev/null 2> err.txt; then fail "train into a used folder without --resume"; fi
 grep -q "train --out: threads0 is not empty" err.txt || fail "train used folder message: $(cat err.txt)"
+# --epochs 0 trains nothing: no loss curve and no temporary left behind (gnuplot was blamed);
+# a folder whose name has a quote still gets its curve (gnuplot runs without a shell).
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out epochs0 --labels raw --epochs 0 > out.txt \
+  || fail "train --epochs 0: $(cat out.txt)"
+[ -z "$(find epochs0 -name '.*')" ] || fail "train --epochs 0 left $(find epochs0 -name '.*')"
+grep -q "no loss curve" out.txt || fail "--epochs 0 message: $(cat out.txt)"
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out "it's" --labels raw --epochs 1 --batch 3 \
+  > /dev/null || fail "train into a folder named with a quote"
+[ -s "it's/loss.png" ] || fail "no loss curve in a folder named with a quote"
 # A NaN angle is named as a bad value, not as a missing option.
 if "$dinemo" render --mesh ds/mesh.off --azimuth nan --out nan_render 2> err.txt; then fail "render --azimuth nan accepted"; fi
 grep -q "render: --azimuth, --elevation and --theta must be finite" err.txt || fail "NaN message: $(cat err.txt)"
