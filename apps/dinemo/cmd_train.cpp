@@ -1,6 +1,7 @@
 // dinemo train: zero-shot neural mesh learning on a folder of images (SynthCars or any image
 // dataset in the interchange layout), with checkpoints, resume and a loss curve.
 #include <algorithm>
+#include <map>
 #include <cctype>
 #include <fstream>
 #include <iomanip>
@@ -107,6 +108,53 @@ std::vector<dinemo::train::ZeroShotImage> LoadImages(const fs::path& dir, int li
   return images;
 }
 
+// What a checkpoint of this run records, flag -> value: every setting that changes the model
+// (not --epochs, which a resume may extend, nor --threads). The backbone's identity includes its
+// weights' digest.
+std::map<std::string, std::string> Provenance(const Args& a, const std::string& backbone) {
+  std::string references;
+  for (const auto& r : a.references) references += (references.empty() ? "" : " ") + fs::absolute(r).lexically_normal().string();
+  const auto num = [](double v) {
+    std::ostringstream os;
+    os << std::setprecision(17) << v;
+    return os.str();
+  };
+  return {{"--dataset", fs::absolute(a.dataset).lexically_normal().string()},
+          {"--labels", a.labels},
+          {"--reference", references},
+          {"--template", a.template_mesh.empty() ? "" : fs::absolute(a.template_mesh).lexically_normal().string()},
+          {"--category", a.category},
+          {"--backbone", backbone},
+          {"--batch", std::to_string(a.batch)},
+          {"--lr", num(a.lr)},
+          {"--views", std::to_string(a.views)},
+          {"--background", std::to_string(a.background)},
+          {"--bins", std::to_string(a.bins)},
+          {"--penalty", num(a.penalty)},
+          {"--size", a.size},
+          {"--limit", std::to_string(a.limit)},
+          {"--seed", std::to_string(a.seed)},
+          {"--max-opposite-vote", num(a.max_opposite_vote)},
+          {"--no-mirror", a.no_mirror ? "on" : "off"}};
+}
+
+// A resume continues the run that wrote the checkpoint: the same settings, and an epoch that
+// agrees with the optimiser steps done.
+void CheckResume(const dinemo::io::TrainingCheckpoint& c, const std::map<std::string, std::string>& run,
+                 int steps_per_epoch, const fs::path& out) {
+  const std::string state = dinemo::io::CheckpointPaths(out).state.string();
+  DINEMO_CHECK(!c.run.empty(), "train --resume: ", state,
+               " records no settings (an older dinemo wrote it); start afresh with --force");
+  for (const auto& [flag, value] : run) {
+    const auto it = c.run.find(flag);
+    DINEMO_CHECK(it != c.run.end() && it->second == value, "train --resume: ", state, " was made with ", flag, " '",
+                 it == c.run.end() ? std::string("(not recorded)") : it->second, "', this run has '", value,
+                 "'; resume with the same settings, or start afresh with --force");
+  }
+  DINEMO_CHECK(c.step == c.epoch * steps_per_epoch, "train --resume: ", state, ": epoch ", c.epoch, " and step ",
+               c.step, " disagree (", steps_per_epoch, " steps per epoch): the file was changed");
+}
+
 void Run(const Args& a) {
   const fs::path out(a.out);
   // --resume continues the run that owns the folder; otherwise the run needs it to itself.
@@ -199,14 +247,16 @@ void Run(const Args& a) {
   std::optional<dinemo::io::TrainingCheckpoint> resume;
   int first_epoch = 0;
   std::string loss_csv = "step,epoch,loss,cross_entropy,clutter_similarity\n";
+  const auto run = Provenance(a, extractor.Identity());
+  const int steps_per_epoch = static_cast<int>((images.size() + a.batch - 1) / a.batch);
   if (a.resume) resume = dinemo::io::ReadTrainingCheckpoint(out);
   if (resume) {
+    CheckResume(*resume, run, steps_per_epoch, out);
     first_epoch = resume->epoch;
     if (resume->loss_csv) loss_csv = *resume->loss_csv;
     std::cout << "resuming after epoch " << first_epoch << " from "
               << dinemo::io::CheckpointPaths(out).mesh.string() << "\n";
   }
-  const int steps_per_epoch = static_cast<int>((images.size() + a.batch - 1) / a.batch);
   dinemo::cli::ProgressBar bar("train", static_cast<std::size_t>(std::max(0, a.epochs - first_epoch) * steps_per_epoch));
   int done = 0;
   const auto on_step = [&](const dinemo::train::TrainingStep& s, const dinemo::train::ContrastiveParameters<float>& p) {
@@ -218,7 +268,7 @@ void Run(const Args& a) {
     if ((s.step + 1) % steps_per_epoch == 0) {  // end of an epoch
       auto checkpoint = dinemo::train::NeuralMeshFromBanks(templ, p, category);
       checkpoint.backbone = extractor.Identity();
-      dinemo::io::WriteTrainingCheckpoint(out, checkpoint, s.epoch + 1, s.step + 1, loss_csv);
+      dinemo::io::WriteTrainingCheckpoint(out, checkpoint, s.epoch + 1, s.step + 1, loss_csv, run);
     }
     return true;
   };

@@ -31,13 +31,13 @@ TrainingCheckpointPaths CheckpointPaths(const fs::path& folder) {
 }
 
 void WriteTrainingCheckpoint(const fs::path& folder, const NeuralMesh<float>& neural_mesh, int epoch, int step,
-                             std::string_view loss_csv) {
+                             std::string_view loss_csv, const std::map<std::string, std::string>& run) {
   const auto paths = CheckpointPaths(folder);
   DINEMO_CHECK(epoch >= 0 && step >= 0, paths.state.string(), ": epoch and step must be >= 0, got ", epoch, " and ",
                step);
   SaveNeuralMesh(paths.mesh, neural_mesh);
   WriteFileAtomic(paths.loss, loss_csv);
-  WriteFileAtomic(paths.state, json{{"epoch", epoch}, {"step", step}}.dump() + "\n");
+  WriteFileAtomic(paths.state, json{{"epoch", epoch}, {"step", step}, {"run", run}}.dump() + "\n");
 }
 
 std::optional<TrainingCheckpoint> ReadTrainingCheckpoint(const fs::path& folder) {
@@ -53,6 +53,13 @@ std::optional<TrainingCheckpoint> ReadTrainingCheckpoint(const fs::path& folder)
   TrainingCheckpoint c;
   c.epoch = Count(doc, "epoch", paths.state);
   if (doc.contains("step")) c.step = Count(doc, "step", paths.state);
+  if (const auto it = doc.find("run"); it != doc.end()) {
+    DINEMO_CHECK(it->is_object(), paths.state.string(), ": 'run' must be an object of strings");
+    for (const auto& [key, value] : it->items()) {
+      DINEMO_CHECK(value.is_string(), paths.state.string(), ": 'run.", key, "' must be a string");
+      c.run[key] = value.get<std::string>();
+    }
+  }
   c.neural_mesh = LoadNeuralMesh(paths.mesh);
   if (fs::exists(paths.loss)) c.loss_csv = ReadFileText(paths.loss);
   return c;

@@ -239,6 +239,20 @@ grep -q "no loss curve" out.txt || fail "--epochs 0 message: $(cat out.txt)"
 "$dinemo" train --dataset cars --reference cars/reference_car.glb --out "it's" --labels raw --epochs 1 --batch 3 \
   > /dev/null || fail "train into a folder named with a quote"
 [ -s "it's/loss.png" ] || fail "no loss curve in a folder named with a quote"
+# --resume continues only the run that wrote the checkpoint: other settings, or an epoch edited
+# in checkpoint.json, are refused by name; the same settings resume.
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --labels raw --epochs 1 --batch 3 \
+  > /dev/null || fail "train for the resume checks"
+if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --labels bidirectional --epochs 2 \
+  --batch 3 --resume > /dev/null 2> err.txt; then fail "resume with other --labels accepted"; fi
+grep -q "was made with --labels 'raw', this run has 'bidirectional'" err.txt || fail "resume labels message: $(cat err.txt)"
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --labels raw --epochs 2 --batch 3 \
+  --resume > out.txt || fail "resume with the same settings: $(cat out.txt)"
+grep -q "resuming after epoch 1" out.txt || fail "resume message: $(cat out.txt)"
+$py -c "import json; p = 'resumed/checkpoint.json'; d = json.load(open(p)); d['epoch'] = 1; json.dump(d, open(p, 'w'))"
+if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --labels raw --epochs 3 --batch 3 \
+  --resume > /dev/null 2> err.txt; then fail "a tampered epoch accepted"; fi
+grep -q "epoch 1 and step 4 disagree" err.txt || fail "tampered epoch message: $(cat err.txt)"
 # A NaN angle is named as a bad value, not as a missing option.
 if "$dinemo" render --mesh ds/mesh.off --azimuth nan --out nan_render 2> err.txt; then fail "render --azimuth nan accepted"; fi
 grep -q "render: --azimuth, --elevation and --theta must be finite" err.txt || fail "NaN message: $(cat err.txt)"

@@ -56,19 +56,21 @@ TEST_CASE("Training checkpoint: written then read back field by field", "[io][ch
   const TrainedBanks t;
   const auto nm = dinemo::train::NeuralMeshFromBanks(t.template_mesh, t.params, "car");
   const std::string loss = "step,epoch,loss,cross_entropy,clutter_similarity\n0,0,1.5,1.25,0.5\n1,0,1.25,1,0.5\n";
-  dinemo::io::WriteTrainingCheckpoint(dir, nm, 3, 12, loss);
+  dinemo::io::WriteTrainingCheckpoint(dir, nm, 3, 12, loss, {{"--labels", "raw"}, {"--seed", "7"}});
 
   const auto paths = dinemo::io::CheckpointPaths(dir);
   CHECK(paths.mesh == dir / "checkpoint.glb");
   CHECK(paths.state == dir / "checkpoint.json");
   CHECK(paths.loss == dir / "loss.csv");
-  CHECK(dinemo::test::ReadAll(paths.state) == "{\"epoch\":3,\"step\":12}\n");
+  CHECK(dinemo::test::ReadAll(paths.state) ==
+        "{\"epoch\":3,\"run\":{\"--labels\":\"raw\",\"--seed\":\"7\"},\"step\":12}\n");
   CHECK(dinemo::test::ReadAll(paths.loss) == loss);
 
   const auto c = dinemo::io::ReadTrainingCheckpoint(dir);
   REQUIRE(c);
   CHECK(c->epoch == 3);
   CHECK(c->step == 12);
+  CHECK(c->run == std::map<std::string, std::string>{{"--labels", "raw"}, {"--seed", "7"}});
   REQUIRE(c->loss_csv);
   CHECK(*c->loss_csv == loss);
   CHECK(c->neural_mesh.category == nm.category);
@@ -128,4 +130,6 @@ TEST_CASE("Training checkpoint: a malformed state names the file and the field",
   expect("{\"epoch\": 1, \"step\": null}", "'step'");
   expect("{\"epoch\": 1,", "not valid JSON");
   expect("[1, 4]", "JSON object");
+  expect("{\"epoch\": 1, \"step\": 4, \"run\": [1]}", "'run'");
+  expect("{\"epoch\": 1, \"step\": 4, \"run\": {\"--seed\": 7}}", "'run.--seed'");
 }
