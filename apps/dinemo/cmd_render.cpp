@@ -11,6 +11,7 @@
 
 #include "cli_util.hpp"
 #include "command.hpp"
+#include "interrupt.hpp"
 #include "dinemo/core/viewpoint.hpp"
 #include "dinemo/io/annotation_io.hpp"
 #include "dinemo/io/image_io.hpp"
@@ -110,12 +111,17 @@ void Run(const RenderArgs& a) {
   fs::remove_all(stage);
   fs::create_directories(stage);
   try {
+    using dinemo::cli::ThrowIfInterrupted;
     dinemo::io::WriteNpy<std::int32_t>(stage / "face_id.npy", raster.face_id, {H, W});
+    ThrowIfInterrupted();
     dinemo::io::WriteNpy<float>(stage / "depth.npy", depth, {H, W});
+    ThrowIfInterrupted();
     dinemo::io::WriteNpy<float>(stage / "bary.npy", raster.bary, {H, W, 3});
+    ThrowIfInterrupted();
     dinemo::io::WriteNpy<std::uint8_t>(stage / "vertex_visibility.npy", visible, {visible.size()});
     dinemo::io::WritePng(stage / "mask.png", mask_png);
     dinemo::io::WritePng(stage / "shaded.png", shaded_png);
+    ThrowIfInterrupted();
     for (const char* name : {"face_id.npy", "depth.npy", "bary.npy", "vertex_visibility.npy",
                              "mask.png", "shaded.png"})
       fs::rename(stage / name, out / name);

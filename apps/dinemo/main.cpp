@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "command.hpp"
+#include "interrupt.hpp"
 #include "dinemo/core/error.hpp"
 
 namespace {
@@ -53,6 +54,7 @@ int main(int argc, char** argv) {
       return 1;
     }
   }
+  dinemo::cli::InstallInterruptHandlers();
   try {
     app.parse(argc, argv);
     // What a command printed must have reached its destination: a full disk or a closed pipe
@@ -64,7 +66,7 @@ int main(int argc, char** argv) {
     return app.exit(e);
   } catch (const dinemo::Error& e) {
     std::cerr << "dinemo: error: " << e.what() << "\n";
-    return 1;
+    return dinemo::cli::g_interrupt_signal != 0 ? 128 + dinemo::cli::g_interrupt_signal : 1;
   } catch (const std::exception& e) {
     std::cerr << "dinemo: error: " << e.what() << "\n";
     return 1;

@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <string>
 
+#include "interrupt.hpp"
+
 namespace dinemo::cli {
 
 class ProgressBar {
@@ -17,7 +19,9 @@ class ProgressBar {
         start_(std::chrono::steady_clock::now()) {}
   ~ProgressBar() { Finish(); }
 
+  /// Also where a long command notices Ctrl-C (interrupt.hpp).
   void Update(std::size_t done) {
+    ThrowIfInterrupted();
     done_ = done;
     const bool last = done == total_;
     const auto now = std::chrono::steady_clock::now();

@@ -253,6 +253,19 @@ $py -c "import json; p = 'resumed/checkpoint.json'; d = json.load(open(p)); d['e
 if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --labels raw --epochs 3 --batch 3 \
   --resume > /dev/null 2> err.txt; then fail "a tampered epoch accepted"; fi
 grep -q "epoch 1 and step 4 disagree" err.txt || fail "tampered epoch message: $(cat err.txt)"
+# Ctrl-C stops a command at its next progress step: exit 130, no temporary left, and the last
+# checkpoint stays resumable.
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out interrupted --labels raw --epochs 100000 \
+  --batch 3 > /dev/null 2> err.txt &
+pid=$!
+for _ in $(seq 200); do [ -f interrupted/checkpoint.json ] && break; sleep 0.1; done
+kill -INT "$pid"
+rc=0; wait "$pid" || rc=$?
+[ "$rc" -eq 130 ] || fail "train after SIGINT exited $rc: $(cat err.txt)"
+grep -q "interrupted by signal 2; partial outputs were removed" err.txt || fail "SIGINT message: $(cat err.txt)"
+[ -z "$(find interrupted -name '.*')" ] || fail "SIGINT left $(find interrupted -name '.*')"
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out interrupted --labels raw --epochs 3 --batch 3 \
+  --resume > out.txt 2>&1 || fail "resume after SIGINT: $(cat out.txt)"
 # A NaN angle is named as a bad value, not as a missing option.
 if "$dinemo" render --mesh ds/mesh.off --azimuth nan --out nan_render 2> err.txt; then fail "render --azimuth nan accepted"; fi
 grep -q "render: --azimuth, --elevation and --theta must be finite" err.txt || fail "NaN message: $(cat err.txt)"
