@@ -4,6 +4,7 @@
 #include <matio.h>
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <numbers>
@@ -102,9 +103,11 @@ bool IsEmpty(const matvar_t* v) {
     if (v->dims[k] == 0) return true;
   return false;
 }
+// prod(dims); the largest size_t when the product overflows (no file holds that many elements).
 std::size_t NumElems(const matvar_t* v) {
   std::size_t n = 1;
-  for (int k = 0; k < v->rank; ++k) n *= v->dims[k];
+  for (int k = 0; k < v->rank; ++k)
+    if (__builtin_mul_overflow(n, v->dims[k], &n)) return std::numeric_limits<std::size_t>::max();
   return n;
 }
 
@@ -304,6 +307,11 @@ std::vector<Pascal3DObject> ReadPascal3DMat(const fs::path& path) {
   if (IsEmpty(objects)) return {};
   DINEMO_CHECK(objects->class_type == MAT_C_STRUCT, source, ": record.objects is not a struct array");
   const std::size_t n = NumElems(objects);
+  // The dims are the file's word: the struct's field pointers (n × fields) must be there too.
+  const std::size_t fields = Mat_VarGetNumberOfFields(objects);
+  const std::size_t held = objects->data == nullptr || fields == 0 ? 0 : objects->nbytes / sizeof(matvar_t*) / fields;
+  DINEMO_CHECK(n <= held && n <= static_cast<std::size_t>(std::numeric_limits<int>::max()), source,
+               ": record.objects claims ", n, " elements, the file holds ", held);
   std::vector<Pascal3DObject> out;
   out.reserve(n);
   for (std::size_t k = 0; k < n; ++k) {

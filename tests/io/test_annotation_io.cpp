@@ -121,3 +121,12 @@ TEST_CASE("PASCAL3D+ .mat written by scipy: objects, degrees to radians, coarse 
   CHECK_THROWS_WITH(ReadPascal3DMat(dir / "junk.mat"), Catch::Contains("junk.mat"));
   CHECK_THROWS_WITH(ReadPascal3DMat(dir / "missing.mat"), Catch::Contains("missing.mat"));
 }
+
+TEST_CASE("PASCAL3D+ .mat whose record.objects claims more elements than it holds is refused",
+          "[io][annotation][mat][fuzz]") {
+  // Found by tests/fuzz (pascal3d_mat): struct dims far beyond the fields the file holds were
+  // reserved and walked before any field was read.
+  const fs::path path = dinemo::test::SourceDir() / "tests/fuzz/corpus/pascal3d_mat/finding-objects-count.mat";
+  CHECK_THROWS_WITH(ReadPascal3DMat(path), Catch::Contains("finding-objects-count.mat") &&
+                                               Catch::Contains("record.objects claims"));
+}
