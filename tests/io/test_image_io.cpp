@@ -91,3 +91,16 @@ TEST_CASE("ResizeImage keeps constants, keeps a linear ramp's mean, and checks s
   Image bad{4, 4, 3, std::vector<std::uint8_t>(5)};
   CHECK_THROWS_AS(ResizeImage(bad, 2, 2), dinemo::Error);
 }
+
+TEST_CASE("A PNG chunk longer than the file is refused before stb allocates it", "[io][image][fuzz]") {
+  // Found by tests/fuzz (image): an IDAT declaring more than a gigabyte in a file of a few bytes
+  // was allocated in full by stb_image before its read failed.
+  const std::filesystem::path path =
+      dinemo::test::SourceDir() / "tests/fuzz/corpus/image/finding-png-chunk-length.png";
+  CHECK_THROWS_WITH(ReadImage(path), Catch::Contains("finding-png-chunk-length.png") &&
+                                         Catch::Contains("truncated PNG") && Catch::Contains("'IDAT'"));
+  // A PNG whose chunks all fit still decodes.
+  const auto dir = dinemo::test::ScratchDir("png_chunks");
+  WritePng(dir / "ok.png", Gradient(5, 3, 3));
+  CHECK(ReadImage(dir / "ok.png").width == 5);
+}
