@@ -9,11 +9,7 @@ DINEMO_FUZZ_TARGET {
   const auto parts = fuzz::SplitParts(fuzz::AsText(data, size));
   const bool glb = parts[0].substr(0, 4) == "glTF";
   const auto path = fuzz::WriteScratch(glb ? "m.glb" : "m.gltf", parts[0]);
-  const char* const side[] = {"m.bin", "m.png"};
-  for (std::size_t i = 0; i < 2; ++i) {
-    if (i + 1 < parts.size()) (void)fuzz::WriteScratch(side[i], parts[i + 1]);
-    else fuzz::RemoveScratch(side[i]);
-  }
+  fuzz::WriteParts(parts, 1, {"m.bin", "m.png"});
   fuzz::Refusable([&] { (void)io::ReadGltf(path); });
   fuzz::Refusable([&] { (void)io::ReadTexturedGltf(path); });
   return 0;

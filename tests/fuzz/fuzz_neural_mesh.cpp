@@ -8,8 +8,7 @@ DINEMO_FUZZ_TARGET {
   const auto parts = fuzz::SplitParts(fuzz::AsText(data, size));
   const bool glb = parts[0].substr(0, 4) == "glTF";
   const auto path = fuzz::WriteScratch(glb ? "m.glb" : "m.gltf", parts[0]);
-  if (parts.size() > 1) (void)fuzz::WriteScratch("m.bin", parts[1]);
-  else fuzz::RemoveScratch("m.bin");
+  fuzz::WriteParts(parts, 1, {"m.bin"});
   fuzz::Refusable([&] { (void)io::LoadNeuralMesh(path); });
   return 0;
 }

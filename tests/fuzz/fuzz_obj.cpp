@@ -7,11 +7,7 @@ DINEMO_FUZZ_TARGET {
   using namespace dinemo;
   const auto parts = fuzz::SplitParts(fuzz::AsText(data, size));
   const auto path = fuzz::WriteScratch("m.obj", parts[0]);
-  const char* const side[] = {"m.mtl", "tex.png"};
-  for (std::size_t i = 0; i < 2; ++i) {
-    if (i + 1 < parts.size()) (void)fuzz::WriteScratch(side[i], parts[i + 1]);
-    else fuzz::RemoveScratch(side[i]);
-  }
+  fuzz::WriteParts(parts, 1, {"m.mtl", "tex.png"});
   fuzz::Refusable([&] { (void)io::ReadObj(path); });
   fuzz::Refusable([&] { (void)io::ReadTexturedObj(path); });
   return 0;

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <span>
 #include <string>
 #include <string_view>
@@ -62,6 +63,18 @@ inline std::vector<std::string_view> SplitParts(std::string_view data) {
   }
   parts.push_back(data);
   return parts;
+}
+
+/// Writes parts[first + i] to ScratchDir()/names[i], and removes names[i] where the input has no
+/// such part, so that no file is left from an earlier input.
+inline void WriteParts(const std::vector<std::string_view>& parts, std::size_t first,
+                       std::initializer_list<const char*> names) {
+  std::size_t i = first;
+  for (const char* name : names) {
+    if (i < parts.size()) (void)WriteScratch(name, parts[i]);
+    else RemoveScratch(name);
+    ++i;
+  }
 }
 
 inline std::string_view AsText(const std::uint8_t* data, std::size_t size) {

@@ -8,11 +8,8 @@ DINEMO_FUZZ_TARGET {
   const auto parts = fuzz::SplitParts(fuzz::AsText(data, size));
   const auto folder = fuzz::ScratchDir() / "checkpoint";
   std::filesystem::create_directories(folder);
-  const char* const names[] = {"checkpoint/checkpoint.json", "checkpoint/checkpoint.glb", "checkpoint/loss.csv"};
-  for (std::size_t i = 0; i < 3; ++i) {
-    if (i < parts.size()) (void)fuzz::WriteScratch(names[i], parts[i]);
-    else fuzz::RemoveScratch(names[i]);
-  }
+  fuzz::WriteParts(parts, 0,
+                   {"checkpoint/checkpoint.json", "checkpoint/checkpoint.glb", "checkpoint/loss.csv"});
   fuzz::Refusable([&] { (void)io::ReadTrainingCheckpoint(folder); });
   return 0;
 }
