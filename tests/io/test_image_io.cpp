@@ -104,3 +104,10 @@ TEST_CASE("A PNG chunk longer than the file is refused before stb allocates it",
   WritePng(dir / "ok.png", Gradient(5, 3, 3));
   CHECK(ReadImage(dir / "ok.png").width == 5);
 }
+
+TEST_CASE("A JPEG behind FF fill bytes gets the Huffman table check too", "[io][image][fuzz]") {
+  // Found by tests/fuzz (image): stb_image skips FF fill bytes before the SOI marker, the table
+  // check did not, and a DHT declaring more than 256 codes reached stb's 257-entry size list.
+  const std::filesystem::path path = dinemo::test::SourceDir() / "tests/fuzz/corpus/image/finding-jpeg-fill-bytes.jpg";
+  CHECK_THROWS_WITH(ReadImage(path), Catch::Contains("finding-jpeg-fill-bytes.jpg") && Catch::Contains("Huffman"));
+}
