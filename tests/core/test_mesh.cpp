@@ -74,4 +74,10 @@ TEST_CASE("NeuralMesh normalises and checks its features", "[core][neural_mesh]"
   CHECK_THROWS_WITH(dyn.Check("dyn.glb"), Catch::Contains("dimension 7"));
   dyn.vertex_features.row(2).setZero();
   CHECK_THROWS_WITH(dyn.Normalize(), Catch::Contains("row 2 is zero"));
+  // A NaN row is named as such (it was reported as zero), and Check names the remedy's flag.
+  dyn.vertex_features.row(2).setConstant(std::nan(""));
+  CHECK_THROWS_WITH(dyn.Normalize(), Catch::Contains("row 2 is not finite"));
+  CHECK_NOTHROW(nm.Check("nm"));  // still valid after Normalize
+  nm.vertex_features.row(0) *= 2.0f;
+  CHECK_THROWS_WITH(nm.Check("nm"), Catch::Contains("neural-mesh --normalize"));
 }

@@ -64,6 +64,7 @@ struct NeuralMesh {
   static void NormalizeRows(Features& m, std::string_view name) {
     for (Eigen::Index i = 0; i < m.rows(); ++i) {
       const Scalar n = m.row(i).norm();
+      DINEMO_CHECK(std::isfinite(ToDouble(n)), "NeuralMesh::Normalize: ", name, " row ", i, " is not finite");
       DINEMO_CHECK(n > Scalar(0), "NeuralMesh::Normalize: ", name, " row ", i, " is zero");
       m.row(i) /= n;
     }
@@ -74,7 +75,8 @@ struct NeuralMesh {
       const double n = ToDouble(Scalar(m.row(i).norm()));
       DINEMO_CHECK(std::isfinite(n), source, ": ", name, " row ", i, " is not finite");
       DINEMO_CHECK(std::abs(n - 1.0) <= tolerance, source, ": ", name, " row ", i,
-                   " has norm ", n, ", expected a unit vector (call Normalize())");
+                   " has norm ", n, ", expected a unit vector (NeuralMesh::Normalize; on the CLI, "
+                   "neural-mesh --normalize)");
     }
   }
 };

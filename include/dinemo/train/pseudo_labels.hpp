@@ -229,7 +229,7 @@ class PseudoLabeller {
                    " partners, BuildTemplateFeatures fills it), got ", templ.mirror.size());
       DINEMO_CHECK(templ.mirror_mismatch <= options_.max_mirror_mismatch, "PseudoLabeller: the template is not "
                    "left/right symmetric (mirror partners up to ", templ.mirror_mismatch, " of the box diagonal apart, "
-                   "max_mirror_mismatch ", options_.max_mirror_mismatch, "); turn mirror_complete off");
+                   "max_mirror_mismatch ", options_.max_mirror_mismatch, "); turn mirror_complete off (train --no-mirror)");
       for (const std::int32_t m : templ.mirror)
         DINEMO_CHECK(m >= 0 && m < templ.num_vertices, "PseudoLabeller: mirror partner ", m, " out of range");
     }
