@@ -112,17 +112,18 @@ std::vector<dinemo::train::ZeroShotImage> LoadImages(const fs::path& dir, int li
 // (not --epochs, which a resume may extend, nor --threads). The backbone's identity includes its
 // weights' digest.
 std::map<std::string, std::string> Provenance(const Args& a, const std::string& backbone) {
+  const auto path = [](const std::string& p) { return p.empty() ? p : fs::absolute(p).lexically_normal().string(); };
   std::string references;
-  for (const auto& r : a.references) references += (references.empty() ? "" : " ") + fs::absolute(r).lexically_normal().string();
+  for (const auto& r : a.references) references += (references.empty() ? "" : " ") + path(r);
   const auto num = [](double v) {
     std::ostringstream os;
     os << std::setprecision(17) << v;
     return os.str();
   };
-  return {{"--dataset", fs::absolute(a.dataset).lexically_normal().string()},
+  return {{"--dataset", path(a.dataset)},
           {"--labels", a.labels},
           {"--reference", references},
-          {"--template", a.template_mesh.empty() ? "" : fs::absolute(a.template_mesh).lexically_normal().string()},
+          {"--template", path(a.template_mesh)},
           {"--category", a.category},
           {"--backbone", backbone},
           {"--batch", std::to_string(a.batch)},

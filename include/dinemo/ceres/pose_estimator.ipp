@@ -39,8 +39,9 @@ EstimateStatus DegenerateInput(const FeatureMap<Scalar>& features, const Pinhole
   if (!(contrast > 1e-10)) return EstimateStatus::kNoFeatureContrast;
   const Eigen::Vector3d c = T_cam_obj.translation();
   if (!(c.z() > 0)) return EstimateStatus::kOutsideView;
-  const double u = camera.fx * c.x() / c.z() + camera.cx, v = camera.fy * c.y() / c.z() + camera.cy;
-  if (!(u >= 0 && u <= camera.width && v >= 0 && v <= camera.height)) return EstimateStatus::kOutsideView;
+  const Eigen::Vector2d uv = camera.Project(c);
+  if (!(uv.x() >= 0 && uv.x() <= camera.width && uv.y() >= 0 && uv.y() <= camera.height))
+    return EstimateStatus::kOutsideView;
   return EstimateStatus::kOk;
 }
 }  // namespace detail
@@ -157,11 +158,10 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     // The winner's confused viewpoints, refined and compared by the exact loss.
     if (o.refine_confusions) {
       const Pascal3DViewpointd vp = PoseToViewpoint(result.T_cam_obj);
-      const PoseEstimate winner = result;
+      const Eigen::Vector3d t_cam_obj = result.T_cam_obj.translation();
       for (PoseConfusion c :
            {PoseConfusion::kFrontBack, PoseConfusion::kLeftRight, PoseConfusion::kFrontBackLeftRight}) {
-        const Rigid3d T0(ViewpointToPose(ConfusedViewpoint(vp, c)).RotationMatrix(),
-                         winner.T_cam_obj.translation());
+        const Rigid3d T0(ViewpointToPose(ConfusedViewpoint(vp, c)).RotationMatrix(), t_cam_obj);
         PoseEstimate e = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
           return w.vertex_score.template Refine<Param>(T0, o.level_iterations, o.vertex_score_minimizer);
         });
