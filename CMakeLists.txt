@@ -49,6 +49,7 @@ include(CMakePackageConfigHelpers)
 list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
 include(DinemoWarnings)
 include(DinemoUnity)
+include(DinemoSanitize)
 
 # ---------------------------------------------------------------------------------------------
 # dinemo::dinemo — header-only core (core/, render/, likelihood/, synth/, train/, ...): Eigen only.

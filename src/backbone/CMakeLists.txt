@@ -30,8 +30,5 @@ target_link_libraries(dinemo_backbone
           ${DINEMO_BACKBONE_LIBZIP_LINK_LIBRARIES})
 target_include_directories(dinemo_backbone SYSTEM PRIVATE $<BUILD_INTERFACE:${DINEMO_BACKBONE_LIBZIP_INCLUDE_DIRS}>)
 dinemo_strict_warnings(dinemo_backbone)
-# Files are untrusted bytes: in a sanitizer build, UBSan's alignment and null checks, which the
-# rest of the project leaves out for compile time (scripts/test), stay on for the readers.
-if(CMAKE_CXX_FLAGS MATCHES "-fsanitize=[a-z,]*undefined")
-  target_compile_options(dinemo_backbone PRIVATE -fsanitize=alignment,null)
-endif()
+# Files are untrusted bytes: every sanitizer check the build can give (cmake/DinemoSanitize.cmake).
+dinemo_sanitize_reader(dinemo_backbone)

@@ -49,11 +49,8 @@ target_include_directories(dinemo_io SYSTEM PRIVATE
   $<BUILD_INTERFACE:${DINEMO_TINYGLTF_INCLUDE_DIR}> $<BUILD_INTERFACE:${DINEMO_TINYOBJ_INCLUDE_DIR}>)
 target_include_directories(dinemo_io PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 dinemo_strict_warnings(dinemo_io)
-# Files are untrusted bytes: in a sanitizer build, UBSan's alignment and null checks, which the
-# rest of the project leaves out for compile time (scripts/test), stay on for the readers.
-if(CMAKE_CXX_FLAGS MATCHES "-fsanitize=[a-z,]*undefined")
-  target_compile_options(dinemo_io PRIVATE -fsanitize=alignment,null)
-endif()
+# Files are untrusted bytes: every sanitizer check the build can give (cmake/DinemoSanitize.cmake).
+dinemo_sanitize_reader(dinemo_io)
 # The implementation units are third-party code: their warnings are not ours to fix.
 set_source_files_properties(third_party_gltf_stb.cpp third_party_tinyobj.cpp
   PROPERTIES COMPILE_OPTIONS "-w")

@@ -1,0 +1,27 @@
+# dinemo_sanitize_reader(target [PUBLIC]): the code that parses untrusted bytes (dinemo::io,
+# dinemo::backbone, the fuzz replays) keeps every sanitizer check the build can give it.
+#  - DINEMO_SANITIZE_READERS=ON: the target alone is compiled with ASan and UBSan (alignment and
+#    null included, no recovery) in an otherwise unsanitized build, and everything that links it
+#    gets the sanitizer runtimes. scripts/test builds its Release suite this way, so that every
+#    test, the CLI's included, reads its files through instrumented readers. Not for installing.
+#  - A build sanitized as a whole (CMAKE_CXX_FLAGS with -fsanitize=undefined) drops UBSan's
+#    alignment and null checks for compile time (scripts/test); the readers get them back.
+option(DINEMO_SANITIZE_READERS
+       "Compile dinemo::io, dinemo::backbone and the fuzz replays with ASan+UBSan (a test configuration)" OFF)
+function(dinemo_sanitize_reader target)
+  if(DINEMO_SANITIZE_READERS)
+    if(NOT CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+      message(FATAL_ERROR "DINEMO_SANITIZE_READERS needs GCC or Clang")
+    endif()
+    target_compile_options(${target} PRIVATE
+      -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+    get_target_property(_type ${target} TYPE)
+    if(_type STREQUAL "EXECUTABLE")
+      target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+    else()
+      target_link_options(${target} INTERFACE -fsanitize=address,undefined)
+    endif()
+  elseif(CMAKE_CXX_FLAGS MATCHES "-fsanitize=[a-z,]*undefined")
+    target_compile_options(${target} PRIVATE -fsanitize=alignment,null)
+  endif()
+endfunction()
