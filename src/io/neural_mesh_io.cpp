@@ -21,30 +21,6 @@ constexpr int kFormatVersion = 1;
 constexpr const char* kFeaturePrefix = "_FEATURE_";
 constexpr int kFloat = 5126, kUint = 5125, kArrayBuffer = 34962, kElementArrayBuffer = 34963;
 
-std::string Base64(const std::string& in) {
-  static constexpr char kTable[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  out.reserve((in.size() + 2) / 3 * 4);
-  std::size_t i = 0;
-  for (; i + 2 < in.size(); i += 3) {
-    const unsigned v = (static_cast<unsigned char>(in[i]) << 16) |
-                       (static_cast<unsigned char>(in[i + 1]) << 8) | static_cast<unsigned char>(in[i + 2]);
-    out += kTable[(v >> 18) & 63];
-    out += kTable[(v >> 12) & 63];
-    out += kTable[(v >> 6) & 63];
-    out += kTable[v & 63];
-  }
-  if (i < in.size()) {
-    unsigned v = static_cast<unsigned char>(in[i]) << 16;
-    if (i + 1 < in.size()) v |= static_cast<unsigned char>(in[i + 1]) << 8;
-    out += kTable[(v >> 18) & 63];
-    out += kTable[(v >> 12) & 63];
-    out += i + 1 < in.size() ? kTable[(v >> 6) & 63] : '=';
-    out += '=';
-  }
-  return out;
-}
-
 // RFC 3986 percent-encoding of a file name for a relative URI.
 std::string UriEscape(const std::string& name) {
   std::string out;
@@ -244,7 +220,7 @@ void WriteEncoded(const fs::path& path, Encoded e, const NeuralMeshWriteOptions&
     return;
   }
   if (options.embed_buffer) {
-    e.doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + Base64(e.bin);
+    e.doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + detail::Base64Encode(e.bin);
   } else {
     const fs::path bin_path = fs::path(path).replace_extension(".bin");
     e.doc["buffers"][0]["uri"] = UriEscape(bin_path.filename().string());
