@@ -109,8 +109,8 @@ std::vector<dinemo::train::ZeroShotImage> LoadImages(const fs::path& dir, int li
 }
 
 // What a checkpoint of this run records, flag -> value: every setting that changes the model
-// (not --epochs, which a resume may extend, nor --threads). The backbone's identity includes its
-// weights' digest.
+// (not --epochs, which a resume may extend, nor --threads, which changes only the last bits and
+// is recorded beside). The backbone's identity includes its weights' digest.
 std::map<std::string, std::string> Provenance(const Args& a, const std::string& backbone) {
   const auto path = [](const std::string& p) { return p.empty() ? p : fs::absolute(p).lexically_normal().string(); };
   std::string references;
@@ -139,13 +139,14 @@ std::map<std::string, std::string> Provenance(const Args& a, const std::string& 
           {"--no-mirror", a.no_mirror ? "on" : "off"}};
 }
 
-// A resume continues the run that wrote the checkpoint: the same settings, and an epoch that
-// agrees with the optimiser steps done.
+// A resume continues the run that wrote the checkpoint: the same settings, an epoch that agrees
+// with the optimiser steps done, and the trainer's whole state, so that it ends with the model of
+// the run that never stopped.
 void CheckResume(const dinemo::io::TrainingCheckpoint& c, const std::map<std::string, std::string>& run,
                  int steps_per_epoch, const fs::path& out) {
   const std::string state = dinemo::io::CheckpointPaths(out).state.string();
-  DINEMO_CHECK(!c.run.empty(), "train --resume: ", state,
-               " records no settings (an older dinemo wrote it); start afresh with --force");
+  DINEMO_CHECK(!c.run.empty() && !c.tensors.empty(), "train --resume: ", state, " records no ",
+               c.run.empty() ? "settings" : "optimiser state", " (an older dinemo wrote it); start afresh with --force");
   for (const auto& [flag, value] : run) {
     const auto it = c.run.find(flag);
     DINEMO_CHECK(it != c.run.end() && it->second == value, "train --resume: ", state, " was made with ", flag, " '",
@@ -154,6 +155,15 @@ void CheckResume(const dinemo::io::TrainingCheckpoint& c, const std::map<std::st
   }
   DINEMO_CHECK(c.step == c.epoch * steps_per_epoch, "train --resume: ", state, ": epoch ", c.epoch, " and step ",
                c.step, " disagree (", steps_per_epoch, " steps per epoch): the file was changed");
+  // Adam steps both banks at every step, so its state of each records all the steps done.
+  for (const char* bank : {"vertex_bank", "background_bank"}) {
+    if (c.step == 0) continue;
+    const std::string field = std::string("adam.") + bank + ".step";
+    const auto it = c.counters.find(field);
+    DINEMO_CHECK(it != c.counters.end() && it->second == c.step, "train --resume: ", state, ": 'state.", field, "' is ",
+                 it == c.counters.end() ? std::string("missing") : std::to_string(it->second), ", expected the ",
+                 c.step, " steps done: the optimiser state was changed");
+  }
 }
 
 void Run(const Args& a) {
@@ -245,39 +255,49 @@ void Run(const Args& a) {
   }
 
   // Resume from the last checkpoint when asked and present.
-  std::optional<dinemo::io::TrainingCheckpoint> resume;
+  std::optional<dinemo::train::TrainingState> resume;
   int first_epoch = 0;
   std::string loss_csv = "step,epoch,loss,cross_entropy,clutter_similarity\n";
   const auto run = Provenance(a, extractor.Identity());
-  const int steps_per_epoch = static_cast<int>((images.size() + a.batch - 1) / a.batch);
-  if (a.resume) resume = dinemo::io::ReadTrainingCheckpoint(out);
-  if (resume) {
-    CheckResume(*resume, run, steps_per_epoch, out);
-    first_epoch = resume->epoch;
-    if (resume->loss_csv) loss_csv = *resume->loss_csv;
-    std::cout << "resuming after epoch " << first_epoch << " from "
-              << dinemo::io::CheckpointPaths(out).mesh.string() << "\n";
+  const int steps_per_epoch = dinemo::train::StepsPerEpoch(images.size(), a.batch);
+  const fs::path state_path = dinemo::io::CheckpointPaths(out).state;
+  if (const auto c = a.resume ? dinemo::io::ReadTrainingCheckpoint(out) : std::nullopt) {
+    CheckResume(*c, run, steps_per_epoch, out);
+    resume = dinemo::train::ImportTrainingState({c->tensors, c->counters}, c->epoch, c->step, state_path.string());
+    first_epoch = c->epoch;
+    if (c->loss_csv) loss_csv = *c->loss_csv;
+    std::cout << "resuming after epoch " << first_epoch << " from " << state_path.string() << "\n";
+    // The loss sums its images' terms per thread, so the last bits of the model depend on it.
+    if (c->threads > 0 && c->threads != o.training.loss.num_threads)
+      std::cout << "note: train --resume: the checkpoint was written with " << c->threads << " loss threads, this run "
+                << "has " << o.training.loss.num_threads << "; the model may differ in its last bits from an "
+                << "uninterrupted run (give --threads " << c->threads << " to match it)\n";
   }
   dinemo::cli::ProgressBar bar("train", static_cast<std::size_t>(std::max(0, a.epochs - first_epoch) * steps_per_epoch));
   int done = 0;
-  const auto on_step = [&](const dinemo::train::TrainingStep& s, const dinemo::train::ContrastiveParameters<float>& p) {
+  const auto on_step = [&](const dinemo::train::TrainingStep& s, const dinemo::train::TrainingState& state) {
     std::ostringstream row;
     row << s.step << "," << s.epoch << "," << s.terms.loss << "," << s.terms.cross_entropy << ","
         << s.terms.clutter_similarity << "\n";
     loss_csv += row.str();
     bar.Update(static_cast<std::size_t>(++done));
-    if ((s.step + 1) % steps_per_epoch == 0) {  // end of an epoch
-      auto checkpoint = dinemo::train::NeuralMeshFromBanks(templ, p, category);
-      checkpoint.backbone = extractor.Identity();
-      dinemo::io::WriteTrainingCheckpoint(out, checkpoint, s.epoch + 1, s.step + 1, loss_csv, run);
+    if (state.step == state.epoch * steps_per_epoch) {  // end of an epoch
+      auto mesh = dinemo::train::NeuralMeshFromBanks(templ, state.params, category);
+      mesh.backbone = extractor.Identity();
+      dinemo::io::TrainingCheckpoint c;
+      c.epoch = state.epoch;
+      c.step = state.step;
+      c.loss_csv = loss_csv;
+      c.run = run;
+      c.threads = o.training.loss.num_threads;
+      auto fields = dinemo::train::ExportTrainingState(state);
+      c.tensors = std::move(fields.tensors);
+      c.counters = std::move(fields.counters);
+      dinemo::io::WriteTrainingCheckpoint(out, mesh, c);
     }
     return true;
   };
-  if (resume)
-    dinemo::CheckBackboneMatch(resume->neural_mesh.backbone, extractor.Identity(), false,
-                               dinemo::io::CheckpointPaths(out).mesh.string());
-  auto nm = dinemo::train::LearnNeuralMesh(images, templ, tf, o, on_step, category,
-                                           resume ? &resume->neural_mesh : nullptr, first_epoch);
+  auto nm = dinemo::train::LearnNeuralMesh(images, templ, tf, o, on_step, category, resume ? &*resume : nullptr);
   nm.backbone = extractor.Identity();
   bar.Finish();
   dinemo::io::SaveNeuralMesh(out / "neural_mesh.glb", nm);
@@ -334,7 +354,9 @@ void Setup(CLI::App& sub) {
                  "fraction of the winning bin's vote (1: always refine)")
       ->check(CLI::Range(0.0, 1.0))->capture_default_str();
   sub.add_flag("--no-mirror", a->no_mirror, "Bidirectional: no labels for unmatched vertices from their mirror partners");
-  sub.add_flag("--resume", a->resume, "Continue from OUT/checkpoint.glb when present");
+  sub.add_flag("--resume", a->resume,
+               "Continue the run in OUT from its last checkpoint (OUT/checkpoint.json) when present: the same model, "
+               "bit for bit, as the run that was not stopped");
   sub.add_flag("--force", a->force, "Replace the model already in --out (without --resume)");
   sub.callback([a] { Run(*a); });
 }

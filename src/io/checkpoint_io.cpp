@@ -1,18 +1,25 @@
 // Training checkpoints: checkpoint.glb, loss.csv, checkpoint.json (nlohmann-json).
 #include "dinemo/io/checkpoint_io.hpp"
 
+#include <bit>
+#include <cmath>
+#include <cstring>
 #include <limits>
 #include <nlohmann/json.hpp>
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
+#include "internal.hpp"
 
 namespace dinemo::io {
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
 namespace {
+
+static_assert(std::endian::native == std::endian::little && sizeof(float) == 4,
+              "checkpoint tensors are stored as little-endian float32");
 
 /// A non-negative integer field that fits an int.
 int Count(const json& doc, const char* key, const fs::path& file) {
@@ -24,25 +31,83 @@ int Count(const json& doc, const char* key, const fs::path& file) {
   return static_cast<int>(it->get<long long>());
 }
 
+json TensorJson(const CheckpointTensor& t) {
+  const std::string_view bytes(reinterpret_cast<const char*>(t.data()), static_cast<std::size_t>(t.size()) * 4);
+  return {{"shape", {t.rows(), t.cols()}}, {"float32", detail::Base64Encode(bytes)}};
+}
+
+/// The tensor of state member `name`: its bytes must be exactly the shape's, so nothing larger
+/// than the file is allocated whatever the shape claims, and every value must be finite.
+CheckpointTensor ParseTensor(const json& t, const std::string& name, const fs::path& file) {
+  const std::string field = "'state." + name + "'";
+  const auto shape = t.find("shape");
+  const auto data = t.find("float32");
+  DINEMO_CHECK(t.size() == 2 && shape != t.end() && data != t.end(), file.string(), ": field ", field,
+               " must be a tensor {\"shape\": [rows, cols], \"float32\": base64} or an integer");
+  DINEMO_CHECK(shape->is_array() && shape->size() == 2 && (*shape)[0].is_number_integer() &&
+                   (*shape)[1].is_number_integer() && (*shape)[0].get<long long>() >= 0 &&
+                   (*shape)[1].get<long long>() >= 0,
+               file.string(), ": field ", field, " needs a shape of two non-negative integers, got ", shape->dump());
+  DINEMO_CHECK(data->is_string(), file.string(), ": field ", field, ".float32 must be a base64 string");
+  const auto rows = (*shape)[0].get<long long>(), cols = (*shape)[1].get<long long>();
+  const auto count = detail::MulSize(static_cast<std::size_t>(rows), static_cast<std::size_t>(cols));
+  const auto need = count ? detail::MulSize(*count, 4) : std::nullopt;
+  DINEMO_CHECK(need.has_value(), file.string(), ": field ", field, " has a shape too large, ", rows, "x", cols);
+  // The decoded bytes are bounded by the file's size, whatever the shape claims.
+  const auto bytes = detail::Base64Decode(data->get_ref<const std::string&>());
+  DINEMO_CHECK(bytes.has_value(), file.string(), ": field ", field, ".float32 is not valid base64");
+  DINEMO_CHECK(bytes->size() == *need, file.string(), ": field ", field, " is ", rows, "x", cols, " (", *need,
+               " bytes of float32) but holds ", bytes->size(), " bytes");
+  CheckpointTensor out(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));
+  if (out.size() > 0) std::memcpy(out.data(), bytes->data(), bytes->size());
+  for (Eigen::Index i = 0; i < out.size(); ++i)
+    DINEMO_CHECK(std::isfinite(out.data()[i]), file.string(), ": field ", field, " holds a value that is not finite (",
+                 out.data()[i], " at ", i, ")");
+  return out;
+}
+
+/// loss.csv up to its header and the first `steps` rows: a run killed after writing loss.csv
+/// and before checkpoint.json leaves the rows of one more epoch.
+std::string CutLossRows(const std::string& csv, int steps) {
+  std::size_t end = 0;
+  for (long long line = 0; line <= steps; ++line) {
+    const std::size_t nl = csv.find('\n', end);
+    if (nl == std::string::npos) return csv;
+    end = nl + 1;
+  }
+  return csv.substr(0, end);
+}
+
 }  // namespace
 
 TrainingCheckpointPaths CheckpointPaths(const fs::path& folder) {
   return {folder / "checkpoint.glb", folder / "checkpoint.json", folder / "loss.csv"};
 }
 
-void WriteTrainingCheckpoint(const fs::path& folder, const NeuralMesh<float>& neural_mesh, int epoch, int step,
-                             std::string_view loss_csv, const std::map<std::string, std::string>& run) {
+void WriteTrainingCheckpoint(const fs::path& folder, const NeuralMesh<float>& neural_mesh,
+                             const TrainingCheckpoint& c) {
   const auto paths = CheckpointPaths(folder);
-  DINEMO_CHECK(epoch >= 0 && step >= 0, paths.state.string(), ": epoch and step must be >= 0, got ", epoch, " and ",
-               step);
+  DINEMO_CHECK(c.epoch >= 0 && c.step >= 0 && c.threads >= 0, paths.state.string(),
+               ": epoch, step and threads must be >= 0, got ", c.epoch, ", ", c.step, " and ", c.threads);
+  json state = json::object();
+  for (const auto& [name, t] : c.tensors) state[name] = TensorJson(t);
+  for (const auto& [name, value] : c.counters) {
+    DINEMO_CHECK(!state.contains(name), paths.state.string(), ": '", name, "' is both a tensor and a counter");
+    state[name] = value;
+  }
+  json doc{{"epoch", c.epoch}, {"step", c.step}, {"run", c.run}};
+  if (c.threads > 0) doc["threads"] = c.threads;
+  if (!state.empty()) doc["state"] = std::move(state);
+  const std::string text = doc.dump() + "\n";
+  // checkpoint.json last: until it is renamed into place, the previous one stays the checkpoint.
   SaveNeuralMesh(paths.mesh, neural_mesh);
-  WriteFileAtomic(paths.loss, loss_csv);
-  WriteFileAtomic(paths.state, json{{"epoch", epoch}, {"step", step}, {"run", run}}.dump() + "\n");
+  if (c.loss_csv) WriteFileAtomic(paths.loss, *c.loss_csv);
+  WriteFileAtomic(paths.state, text);
 }
 
 std::optional<TrainingCheckpoint> ReadTrainingCheckpoint(const fs::path& folder) {
   const auto paths = CheckpointPaths(folder);
-  if (!fs::exists(paths.mesh) || !fs::exists(paths.state)) return std::nullopt;
+  if (!fs::exists(paths.state)) return std::nullopt;
   json doc;
   try {
     doc = json::parse(ReadFileText(paths.state));
@@ -53,6 +118,10 @@ std::optional<TrainingCheckpoint> ReadTrainingCheckpoint(const fs::path& folder)
   TrainingCheckpoint c;
   c.epoch = Count(doc, "epoch", paths.state);
   if (doc.contains("step")) c.step = Count(doc, "step", paths.state);
+  if (doc.contains("threads")) {
+    c.threads = Count(doc, "threads", paths.state);
+    DINEMO_CHECK(c.threads > 0, paths.state.string(), ": field 'threads' must be >= 1, got 0");
+  }
   if (const auto it = doc.find("run"); it != doc.end()) {
     DINEMO_CHECK(it->is_object(), paths.state.string(), ": 'run' must be an object of strings");
     for (const auto& [key, value] : it->items()) {
@@ -60,8 +129,24 @@ std::optional<TrainingCheckpoint> ReadTrainingCheckpoint(const fs::path& folder)
       c.run[key] = value.get<std::string>();
     }
   }
-  c.neural_mesh = LoadNeuralMesh(paths.mesh);
-  if (fs::exists(paths.loss)) c.loss_csv = ReadFileText(paths.loss);
+  if (const auto it = doc.find("state"); it != doc.end()) {
+    DINEMO_CHECK(it->is_object(), paths.state.string(), ": 'state' must be an object of tensors and integers");
+    for (const auto& [name, value] : it->items()) {
+      if (value.is_number_integer()) {
+        DINEMO_CHECK((!value.is_number_unsigned() ||
+                                                   value.get<std::uint64_t>() <=
+                                                       static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max())),
+                     paths.state.string(), ": field 'state.", name, "' is out of range");
+        c.counters[name] = value.get<std::int64_t>();
+      } else {
+        DINEMO_CHECK(value.is_object(), paths.state.string(), ": field 'state.", name,
+                     "' must be a tensor {\"shape\": [rows, cols], \"float32\": base64} or an integer, got ",
+                     value.type_name());
+        c.tensors[name] = ParseTensor(value, name, paths.state);
+      }
+    }
+  }
+  if (fs::exists(paths.loss)) c.loss_csv = CutLossRows(ReadFileText(paths.loss), c.step);
   return c;
 }
 

@@ -9,6 +9,7 @@
 #include <cstddef>
 #include <span>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "dinemo/core/error.hpp"
@@ -36,6 +37,15 @@ struct AdamOptions {
   }
 };
 
+/// Adam's state of one tensor slot: the steps it has taken and its first and second moment
+/// estimates (empty before the first step). A slot's state is all that step t + 1 needs of steps
+/// 1..t, so a run that restores it takes the same steps as one that never stopped.
+template <typename Scalar>
+struct AdamSlotState {
+  int step = 0;
+  Vector<Scalar> m, v;
+};
+
 /// Adam (Kingma & Ba) exactly as torch.optim.Adam (amsgrad off):
 ///   m ← β1 m + (1−β1) g,  v ← β2 v + (1−β2) g²,
 ///   p ← p − lr/(1−β1ᵗ) · m / (sqrt(v)/sqrt(1−β2ᵗ) + ε).
@@ -57,7 +67,7 @@ class AdamOptimizer {
   /// One step of tensor `slot`: `param` and `grad` hold `size` values each.
   void Update(std::size_t slot, Scalar* param, const Scalar* grad, Eigen::Index size) {
     if (slots_.size() <= slot) slots_.resize(slot + 1);
-    Slot& s = slots_[slot];
+    SlotState& s = slots_[slot];
     if (s.step == 0) {
       s.m = Vector<Scalar>::Zero(size);
       s.v = Vector<Scalar>::Zero(size);
@@ -97,13 +107,30 @@ class AdamOptimizer {
     return slot < slots_.size() ? slots_[slot].step : 0;
   }
 
+  using SlotState = AdamSlotState<Scalar>;
+  /// The state of every slot (index = slot): with SetState, what an exact resume restores.
+  [[nodiscard]] const std::vector<SlotState>& State() const { return slots_; }
+  /// Replaces the state of every slot, e.g. by the State() of an optimiser that was stopped. Each
+  /// slot needs m and v of equal size, empty exactly when its step count is 0, finite, and v >= 0
+  /// (a second moment); otherwise dinemo::Error naming the slot. The next Update of a slot checks
+  /// its size against the parameter's.
+  void SetState(std::vector<SlotState> slots) {
+    for (std::size_t i = 0; i < slots.size(); ++i) {
+      const SlotState& s = slots[i];
+      DINEMO_CHECK(s.step >= 0, "AdamOptimizer::SetState: slot ", i, " has step count ", s.step);
+      DINEMO_CHECK(s.m.size() == s.v.size() && (s.step == 0) == (s.m.size() == 0), "AdamOptimizer::SetState: slot ",
+                   i, " has ", s.m.size(), " first and ", s.v.size(), " second moments after ", s.step, " steps");
+      for (Eigen::Index k = 0; k < s.m.size(); ++k)
+        DINEMO_CHECK(std::isfinite(ToDouble(s.m(k))) && std::isfinite(ToDouble(s.v(k))) && s.v(k) >= Scalar(0),
+                     "AdamOptimizer::SetState: slot ", i, " has a non-finite moment or a negative second moment at ",
+                     k);
+    }
+    slots_ = std::move(slots);
+  }
+
  private:
-  struct Slot {
-    int step = 0;
-    Vector<Scalar> m, v;
-  };
   Options options_{};
-  std::vector<Slot> slots_;
+  std::vector<SlotState> slots_;
 };
 
 struct MomentumOptions {
@@ -133,6 +160,8 @@ class MomentumBankUpdate {
               const PartContrastiveLoss<Scalar>& loss) {
     params.Check("MomentumBankUpdate");
     const Eigen::Index n = params.NumVertices(), k = params.NumBackground();
+    DINEMO_CHECK(next_ < std::max<Eigen::Index>(k, 1), "MomentumBankUpdate: the next background row ", next_,
+                 " is outside the bank of ", k, " rows");
     RowMatrix<Scalar> sum = RowMatrix<Scalar>::Zero(n, params.FeatureDim());
     RowMatrix<Scalar> pos, bg;
     std::vector<Eigen::Index> ids;
@@ -153,8 +182,14 @@ class MomentumBankUpdate {
     }
   }
 
-  /// Row of the background bank the next background feature is written to.
+  /// Row of the background bank the next background feature is written to: the update's only
+  /// state, which an exact resume restores with set_next_background_row.
   [[nodiscard]] Eigen::Index next_background_row() const { return next_; }
+  /// Sets that row (>= 0; Update checks it against the bank's size).
+  void set_next_background_row(Eigen::Index row) {
+    DINEMO_CHECK(row >= 0, "MomentumBankUpdate: the next background row must be >= 0, got ", row);
+    next_ = row;
+  }
 
  private:
   Options options_{};

@@ -7,10 +7,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <map>
 #include <numeric>
 #include <random>
 #include <span>
+#include <string>
+#include <string_view>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "dinemo/core/error.hpp"
@@ -83,25 +87,86 @@ struct TrainingStep {
   LossTerms terms;
 };
 
-/// Trains `params` in place, epochs [first_epoch, options.epochs). `on_step(const TrainingStep&)`
-/// or `on_step(const TrainingStep&, const ContrastiveParameters<float>&)` is called after every
-/// step (log, progress bar, checkpoint); returning false stops training early. Resuming at
-/// `first_epoch` restarts Adam's moments (they are not part of a checkpoint).
+/// Optimiser steps per epoch: one per minibatch of `batch_size` of `num_examples`, the last one
+/// possibly short.
+[[nodiscard]] inline int StepsPerEpoch(std::size_t num_examples, int batch_size) {
+  DINEMO_CHECK(batch_size >= 1, "StepsPerEpoch: batch_size must be >= 1, got ", batch_size);
+  return static_cast<int>((num_examples + static_cast<std::size_t>(batch_size) - 1) /
+                          static_cast<std::size_t>(batch_size));
+}
+
+/// Everything training carries from one epoch into the next besides the examples and the
+/// options: the parameters (bank rows raw, as Adam leaves them, not the unit rows of the mesh),
+/// Adam's moments and step counts, the momentum update's next background row, and the epochs and
+/// steps done. The minibatch order needs no state: epoch e is shuffled by a generator seeded with
+/// options.seed + e. Train given a state from the end of an epoch (an on_step call that ends an
+/// epoch, or Train's return) continues bit for bit as the run that never stopped.
+struct TrainingState {
+  ContrastiveParameters<float> params;
+  /// AdamOptimizer::State(): slots 0..3 are vertex_bank, background_bank, head_weight, head_bias
+  /// (a parameter without gradients keeps an empty slot); empty before the first step.
+  std::vector<AdamSlotState<float>> adam;
+  Eigen::Index momentum_next_background_row = 0;  ///< MomentumBankUpdate::next_background_row()
+  int epoch = 0;                                  ///< epochs done
+  int step = 0;                                   ///< optimiser steps done
+
+  /// The parameters pass their Check, every Adam slot has the size of its parameter and at most
+  /// `step` steps, and the counters are in range; otherwise dinemo::Error naming `source`.
+  void Check(std::string_view source = "TrainingState") const {
+    params.Check(source);
+    DINEMO_CHECK(epoch >= 0 && step >= 0, source, ": epoch and step must be >= 0, got ", epoch, " and ", step);
+    DINEMO_CHECK(adam.size() <= 4, source, ": Adam has ", adam.size(), " slots, the parameters 4");
+    const Eigen::Index sizes[4] = {params.vertex_bank.size(), params.background_bank.size(), params.head_weight.size(),
+                                   params.head_bias.size()};
+    for (std::size_t i = 0; i < adam.size(); ++i) {
+      const auto& s = adam[i];
+      DINEMO_CHECK(s.step >= 0 && s.step <= step, source, ": Adam slot ", i, " has taken ", s.step, " steps of the ",
+                   step, " done");
+      DINEMO_CHECK(s.m.size() == s.v.size() && s.m.size() == (s.step > 0 ? sizes[i] : 0), source, ": Adam slot ", i,
+                   " has ", s.m.size(), " and ", s.v.size(), " moments after ", s.step, " steps, its parameter ",
+                   sizes[i], " values");
+    }
+    DINEMO_CHECK(momentum_next_background_row >= 0 &&
+                     momentum_next_background_row < std::max<Eigen::Index>(params.NumBackground(), 1),
+                 source, ": the next background row ", momentum_next_background_row, " is outside the bank of ",
+                 params.NumBackground(), " rows");
+  }
+};
+
+/// Trains `state` in place, epochs [state.epoch, options.epochs), from the parameters, moments and
+/// counters it holds (a default state but for its parameters is a fresh run). state.step must be
+/// state.epoch epochs of `data` in minibatches of options.batch_size. After every step `on_step`
+/// is called (log, progress bar, checkpoint) as `on_step(const TrainingStep&)`,
+/// `on_step(const TrainingStep&, const ContrastiveParameters<float>&)` or
+/// `on_step(const TrainingStep&, const TrainingState&)`; the last form sees the whole state after
+/// that step, a resumable one when the step ends an epoch (state.step == state.epoch · steps per
+/// epoch). Returning false stops training; `state` then holds where it stopped.
 template <typename OnStep>
-void Train(ContrastiveParameters<float>& params, std::span<const TrainingExample> data,
-           const TrainingOptions& options, OnStep&& on_step, int first_epoch = 0) {
+void Train(TrainingState& state, std::span<const TrainingExample> data, const TrainingOptions& options,
+           OnStep&& on_step) {
   options.Check();
-  params.Check("Train");
+  state.Check("Train");
   DINEMO_CHECK(!data.empty(), "Train: no training examples");
+  const int steps_per_epoch = StepsPerEpoch(data.size(), options.batch_size);
+  DINEMO_CHECK(state.step == state.epoch * steps_per_epoch, "Train: the state has ", state.epoch, " epochs and ",
+               state.step, " steps done, but an epoch of ", data.size(), " examples in batches of ",
+               options.batch_size, " is ", steps_per_epoch, " steps");
+  ContrastiveParameters<float>& params = state.params;
   PartContrastiveLoss<float> loss(options.loss);
   AdamOptimizer<float> adam(options.adam);
+  adam.SetState(state.adam);
   MomentumBankUpdate<float> momentum(options.momentum);
+  momentum.set_next_background_row(state.momentum_next_background_row);
+  // The optimisers own their state while training; it is copied back before the state is seen.
+  const auto sync = [&] {
+    state.adam = adam.State();
+    state.momentum_next_background_row = momentum.next_background_row();
+  };
   ContrastiveGradients<float> grads;
   std::vector<std::size_t> order(data.size());
   std::vector<ContrastiveSample<float>> batch;
   batch.reserve(static_cast<std::size_t>(options.batch_size));
-  int step = first_epoch * static_cast<int>((data.size() + options.batch_size - 1) / options.batch_size);
-  for (int epoch = first_epoch; epoch < options.epochs; ++epoch) {
+  for (int epoch = state.epoch; epoch < options.epochs; ++epoch) {
     std::iota(order.begin(), order.end(), std::size_t{0});
     std::mt19937 rng(options.seed + static_cast<std::uint32_t>(epoch));
     std::shuffle(order.begin(), order.end(), rng);
@@ -109,18 +174,167 @@ void Train(ContrastiveParameters<float>& params, std::span<const TrainingExample
       batch.clear();
       for (std::size_t k = b; k < std::min(order.size(), b + static_cast<std::size_t>(options.batch_size)); ++k)
         batch.push_back(data[order[k]].Sample());
-      TrainingStep rec{epoch, step++, loss.Evaluate(params, batch, &grads)};
+      TrainingStep rec{epoch, state.step, loss.Evaluate(params, batch, &grads)};
       if (options.momentum_update) momentum.Update(params, batch, loss);
       adam.Step(params, grads);
+      ++state.step;
+      if (state.step == (epoch + 1) * steps_per_epoch) state.epoch = epoch + 1;
       bool go = true;
-      if constexpr (std::is_invocable_v<OnStep, const TrainingStep&, const ContrastiveParameters<float>&>) {
+      if constexpr (std::is_invocable_v<OnStep, const TrainingStep&, const TrainingState&>) {
+        sync();
+        go = on_step(static_cast<const TrainingStep&>(rec), static_cast<const TrainingState&>(state));
+      } else if constexpr (std::is_invocable_v<OnStep, const TrainingStep&, const ContrastiveParameters<float>&>) {
         go = on_step(static_cast<const TrainingStep&>(rec), static_cast<const ContrastiveParameters<float>&>(params));
       } else {
         go = on_step(static_cast<const TrainingStep&>(rec));
       }
-      if (!go) return;
+      if (!go) {
+        sync();
+        return;
+      }
     }
   }
+  sync();
+}
+
+/// Trains `params` in place, epochs [first_epoch, options.epochs), with fresh Adam moments: the
+/// TrainingState overload without the optimisers' state (a resume at `first_epoch` through this
+/// one is not the uninterrupted run; one through a saved TrainingState is).
+template <typename OnStep>
+void Train(ContrastiveParameters<float>& params, std::span<const TrainingExample> data,
+           const TrainingOptions& options, OnStep&& on_step, int first_epoch = 0) {
+  DINEMO_CHECK(first_epoch >= 0, "Train: first_epoch must be >= 0, got ", first_epoch);
+  DINEMO_CHECK(options.batch_size >= 1, "TrainingOptions::batch_size must be >= 1, got ", options.batch_size);
+  TrainingState state;
+  state.params = params;
+  state.epoch = first_epoch;
+  state.step = first_epoch * StepsPerEpoch(data.size(), options.batch_size);
+  Train(state, data, options, std::forward<OnStep>(on_step));
+  params = std::move(state.params);
+}
+
+/// A TrainingState as named tensors and counters, the form a training checkpoint stores
+/// (docs/formats.md, "Training checkpoints"): tensors "vertex_bank", "background_bank",
+/// "head_weight", "head_bias" (D×1) where not empty; for every parameter Adam has stepped,
+/// tensors "adam.<parameter>.m" and "adam.<parameter>.v" (the parameter's shape) and counter
+/// "adam.<parameter>.step"; counter "momentum.next_background_row". Epoch and step are not among
+/// them (the checkpoint keeps them beside).
+struct TrainingStateFields {
+  std::map<std::string, RowMatrixf> tensors;
+  std::map<std::string, std::int64_t> counters;
+};
+
+namespace trainer_detail {
+inline constexpr const char* kParameterNames[4] = {"vertex_bank", "background_bank", "head_weight", "head_bias"};
+}  // namespace trainer_detail
+
+[[nodiscard]] inline TrainingStateFields ExportTrainingState(const TrainingState& state) {
+  state.Check("ExportTrainingState");
+  TrainingStateFields f;
+  const ContrastiveParameters<float>& p = state.params;
+  const RowMatrixf bias = p.head_bias;  // D×1
+  const RowMatrixf* params[4] = {&p.vertex_bank, &p.background_bank, &p.head_weight, &bias};
+  for (int i = 0; i < 4; ++i) {
+    const std::string name = trainer_detail::kParameterNames[i];
+    if (params[i]->size() > 0) f.tensors[name] = *params[i];
+    if (static_cast<std::size_t>(i) >= state.adam.size() || state.adam[static_cast<std::size_t>(i)].step == 0) continue;
+    const auto& s = state.adam[static_cast<std::size_t>(i)];
+    f.tensors["adam." + name + ".m"] =
+        Eigen::Map<const RowMatrixf>(s.m.data(), params[i]->rows(), params[i]->cols());
+    f.tensors["adam." + name + ".v"] =
+        Eigen::Map<const RowMatrixf>(s.v.data(), params[i]->rows(), params[i]->cols());
+    f.counters["adam." + name + ".step"] = s.step;
+  }
+  f.counters["momentum.next_background_row"] = state.momentum_next_background_row;
+  return f;
+}
+
+/// The TrainingState of `fields` after `epoch` epochs and `step` steps: the inverse of
+/// ExportTrainingState. A field it does not know, a missing one ("vertex_bank", and the three of
+/// an Adam slot together), a shape that differs from its parameter's, a non-finite value, a
+/// negative second moment or a counter out of range raises dinemo::Error naming `source` (the
+/// file) and the field.
+[[nodiscard]] inline TrainingState ImportTrainingState(const TrainingStateFields& fields, int epoch, int step,
+                                                       std::string_view source) {
+  using trainer_detail::kParameterNames;
+  const auto known = [](const std::string& name, bool counter) {
+    for (const char* p : kParameterNames) {
+      const std::string n = p;
+      if (counter ? name == "adam." + n + ".step" : (name == n || name == "adam." + n + ".m" || name == "adam." + n + ".v"))
+        return true;
+    }
+    return counter && name == "momentum.next_background_row";
+  };
+  for (const auto& [name, t] : fields.tensors)
+    DINEMO_CHECK(known(name, false), source, ": '", name, "' is not a tensor of a training state");
+  for (const auto& [name, c] : fields.counters)
+    DINEMO_CHECK(known(name, true), source, ": '", name, "' is not a counter of a training state");
+  const auto tensor = [&](const std::string& name) -> const RowMatrixf* {
+    const auto it = fields.tensors.find(name);
+    return it == fields.tensors.end() ? nullptr : &it->second;
+  };
+  const auto finite = [&](const std::string& name, const RowMatrixf& m) {
+    DINEMO_CHECK(m.allFinite(), source, ": '", name, "' holds a value that is not finite");
+  };
+  TrainingState s;
+  s.epoch = epoch;
+  s.step = step;
+  DINEMO_CHECK(epoch >= 0 && step >= 0, source, ": epoch and step must be >= 0, got ", epoch, " and ", step);
+  const RowMatrixf* vertex = tensor("vertex_bank");
+  DINEMO_CHECK(vertex != nullptr && vertex->size() > 0, source, ": the training state has no 'vertex_bank'");
+  const Eigen::Index D = vertex->cols();
+  RowMatrixf bias;
+  RowMatrixf* params[4] = {&s.params.vertex_bank, &s.params.background_bank, &s.params.head_weight, &bias};
+  for (int i = 0; i < 4; ++i)
+    if (const RowMatrixf* t = tensor(kParameterNames[i])) {
+      finite(kParameterNames[i], *t);
+      *params[i] = *t;
+    }
+  if (s.params.background_bank.size() == 0) s.params.background_bank.resize(0, D);
+  DINEMO_CHECK(s.params.background_bank.cols() == D, source, ": 'background_bank' is ",
+               s.params.background_bank.rows(), "x", s.params.background_bank.cols(), ", expected K x ", D,
+               " (the columns of 'vertex_bank')");
+  DINEMO_CHECK((s.params.head_weight.size() > 0) == (bias.size() > 0), source,
+               ": 'head_weight' and 'head_bias' go together");
+  if (bias.size() > 0) {
+    DINEMO_CHECK(s.params.head_weight.rows() == D && bias.rows() == D && bias.cols() == 1, source, ": 'head_weight' is ",
+                 s.params.head_weight.rows(), "x", s.params.head_weight.cols(), " and 'head_bias' ", bias.rows(), "x",
+                 bias.cols(), ", expected ", D, " x D_in and ", D, "x1");
+    s.params.head_bias = Eigen::Map<const Vector<float>>(bias.data(), bias.size());
+  }
+  for (int i = 0; i < 4; ++i) {
+    const std::string name = kParameterNames[i];
+    const RowMatrixf* m = tensor("adam." + name + ".m");
+    const RowMatrixf* v = tensor("adam." + name + ".v");
+    const auto count = fields.counters.find("adam." + name + ".step");
+    const bool any = m || v || count != fields.counters.end();
+    if (!any) continue;
+    DINEMO_CHECK(m && v && count != fields.counters.end(), source, ": the Adam state of '", name,
+                 "' needs 'adam.", name, ".m', 'adam.", name, ".v' and 'adam.", name, ".step' together");
+    const RowMatrixf& p = *params[i];
+    DINEMO_CHECK(p.size() > 0, source, ": 'adam.", name, ".m' is given for '", name, "', which the state does not have");
+    for (const auto& [suffix, t] : {std::pair{".m", m}, std::pair{".v", v}}) {
+      DINEMO_CHECK(t->rows() == p.rows() && t->cols() == p.cols(), source, ": 'adam.", name, suffix, "' is ",
+                   t->rows(), "x", t->cols(), ", expected ", p.rows(), "x", p.cols(), " (the shape of '", name, "')");
+      finite("adam." + name + suffix, *t);
+    }
+    DINEMO_CHECK(v->minCoeff() >= 0.0f, source, ": 'adam.", name, ".v' holds a negative second moment");
+    DINEMO_CHECK(count->second >= 1 && count->second <= step, source, ": 'adam.", name, ".step' is ", count->second,
+                 ", expected 1 to the ", step, " steps done");
+    if (s.adam.size() <= static_cast<std::size_t>(i)) s.adam.resize(static_cast<std::size_t>(i) + 1);
+    auto& slot = s.adam[static_cast<std::size_t>(i)];
+    slot.step = static_cast<int>(count->second);
+    slot.m = Eigen::Map<const Vector<float>>(m->data(), m->size());
+    slot.v = Eigen::Map<const Vector<float>>(v->data(), v->size());
+  }
+  if (const auto it = fields.counters.find("momentum.next_background_row"); it != fields.counters.end()) {
+    DINEMO_CHECK(it->second >= 0 && it->second < std::max<Eigen::Index>(s.params.NumBackground(), 1), source,
+                 ": 'momentum.next_background_row' is ", it->second, ", outside the background bank of ",
+                 s.params.NumBackground(), " rows");
+    s.momentum_next_background_row = static_cast<Eigen::Index>(it->second);
+  }
+  s.Check(source);
+  return s;
 }
 
 /// The untrained baseline: each vertex's feature is the normalised mean of its template-view

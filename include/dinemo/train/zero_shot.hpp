@@ -194,26 +194,39 @@ struct LabelQualityReport {
 }
 
 /// Learns a neural mesh from `images`. `on_step` as in Train (not called for the baseline).
-/// `resume` (a checkpoint's neural mesh) and `first_epoch` continue an interrupted training.
+/// `resume` (the TrainingState of an interrupted run with the same images and options, taken at
+/// the end of an epoch, e.g. restored from a checkpoint) continues that run: the result is bit for
+/// bit the one of the run that never stopped.
 template <typename OnStep>
 [[nodiscard]] NeuralMesh<float> LearnNeuralMesh(const std::vector<ZeroShotImage>& images,
                                                 const TriangleMesh<double>& template_mesh,
                                                 const TemplateFeatures& templ, const ZeroShotOptions& o,
                                                 OnStep&& on_step, std::string category = "object",
-                                                const NeuralMesh<float>* resume = nullptr, int first_epoch = 0) {
+                                                const TrainingState* resume = nullptr) {
   o.Check();
   DINEMO_CHECK(!images.empty(), "LearnNeuralMesh: no images");
   DINEMO_CHECK(templ.num_vertices == template_mesh.NumVertices(), "LearnNeuralMesh: template features are for ",
                templ.num_vertices, " vertices, the mesh has ", template_mesh.NumVertices());
-  ContrastiveParameters<float> params;
-  params.vertex_bank = BaselineVertexFeatures(templ);
-  params.background_bank = SampleBackgroundBank(images, o.num_background, o.seed);
+  TrainingState state;
   if (resume) {
-    DINEMO_CHECK(resume->NumVertices() == template_mesh.NumVertices() && resume->FeatureDim() == templ.Dim(),
-                 "LearnNeuralMesh: the checkpoint has ", resume->NumVertices(), " vertices of D = ",
-                 resume->FeatureDim(), ", expected ", template_mesh.NumVertices(), " of D = ", templ.Dim());
-    params.vertex_bank = resume->vertex_features;
-    if (resume->NumBackground() > 0) params.background_bank = resume->background_features;
+    const auto& p = resume->params;
+    DINEMO_CHECK(p.NumVertices() == template_mesh.NumVertices() && p.FeatureDim() == templ.Dim() &&
+                     p.NumBackground() == o.num_background && !p.HasHead(),
+                 "LearnNeuralMesh: the state to resume has ", p.NumVertices(), " vertices of D = ", p.FeatureDim(),
+                 ", a background bank of ", p.NumBackground(), p.HasHead() ? " and a head" : "", "; expected ",
+                 template_mesh.NumVertices(), " of D = ", templ.Dim(), " and ", o.num_background, " without a head");
+    // With bank gradients Adam steps both banks at every step: a state without their moments
+    // would continue with fresh ones, which is another run.
+    if (o.labels != LabelSource::kBaseline && o.training.loss.bank_gradients && resume->step > 0)
+      for (std::size_t slot = 0; slot < (p.NumBackground() > 0 ? 2u : 1u); ++slot)
+        DINEMO_CHECK(slot < resume->adam.size() && resume->adam[slot].step == resume->step,
+                     "LearnNeuralMesh: the state to resume has taken ", resume->step, " steps, but Adam's state of the ",
+                     slot == 0 ? "vertex" : "background", " bank has taken ",
+                     slot < resume->adam.size() ? resume->adam[slot].step : 0, " (no optimiser state: another run)");
+    state = *resume;
+  } else {
+    state.params.vertex_bank = BaselineVertexFeatures(templ);
+    state.params.background_bank = SampleBackgroundBank(images, o.num_background, o.seed);
   }
   if (o.labels != LabelSource::kBaseline) {
     PseudoLabelOptions po = o.pseudo;
@@ -223,12 +236,13 @@ template <typename OnStep>
     PseudoLabelWorkspace ws;
     std::vector<TrainingExample> examples;
     examples.reserve(images.size());
+    // Labels and background samples are seeded per image, so a resume draws the same ones.
     for (std::size_t i = 0; i < images.size(); ++i)
       examples.push_back(LabelImage(images[i], template_mesh, labeller ? &*labeller : nullptr, ws, o,
                                     o.seed + static_cast<std::uint32_t>(i)));
-    Train(params, examples, o.training, on_step, first_epoch);
+    Train(state, examples, o.training, on_step);
   }
-  return NeuralMeshFromBanks(template_mesh, params, std::move(category));
+  return NeuralMeshFromBanks(template_mesh, state.params, std::move(category));
 }
 
 }  // namespace dinemo::train
