@@ -6,6 +6,11 @@ if(TARGET dinemo_cli)
     COMMAND ${DINEMO_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/cli_end_to_end.sh $<TARGET_FILE:dinemo_cli>
             ${CMAKE_CURRENT_BINARY_DIR}/cli_work ${DINEMO_DATA_DIR})
   set_tests_properties(cli_end_to_end PROPERTIES TIMEOUT 600 SKIP_REGULAR_EXPRESSION "${DINEMO_SKIP_REGEX}")
+  # train --resume after SIGINT and SIGKILL at random points gives the uninterrupted run's files.
+  add_test(NAME cli_resume
+    COMMAND ${DINEMO_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/cli_resume.sh $<TARGET_FILE:dinemo_cli>
+            ${CMAKE_CURRENT_BINARY_DIR}/cli_resume_work)
+  set_tests_properties(cli_resume PROPERTIES TIMEOUT 300)
   # --backbone mobilenetv2 end to end, on the model the backbone tests' fixture fetches.
   add_test(NAME cli_backbone
     COMMAND ${DINEMO_BASH} ${CMAKE_CURRENT_SOURCE_DIR}/cli_backbone.sh $<TARGET_FILE:dinemo_cli>
