@@ -269,9 +269,9 @@ void Run(const Args& a) {
     std::cout << "resuming after epoch " << first_epoch << " from " << state_path.string() << "\n";
     // The loss sums its images' terms per thread, so the last bits of the model depend on it.
     if (c->threads > 0 && c->threads != o.training.loss.num_threads)
-      std::cout << "note: train --resume: the checkpoint was written with " << c->threads << " loss threads, this run "
-                << "has " << o.training.loss.num_threads << "; the model may differ in its last bits from an "
-                << "uninterrupted run (give --threads " << c->threads << " to match it)\n";
+      std::cout << "note: train --resume: the checkpoint was written with --threads " << c->threads << ", this run has "
+                << o.training.loss.num_threads << "; the model may differ in its last bits from an uninterrupted run "
+                << "(give --threads " << c->threads << " to match it)\n";
   }
   dinemo::cli::ProgressBar bar("train", static_cast<std::size_t>(std::max(0, a.epochs - first_epoch) * steps_per_epoch));
   int done = 0;
