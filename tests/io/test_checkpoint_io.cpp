@@ -123,7 +123,8 @@ TEST_CASE("Training checkpoint: written then read back field by field", "[io][ch
     const auto& got = back->tensors.at(name);
     REQUIRE(got.rows() == tensor.rows());
     REQUIRE(got.cols() == tensor.cols());
-    CHECK(std::memcmp(got.data(), tensor.data(), sizeof(float) * static_cast<std::size_t>(tensor.size())) == 0);
+    CHECK((tensor.size() == 0 ||
+           std::memcmp(got.data(), tensor.data(), sizeof(float) * static_cast<std::size_t>(tensor.size())) == 0));
   }
   CHECK(back->counters == later.counters);
 
@@ -261,8 +262,9 @@ dinemo::train::TrainingState ResumedAt(int k, const dinemo::train::TrainingState
 
 template <typename M>
 bool SameBits(const M& a, const M& b) {
+  // memcmp of an empty matrix would read through its null data pointer.
   return a.rows() == b.rows() && a.cols() == b.cols() &&
-         std::memcmp(a.data(), b.data(), sizeof(float) * static_cast<std::size_t>(a.size())) == 0;
+         (a.size() == 0 || std::memcmp(a.data(), b.data(), sizeof(float) * static_cast<std::size_t>(a.size())) == 0);
 }
 
 bool SameState(const dinemo::train::TrainingState& a, const dinemo::train::TrainingState& b) {
