@@ -15,6 +15,11 @@ function(dinemo_sanitize_reader target)
     endif()
     target_compile_options(${target} PRIVATE
       -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+    # Eigen picks its aligned-allocation scheme from __SANITIZE_ADDRESS__ (plain malloc without
+    # ASan, a pointer stored before the block with it), so TUs with and without ASan would free
+    # each other's blocks wrongly. The sanitized TUs keep the scheme of the rest of the build and
+    # of the system's Ceres: ASan's malloc returns 16-byte-aligned blocks, as Eigen needs here.
+    target_compile_definitions(${target} PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=1)
     get_target_property(_type ${target} TYPE)
     if(_type STREQUAL "EXECUTABLE")
       target_link_options(${target} PRIVATE -fsanitize=address,undefined)

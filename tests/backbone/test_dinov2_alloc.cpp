@@ -14,6 +14,11 @@ namespace {
 std::atomic<long> g_allocations{0};
 }  // namespace
 
+// These operators pair malloc with free by construction; GCC's -Wmismatched-new-delete, seeing
+// free inside a delete that it matches against inlined new-expressions, does not know that.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
 void* operator new(std::size_t n) {
   g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = std::malloc(n ? n : 1)) return p;
