@@ -5,11 +5,14 @@
 #include <CLI/CLI.hpp>
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "dinemo/core/camera.hpp"
 #include "dinemo/core/error.hpp"
 
 namespace dinemo::cli {
@@ -31,6 +34,20 @@ inline std::vector<double> ParseDoubles(const std::string& text, std::size_t n, 
   }
   DINEMO_CHECK(out.size() == n, option, ": expected ", n, " comma-separated numbers, got ", out.size());
   return out;
+}
+
+/// A `--camera` value, the same in every command: "fx,fy,cx,cy" or "fx,fy,cx,cy,W,H" (pixels). A
+/// camera without a size has width = height = 0, which a command fills from its input or refuses.
+inline PinholeCamerad ParseCamera(const std::string& text, const std::string& option) {
+  const auto n = static_cast<std::size_t>(std::count(text.begin(), text.end(), ',')) + 1;
+  DINEMO_CHECK(n == 4 || n == 6, option, ": expected fx,fy,cx,cy or fx,fy,cx,cy,W,H, got ", n, " numbers in '",
+               text, "'");
+  const auto v = ParseDoubles(text, n, option);
+  if (n == 4) return {v[0], v[1], v[2], v[3], 0, 0};
+  DINEMO_CHECK(v[4] == std::floor(v[4]) && v[5] == std::floor(v[5]) && v[4] >= 1 && v[5] >= 1 && v[4] <= 65536 &&
+                   v[5] <= 65536,
+               option, ": W and H must be integers in [1, 65536], got ", v[4], " and ", v[5]);
+  return {v[0], v[1], v[2], v[3], static_cast<int>(v[4]), static_cast<int>(v[5])};
 }
 
 inline nlohmann::json ToJson(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }

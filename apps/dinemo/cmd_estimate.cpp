@@ -77,10 +77,10 @@ void WarnIfDegenerate(const dinemo::io::PosePrediction& p) {
 }
 
 void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm, dinemo::AnyExtractor& extractor) {
-  const auto c = dinemo::cli::ParseDoubles(a.camera, 4, "estimate --camera");
-  // Intrinsics only: the size comes from the map or the image.
-  const dinemo::PinholeCamerad cam{c[0], c[1], c[2], c[3], 0, 0};
-  const auto in = dinemo::io::LoadFeatureInput({a.features, a.image, a.mask}, cam, InputOptions(a, extractor));
+  // Without W,H the size is the map's or the image's; with them, it must be.
+  const auto cam = dinemo::cli::ParseCamera(a.camera, "estimate --camera");
+  const auto in = dinemo::io::LoadFeatureInput({a.features, a.image, a.mask}, cam, InputOptions(a, extractor),
+                                               "estimate --camera");
   const auto est = estimator.Estimate(nm, in.features, in.feature_camera, in.mask ? &*in.mask : nullptr);
   const auto p = ToPrediction(fs::path(a.image.empty() ? a.features : a.image).stem().string(), est);
   WarnIfDegenerate(p);
@@ -122,7 +122,7 @@ void Run(const Args& a) {
   DINEMO_CHECK(batch != (!a.features.empty() || !a.image.empty()),
                "estimate: give either --dataset DIR or one of --features F.npy / --image IMG");
   DINEMO_CHECK(a.features.empty() || a.image.empty(), "estimate: give --features or --image, not both");
-  DINEMO_CHECK(batch || !a.camera.empty(), "estimate: --camera fx,fy,cx,cy is required for one image");
+  DINEMO_CHECK(batch || !a.camera.empty(), "estimate: --camera fx,fy,cx,cy[,W,H] is required for one image");
   std::string mesh = a.mesh;
   if (mesh.empty() && batch) mesh = (fs::path(a.dataset) / "neural_mesh.glb").string();
   DINEMO_CHECK(!mesh.empty(), "estimate: --mesh N.glb is required");
@@ -152,7 +152,7 @@ void Setup(CLI::App& sub) {
   sub.add_option("--image", a->image, "Image (PNG/JPEG): features from --backbone")
       ->check(CLI::ExistingFile);
   sub.add_option("--mask", a->mask, "Object mask PNG (feature or image resolution)")->check(CLI::ExistingFile);
-  sub.add_option("--camera", a->camera, "fx,fy,cx,cy in the pixels of --features (or of --image)");
+  sub.add_option("--camera", a->camera, "Pinhole camera fx,fy,cx,cy[,W,H] in the pixels of --features (or of --image); W,H, when given, must be its size");
   sub.add_option("--dataset", a->dataset, "Dataset folder with annotations.jsonl")->check(CLI::ExistingDirectory);
   sub.add_option("--out", a->out, "Predictions .jsonl (default: stdout, or DIR/predictions.jsonl)");
   sub.add_flag("--no-mask", a->no_mask, "Ignore masks");

@@ -62,10 +62,14 @@ void Run(const RenderArgs& a) {
                  "render: --azimuth, --elevation and --theta must be finite and --distance > 0");
   }
   if (!a.camera.empty()) {
-    const auto v = dinemo::cli::ParseDoubles(a.camera, 6, "render --camera fx,fy,cx,cy,W,H");
-    DINEMO_CHECK(v[4] == std::floor(v[4]) && v[5] == std::floor(v[5]),
-                 "render --camera: W and H must be integers");
-    cam = {v[0], v[1], v[2], v[3], static_cast<int>(v[4]), static_cast<int>(v[5])};
+    auto c = dinemo::cli::ParseCamera(a.camera, "render --camera");
+    if (c.width == 0) {  // intrinsics alone: the size is the annotation's image
+      DINEMO_CHECK(have_camera, "render --camera: '", a.camera,
+                   "' has no size; give fx,fy,cx,cy,W,H (only an --annotation with an image size supplies W,H)");
+      c.width = cam.width;
+      c.height = cam.height;
+    }
+    cam = c;
     have_camera = true;
   }
   DINEMO_CHECK(have_camera, "render: no camera; pass --camera fx,fy,cx,cy,W,H (the annotation has no image size)");
@@ -148,7 +152,7 @@ void Setup(CLI::App& sub) {
   sub.add_option("--theta", args->theta, "In-plane rotation");
   sub.add_option("--distance", args->distance, "Camera distance (CAD units)");
   sub.add_flag("--degrees", args->degrees, "Angles are in degrees");
-  sub.add_option("--camera", args->camera, "Pinhole camera fx,fy,cx,cy,W,H (default: the annotation's image)");
+  sub.add_option("--camera", args->camera, "Pinhole camera fx,fy,cx,cy[,W,H] (default: the annotation's; W,H default to its image size)");
   sub.add_option("--out", args->out, "Output folder")->required();
   sub.add_flag("--cull-backfaces", args->cull, "Skip back faces");
   sub.add_option("--near", args->near, "Near clipping plane (camera z)");

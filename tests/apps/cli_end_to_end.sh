@@ -78,6 +78,20 @@ PY
   --camera 375,375,42,16 > one.jsonl
 grep -q '"id":"0000"' one.jsonl || fail "single-image estimate: $(cat one.jsonl)"
 grep -q '"status":"ok"' one.jsonl || fail "single-image status: $(cat one.jsonl)"
+# --camera is fx,fy,cx,cy[,W,H] in every command: a size, when given, must be the input's.
+"$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --mask ds/masks/0000.png \
+  --camera 375,375,42,16,84,32 > one_sized.jsonl
+[ "$(sed 's/"time_ms":[^,}]*//' one.jsonl)" = "$(sed 's/"time_ms":[^,}]*//' one_sized.jsonl)" ] ||
+  fail "a camera with the map's size gave another estimate: $(cat one.jsonl one_sized.jsonl)"
+if "$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --camera 375,375,42,16,80,32 \
+  > /dev/null 2> err.txt; then fail "a camera of another size than the map accepted"; fi
+grep -q "estimate --camera" err.txt || fail "camera size message: $(cat err.txt)"
+if "$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --camera 375,375,42 \
+  > /dev/null 2> err.txt; then fail "a camera of 3 numbers accepted"; fi
+grep -q "expected fx,fy,cx,cy or fx,fy,cx,cy,W,H, got 3" err.txt || fail "camera count message: $(cat err.txt)"
+if "$dinemo" render --mesh ds/mesh.off --azimuth 1 --camera 375,375,42,16 --out render_nosize 2> err.txt; then
+  fail "render without an image size accepted"; fi
+grep -q "has no size; give fx,fy,cx,cy,W,H" err.txt || fail "render size message: $(cat err.txt)"
 # Degenerate inputs are flagged and named, not reported as confident poses: an all-black mask and
 # a principal point far outside the image.
 $py -c "import zlib, struct
