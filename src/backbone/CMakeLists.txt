@@ -30,5 +30,7 @@ target_link_libraries(dinemo_backbone
           ${DINEMO_BACKBONE_LIBZIP_LINK_LIBRARIES})
 target_include_directories(dinemo_backbone SYSTEM PRIVATE $<BUILD_INTERFACE:${DINEMO_BACKBONE_LIBZIP_INCLUDE_DIRS}>)
 dinemo_strict_warnings(dinemo_backbone)
-# Files are untrusted bytes: every sanitizer check the build can give (cmake/DinemoSanitize.cmake).
-dinemo_sanitize_reader(dinemo_backbone)
+# Checkpoints and model files are untrusted bytes: their readers get every sanitizer check the
+# build can give (cmake/DinemoSanitize.cmake); the forward passes compute on what was read.
+dinemo_sanitize_reader(dinemo_backbone SOURCES
+  checkpoint.cpp checkpoint_safetensors.cpp checkpoint_torch.cpp cnn_graph.cpp sha256.cpp tfjs_model.cpp)

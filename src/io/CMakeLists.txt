@@ -33,6 +33,7 @@ add_library(dinemo_io STATIC
   file_digest.cpp
   predictions_io.cpp
   third_party_gltf_stb.cpp
+  third_party_stb_write.cpp
   third_party_tinyobj.cpp)
 add_library(dinemo::io ALIAS dinemo_io)
 set_target_properties(dinemo_io PROPERTIES EXPORT_NAME io POSITION_INDEPENDENT_CODE ON)
@@ -49,8 +50,11 @@ target_include_directories(dinemo_io SYSTEM PRIVATE
   $<BUILD_INTERFACE:${DINEMO_TINYGLTF_INCLUDE_DIR}> $<BUILD_INTERFACE:${DINEMO_TINYOBJ_INCLUDE_DIR}>)
 target_include_directories(dinemo_io PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 dinemo_strict_warnings(dinemo_io)
-# Files are untrusted bytes: every sanitizer check the build can give (cmake/DinemoSanitize.cmake).
-dinemo_sanitize_reader(dinemo_io)
 # The implementation units are third-party code: their warnings are not ours to fix.
-set_source_files_properties(third_party_gltf_stb.cpp third_party_tinyobj.cpp
-  PROPERTIES COMPILE_OPTIONS "-w")
+set_property(SOURCE third_party_gltf_stb.cpp third_party_stb_write.cpp third_party_tinyobj.cpp
+  APPEND PROPERTY COMPILE_OPTIONS -w)
+# Files are untrusted bytes: every sanitizer check the build can give (cmake/DinemoSanitize.cmake)
+# for every unit but the image encoder, which reads nothing from a file.
+get_target_property(_io_readers dinemo_io SOURCES)
+list(REMOVE_ITEM _io_readers third_party_stb_write.cpp)
+dinemo_sanitize_reader(dinemo_io SOURCES ${_io_readers})
