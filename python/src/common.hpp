@@ -1,0 +1,83 @@
+#pragma once
+// Shared by the binding units: the bound C++ types, the array checks every entry point applies,
+// and read-only zero-copy views of C++-owned buffers.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <array>
+#include <cstdint>
+#include <initializer_list>
+#include <string>
+#include <vector>
+
+#include "dinemo/core/camera.hpp"
+#include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/core/pose.hpp"
+#include "dinemo/core/triangle_mesh.hpp"
+#include "dinemo/core/viewpoint.hpp"
+
+namespace dinemo::python {
+namespace py = pybind11;
+
+using Mesh = TriangleMesh<double>;
+using NMesh = NeuralMesh<float>;
+
+void BindGeometry(py::module_& m);
+void BindRaster(py::module_& m);
+void BindEstimate(py::module_& m);
+
+/// The array `obj` as an array of T, without a copy, when it is a numpy array of exactly dtype T,
+/// C-contiguous, with shape `shape` (−1: any extent). Otherwise raises TypeError (not an array,
+/// wrong dtype) or ValueError (shape, layout), naming `what`.
+template <typename T>
+py::array_t<T> CheckedArray(const py::handle& obj, const std::string& what, std::initializer_list<py::ssize_t> shape) {
+  if (!py::isinstance<py::array>(obj))
+    throw py::type_error(what + ": expected a numpy.ndarray, got " + std::string(py::str(py::type::handle_of(obj).attr("__name__"))));
+  const auto arr = py::reinterpret_borrow<py::array>(obj);
+  const auto want = py::dtype::of<T>();
+  if (!arr.dtype().is(want) && !(arr.dtype().kind() == want.kind() && arr.dtype().itemsize() == want.itemsize() &&
+                                 arr.dtype().attr("isnative").template cast<bool>()))
+    throw py::type_error(what + ": expected dtype " + want.attr("name").template cast<std::string>() + ", got " +
+                         arr.dtype().attr("name").template cast<std::string>());
+  auto shape_str = [&] {
+    std::string s = "(";
+    std::size_t i = 0;
+    for (auto d : shape) s += (i++ ? ", " : "") + (d < 0 ? std::string("any") : std::to_string(d));
+    return s + (shape.size() == 1 ? ",)" : ")");
+  };
+  if (arr.ndim() != static_cast<py::ssize_t>(shape.size()))
+    throw py::value_error(what + ": expected " + std::to_string(shape.size()) + " dimensions " + shape_str() +
+                          ", got " + std::to_string(arr.ndim()));
+  py::ssize_t k = 0;
+  for (auto d : shape) {
+    if (d >= 0 && arr.shape(k) != d)
+      throw py::value_error(what + ": expected shape " + shape_str() + ", got " +
+                            std::string(py::str(arr.attr("shape"))));
+    ++k;
+  }
+  if (!(arr.flags() & py::array::c_style))
+    throw py::value_error(what + ": the array must be C-contiguous (numpy.ascontiguousarray copies it)");
+  return py::reinterpret_borrow<py::array_t<T>>(arr);
+}
+
+/// A read-only numpy view of `count` rows of `shape` at `data`, owned by `owner` (kept alive by
+/// the view). Read-only so that the C++ invariants checked at construction (face indices in
+/// range, unit feature rows) cannot be broken behind the object's back.
+template <typename T>
+py::array ReadOnlyView(const T* data, std::initializer_list<py::ssize_t> shape, const py::handle& owner) {
+  std::vector<py::ssize_t> dims(shape);
+  py::array a;
+  py::ssize_t n = 1;
+  for (auto d : dims) n *= d;
+  if (n == 0) a = py::array_t<T>(dims);  // empty: a fresh array (an empty Eigen matrix has no data)
+  else a = py::array_t<T>(dims, data, owner);
+  a.attr("setflags")(py::arg("write") = false);
+  return a;
+}
+
+/// The 4×4 matrix [R t; 0 1] of a pose, as a fresh float64 array.
+py::array PoseMatrix(const Rigid3d& T);
+/// A pose from a 4×4 array-like [R t; 0 1]; ValueError when R is not a rotation (to 1e-6).
+Rigid3d PoseFromMatrix(const py::handle& obj, const std::string& what);
+
+}  // namespace dinemo::python
