@@ -8,10 +8,11 @@ DINEMO_BUILD_PACKAGES=(
   libtinyobjloader-dev libcli11-dev libzip-dev libmatio-dev libssl-dev
   gnuplot-nox
 )
-# Test-only dependencies: test framework, benchmark, reference renderer, oracles.
+# Test-only dependencies: test framework, benchmark, reference renderer, oracles, the Python package.
 DINEMO_TEST_PACKAGES=(
   catch2 libbenchmark-dev libosmesa6-dev libopencv-dev doxygen
   python3-numpy python3-scipy python3-torch python3-onnx
+  pybind11-dev python3-pybind11 python3-pytest
 )
 # The fuzz targets (tests/fuzz, -DDINEMO_BUILD_FUZZERS=ON): clang with libFuzzer; not needed by
 # the demo or scripts/test. Install with: source scripts/deps.sh && dinemo_install_packages "${DINEMO_FUZZ_PACKAGES[@]}"
