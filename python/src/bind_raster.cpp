@@ -58,15 +58,15 @@ void BindRaster(py::module_& m) {
       .def_readonly("mesh", &Raster::mesh)
       .def("visible_vertices",
            [](const Raster& r, const std::string& rule, double rel_tol, double near) {
+             if (rule != "faces" && rule != "depth")
+               throw py::value_error("Raster.visible_vertices: rule must be 'faces' or 'depth', got '" + rule + "'");
              const auto& mesh = r.mesh.cast<const Mesh&>();
              std::vector<std::uint8_t> vis;
              {
                py::gil_scoped_release nogil;
                if (rule == "faces") VisibleVerticesByFaces(r.buffers, mesh, vis);
-               else if (rule == "depth") VisibleVerticesByDepth(r.buffers, mesh, r.pose, r.camera, rel_tol, vis, near);
+               else VisibleVerticesByDepth(r.buffers, mesh, r.pose, r.camera, rel_tol, vis, near);
              }
-             if (rule != "faces" && rule != "depth")
-               throw py::value_error("Raster.visible_vertices: rule must be 'faces' or 'depth', got '" + rule + "'");
              py::array_t<std::uint8_t> out(static_cast<py::ssize_t>(vis.size()));
              std::copy(vis.begin(), vis.end(), out.mutable_data());
              return out;
