@@ -36,6 +36,27 @@ inline std::vector<double> ParseDoubles(const std::string& text, std::size_t n, 
   return out;
 }
 
+/// Checks of a numeric option: a finite number, > 0 (Positive) or ≥ 0 (NonNegative). CLI11's
+/// PositiveNumber accepts NaN and prints its upper bound, DBL_MAX, with all 309 digits.
+inline CLI::Validator NumberCheck(bool allow_zero) {
+  return CLI::Validator(
+      [allow_zero](std::string& text) -> std::string {
+        double v = 0;
+        std::size_t used = 0;
+        try {
+          v = std::stod(text, &used);
+        } catch (...) {
+          used = 0;
+        }
+        if (used != text.size() || used == 0 || !std::isfinite(v)) return "'" + text + "' is not a finite number";
+        if (allow_zero ? v < 0 : v <= 0) return "must be " + std::string(allow_zero ? ">= 0" : "> 0") + ", got " + text;
+        return {};
+      },
+      allow_zero ? "NONNEGATIVE" : "POSITIVE");
+}
+inline const CLI::Validator kPositive = NumberCheck(false);
+inline const CLI::Validator kNonNegative = NumberCheck(true);
+
 /// A `--camera` value, the same in every command: "fx,fy,cx,cy" or "fx,fy,cx,cy,W,H" (pixels). A
 /// camera without a size has width = height = 0, which a command fills from its input or refuses.
 inline PinholeCamerad ParseCamera(const std::string& text, const std::string& option) {

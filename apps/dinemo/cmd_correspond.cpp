@@ -143,9 +143,9 @@ void Setup(CLI::App& sub) {
   sub.add_option("--mesh", a->mesh, "Neural mesh (.glb)")->required()->check(CLI::ExistingFile);
   sub.add_option("--alpha", a->alpha, "PCK threshold as a fraction of the target box")->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
-  sub.add_option("--limit", a->limit, "Only the first N pairs (N >= 1; default: all)")->check(CLI::PositiveNumber);
+  sub.add_option("--limit", a->limit, "Only the first N pairs (N >= 1; default: all)")->check(dinemo::cli::kPositive);
   sub.add_option("--out", a->out, "Folder for correspondence.json/.md and pictures");
-  sub.add_option("--draw", a->draw, "Pictures of the first N pairs")->check(CLI::NonNegativeNumber)->capture_default_str();
+  sub.add_option("--draw", a->draw, "Pictures of the first N pairs")->check(dinemo::cli::kNonNegative)->capture_default_str();
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/true);
   sub.callback([a] { Run(*a); });
 }

@@ -176,7 +176,7 @@ void Setup(CLI::App& sub) {
                "Vertex-score cost: also refine the winner's front/back and left/right confused viewpoints; "
                "the lowest exact loss wins");
   sub.add_option("--limit", a->limit, "Only the first N records of --dataset (N >= 1; default: all)")
-      ->check(CLI::PositiveNumber);
+      ->check(dinemo::cli::kPositive);
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/true);
   sub.callback([a] { Run(*a); });
 }

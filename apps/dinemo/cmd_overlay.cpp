@@ -57,7 +57,7 @@ void Setup(CLI::App& sub) {
   sub.add_option("--predictions", a->predictions, "predictions.jsonl")->required()->check(CLI::ExistingFile);
   sub.add_option("--mesh", a->mesh, "Neural mesh (.glb) whose mesh is drawn")->required()->check(CLI::ExistingFile);
   sub.add_option("--out", a->out, "Output folder")->required();
-  sub.add_option("--limit", a->limit, "At most N pictures")->check(CLI::PositiveNumber)->capture_default_str();
+  sub.add_option("--limit", a->limit, "At most N pictures")->check(dinemo::cli::kPositive)->capture_default_str();
   sub.callback([a] { Run(*a); });
 }
 

@@ -2,6 +2,7 @@
 // keypoints, SPair-style pairs and the category's reference CAD models.
 #include <iostream>
 
+#include "cli_util.hpp"
 #include "command.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/dataset_writer.hpp"
@@ -31,11 +32,11 @@ void Setup(CLI::App& app, Category category) {
   app.add_flag("--force", args->force, "replace the dataset already in --out");
   app.add_option("--count", args->count, "number of scenes (each written once per level)")->capture_default_str();
   app.add_option("--seed", args->seed, "random seed (same seed, same bytes)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(dinemo::cli::kNonNegative)
       ->capture_default_str();
   app.add_option("--level", args->level, "occlusion level: L0, L1, L2, L3 or all")->capture_default_str();
   app.add_option("--pairs", args->pairs, "number of SPair-style pairs (default: --count)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(dinemo::cli::kNonNegative);
   app.add_option("--height", o.image_height, "image height (px)")->capture_default_str();
   app.add_option("--width", o.image_width, "image width (px)")->capture_default_str();
   app.add_option("--focal", o.focal, "focal length (px)")->capture_default_str();

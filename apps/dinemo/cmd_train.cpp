@@ -338,17 +338,17 @@ void Setup(CLI::App& sub) {
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/false);
   sub.add_option("--epochs", a->epochs, "Epochs")->check(CLI::Range(0, 100000))->capture_default_str();
   sub.add_option("--batch", a->batch, "Images per step")->check(CLI::Range(1, 100000))->capture_default_str();
-  sub.add_option("--lr", a->lr, "Adam learning rate")->check(CLI::PositiveNumber)->capture_default_str();
+  sub.add_option("--lr", a->lr, "Adam learning rate")->check(dinemo::cli::kPositive)->capture_default_str();
   sub.add_option("--views", a->views, "Template azimuths (x 3 elevations)")->check(CLI::Range(1, 360))->capture_default_str();
   sub.add_option("--background", a->background, "Background bank size")->check(CLI::Range(1, 100000))->capture_default_str();
   sub.add_option("--bins", a->bins, "Azimuth bins of the orientation vote")->check(CLI::Range(1, 360))->capture_default_str();
   sub.add_option("--penalty", a->penalty, "Score penalty of vertices invisible from the voted orientation")
-      ->check(CLI::NonNegativeNumber)->capture_default_str();
+      ->check(dinemo::cli::kNonNegative)->capture_default_str();
   sub.add_option("--size", a->size, "W,H the images of a plain folder are resized to (camera: f = 3000 W / 672)")
       ->capture_default_str();
-  sub.add_option("--limit", a->limit, "Only the first N records (N >= 1; default: all)")->check(CLI::PositiveNumber);
+  sub.add_option("--limit", a->limit, "Only the first N records (N >= 1; default: all)")->check(dinemo::cli::kPositive);
   sub.add_option("--threads", a->threads, "Loss threads (0: every core)")->check(CLI::Range(0, 256))->capture_default_str();
-  sub.add_option("--seed", a->seed, "Seed")->check(CLI::NonNegativeNumber)->capture_default_str();
+  sub.add_option("--seed", a->seed, "Seed")->check(dinemo::cli::kNonNegative)->capture_default_str();
   sub.add_option("--max-opposite-vote", a->max_opposite_vote,
                  "Bidirectional: keep the raw matches where the opposite azimuth bin gets more than this "
                  "fraction of the winning bin's vote (1: always refine)")

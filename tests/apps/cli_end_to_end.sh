@@ -112,6 +112,11 @@ grep -q '"status":"outside_view"' far.jsonl || fail "far principal point status:
 "$dinemo" info nm.glb | grep -q "feature dim 128" || fail "neural-mesh feature dim"
 if "$dinemo" estimate --dataset ds --likelihood bogus 2> err.txt; then fail "bad --likelihood accepted"; fi
 grep -q -- "--likelihood" err.txt || fail "likelihood message: $(cat err.txt)"
+# Numeric checks name the flag and the rule, never a bound of 309 digits, and refuse NaN.
+if "$dinemo" train --dataset ds --lr -1 --out lr_bad 2> err.txt; then fail "--lr -1 accepted"; fi
+grep -q -- "--lr: must be > 0, got -1" err.txt || fail "--lr message: $(cat err.txt)"
+if "$dinemo" train --dataset ds --lr nan --out lr_bad 2> err.txt; then fail "--lr nan accepted"; fi
+grep -q -- "--lr: 'nan' is not a finite number" err.txt || fail "--lr nan message: $(cat err.txt)"
 # train: on a SynthCars folder (labels measured against the truth), then on a plain folder of the
 # same images without annotations.jsonl (resized, masks by file stem, no truth).
 "$dinemo" synth-cars --out cars --count 6 --seed 3 --level L0 > /dev/null
