@@ -30,8 +30,14 @@ void Run(const Args& a) {
   dinemo::NeuralMesh<float> nm;
   nm.mesh = dinemo::io::ReadMesh(a.mesh).Cast<float>();
   nm.vertex_features = ReadMatrix(a.features, "vertex features");
-  if (!a.background.empty()) nm.background_features = ReadMatrix(a.background, "background features");
-  else nm.background_features.resize(0, nm.vertex_features.cols());
+  if (!a.background.empty()) {
+    nm.background_features = ReadMatrix(a.background, "background features");
+    DINEMO_CHECK(nm.background_features.cols() == nm.vertex_features.cols(), a.background, ": background features have D = ",
+                 nm.background_features.cols(), " but the vertex features of ", a.features, " have D = ",
+                 nm.vertex_features.cols());
+  } else {
+    nm.background_features.resize(0, nm.vertex_features.cols());
+  }
   nm.category = a.category;
   if (a.normalize) nm.Normalize();
   nm.Check(a.features);

@@ -110,6 +110,12 @@ grep -q '"status":"outside_view"' far.jsonl || fail "far principal point status:
 "$dinemo" neural-mesh --mesh ds/mesh.off --features ds/vertex_features.npy --background ds/background_features.npy \
   --category car --out nm.glb > /dev/null
 "$dinemo" info nm.glb | grep -q "feature dim 128" || fail "neural-mesh feature dim"
+# A background bank of another dimension is blamed on its own file.
+$py -c "import numpy as np; np.save('bg_d5.npy', np.zeros((3, 5), np.float32) + 0.5)"
+if "$dinemo" neural-mesh --mesh ds/mesh.off --features ds/vertex_features.npy --background bg_d5.npy \
+  --out nm_bad.glb 2> err.txt; then fail "a background bank of D = 5 accepted"; fi
+grep -q "bg_d5.npy: background features have D = 5 but the vertex features of ds/vertex_features.npy have D = 128" err.txt ||
+  fail "background dimension message: $(cat err.txt)"
 if "$dinemo" estimate --dataset ds --likelihood bogus 2> err.txt; then fail "bad --likelihood accepted"; fi
 grep -q -- "--likelihood" err.txt || fail "likelihood message: $(cat err.txt)"
 # Numeric checks name the flag and the rule, never a bound of 309 digits, and refuse NaN.
