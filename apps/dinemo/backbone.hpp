@@ -13,6 +13,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <array>
 #include <cstdlib>
 #include <filesystem>
@@ -20,6 +21,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "dinemo/core/error.hpp"
@@ -54,8 +56,8 @@ inline void AddBackboneOptions(CLI::App& sub, BackboneArgs& a, bool estimating) 
   sub.add_option("--backbone-config", a.config,
                  "Preprocessing of an onnx: backbone, a JSON file or the JSON itself, e.g. "
                  "'{\"input\": [224, 224], \"stride\": 14}' (default: the sidecar FILE.onnx.json)");
-  sub.add_option("--backbone-threads", a.threads, "Threads of the backbone's forward")
-      ->check(CLI::Range(1, 256))->capture_default_str();
+  sub.add_option("--backbone-threads", a.threads, "Threads of the backbone's forward (0: every core)")
+      ->check(CLI::Range(0, 256))->capture_default_str();
   if (estimating)
     sub.add_flag("--allow-backbone-mismatch", a.allow_mismatch,
                  "Use a neural mesh with features of another backbone (experiments only)");
@@ -148,6 +150,8 @@ inline dinemo::onnx::OnnxExtractorOptions OnnxOptionsFromJson(const std::filesys
 
 /// Builds the extractor a spec names (errors name the spec and the file).
 inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
+  // 0 threads means every core, as --threads does in every command.
+  const int threads = a.threads > 0 ? a.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   namespace fs = std::filesystem;
   const std::string& spec = a.spec;
   if (spec == "classical") {
@@ -163,7 +167,7 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
     DINEMO_CHECK(inline_json || fs::is_regular_file(sidecar), "--backbone ", spec, ": no preprocessing config ",
                  sidecar, " (write one, see docs/backbones.md, or pass --backbone-config FILE or JSON)");
     auto o = OnnxOptionsFromJson(model, sidecar);
-    o.net.threads = a.threads;
+    o.net.threads = threads;
     auto e = std::make_shared<dinemo::onnx::OnnxExtractor>(o);
     std::ostringstream id;
     id << "onnx:" << model.filename().string() << "@" << dinemo::io::Sha256File(model).substr(0, 16)
@@ -198,7 +202,7 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
     }
     DINEMO_CHECK(fs::is_regular_file(file), "--backbone ", spec, ": ", file, " is not a file");
     o.checkpoint_path = file;
-    o.threads = a.threads;
+    o.threads = threads;
     auto e = std::make_shared<dinemo::backbone::Dinov2Extractor>(o);
     const std::string id = e->Identity();
     return {e, id};
@@ -231,7 +235,7 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
       rest.resize(colon + 5);
     }
     o.model_path = rest;
-    o.threads = a.threads;
+    o.threads = threads;
     DINEMO_CHECK(fs::is_regular_file(o.model_path), "--backbone ", spec, ": ", o.model_path,
                  " is not a file", spec == "mobilenetv2" ? " (run scripts/fetch_models, or set DINEMO_MODELS_DIR)" : "");
     auto e = std::make_shared<dinemo::backbone::TfjsCnnExtractor>(o);

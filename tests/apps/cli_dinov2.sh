@@ -36,6 +36,9 @@ grep -q "f.npy: 4 x 6 x 128 (stride 14) from 56 x 84, backbone dinov2:model@[0-9
 "$dinemo" features --backbone dinov2:ck/model.pth:0,-1 --image img.png --out b.npy --backbone-threads 2 > /dev/null \
   || fail "blocks 0,-1"
 "$dinemo" features --backbone dinov2:ck/model.pth --image big.png --out g.npy > /dev/null || fail "60 x 90 image"
+# --backbone-threads 0 is every core, as --threads is everywhere.
+"$dinemo" features --backbone dinov2:ck/model.pth --image img.png --out t0.npy --backbone-threads 0 > /dev/null \
+  || fail "--backbone-threads 0"
 $py - <<'PY' || fail "features differ from PyTorch"
 import numpy as np
 def unit(a): return a / np.linalg.norm(a, axis=-1, keepdims=True)
@@ -49,6 +52,7 @@ b = np.load("b.npy")
 assert b.shape == (4, 6, 256), b.shape
 assert np.abs(b - np.concatenate([ref[0], ref[1]], axis=-1) / np.sqrt(2)).max() <= 1e-4  # each part unit, then the pixel
 assert np.array_equal(np.load("g.npy"), f)  # the 4 extra rows and 6 columns are dropped
+assert np.abs(np.load("t0.npy") - f).max() <= 1e-6  # threads split rows, not sums
 print(f"dinov2 features vs torch: max |error| {err:.2e}")
 PY
 # Train and estimate with the native ViT; its identity is recorded and enforced.
