@@ -261,6 +261,11 @@ void Run(const Args& a) {
   const auto run = Provenance(a, extractor.Identity());
   const int steps_per_epoch = dinemo::train::StepsPerEpoch(images.size(), a.batch);
   const fs::path state_path = dinemo::io::CheckpointPaths(out).state;
+  // A run killed while writing leaves temporaries beside its files; the resumed run owns them.
+  if (a.resume)
+    if (const auto n = dinemo::io::RemoveStaleTemporaries(
+            out, {"checkpoint.json", "checkpoint.glb", "neural_mesh.glb", "loss.csv", "loss.png", "train.json"}))
+      std::cout << "removed " << n << " temporaries of the interrupted run\n";
   if (const auto c = a.resume ? dinemo::io::ReadTrainingCheckpoint(out) : std::nullopt) {
     CheckResume(*c, run, steps_per_epoch, out);
     resume = dinemo::train::ImportTrainingState({c->tensors, c->counters}, c->epoch, c->step, state_path.string());

@@ -1,14 +1,17 @@
 #include "dinemo/io/atomic_file.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <climits>
 #include <atomic>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <string>
 #include <system_error>
 
 #include "dinemo/core/error.hpp"
@@ -129,6 +132,34 @@ void PrepareOutputFolder(const fs::path& folder, bool replace, std::string_view 
                "delete it");
   fs::remove_all(folder);
   fs::create_directories(folder);
+}
+
+std::size_t RemoveStaleTemporaries(const fs::path& folder, std::initializer_list<std::string_view> names) {
+  std::size_t removed = 0;
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec)) return 0;
+  for (const auto& entry : fs::directory_iterator(folder, ec)) {
+    const std::string file = entry.path().filename().string();
+    for (const std::string_view name : names) {
+      std::string prefix(".");  // appended one by one, as in TempPathFor (GCC 12 -Wrestrict)
+      prefix.append(name);
+      prefix.append(".tmp-");
+      if (!file.starts_with(prefix)) continue;
+      // PID-N, both decimal: anything else is not a temporary of WriteFileAtomic.
+      const std::string rest = file.substr(prefix.size());
+      const auto dash = rest.find('-');
+      const auto digits = [](std::string_view t) {
+        return !t.empty() && t.size() <= 18 && std::all_of(t.begin(), t.end(), [](char c) { return c >= '0' && c <= '9'; });
+      };
+      if (dash == std::string::npos || !digits(std::string_view(rest).substr(0, dash)) ||
+          !digits(std::string_view(rest).substr(dash + 1)))
+        continue;
+      const long long pid = std::stoll(rest.substr(0, dash));
+      const bool running = pid > 0 && pid <= INT_MAX && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM);
+      if (!running && entry.is_regular_file(ec) && fs::remove(entry.path(), ec)) ++removed;
+    }
+  }
+  return removed;
 }
 
 void CheckInputFile(const fs::path& path) {

@@ -74,6 +74,9 @@ stop KILL $(($(epoch_of resumed) + 1 + RANDOM % 5))
 stop KILL $(($(epoch_of resumed) + 1 + RANDOM % 5))
 train --out resumed --seed 5 --resume > out.txt 2> err.txt || fail "the last resume: $(cat err.txt)"
 [ "$(epoch_of resumed)" -eq "$epochs" ] || fail "the resumed run ended at epoch $(epoch_of resumed)"
+# The killed writers' temporaries are gone: the resumed run removes them.
+left=$(find resumed -name '.*.tmp-*' | head -n 3)
+[ -z "$left" ] || fail "temporaries left after the resume: $left"
 for f in neural_mesh.glb checkpoint.glb checkpoint.json loss.csv train.json; do
   cmp -s straight/$f resumed/$f || fail "resumed/$f differs from the uninterrupted run's"
 done

@@ -1,6 +1,11 @@
 #include <catch2/catch.hpp>
 
 #include <sys/stat.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <string>
+#include <vector>
 
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/mesh_io.hpp"
@@ -124,4 +129,21 @@ TEST_CASE("an output folder is new or empty, or replaced on request when it is t
   CHECK(std::filesystem::exists(dir / "mine" / "thesis.tex"));
   CHECK_THROWS_WITH(dinemo::io::PrepareOutputFolder(dir / "mine" / "thesis.tex", true, "--out", {"x"}),
                     Catch::Contains("is not a folder"));
+}
+
+TEST_CASE("RemoveStaleTemporaries removes a killed writer's temporaries only", "[io][atomic]") {
+  namespace fs = std::filesystem;
+  const auto dir = dinemo::test::ScratchDir("atomic_stale");
+  const auto touch = [&](const std::string& name) { std::ofstream(dir / name) << "x"; };
+  // PID 2^31 - 1 is above any pid_max, so no process has it.
+  const std::string dead = ".checkpoint.json.tmp-2147483647-3";
+  const std::string alive = ".checkpoint.json.tmp-" + std::to_string(::getpid()) + "-0";
+  const std::vector<std::string> kept = {alive, "checkpoint.json", ".checkpoint.json.tmp-x-1",
+                                         ".checkpoint.json.tmp-2147483647", ".other.tmp-2147483647-0"};
+  touch(dead);
+  for (const auto& k : kept) touch(k);
+  CHECK(dinemo::io::RemoveStaleTemporaries(dir, {"checkpoint.json", "loss.csv"}) == 1);
+  CHECK_FALSE(fs::exists(dir / dead));
+  for (const auto& k : kept) CHECK(fs::exists(dir / k));
+  CHECK(dinemo::io::RemoveStaleTemporaries(dir / "absent", {"checkpoint.json"}) == 0);
 }

@@ -39,6 +39,12 @@ void CheckOutputFile(const std::filesystem::path& path, std::string_view what);
 void PrepareOutputFolder(const std::filesystem::path& folder, bool replace, std::string_view what,
                          std::initializer_list<std::string_view> markers);
 
+/// Removes the temporaries that WriteFileAtomic left in `folder` for the targets `names` when the
+/// writing process was killed (".NAME.tmp-PID-N" whose PID no longer runs); those of a running
+/// process and every other file are kept. Returns how many were removed.
+std::size_t RemoveStaleTemporaries(const std::filesystem::path& folder,
+                                   std::initializer_list<std::string_view> names);
+
 /// Refuses `path` as an input file unless it is a regular file (a symlink to one counts): the
 /// error says whether it is missing, a folder, or a FIFO, device or socket.
 void CheckInputFile(const std::filesystem::path& path);
