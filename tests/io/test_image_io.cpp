@@ -111,3 +111,11 @@ TEST_CASE("A JPEG behind FF fill bytes gets the Huffman table check too", "[io][
   const std::filesystem::path path = dinemo::test::SourceDir() / "tests/fuzz/corpus/image/finding-jpeg-fill-bytes.jpg";
   CHECK_THROWS_WITH(ReadImage(path), Catch::Contains("finding-jpeg-fill-bytes.jpg") && Catch::Contains("Huffman"));
 }
+
+TEST_CASE("Only PNG and JPEG are decoded: signature-less TGA bytes are refused", "[io][image][fuzz]") {
+  // Found by tests/fuzz (image): TGA has no signature, so 47 arbitrary bytes decoded as a TGA of
+  // tens of millions of pixels (a 2 s timeout under the sanitizers).
+  const std::filesystem::path path = dinemo::test::SourceDir() / "tests/fuzz/corpus/image/finding-tga-any-bytes.tga";
+  CHECK_THROWS_WITH(ReadImage(path), Catch::Contains("finding-tga-any-bytes.tga") &&
+                                         Catch::Contains("not a decodable image"));
+}

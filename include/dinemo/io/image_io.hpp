@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// 8-bit images: PNG / JPEG (and the other formats stb_image decodes) in, PNG / JPEG out.
+/// 8-bit images: PNG / JPEG in, PNG / JPEG out.
 
 #include <cstdint>
 #include <filesystem>
@@ -38,7 +38,7 @@ struct Image {
   }
 };
 
-/// Decodes PNG, JPEG (and BMP/TGA/GIF first frame) via stb_image. `desired_channels` 0 keeps the
+/// Decodes PNG or JPEG via stb_image (other formats are refused). `desired_channels` 0 keeps the
 /// file's channels, 1..4 converts. Images over 2^26 pixels (8192 × 8192) are refused from the
 /// header, before decoding.
 [[nodiscard]] Image ReadImage(const std::filesystem::path& path, int desired_channels = 0);
