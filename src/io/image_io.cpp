@@ -47,19 +47,24 @@ bool JpegHuffmanTablesValid(const unsigned char* d, std::size_t n) {
 }
 
 // stb_image allocates a PNG chunk's declared length before reading it, so a small file could make
-// it allocate gigabytes. Every chunk up to IEND must fit in the file; returns a description of the
-// first that does not, or "" when all fit or the bytes are not a PNG.
-std::string PngChunkOverrun(const unsigned char* d, std::size_t n) {
+// it allocate gigabytes. Every chunk up to IEND must fit in the file, and the first IDAT must hold
+// data; returns the first problem, or "" when there is none or the bytes are not a PNG.
+std::string PngChunkProblem(const unsigned char* d, std::size_t n) {
   static constexpr unsigned char kSig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
   if (n < 8 || std::memcmp(d, kSig, 8) != 0) return {};
+  bool have_data = false;
   for (std::size_t p = 8; p + 8 <= n;) {
     const std::size_t length = (std::size_t{d[p]} << 24) | (std::size_t{d[p + 1]} << 16) |
                                (std::size_t{d[p + 2]} << 8) | std::size_t{d[p + 3]};
     const std::string type(reinterpret_cast<const char*>(d + p + 4), 4);
     const std::size_t remain = n - p - 8;
     if (length > remain)
-      return "chunk '" + type + "' at byte " + std::to_string(p) + " declares " + std::to_string(length) +
-             " bytes, " + std::to_string(remain) + " remain";
+      return "truncated PNG (chunk '" + type + "' at byte " + std::to_string(p) + " declares " +
+             std::to_string(length) + " bytes, " + std::to_string(remain) + " remain)";
+    // Legal, written by no encoder, and stb_image copies it into a buffer it has not allocated.
+    if (type == "IDAT" && length == 0 && !have_data)
+      return "corrupt PNG (chunk 'IDAT' at byte " + std::to_string(p) + " is empty and no image data precedes it)";
+    if (type == "IDAT") have_data = true;
     if (type == "IEND") break;
     p += 12 + length;  // length, type, data, CRC
   }
@@ -81,8 +86,8 @@ Image DecodeImage(std::span<const std::byte> bytes, int desired_channels, const 
   const int len = static_cast<int>(bytes.size());
   DINEMO_CHECK(JpegHuffmanTablesValid(data, bytes.size()), source,
                ": corrupt JPEG (a Huffman table declares more than 256 codes)");
-  const std::string overrun = PngChunkOverrun(data, bytes.size());
-  DINEMO_CHECK(overrun.empty(), source, ": truncated PNG (", overrun, ")");
+  const std::string png_problem = PngChunkProblem(data, bytes.size());
+  DINEMO_CHECK(png_problem.empty(), source, ": ", png_problem);
   int w = 0, h = 0, c = 0;
   DINEMO_CHECK(stbi_info_from_memory(data, len, &w, &h, &c) == 1, source,
                ": not a decodable image (", stbi_failure_reason(), ")");

@@ -119,3 +119,10 @@ TEST_CASE("Only PNG and JPEG are decoded: signature-less TGA bytes are refused",
   CHECK_THROWS_WITH(ReadImage(path), Catch::Contains("finding-tga-any-bytes.tga") &&
                                          Catch::Contains("not a decodable image"));
 }
+
+TEST_CASE("A PNG whose first IDAT is empty is refused before stb copies into no buffer", "[io][image][fuzz]") {
+  // Found by tests/fuzz (image): stb_image passed a null buffer to memcpy for an empty first IDAT.
+  const std::filesystem::path path = dinemo::test::SourceDir() / "tests/fuzz/corpus/image/finding-png-empty-idat.png";
+  CHECK_THROWS_WITH(ReadImage(path), Catch::Contains("finding-png-empty-idat.png") &&
+                                         Catch::Contains("chunk 'IDAT' at byte 33 is empty"));
+}
