@@ -1,6 +1,10 @@
 // The .pth and .safetensors readers against files torch writes at test time
 // (tests/oracles/torch_checkpoints.py): exact values, refusals, and seeded mutations.
 #include <catch2/catch.hpp>
+
+#include <unistd.h>
+
+#include <string>
 #include <zip.h>
 
 #include <fstream>
@@ -17,10 +21,11 @@ using dinemo::backbone::TensorDict;
 
 namespace {
 
-/// The oracle's files, written once per test run.
+/// The oracle's files, written once per process: ctest runs the test cases as concurrent
+/// processes, so each writes its own folder (a shared one was removed under another's reads).
 const fs::path& OracleDir() {
   static const fs::path dir = [] {
-    const fs::path d = dinemo::test::ScratchDir("checkpoints");
+    const fs::path d = dinemo::test::ScratchDir("checkpoints-" + std::to_string(::getpid()));
     dinemo::test::RunOracle("torch_checkpoints.py", dinemo::test::Quoted(d));
     return d;
   }();
