@@ -9,6 +9,7 @@
 #include <cmath>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,20 +18,26 @@
 
 namespace dinemo::cli {
 
+/// `text` as a finite double when all of it is one number (std::stod's syntax), else none.
+inline std::optional<double> ParseFinite(const std::string& text) {
+  try {
+    std::size_t used = 0;
+    const double v = std::stod(text, &used);
+    if (used == text.size() && std::isfinite(v)) return v;
+  } catch (...) {
+  }
+  return std::nullopt;
+}
+
 /// Parses "a,b,c" into exactly n finite doubles; throws naming the option.
 inline std::vector<double> ParseDoubles(const std::string& text, std::size_t n, const std::string& option) {
   std::vector<double> out;
   std::string item;
   std::stringstream ss(text);
   while (std::getline(ss, item, ',')) {
-    try {
-      std::size_t used = 0;
-      const double v = std::stod(item, &used);
-      DINEMO_CHECK(used == item.size() && std::isfinite(v), "");
-      out.push_back(v);
-    } catch (...) {
-      Fail(option, ": '", item, "' is not a finite number");
-    }
+    const auto v = ParseFinite(item);
+    DINEMO_CHECK(v.has_value(), option, ": '", item, "' is not a finite number");
+    out.push_back(*v);
   }
   DINEMO_CHECK(out.size() == n, option, ": expected ", n, " comma-separated numbers, got ", out.size());
   return out;
@@ -41,15 +48,9 @@ inline std::vector<double> ParseDoubles(const std::string& text, std::size_t n, 
 inline CLI::Validator NumberCheck(bool allow_zero) {
   return CLI::Validator(
       [allow_zero](std::string& text) -> std::string {
-        double v = 0;
-        std::size_t used = 0;
-        try {
-          v = std::stod(text, &used);
-        } catch (...) {
-          used = 0;
-        }
-        if (used != text.size() || used == 0 || !std::isfinite(v)) return "'" + text + "' is not a finite number";
-        if (allow_zero ? v < 0 : v <= 0) return "must be " + std::string(allow_zero ? ">= 0" : "> 0") + ", got " + text;
+        const auto v = ParseFinite(text);
+        if (!v) return "'" + text + "' is not a finite number";
+        if (allow_zero ? *v < 0 : *v <= 0) return "must be " + std::string(allow_zero ? ">= 0" : "> 0") + ", got " + text;
         return {};
       },
       allow_zero ? "NONNEGATIVE" : "POSITIVE");

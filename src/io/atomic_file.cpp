@@ -13,6 +13,7 @@
 #include <fstream>
 #include <string>
 #include <system_error>
+#include <vector>
 
 #include "dinemo/core/error.hpp"
 
@@ -23,12 +24,18 @@ namespace {
 
 // Unique within the process (counter) and across processes (pid): concurrent writers of the
 // same target never share a temporary.
+// ".NAME.tmp-": the start of every temporary of the file NAME, then "PID-N". Appended one by one:
+// GCC 12 -Wrestrict misfires on chained operator+ here.
+std::string TempPrefix(std::string_view filename) {
+  std::string prefix(".");
+  prefix.append(filename);
+  prefix.append(".tmp-");
+  return prefix;
+}
+
 fs::path TempPathFor(const fs::path& path) {
   static std::atomic<unsigned long> counter{0};
-  // Appends one by one: GCC 12 -Wrestrict misfires on chained operator+ here.
-  std::string name(".");
-  name.append(path.filename().string());
-  name.append(".tmp-");
+  std::string name = TempPrefix(path.filename().string());
   name.append(std::to_string(::getpid()));
   name.push_back('-');
   name.append(std::to_string(counter.fetch_add(1)));
@@ -138,12 +145,11 @@ std::size_t RemoveStaleTemporaries(const fs::path& folder, std::initializer_list
   std::size_t removed = 0;
   std::error_code ec;
   if (!fs::is_directory(folder, ec)) return 0;
+  std::vector<std::string> prefixes;
+  for (const std::string_view name : names) prefixes.push_back(TempPrefix(name));
   for (const auto& entry : fs::directory_iterator(folder, ec)) {
     const std::string file = entry.path().filename().string();
-    for (const std::string_view name : names) {
-      std::string prefix(".");  // appended one by one, as in TempPathFor (GCC 12 -Wrestrict)
-      prefix.append(name);
-      prefix.append(".tmp-");
+    for (const std::string& prefix : prefixes) {
       if (!file.starts_with(prefix)) continue;
       // PID-N, both decimal: anything else is not a temporary of WriteFileAtomic.
       const std::string rest = file.substr(prefix.size());
