@@ -5,7 +5,7 @@
 DINEMO_BUILD_PACKAGES=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev libopenblas-serial-dev libceres-dev libglm-dev libtinygltf-dev nlohmann-json3-dev libstb-dev
-  libtinyobjloader-dev libcli11-dev libzip-dev libmatio-dev libssl-dev
+  libtinyobjloader-dev libcli11-dev libzip-dev libmatio-dev zlib1g-dev libssl-dev
   gnuplot-nox
 )
 # Test-only dependencies: test framework, benchmark, reference renderer, oracles, the Python package.

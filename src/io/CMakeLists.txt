@@ -9,9 +9,10 @@ if(NOT TARGET glm::glm)
   find_package(glm REQUIRED)
 endif()
 pkg_check_modules(DINEMO_STB REQUIRED IMPORTED_TARGET stb)
-# These two names must match cmake/dinemoConfig.cmake.in (the export refers to them).
+# These names must match cmake/dinemoConfig.cmake.in (the export refers to them).
 pkg_check_modules(DINEMO_LIBZIP REQUIRED IMPORTED_TARGET libzip)
 pkg_check_modules(DINEMO_MATIO REQUIRED IMPORTED_TARGET matio)
+pkg_check_modules(DINEMO_ZLIB REQUIRED IMPORTED_TARGET zlib)
 pkg_check_modules(DINEMO_LIBCRYPTO REQUIRED IMPORTED_TARGET libcrypto)
 find_path(DINEMO_TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
 find_path(DINEMO_TINYOBJ_INCLUDE_DIR tiny_obj_loader.h REQUIRED)
@@ -26,6 +27,7 @@ add_library(dinemo_io STATIC
   npz.cpp
   image_io.cpp
   annotation_io.cpp
+  mat5_check.cpp
   dataset_io.cpp
   dataset_writer.cpp
   record_input.cpp
@@ -45,6 +47,7 @@ target_link_libraries(dinemo_io
     $<BUILD_INTERFACE:PkgConfig::DINEMO_STB>
     $<LINK_ONLY:PkgConfig::DINEMO_LIBZIP>
     $<LINK_ONLY:PkgConfig::DINEMO_MATIO>
+    $<LINK_ONLY:PkgConfig::DINEMO_ZLIB>
     $<LINK_ONLY:PkgConfig::DINEMO_LIBCRYPTO>)
 target_include_directories(dinemo_io SYSTEM PRIVATE
   $<BUILD_INTERFACE:${DINEMO_TINYGLTF_INCLUDE_DIR}> $<BUILD_INTERFACE:${DINEMO_TINYOBJ_INCLUDE_DIR}>)

@@ -5,12 +5,14 @@
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <system_error>
+#include <vector>
 
 namespace dinemo::io::detail {
 
@@ -42,6 +44,13 @@ inline std::string ShortestDouble(double v) {
   const auto r = std::to_chars(buf, buf + sizeof(buf), v);
   return {buf, r.ptr};
 }
+
+/// Refuses MAT-file bytes whose counts matio would trust beyond the bytes that hold them
+/// (mat5_check.cpp): every array's dimensions against its data, every struct's and cell's
+/// element count against its element's size, nesting, and the inflated size of compressed
+/// elements (at most `max_inflated` bytes in all). Only level-5 files (version 0x0100) pass;
+/// sparse, object, function and opaque arrays are refused. dinemo::Error naming `source`.
+void CheckMat5Structure(const std::vector<std::byte>& bytes, const std::string& source, std::size_t max_inflated);
 
 /// a·b, or nullopt on size_t overflow.
 inline std::optional<std::size_t> MulSize(std::size_t a, std::size_t b) {

@@ -1,6 +1,9 @@
 #include <catch2/catch.hpp>
 
+#include <cstdint>
 #include <numbers>
+#include <string>
+#include <vector>
 
 #include "dinemo/io/annotation_io.hpp"
 #include "dinemo/io/npy.hpp"
@@ -128,5 +131,90 @@ TEST_CASE("PASCAL3D+ .mat whose record.objects claims more elements than it hold
   // reserved and walked before any field was read.
   const fs::path path = dinemo::test::SourceDir() / "tests/fuzz/corpus/pascal3d_mat/finding-objects-count.mat";
   CHECK_THROWS_WITH(ReadPascal3DMat(path), Catch::Contains("finding-objects-count.mat") &&
-                                               Catch::Contains("record.objects claims"));
+                                               Catch::Contains("not a valid MAT v5 file"));
+  // Found by tests/fuzz (pascal3d_mat): matio sized an 8 GiB block from a struct's counts.
+  const fs::path alloc = dinemo::test::SourceDir() / "tests/fuzz/corpus/pascal3d_mat/finding-matio-struct-alloc.mat";
+  CHECK_THROWS_WITH(ReadPascal3DMat(alloc), Catch::Contains("finding-matio-struct-alloc.mat") &&
+                                                Catch::Contains("not a valid MAT v5 file"));
+}
+
+namespace {
+
+// Little-endian MAT v5 bytes built by hand (MathWorks, "MAT-File Format", level 5).
+std::string U32(std::uint32_t v) { return std::string(reinterpret_cast<const char*>(&v), 4); }
+
+std::string MatElement(std::uint32_t type, const std::string& data) {
+  std::string e = U32(type) + U32(static_cast<std::uint32_t>(data.size())) + data;
+  e.resize((e.size() + 7) / 8 * 8, '\0');
+  return e;
+}
+
+/// An miMATRIX of `klass` (2 struct, 1 cell, 6 double, 5 sparse, ...) with dims and name, then
+/// the class's own sub-elements.
+std::string MatArray(std::uint32_t klass, const std::vector<std::int32_t>& dims, const std::string& name,
+                     const std::string& rest) {
+  std::string d;
+  for (const std::int32_t x : dims) d += U32(static_cast<std::uint32_t>(x));
+  return MatElement(14, MatElement(6, U32(klass) + U32(0)) + MatElement(5, d) + MatElement(1, name) + rest);
+}
+
+/// A struct's field-name length and names (each padded to `len`).
+std::string MatFields(const std::vector<std::string>& names, std::uint32_t len) {
+  std::string all;
+  for (std::string n : names) {
+    n.resize(len, '\0');
+    all += n;
+  }
+  return U32((4u << 16) | 5u) + U32(len) + MatElement(1, all);  // the length as a small element, as MATLAB writes it
+}
+
+std::string MatFile(const std::string& elements, std::uint16_t version = 0x0100) {
+  std::string h = "MATLAB 5.0 MAT-file, written by dinemo's tests";
+  h.resize(116, ' ');
+  h += std::string(8, '\0');
+  h += std::string(reinterpret_cast<const char*>(&version), 2);
+  h += "IM";
+  return h + elements;
+}
+
+std::string RecordWithEmptyObjects() {
+  return MatArray(2, {1, 1}, "record", MatFields({"objects"}, 8) + MatArray(6, {0, 0}, "", MatElement(9, "")));
+}
+
+}  // namespace
+
+TEST_CASE("PASCAL3D+ .mat: counts that the bytes cannot hold are refused before matio reads them",
+          "[io][annotation][mat]") {
+  const auto dir = dinemo::test::ScratchDir("ann_mat_counts");
+  // The control: the hand-built layout is a valid file, read through matio.
+  dinemo::test::WriteText(dir / "ok.mat", MatFile(RecordWithEmptyObjects()));
+  CHECK(ReadPascal3DMat(dir / "ok.mat").empty());
+
+  const auto refused = [&](const std::string& name, const std::string& bytes, const std::string& why) {
+    dinemo::test::WriteText(dir / name, bytes);
+    INFO(name);
+    CHECK_THROWS_WITH(ReadPascal3DMat(dir / name), Catch::Contains(name) && Catch::Contains(why));
+  };
+  // A struct of 2^30 elements with one field and no field data (matio: an 8 GiB block).
+  refused("struct.mat", MatFile(MatArray(2, {1, 1 << 30}, "record", MatFields({"objects"}, 8))),
+          "array 'record' claims 1073741824 elements");
+  // A million doubles with one value.
+  refused("double.mat", MatFile(MatArray(6, {1000, 1000}, "record", MatElement(9, std::string(8, '\0')))),
+          "array 'record' claims 1000000 values");
+  // A cell of 2^20 cells and none there.
+  refused("cell.mat", MatFile(MatArray(1, {1024, 1024}, "record", "")), "claims 1048576 cells");
+  // Dimensions whose product overflows.
+  refused("overflow.mat", MatFile(MatArray(6, {65536, 65536, 65536, 65536}, "record", "")), "overflow");
+  // 40 nested cells.
+  std::string nested = MatArray(6, {0, 0}, "", "");
+  for (int i = 0; i < 40; ++i) nested = MatArray(1, {1, 1}, "", nested);
+  refused("deep.mat", MatFile(nested), "nested deeper than 32");
+  // An element longer than the file.
+  std::string cut = MatFile(RecordWithEmptyObjects());
+  cut.resize(cut.size() - 16);
+  refused("cut.mat", cut, "remain");
+  // Classes the reader does not take; v7.3 (HDF5) and v4 files.
+  refused("sparse.mat", MatFile(MatArray(5, {2, 2}, "record", "")), "class 5");
+  refused("v73.mat", MatFile(RecordWithEmptyObjects(), 0x0200), "version 512");
+  refused("v4.mat", std::string(200, '\0'), "not a MAT v5 file");
 }
