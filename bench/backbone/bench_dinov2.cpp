@@ -8,6 +8,7 @@
 #include <sys/resource.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <memory>
@@ -16,6 +17,7 @@
 #include <vector>
 
 #include "dinemo/backbone/dinov2.hpp"
+#include "dinemo/backbone/gemm.hpp"
 #include "dinemo/core/gemm.hpp"
 #if DINEMO_BENCH_WITH_CERES
 #include "per_image.hpp"
@@ -83,16 +85,35 @@ double PeakRssMiB() {
 
 // The machine's GEMM rate on the ViT's largest product (fc1 at 224²: 257 × 1536 × 384), one
 // thread, through the same GemmABt.
+/// One product of the forward, C = A·Bᵀ (m × n × k from the arguments), on core/gemm.hpp's
+/// GemmABt (kernel 0: OpenBLAS or Eigen) or backbone/gemm.hpp's BackboneGemmABt (kernel 1, on
+/// `threads` workers), side by side.
 void BM_GemmRate(benchmark::State& state) {
-  const int m = 257, n = 1536, k = 384;
+  const int m = static_cast<int>(state.range(0)), n = static_cast<int>(state.range(1)), k = static_cast<int>(state.range(2));
+  const int kernel = static_cast<int>(state.range(3)), threads = static_cast<int>(state.range(4));
   std::vector<float> a(static_cast<std::size_t>(m) * k, 0.5f), b(static_cast<std::size_t>(n) * k, 0.25f),
       c(static_cast<std::size_t>(m) * n);
   for (auto _ : state) {
-    dinemo::GemmABt(m, n, k, a.data(), k, b.data(), k, c.data(), n);
+    if (kernel == 0) {
+      dinemo::GemmABt(m, n, k, a.data(), k, b.data(), k, c.data(), n);
+    } else {
+      dinemo::backbone::BackboneGemmABt(m, n, k, a.data(), k, b.data(), k, c.data(), n, threads);
+    }
     benchmark::DoNotOptimize(c.data());
   }
   state.counters["GFLOP/s"] =
       benchmark::Counter(2.0 * m * n * k * 1e-9 * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+
+void GemmArgs(benchmark::internal::Benchmark* b) {
+  b->ArgNames({"m", "n", "k", "kernel", "threads"});
+  // ViT-S at 224²: fc1 (the largest), qkv, and one head's scores; fc1 at 252 × 672 (865 tokens).
+  for (const auto& s : {std::array<int, 3>{257, 1536, 384}, std::array<int, 3>{257, 1152, 384},
+                        std::array<int, 3>{257, 257, 64}, std::array<int, 3>{865, 1536, 384}}) {
+    b->Args({s[0], s[1], s[2], 0, 1});
+    b->Args({s[0], s[1], s[2], 1, 1});
+    b->Args({s[0], s[1], s[2], 1, 2});
+  }
 }
 
 void BM_NativeVit(benchmark::State& state) {
@@ -201,7 +222,7 @@ void ArgsVitS(benchmark::internal::Benchmark* b) { ArgsOf(b, false); }
 
 }  // namespace
 
-BENCHMARK(BM_GemmRate)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_GemmRate)->Apply(GemmArgs)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_NativeVit)->Apply(Args)->UseRealTime();
 #if DINEMO_BENCH_WITH_CERES
 BENCHMARK(BM_FullImageNativeVitS14)->Apply(ArgsVitS)->MinTime(2.0)->UseRealTime();

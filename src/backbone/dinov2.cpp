@@ -228,9 +228,8 @@ struct Dinov2Model::Impl {
   /// x += ls ⊙ out), row blocks on `threads` workers.
   void Linear(const float* in, int rows, int k, const std::vector<float>& w, const std::vector<float>& b, int n,
               float* out, int threads, Epilogue epi, const std::vector<float>* ls = nullptr) {
+    detail::ParallelGemmABt(rows, n, k, in, k, w.data(), k, out, n, threads);
     detail::ForRows(rows, threads, [&](int begin, int end) {
-      detail::ConcurrentGemmABt(end - begin, n, k, in + static_cast<std::size_t>(begin) * k, k, w.data(), k,
-              out + static_cast<std::size_t>(begin) * n, n);
       for (int i = begin; i < end; ++i) {
         float* o = out + static_cast<std::size_t>(i) * n;
         if (epi == Epilogue::kBias) {
@@ -422,10 +421,8 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
   });
   m.x.resize(static_cast<std::size_t>(N) * D);
   float* patch_rows = m.x.data() + static_cast<std::size_t>(1 + R) * D;
-  detail::ForRows(hw, threads, [&](int begin, int end) {
-    detail::ConcurrentGemmABt(end - begin, D, kPatchLen, m.patches.data() + static_cast<std::size_t>(begin) * kPatchLen, kPatchLen,
-            m.patch_w.data(), kPatchLen, patch_rows + static_cast<std::size_t>(begin) * D, D);
-  });
+  detail::ParallelGemmABt(hw, D, kPatchLen, m.patches.data(), kPatchLen, m.patch_w.data(), kPatchLen, patch_rows, D,
+                          threads);
   const std::vector<float>& pos = m.PatchPositions(h0, w0, height == width);
   for (std::size_t i = 0; i < static_cast<std::size_t>(hw); ++i)
     for (int k = 0; k < D; ++k) patch_rows[i * D + k] += m.patch_b[k] + pos[i * D + k];

@@ -1,6 +1,6 @@
 #pragma once
-// What the backbones' forwards run in parallel on the library's pool: row blocks, and a GemmABt
-// that several of them may call at the same time.
+// What the backbones' forwards run in parallel on the library's pool: row blocks, a GemmABt that
+// several of them may call at the same time, and a GemmABt split over workers.
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -26,10 +26,16 @@ void ForRows(int rows, int threads, Fn&& fn) {
   });
 }
 
-/// C = A·Bᵀ as core/gemm.hpp's GemmABt (row-major, leading dimensions lda, ldb, ldc). Debian's
-/// serial OpenBLAS is built without USE_LOCKING, so concurrent calls may corrupt its buffers:
-/// one caller at a time runs on OpenBLAS, and a caller that finds it busy runs Eigen's product.
+/// C = A·Bᵀ as core/gemm.hpp's GemmABt (row-major, leading dimensions lda, ldb, ldc), safe under
+/// concurrent callers. On an AVX-512 CPU every caller runs gemm_avx512.hpp's kernel. Elsewhere:
+/// Debian's serial OpenBLAS is built without USE_LOCKING, so concurrent calls may corrupt its
+/// buffers; one caller at a time runs on OpenBLAS, and a caller that finds it busy runs Eigen's
+/// product.
 void ConcurrentGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, Eigen::Index lda,
                        const float* B, Eigen::Index ldb, float* C, Eigen::Index ldc);
+
+/// The same product on `threads` workers of the pool (1 = the calling thread).
+void ParallelGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, Eigen::Index lda,
+                     const float* B, Eigen::Index ldb, float* C, Eigen::Index ldc, int threads);
 
 }  // namespace dinemo::backbone::detail

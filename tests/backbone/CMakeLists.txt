@@ -32,7 +32,7 @@ if(NOT TARGET nlohmann_json::nlohmann_json)
   find_package(nlohmann_json 3 REQUIRED)
 endif()
 
-add_executable(test_backbone test_cnn_kernels.cpp test_tfjs_loader.cpp test_tfjs_oracle.cpp)
+add_executable(test_backbone test_cnn_kernels.cpp test_gemm.cpp test_tfjs_loader.cpp test_tfjs_oracle.cpp)
 target_link_libraries(test_backbone PRIVATE dinemo::backbone ${DINEMO_LINK_CORE} nlohmann_json::nlohmann_json
   dinemo_catch_main)
 dinemo_strict_warnings(test_backbone)

@@ -1,0 +1,162 @@
+// C = A·Bᵀ with AVX-512F kernels (gemm_avx512.hpp). This unit alone is compiled with
+// -mavx512f -mfma; nothing here is called unless the CPU and the OS support AVX-512
+// (Avx512Available), and it includes no template library whose instantiations another unit could
+// share with other code generation.
+#include "gemm_avx512.hpp"
+
+#include <immintrin.h>
+
+#include <algorithm>
+#include <array>
+#include <cstddef>
+#include <cstring>
+#include <new>
+#include <utility>
+#include <vector>
+
+namespace dinemo::backbone::detail {
+namespace {
+
+// Register tile: kMr rows × kNr columns of C held in 2·kMr zmm accumulators (24 of 32).
+constexpr int kMr = 12;
+constexpr int kNr = 32;
+// Cache blocks: a packed B panel (kKc × kNr floats, 32 KiB) stays in L1 while every A panel of
+// the row block streams from L2 (at most kMc × kKc floats, 384 KiB).
+constexpr int kKc = 256;
+constexpr int kMc = 384;
+
+/// Cache-line-aligned storage for the packed panels (aligned zmm loads).
+template <typename T>
+struct AlignedAllocator {
+  using value_type = T;
+  AlignedAllocator() = default;
+  template <typename U>
+  explicit AlignedAllocator(const AlignedAllocator<U>& /*other*/) {}
+  T* allocate(std::size_t count) {
+    return static_cast<T*>(::operator new(count * sizeof(T), std::align_val_t{64}));
+  }
+  void deallocate(T* ptr, std::size_t /*count*/) { ::operator delete(ptr, std::align_val_t{64}); }
+  friend bool operator==(const AlignedAllocator& /*a*/, const AlignedAllocator& /*b*/) { return true; }
+};
+
+/// The per-thread packing buffers; they grow to the largest block seen and are then reused.
+struct PackBuffers {
+  std::vector<float, AlignedAllocator<float>> a;  // ⌈mc/kMr⌉ panels of kc × kMr
+  std::vector<float, AlignedAllocator<float>> b;  // one panel of kc × kNr
+};
+
+PackBuffers& Buffers() {
+  thread_local PackBuffers buffers;
+  return buffers;
+}
+
+/// Ap[panel][p][r] = A[i0 + panel·kMr + r][p0 + p], rows past `mc` zero.
+void PackA(const float* A, std::ptrdiff_t lda, int mc, int kc, float* Ap) {
+  for (int i = 0; i < mc; i += kMr) {
+    const int rows = std::min(kMr, mc - i);
+    float* dst = Ap + static_cast<std::ptrdiff_t>(i) * kc;
+    for (int r = 0; r < rows; ++r) {
+      const float* src = A + static_cast<std::ptrdiff_t>(i + r) * lda;
+      for (int p = 0; p < kc; ++p) dst[p * kMr + r] = src[p];
+    }
+    for (int r = rows; r < kMr; ++r)
+      for (int p = 0; p < kc; ++p) dst[p * kMr + r] = 0.0f;
+  }
+}
+
+/// Bp[p][c] = B[j0 + c][p0 + p] for c < nc, zero for nc ≤ c < kNr.
+void PackB(const float* B, std::ptrdiff_t ldb, int nc, int kc, float* Bp) {
+  if (nc < kNr) std::memset(Bp, 0, sizeof(float) * static_cast<std::size_t>(kc) * kNr);
+  for (int c = 0; c < nc; ++c) {
+    const float* src = B + static_cast<std::ptrdiff_t>(c) * ldb;
+    for (int p = 0; p < kc; ++p) Bp[p * kNr + c] = src[p];
+  }
+}
+
+/// The kMr × kNr tile: C (rows × two 16-lane halves, masked by m0 and m1) = or += Ap·Bp.
+template <int Rows>
+void MicroKernel(int kc, const float* Ap, const float* Bp, float* C, std::ptrdiff_t ldc, __mmask16 m0,
+                 __mmask16 m1, bool accumulate) {
+  __m512 c0[Rows];
+  __m512 c1[Rows];
+#pragma GCC unroll 12
+  for (int r = 0; r < Rows; ++r) {
+    c0[r] = _mm512_setzero_ps();
+    c1[r] = _mm512_setzero_ps();
+  }
+  for (int p = 0; p < kc; ++p) {
+    const __m512 b0 = _mm512_load_ps(Bp);
+    const __m512 b1 = _mm512_load_ps(Bp + 16);
+#pragma GCC unroll 12
+    for (int r = 0; r < Rows; ++r) {
+      const __m512 a = _mm512_set1_ps(Ap[r]);
+      c0[r] = _mm512_fmadd_ps(a, b0, c0[r]);
+      c1[r] = _mm512_fmadd_ps(a, b1, c1[r]);
+    }
+    Ap += kMr;
+    Bp += kNr;
+  }
+#pragma GCC unroll 12
+  for (int r = 0; r < Rows; ++r) {
+    float* row = C + static_cast<std::ptrdiff_t>(r) * ldc;
+    if (accumulate) {
+      c0[r] = _mm512_add_ps(c0[r], _mm512_maskz_loadu_ps(m0, row));
+      c1[r] = _mm512_add_ps(c1[r], _mm512_maskz_loadu_ps(m1, row + 16));
+    }
+    _mm512_mask_storeu_ps(row, m0, c0[r]);
+    _mm512_mask_storeu_ps(row + 16, m1, c1[r]);
+  }
+}
+
+using MicroFn = void (*)(int, const float*, const float*, float*, std::ptrdiff_t, __mmask16, __mmask16, bool);
+
+template <int... R>
+constexpr auto MakeMicroTable(std::integer_sequence<int, R...>) {
+  return std::array<MicroFn, sizeof...(R)>{&MicroKernel<R + 1>...};
+}
+// kMicro[r − 1] handles a tile of r rows.
+constexpr auto kMicro = MakeMicroTable(std::make_integer_sequence<int, kMr>{});
+
+__mmask16 LaneMask(int lanes) {
+  return lanes >= 16 ? static_cast<__mmask16>(0xFFFF)
+                     : static_cast<__mmask16>((1u << static_cast<unsigned>(std::max(lanes, 0))) - 1u);
+}
+
+}  // namespace
+
+void GemmABtAvx512(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const float* A, std::ptrdiff_t lda,
+                   const float* B, std::ptrdiff_t ldb, float* C, std::ptrdiff_t ldc) {
+  if (m <= 0 || n <= 0) return;
+  if (k <= 0) {
+    for (std::ptrdiff_t i = 0; i < m; ++i) std::fill_n(C + i * ldc, n, 0.0f);
+    return;
+  }
+  PackBuffers& buf = Buffers();
+  const int mc_max = static_cast<int>(std::min<std::ptrdiff_t>(m, kMc));
+  const int kc_max = static_cast<int>(std::min<std::ptrdiff_t>(k, kKc));
+  const std::size_t a_size = static_cast<std::size_t>((mc_max + kMr - 1) / kMr) * kMr * kc_max;
+  if (buf.a.size() < a_size) buf.a.resize(a_size);
+  if (buf.b.size() < static_cast<std::size_t>(kKc) * kNr) buf.b.resize(static_cast<std::size_t>(kKc) * kNr);
+  for (std::ptrdiff_t i0 = 0; i0 < m; i0 += kMc) {
+    const int mc = static_cast<int>(std::min<std::ptrdiff_t>(kMc, m - i0));
+    for (std::ptrdiff_t p0 = 0; p0 < k; p0 += kKc) {
+      const int kc = static_cast<int>(std::min<std::ptrdiff_t>(kKc, k - p0));
+      const bool accumulate = p0 > 0;
+      PackA(A + i0 * lda + p0, lda, mc, kc, buf.a.data());
+      for (std::ptrdiff_t j0 = 0; j0 < n; j0 += kNr) {
+        const int nc = static_cast<int>(std::min<std::ptrdiff_t>(kNr, n - j0));
+        PackB(B + j0 * ldb + p0, ldb, nc, kc, buf.b.data());
+        const __mmask16 m0 = LaneMask(nc);
+        const __mmask16 m1 = LaneMask(nc - 16);
+        for (int i = 0; i < mc; i += kMr) {
+          const int rows = std::min(kMr, mc - i);
+          kMicro[static_cast<std::size_t>(rows - 1)](kc, buf.a.data() + static_cast<std::ptrdiff_t>(i) * kc,
+                                                     buf.b.data(), C + (i0 + i) * ldc + j0, ldc, m0, m1,
+                                                     accumulate);
+        }
+      }
+    }
+  }
+}
+
+}  // namespace dinemo::backbone::detail

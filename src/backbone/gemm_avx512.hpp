@@ -1,0 +1,21 @@
+#pragma once
+// A reentrant single-precision GEMM on AVX-512F kernels, for the backbones' forwards. Debian's
+// OpenBLAS 0.3.21 does not recognise every AVX-512 CPU (AMD family 26 gets its AVX2 kernels) and
+// its serial build takes one caller at a time; this kernel knows no CPU model, only the
+// instruction set, and any number of threads may call it at once.
+
+#include <cstddef>
+
+namespace dinemo::backbone::detail {
+
+/// True where the CPU has AVX-512F and the OS saves its registers: only then may
+/// GemmABtAvx512 be called. Evaluated once.
+[[nodiscard]] bool Avx512Available();
+
+/// C = A·Bᵀ, row-major float: A is m×k (rows lda apart), B is n×k (rows ldb apart), C is m×n
+/// (rows ldc apart); C must not overlap A or B. Single-threaded; per-thread packing buffers that
+/// grow to the largest block and are then reused. Requires Avx512Available().
+void GemmABtAvx512(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const float* A, std::ptrdiff_t lda,
+                   const float* B, std::ptrdiff_t ldb, float* C, std::ptrdiff_t ldc);
+
+}  // namespace dinemo::backbone::detail
