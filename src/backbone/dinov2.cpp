@@ -10,12 +10,14 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <initializer_list>
 #include <limits>
 #include <map>
 #include <set>
 #include <sstream>
 
 #include "parallel.hpp"
+#include "dinemo/backbone/gemm.hpp"
 #include "dinemo/backbone/sha256.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/thread_pool.hpp"
@@ -27,6 +29,7 @@ constexpr int kPatch = 14;
 constexpr int kPatchLen = 3 * kPatch * kPatch;  // one patch's pixels, in the conv weight's (c, ky, kx) order
 constexpr double kLnEps = 1e-6;
 constexpr int kMaxTokens = 16384;
+constexpr int kQueryBlock = 128;  // query rows per attention block (128 × N scores in L2 for N ≲ 2000)
 
 std::string ShapeText(const std::vector<std::int64_t>& s) {
   std::ostringstream os;
@@ -96,7 +99,8 @@ class StateDict {
 };
 
 struct Block {
-  std::vector<float> n1w, n1b, qkvw, qkvb, projw, projb, ls1, n2w, n2b, fc1w, fc1b, fc2w, fc2b, ls2;
+  std::vector<float> n1w, n1b, qkvb, projb, ls1, n2w, n2b, fc1b, fc2b, ls2;
+  PackedGemmB qkvw, projw, fc1w, fc2w;  // the linear layers' weights, packed once for the GEMM
 };
 
 /// 1-D resampling taps: output i = Σ_k weight[i][k] · input[index[i][k]].
@@ -220,15 +224,16 @@ struct Dinov2Model::Impl {
   // Per-call buffers, kept from call to call.
   std::vector<float> patches, x, y, qkv, attn, tmp, hid, captured;
   std::vector<int> slot;  // per block: its place in `captured`, or −1
-  std::vector<std::vector<float>> scores, vt;  // per attention worker
+  std::vector<std::vector<float>> scores;      // per attention worker: kQueryBlock × N
+  std::vector<PackedGemmB> keys, values;       // per attention worker: the head's K and Vᵀ
   int pos_h = -1, pos_w = -1, pos_square = -1;
   std::vector<float> pos_grid;  // (h0·w0, D) for the last size
 
   /// out (rows × n) = in (rows × k) · Wᵀ + b, then the epilogue (GELU in place, or residual:
   /// x += ls ⊙ out), row blocks on `threads` workers.
-  void Linear(const float* in, int rows, int k, const std::vector<float>& w, const std::vector<float>& b, int n,
+  void Linear(const float* in, int rows, int k, const PackedGemmB& w, const std::vector<float>& b, int n,
               float* out, int threads, Epilogue epi, const std::vector<float>* ls = nullptr) {
-    detail::ParallelGemmABt(rows, n, k, in, k, w.data(), k, out, n, threads);
+    BackboneGemmABt(rows, in, k, w, out, n, threads);
     detail::ForRows(rows, threads, [&](int begin, int end) {
       for (int i = begin; i < end; ++i) {
         float* o = out + static_cast<std::size_t>(i) * n;
@@ -246,34 +251,34 @@ struct Dinov2Model::Impl {
     });
   }
 
+  /// Multi-head self-attention of qkv into attn, one head at a time per worker. Each head packs
+  /// its K and V once, then takes the queries in blocks of kQueryBlock rows: scores, softmax and
+  /// the product with V stay in cache, and a worker holds kQueryBlock × N scores, not N × N.
   void Attention(int n_tokens, int threads) {
     const int dim = cfg.embed_dim, heads = cfg.heads, hd = dim / heads;
     const float scale = 1.0f / std::sqrt(static_cast<float>(hd));
     const int workers = std::max(1, std::min(threads, heads));
     scores.resize(static_cast<std::size_t>(workers));
-    vt.resize(static_cast<std::size_t>(workers));
+    keys.resize(static_cast<std::size_t>(workers));
+    values.resize(static_cast<std::size_t>(workers));
     const std::size_t nn = static_cast<std::size_t>(n_tokens);
     std::atomic<int> next_head{0};  // heads go to the workers as they free up
     const auto run = [&](int worker) {
       auto& s = scores[static_cast<std::size_t>(worker)];
-      auto& v = vt[static_cast<std::size_t>(worker)];
-      s.resize(nn * nn);
-      v.resize(static_cast<std::size_t>(hd) * nn);
+      PackedGemmB& k_packed = keys[static_cast<std::size_t>(worker)];
+      PackedGemmB& v_packed = values[static_cast<std::size_t>(worker)];
+      s.resize(static_cast<std::size_t>(std::min(kQueryBlock, n_tokens)) * nn);
       for (int h = next_head++; h < heads; h = next_head++) {
         const float* q = qkv.data() + static_cast<std::size_t>(h) * hd;
-        const float* kk = q + dim;
-        const float* vv = q + 2 * dim;
-        detail::ConcurrentGemmABt(n_tokens, n_tokens, hd, q, 3 * dim, kk, 3 * dim, s.data(), n_tokens);
-        for (std::size_t i = 0; i < nn; ++i) {
-          float* row = s.data() + i * nn;
-          Eigen::Map<Eigen::ArrayXf> r(row, static_cast<Eigen::Index>(nn));
-          r = ((r - r.maxCoeff()) * scale).exp();
-          r *= 1.0f / r.sum();
+        k_packed.Assign(q + dim, n_tokens, hd, 3 * dim);                // scores = Q·Kᵀ: B = K (N × hd)
+        v_packed.AssignTransposed(q + 2 * dim, hd, n_tokens, 3 * dim);  // out = P·V: B = Vᵀ (hd × N)
+        for (int r0 = 0; r0 < n_tokens; r0 += kQueryBlock) {
+          const int rows = std::min(kQueryBlock, n_tokens - r0);
+          BackboneGemmABt(rows, q + static_cast<std::size_t>(r0) * 3 * dim, 3 * dim, k_packed, s.data(), n_tokens);
+          detail::SoftmaxRows(s.data(), rows, n_tokens, n_tokens, scale);
+          BackboneGemmABt(rows, s.data(), n_tokens, v_packed,
+                          attn.data() + static_cast<std::size_t>(r0) * dim + static_cast<std::size_t>(h) * hd, dim);
         }
-        for (std::size_t j = 0; j < nn; ++j)
-          for (int e = 0; e < hd; ++e) v[static_cast<std::size_t>(e) * nn + j] = vv[j * 3 * dim + e];
-        detail::ConcurrentGemmABt(n_tokens, hd, n_tokens, s.data(), n_tokens, v.data(), n_tokens, attn.data() + static_cast<std::size_t>(h) * hd,
-                dim);
       }
     };
     if (workers == 1) {
@@ -348,6 +353,11 @@ Dinov2Model::Dinov2Model(TensorDict state_dict, int heads, const std::string& so
   const std::int64_t H = fc1->shape[0];
   c.mlp_hidden = static_cast<int>(H);
 
+  // A weight (rows × cols) packed for the GEMM; the dense copy is freed.
+  const auto Packed = [](const std::vector<float>& w, std::initializer_list<std::int64_t> shape) {
+    const auto rows = static_cast<Eigen::Index>(*shape.begin()), cols = static_cast<Eigen::Index>(*(shape.begin() + 1));
+    return PackedGemmB(w.data(), rows, cols, cols);
+  };
   impl_->cls = sd.Take("cls_token", {1, 1, D});
   impl_->pos = sd.Take("pos_embed", pos->shape);
   impl_->patch_w = sd.Take("patch_embed.proj.weight", {D, 3, kPatch, kPatch});
@@ -357,16 +367,16 @@ Dinov2Model::Dinov2Model(TensorDict state_dict, int heads, const std::string& so
     Block& b = impl_->blocks.emplace_back();
     b.n1w = sd.Take(p + "norm1.weight", {D});
     b.n1b = sd.Take(p + "norm1.bias", {D});
-    b.qkvw = sd.Take(p + "attn.qkv.weight", {3 * D, D});
+    b.qkvw = Packed(sd.Take(p + "attn.qkv.weight", {3 * D, D}), {3 * D, D});
     b.qkvb = sd.Take(p + "attn.qkv.bias", {3 * D});
-    b.projw = sd.Take(p + "attn.proj.weight", {D, D});
+    b.projw = Packed(sd.Take(p + "attn.proj.weight", {D, D}), {D, D});
     b.projb = sd.Take(p + "attn.proj.bias", {D});
     b.ls1 = sd.Take(p + "ls1.gamma", {D});
     b.n2w = sd.Take(p + "norm2.weight", {D});
     b.n2b = sd.Take(p + "norm2.bias", {D});
-    b.fc1w = sd.Take(p + "mlp.fc1.weight", {H, D});
+    b.fc1w = Packed(sd.Take(p + "mlp.fc1.weight", {H, D}), {H, D});
     b.fc1b = sd.Take(p + "mlp.fc1.bias", {H});
-    b.fc2w = sd.Take(p + "mlp.fc2.weight", {D, H});
+    b.fc2w = Packed(sd.Take(p + "mlp.fc2.weight", {D, H}), {D, H});
     b.fc2b = sd.Take(p + "mlp.fc2.bias", {D});
     b.ls2 = sd.Take(p + "ls2.gamma", {D});
   }
@@ -397,7 +407,7 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
     DINEMO_CHECK(b >= 0 && b < c.depth, "Dinov2Model::Forward: block ", b, " is outside [0, ", c.depth, ")");
   const int h0 = height / kPatch, w0 = width / kPatch, hw = h0 * w0;
   const int D = c.embed_dim, R = c.registers, N = 1 + R + hw;
-  // The attention holds an N×N score matrix per worker (1 GiB at the bound).
+  // Bounds the per-call buffers (the MLP's N × hidden activations: 192 MiB for ViT-B at the bound).
   DINEMO_CHECK(N <= kMaxTokens, "Dinov2Model::Forward: input ", height, "×", width, " gives ", N,
                " tokens, more than ", kMaxTokens, " (crop or resize the image)");
   const std::size_t out_dim = static_cast<std::size_t>(D) * blocks.size();

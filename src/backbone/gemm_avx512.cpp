@@ -73,7 +73,8 @@ void PackB(const float* B, std::ptrdiff_t ldb, int nc, int kc, float* Bp) {
   }
 }
 
-/// The kMr × kNr tile: C (rows × two 16-lane halves, masked by m0 and m1) = or += Ap·Bp.
+/// The kMr × kNr tile: C (rows × two 16-lane halves, masked by m0 and m1) = or += Ap·Bp. Bp is
+/// 64-byte aligned.
 template <int Rows>
 void MicroKernel(int kc, const float* Ap, const float* Bp, float* C, std::ptrdiff_t ldc, __mmask16 m0,
                  __mmask16 m1, bool accumulate) {
@@ -122,13 +123,32 @@ __mmask16 LaneMask(int lanes) {
                      : static_cast<__mmask16>((1u << static_cast<unsigned>(std::max(lanes, 0))) - 1u);
 }
 
-}  // namespace
+/// Where the kc × kNr panel of columns [j0, j0 + kNr) and depth [p0, p0 + kc) comes from: packed
+/// here from B, or taken from panels packed once (PackBPanelsAvx512).
+struct PackOnTheFly {
+  const float* B;
+  std::ptrdiff_t ldb;
+  float* buffer;
+  const float* Panel(std::ptrdiff_t j0, int nc, std::ptrdiff_t p0, int kc) const {
+    PackB(B + j0 * ldb + p0, ldb, nc, kc, buffer);
+    return buffer;
+  }
+};
+struct Prepacked {
+  const float* panels;
+  std::ptrdiff_t n_padded;
+  const float* Panel(std::ptrdiff_t j0, int /*nc*/, std::ptrdiff_t p0, int kc) const {
+    return panels + p0 * n_padded + j0 * kc;
+  }
+};
 
-void GemmABtAvx512(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const float* A, std::ptrdiff_t lda,
-                   const float* B, std::ptrdiff_t ldb, float* C, std::ptrdiff_t ldc) {
-  if (m <= 0 || n <= 0) return;
+/// C[:, j_begin, j_end) = A·Bᵀ for those columns; j_begin is a multiple of kNr.
+template <typename Source>
+void Gemm(std::ptrdiff_t m, std::ptrdiff_t j_begin, std::ptrdiff_t j_end, std::ptrdiff_t k, const float* A,
+          std::ptrdiff_t lda, const Source& source, float* C, std::ptrdiff_t ldc) {
+  if (m <= 0 || j_end <= j_begin) return;
   if (k <= 0) {
-    for (std::ptrdiff_t i = 0; i < m; ++i) std::fill_n(C + i * ldc, n, 0.0f);
+    for (std::ptrdiff_t i = 0; i < m; ++i) std::fill(C + i * ldc + j_begin, C + i * ldc + j_end, 0.0f);
     return;
   }
   PackBuffers& buf = Buffers();
@@ -136,27 +156,71 @@ void GemmABtAvx512(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const f
   const int kc_max = static_cast<int>(std::min<std::ptrdiff_t>(k, kKc));
   const std::size_t a_size = static_cast<std::size_t>((mc_max + kMr - 1) / kMr) * kMr * kc_max;
   if (buf.a.size() < a_size) buf.a.resize(a_size);
-  if (buf.b.size() < static_cast<std::size_t>(kKc) * kNr) buf.b.resize(static_cast<std::size_t>(kKc) * kNr);
   for (std::ptrdiff_t i0 = 0; i0 < m; i0 += kMc) {
     const int mc = static_cast<int>(std::min<std::ptrdiff_t>(kMc, m - i0));
     for (std::ptrdiff_t p0 = 0; p0 < k; p0 += kKc) {
       const int kc = static_cast<int>(std::min<std::ptrdiff_t>(kKc, k - p0));
       const bool accumulate = p0 > 0;
       PackA(A + i0 * lda + p0, lda, mc, kc, buf.a.data());
-      for (std::ptrdiff_t j0 = 0; j0 < n; j0 += kNr) {
-        const int nc = static_cast<int>(std::min<std::ptrdiff_t>(kNr, n - j0));
-        PackB(B + j0 * ldb + p0, ldb, nc, kc, buf.b.data());
+      for (std::ptrdiff_t j0 = j_begin; j0 < j_end; j0 += kNr) {
+        const int nc = static_cast<int>(std::min<std::ptrdiff_t>(kNr, j_end - j0));
+        const float* panel = source.Panel(j0, nc, p0, kc);
         const __mmask16 m0 = LaneMask(nc);
         const __mmask16 m1 = LaneMask(nc - 16);
         for (int i = 0; i < mc; i += kMr) {
           const int rows = std::min(kMr, mc - i);
-          kMicro[static_cast<std::size_t>(rows - 1)](kc, buf.a.data() + static_cast<std::ptrdiff_t>(i) * kc,
-                                                     buf.b.data(), C + (i0 + i) * ldc + j0, ldc, m0, m1,
-                                                     accumulate);
+          kMicro[static_cast<std::size_t>(rows - 1)](kc, buf.a.data() + static_cast<std::ptrdiff_t>(i) * kc, panel,
+                                                     C + (i0 + i) * ldc + j0, ldc, m0, m1, accumulate);
         }
       }
     }
   }
+}
+
+}  // namespace
+
+void GemmABtAvx512(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const float* A, std::ptrdiff_t lda,
+                   const float* B, std::ptrdiff_t ldb, float* C, std::ptrdiff_t ldc) {
+  PackBuffers& buf = Buffers();
+  if (buf.b.size() < static_cast<std::size_t>(kKc) * kNr) buf.b.resize(static_cast<std::size_t>(kKc) * kNr);
+  Gemm(m, 0, n, k, A, lda, PackOnTheFly{B, ldb, buf.b.data()}, C, ldc);
+}
+
+std::size_t PackedPanelsSize(std::ptrdiff_t n, std::ptrdiff_t k) {
+  return static_cast<std::size_t>((n + kNr - 1) / kNr * kNr) * static_cast<std::size_t>(k);
+}
+
+void PackBPanelsAvx512(std::ptrdiff_t n, std::ptrdiff_t k, const float* B, std::ptrdiff_t ldb, float* panels) {
+  const std::ptrdiff_t n_padded = (n + kNr - 1) / kNr * kNr;
+  for (std::ptrdiff_t p0 = 0; p0 < k; p0 += kKc) {
+    const int kc = static_cast<int>(std::min<std::ptrdiff_t>(kKc, k - p0));
+    for (std::ptrdiff_t j0 = 0; j0 < n; j0 += kNr)
+      PackB(B + j0 * ldb + p0, ldb, static_cast<int>(std::min<std::ptrdiff_t>(kNr, n - j0)), kc,
+            panels + p0 * n_padded + j0 * kc);
+  }
+}
+
+void PackBtPanelsAvx512(std::ptrdiff_t n, std::ptrdiff_t k, const float* Bt, std::ptrdiff_t ldbt, float* panels) {
+  const std::ptrdiff_t n_padded = (n + kNr - 1) / kNr * kNr;
+  for (std::ptrdiff_t p0 = 0; p0 < k; p0 += kKc) {
+    const int kc = static_cast<int>(std::min<std::ptrdiff_t>(kKc, k - p0));
+    for (std::ptrdiff_t j0 = 0; j0 < n; j0 += kNr) {
+      // Row p of the panel is Bt's row p0 + p, columns [j0, j0 + kNr): a copy, no transpose.
+      const int nc = static_cast<int>(std::min<std::ptrdiff_t>(kNr, n - j0));
+      float* dst = panels + p0 * n_padded + j0 * kc;
+      for (int p = 0; p < kc; ++p) {
+        const float* src = Bt + (p0 + p) * ldbt + j0;
+        std::memcpy(dst + p * kNr, src, sizeof(float) * static_cast<std::size_t>(nc));
+        std::fill(dst + p * kNr + nc, dst + (p + 1) * kNr, 0.0f);
+      }
+    }
+  }
+}
+
+void GemmABtPackedAvx512(std::ptrdiff_t m, std::ptrdiff_t j_begin, std::ptrdiff_t j_end, std::ptrdiff_t n,
+                         std::ptrdiff_t k, const float* A, std::ptrdiff_t lda, const float* panels, float* C,
+                         std::ptrdiff_t ldc) {
+  Gemm(m, j_begin, j_end, k, A, lda, Prepacked{panels, (n + kNr - 1) / kNr * kNr}, C, ldc);
 }
 
 }  // namespace dinemo::backbone::detail

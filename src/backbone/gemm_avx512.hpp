@@ -18,4 +18,23 @@ namespace dinemo::backbone::detail {
 void GemmABtAvx512(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const float* A, std::ptrdiff_t lda,
                    const float* B, std::ptrdiff_t ldb, float* C, std::ptrdiff_t ldc);
 
+/// Floats of B (n×k) packed into the kernel's panels: ⌈n/32⌉·32·k.
+[[nodiscard]] std::size_t PackedPanelsSize(std::ptrdiff_t n, std::ptrdiff_t k);
+
+/// Packs B (n×k, rows ldb apart) into PackedPanelsSize(n, k) floats at `panels` (64-byte aligned).
+void PackBPanelsAvx512(std::ptrdiff_t n, std::ptrdiff_t k, const float* B, std::ptrdiff_t ldb, float* panels);
+
+/// The same panels from B's transpose Bt (k×n, rows ldbt apart): row copies, no transpose.
+void PackBtPanelsAvx512(std::ptrdiff_t n, std::ptrdiff_t k, const float* Bt, std::ptrdiff_t ldbt, float* panels);
+
+/// Columns [j_begin, j_end) of C = A·Bᵀ from B's packed panels (B is n×k); j_begin is a multiple
+/// of 32. Requires Avx512Available().
+void GemmABtPackedAvx512(std::ptrdiff_t m, std::ptrdiff_t j_begin, std::ptrdiff_t j_end, std::ptrdiff_t n,
+                         std::ptrdiff_t k, const float* A, std::ptrdiff_t lda, const float* panels, float* C,
+                         std::ptrdiff_t ldc);
+
+/// Each of `rows` rows of n values (rows ld apart) becomes softmax(scale · row), the maximum
+/// subtracted first (softmax_avx512.cpp). Requires Avx512Available().
+void SoftmaxRowsAvx512(float* s, int rows, int n, std::ptrdiff_t ld, float scale);
+
 }  // namespace dinemo::backbone::detail

@@ -1,7 +1,10 @@
 // GemmABt safe under concurrent callers, and on several workers (parallel.hpp).
 #include "parallel.hpp"
 
+#include <algorithm>
+#include <atomic>
 #include <climits>
+#include <cstdint>
 #include <mutex>
 
 #include "gemm_avx512.hpp"
@@ -25,7 +28,7 @@ bool Avx512Available() {
 void ConcurrentGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, Eigen::Index lda,
                        const float* B, Eigen::Index ldb, float* C, Eigen::Index ldc) {
 #if defined(DINEMO_BACKBONE_AVX512_GEMM)
-  if (Avx512Available()) {
+  if (BackboneGemmKernel() == GemmKernel::kAvx512) {
     GemmABtAvx512(m, n, k, A, lda, B, ldb, C, ldc);
     return;
   }
@@ -45,6 +48,20 @@ void ConcurrentGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const flo
   Eigen::Map<RowMatrix, 0, Stride>(C, m, n, Stride(ldc)).noalias() = a * b.transpose();
 }
 
+void SoftmaxRows(float* s, int rows, int n, Eigen::Index ld, float scale) {
+#if defined(DINEMO_BACKBONE_AVX512_GEMM)
+  if (BackboneGemmKernel() == GemmKernel::kAvx512) {
+    SoftmaxRowsAvx512(s, rows, n, ld, scale);
+    return;
+  }
+#endif
+  for (int i = 0; i < rows; ++i) {
+    Eigen::Map<Eigen::ArrayXf> r(s + static_cast<Eigen::Index>(i) * ld, n);
+    r = ((r - r.maxCoeff()) * scale).exp();
+    r *= 1.0f / r.sum();
+  }
+}
+
 void ParallelGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, Eigen::Index lda,
                      const float* B, Eigen::Index ldb, float* C, Eigen::Index ldc, int threads) {
   // Column blocks of whole 32-column panels, one per worker: each worker packs only its own part
@@ -52,7 +69,7 @@ void ParallelGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float
 #if defined(DINEMO_BACKBONE_AVX512_GEMM)
   constexpr Eigen::Index kPanel = 32;
   const Eigen::Index panels = (n + kPanel - 1) / kPanel;
-  if (threads > 1 && Avx512Available() && panels >= threads) {
+  if (threads > 1 && BackboneGemmKernel() == GemmKernel::kAvx512 && panels >= threads) {
     dinemo::detail::ThreadPool::Instance().Run(threads, threads, [&](int t) {
       const Eigen::Index j0 = std::min(n, panels * t / threads * kPanel);
       const Eigen::Index j1 = std::min(n, panels * (t + 1) / threads * kPanel);
@@ -71,7 +88,24 @@ void ParallelGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float
 
 namespace dinemo::backbone {
 
-GemmKernel BackboneGemmKernel() { return detail::Avx512Available() ? GemmKernel::kAvx512 : GemmKernel::kGeneric; }
+namespace {
+std::atomic<int>& ChosenKernel() {  // −1: not chosen (the best the CPU has)
+  static std::atomic<int> chosen{-1};
+  return chosen;
+}
+}  // namespace
+
+GemmKernel BackboneGemmKernel() {
+  const int chosen = ChosenKernel().load(std::memory_order_relaxed);
+  if (chosen >= 0) return static_cast<GemmKernel>(chosen);
+  return detail::Avx512Available() ? GemmKernel::kAvx512 : GemmKernel::kGeneric;
+}
+
+void SetBackboneGemmKernel(GemmKernel kernel) {
+  DINEMO_CHECK(kernel != GemmKernel::kAvx512 || detail::Avx512Available(),
+               "SetBackboneGemmKernel: this CPU (or this build) has no AVX-512F kernel");
+  ChosenKernel().store(static_cast<int>(kernel), std::memory_order_relaxed);
+}
 
 void BackboneGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, Eigen::Index lda,
                      const float* B, Eigen::Index ldb, float* C, Eigen::Index ldc, int threads) {
@@ -80,6 +114,77 @@ void BackboneGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float
   DINEMO_CHECK(threads >= 0, "BackboneGemmABt: threads must be ≥ 0, got ", threads);
   DINEMO_CHECK(m <= INT_MAX, "BackboneGemmABt: m=", m, " exceeds int");
   detail::ParallelGemmABt(m, n, k, A, lda, B, ldb, C, ldc, dinemo::detail::ThreadPool::Resolve(threads));
+}
+
+float* PackedGemmB::Reserve(std::size_t floats) {
+  constexpr std::size_t kAlignFloats = 16;  // 64 bytes
+  if (storage_.size() < floats + kAlignFloats) storage_.resize(floats + kAlignFloats);
+  const auto address = reinterpret_cast<std::uintptr_t>(storage_.data());
+  offset_ = (kAlignFloats - (address / sizeof(float)) % kAlignFloats) % kAlignFloats;
+  return storage_.data() + offset_;
+}
+
+void PackedGemmB::Assign(const float* B, Eigen::Index n, Eigen::Index k, Eigen::Index ldb) {
+  DINEMO_CHECK(n >= 0 && k >= 0 && ldb >= k && (B != nullptr || n * k == 0), "PackedGemmB: bad shape n=", n,
+               " k=", k, " ldb=", ldb);
+  n_ = n;
+  k_ = k;
+  panels_ = BackboneGemmKernel() == GemmKernel::kAvx512;
+#if defined(DINEMO_BACKBONE_AVX512_GEMM)
+  if (panels_) {
+    detail::PackBPanelsAvx512(n, k, B, ldb, Reserve(detail::PackedPanelsSize(n, k)));
+    return;
+  }
+#endif
+  float* dst = Reserve(static_cast<std::size_t>(n) * static_cast<std::size_t>(k));
+  for (Eigen::Index j = 0; j < n; ++j) std::copy_n(B + j * ldb, k, dst + j * k);
+}
+
+void PackedGemmB::AssignTransposed(const float* Bt, Eigen::Index n, Eigen::Index k, Eigen::Index ldbt) {
+  DINEMO_CHECK(n >= 0 && k >= 0 && ldbt >= n && (Bt != nullptr || n * k == 0), "PackedGemmB: bad shape n=", n,
+               " k=", k, " ldbt=", ldbt);
+  n_ = n;
+  k_ = k;
+  panels_ = BackboneGemmKernel() == GemmKernel::kAvx512;
+#if defined(DINEMO_BACKBONE_AVX512_GEMM)
+  if (panels_) {
+    detail::PackBtPanelsAvx512(n, k, Bt, ldbt, Reserve(detail::PackedPanelsSize(n, k)));
+    return;
+  }
+#endif
+  float* dst = Reserve(static_cast<std::size_t>(n) * static_cast<std::size_t>(k));
+  for (Eigen::Index p = 0; p < k; ++p)
+    for (Eigen::Index j = 0; j < n; ++j) dst[j * k + p] = Bt[p * ldbt + j];
+}
+
+void BackboneGemmABt(Eigen::Index m, const float* A, Eigen::Index lda, const PackedGemmB& B, float* C,
+                     Eigen::Index ldc, int threads) {
+  const Eigen::Index n = B.rows(), k = B.depth();
+  DINEMO_CHECK(m >= 0 && lda >= k && ldc >= n, "BackboneGemmABt: bad shape m=", m, " n=", n, " k=", k,
+               " lda=", lda, " ldc=", ldc);
+  DINEMO_CHECK(threads >= 0, "BackboneGemmABt: threads must be ≥ 0, got ", threads);
+  DINEMO_CHECK(m <= INT_MAX, "BackboneGemmABt: m=", m, " exceeds int");
+  threads = dinemo::detail::ThreadPool::Resolve(threads);
+#if defined(DINEMO_BACKBONE_AVX512_GEMM)
+  if (B.avx512_panels()) {
+    // Column blocks of whole 32-column panels, one per worker (as ParallelGemmABt).
+    constexpr Eigen::Index kPanel = 32;
+    const Eigen::Index panels = (n + kPanel - 1) / kPanel;
+    const int workers = static_cast<int>(std::min<Eigen::Index>(threads, std::max<Eigen::Index>(panels, 1)));
+    const auto run = [&](int t) {
+      const Eigen::Index j0 = std::min(n, panels * t / workers * kPanel);
+      const Eigen::Index j1 = std::min(n, panels * (t + 1) / workers * kPanel);
+      detail::GemmABtPackedAvx512(m, j0, j1, n, k, A, lda, B.data(), C, ldc);
+    };
+    if (workers <= 1) {
+      run(0);
+    } else {
+      dinemo::detail::ThreadPool::Instance().Run(workers, workers, run);
+    }
+    return;
+  }
+#endif
+  detail::ParallelGemmABt(m, n, k, A, lda, B.data(), k, C, ldc, threads);
 }
 
 }  // namespace dinemo::backbone

@@ -34,6 +34,10 @@ void ForRows(int rows, int threads, Fn&& fn) {
 void ConcurrentGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, Eigen::Index lda,
                        const float* B, Eigen::Index ldb, float* C, Eigen::Index ldc);
 
+/// Each of `rows` rows of n floats (rows ld apart) becomes softmax(scale · row), its maximum
+/// subtracted first; the AVX-512 kernel where the GEMM runs on it, else Eigen's arrays.
+void SoftmaxRows(float* s, int rows, int n, Eigen::Index ld, float scale);
+
 /// The same product on `threads` workers of the pool (1 = the calling thread).
 void ParallelGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, Eigen::Index lda,
                      const float* B, Eigen::Index ldb, float* C, Eigen::Index ldc, int threads);

@@ -12,6 +12,9 @@
 
 #include <Eigen/Core>
 
+#include <cstddef>
+#include <vector>
+
 namespace dinemo::backbone {
 
 /// Which kernel BackboneGemmABt runs.
@@ -20,8 +23,14 @@ enum class GemmKernel {
   kGeneric,  ///< core/gemm.hpp (OpenBLAS where configured, else Eigen), Eigen for concurrent callers
 };
 
-/// The kernel BackboneGemmABt runs on this machine (decided once per process).
+/// The kernel BackboneGemmABt runs: kAvx512 wherever the CPU has it, unless SetBackboneGemmKernel
+/// chose otherwise.
 [[nodiscard]] GemmKernel BackboneGemmKernel();
+
+/// Chooses the kernel for the products and packings that follow, process-wide (tests and
+/// benchmarks compare the two on one machine). dinemo::Error for kAvx512 on a CPU without it.
+/// A PackedGemmB keeps the layout it was packed in, whatever is chosen later.
+void SetBackboneGemmKernel(GemmKernel kernel);
 
 /// C = A·Bᵀ, row-major float: A is m×k with rows lda apart, B is n×k with rows ldb apart, C is m×n
 /// with rows ldc apart (each ≥ its row length; C must not overlap A or B). `threads` workers of
@@ -30,5 +39,47 @@ enum class GemmKernel {
 /// bad shape.
 void BackboneGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, Eigen::Index lda,
                      const float* B, Eigen::Index ldb, float* C, Eigen::Index ldc, int threads = 1);
+
+/// B (n×k) laid out once for BackboneGemmABt: a layer's weights, which every call would otherwise
+/// pack again. It holds the AVX-512 kernel's panels where that kernel runs, else a dense copy.
+/// Movable, not copyable (the panels' alignment is an offset into the buffer).
+class PackedGemmB {
+ public:
+  PackedGemmB() = default;
+  /// Packs B, row-major n×k with rows ldb apart (ldb ≥ k). dinemo::Error on a bad shape.
+  PackedGemmB(const float* B, Eigen::Index n, Eigen::Index k, Eigen::Index ldb) { Assign(B, n, k, ldb); }
+  /// Packs B anew into the same buffer (no allocation unless it must grow).
+  void Assign(const float* B, Eigen::Index n, Eigen::Index k, Eigen::Index ldb);
+  /// Packs B given as its transpose Bt, row-major k×n with rows ldbt apart (ldbt ≥ n).
+  void AssignTransposed(const float* Bt, Eigen::Index n, Eigen::Index k, Eigen::Index ldbt);
+  PackedGemmB(PackedGemmB&&) noexcept = default;
+  PackedGemmB& operator=(PackedGemmB&&) noexcept = default;
+  PackedGemmB(const PackedGemmB&) = delete;
+  PackedGemmB& operator=(const PackedGemmB&) = delete;
+  ~PackedGemmB() = default;
+
+  [[nodiscard]] Eigen::Index rows() const { return n_; }   ///< n
+  [[nodiscard]] Eigen::Index depth() const { return k_; }  ///< k
+  /// The packed floats (layout private to the kernel).
+  [[nodiscard]] const float* data() const { return storage_.data() + offset_; }
+  /// True where data() holds the AVX-512 kernel's panels, false where it is B, dense (n×k).
+  [[nodiscard]] bool avx512_panels() const { return panels_; }
+  /// Bytes held.
+  [[nodiscard]] std::size_t bytes() const { return storage_.size() * sizeof(float); }
+
+ private:
+  /// Sizes storage_ for `floats` values from a 64-byte boundary (kept when large enough).
+  float* Reserve(std::size_t floats);
+
+  Eigen::Index n_ = 0, k_ = 0;
+  bool panels_ = false;
+  std::size_t offset_ = 0;
+  std::vector<float> storage_;
+};
+
+/// C = A·Bᵀ with B packed: A is m×B.depth() (rows lda apart), C is m×B.rows() (rows ldc apart).
+/// Otherwise as the overload above.
+void BackboneGemmABt(Eigen::Index m, const float* A, Eigen::Index lda, const PackedGemmB& B, float* C,
+                     Eigen::Index ldc, int threads = 1);
 
 }  // namespace dinemo::backbone
