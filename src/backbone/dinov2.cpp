@@ -16,6 +16,7 @@
 #include <set>
 #include <sstream>
 
+#include "gemm_avx512.hpp"
 #include "parallel.hpp"
 #include "dinemo/backbone/gemm.hpp"
 #include "dinemo/backbone/sha256.hpp"
@@ -197,6 +198,12 @@ std::vector<float> Resample(const float* grid, int m, int dim, const Taps& rows,
 /// y[i] = LayerNorm(x[i]) · w + b for rows [begin, end) (statistics in double).
 void LayerNormRows(const float* x, int begin, int end, int dim, const float* w, const float* b, float* y,
                    std::size_t ldy) {
+#if defined(DINEMO_BACKBONE_AVX512_GEMM)
+  if (BackboneGemmKernel() == GemmKernel::kAvx512) {
+    detail::LayerNormRowsAvx512(x, begin, end, dim, w, b, y, ldy, kLnEps);
+    return;
+  }
+#endif
   for (int i = begin; i < end; ++i) {
     const float* xi = x + static_cast<std::size_t>(i) * dim;
     double mean = 0.0;
@@ -234,12 +241,19 @@ struct Dinov2Model::Impl {
   void Linear(const float* in, int rows, int k, const PackedGemmB& w, const std::vector<float>& b, int n,
               float* out, int threads, Epilogue epi, const std::vector<float>* ls = nullptr) {
     BackboneGemmABt(rows, in, k, w, out, n, threads);
+    [[maybe_unused]] const bool avx512 = BackboneGemmKernel() == GemmKernel::kAvx512;
     detail::ForRows(rows, threads, [&](int begin, int end) {
       for (int i = begin; i < end; ++i) {
         float* o = out + static_cast<std::size_t>(i) * n;
         if (epi == Epilogue::kBias) {
           for (int j = 0; j < n; ++j) o[j] += b[j];
         } else if (epi == Epilogue::kGelu) {  // exact GELU: x/2 · (1 + erf(x/√2))
+#if defined(DINEMO_BACKBONE_AVX512_GEMM)
+          if (avx512) {
+            detail::BiasGeluAvx512(o, b.data(), n);
+            continue;
+          }
+#endif
           Eigen::Map<Eigen::ArrayXf> v(o, n);
           v += Eigen::Map<const Eigen::ArrayXf>(b.data(), n);
           v = 0.5f * v * (1.0f + (v * 0.70710678118654752f).erf());

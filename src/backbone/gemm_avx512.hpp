@@ -34,7 +34,15 @@ void GemmABtPackedAvx512(std::ptrdiff_t m, std::ptrdiff_t j_begin, std::ptrdiff_
                          std::ptrdiff_t ldc);
 
 /// Each of `rows` rows of n values (rows ld apart) becomes softmax(scale · row), the maximum
-/// subtracted first (softmax_avx512.cpp). Requires Avx512Available().
+/// subtracted first (vit_kernels_avx512.cpp). Requires Avx512Available(), as the two below.
 void SoftmaxRowsAvx512(float* s, int rows, int n, std::ptrdiff_t ld, float scale);
+
+/// row[j] = GELU(row[j] + bias[j]) for j < n, the exact (erf) GELU to about 1e-7.
+void BiasGeluAvx512(float* row, const float* bias, int n);
+
+/// y[i] = LayerNorm(x[i]) · w + b for rows [begin, end) of x (dim values each, contiguous rows),
+/// into rows ldy apart: mean and variance in two passes, lane sums combined in double.
+void LayerNormRowsAvx512(const float* x, int begin, int end, int dim, const float* w, const float* b, float* y,
+                         std::size_t ldy, double eps);
 
 }  // namespace dinemo::backbone::detail

@@ -6,6 +6,7 @@
 
 #include "dinemo/backbone/checkpoint.hpp"
 #include "dinemo/backbone/dinov2.hpp"
+#include "dinemo/backbone/gemm.hpp"
 #include "dinemo/core/error.hpp"
 #include "onnx/onnx_test_support.hpp"
 #include "torch_oracle.hpp"
@@ -37,6 +38,37 @@ double MaxAbs(std::span<const float> a, const std::vector<float>& b) {
   double m = 0.0;
   for (std::size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(static_cast<double>(a[i]) - b[i]));
   return m;
+}
+
+/// Restores the process-wide GEMM kernel choice on scope exit.
+struct KernelChoice {
+  dinemo::backbone::GemmKernel saved = dinemo::backbone::BackboneGemmKernel();
+  explicit KernelChoice(dinemo::backbone::GemmKernel k) { dinemo::backbone::SetBackboneGemmKernel(k); }
+  KernelChoice(const KernelChoice&) = delete;
+  KernelChoice& operator=(const KernelChoice&) = delete;
+  ~KernelChoice() { dinemo::backbone::SetBackboneGemmKernel(saved); }
+};
+
+/// The kernels this machine can run: the generic one (OpenBLAS or Eigen, with Eigen's and
+/// double-precision row operations) always, the AVX-512 one where the CPU has it.
+std::vector<dinemo::backbone::GemmKernel> Kernels() {
+  std::vector<dinemo::backbone::GemmKernel> k{dinemo::backbone::GemmKernel::kGeneric};
+  try {
+    const KernelChoice probe(dinemo::backbone::GemmKernel::kAvx512);
+    k.push_back(dinemo::backbone::GemmKernel::kAvx512);
+  } catch (const dinemo::Error&) {
+    std::cerr << "note: no AVX-512F on this CPU; the DINOv2 forward is compared on the generic kernel only\n";
+  }
+  return k;
+}
+
+void CompareWithTorch(const fs::path& dir, const std::string& what);
+
+void CompareWithTorchOnEveryKernel(const fs::path& dir, const std::string& what) {
+  for (const auto kernel : Kernels()) {
+    const KernelChoice choice(kernel);
+    CompareWithTorch(dir, what + (kernel == dinemo::backbone::GemmKernel::kAvx512 ? " (AVX-512)" : " (generic)"));
+  }
 }
 
 void CompareWithTorch(const fs::path& dir, const std::string& what) {
@@ -91,14 +123,14 @@ std::string Refusal(const dinemo::backbone::TensorDict& sd, int heads = 2) {
 
 TEST_CASE("DINOv2 native forward matches PyTorch: plain model", "[backbone][dinov2][oracle]") {
   if (!dinemo::test::HaveTorch("the DINOv2 comparison")) return;
-  CompareWithTorch(MakeOracle("dinov2_plain", 0, 37), "plain");
+  CompareWithTorchOnEveryKernel(MakeOracle("dinov2_plain", 0, 37), "plain");
 }
 
 TEST_CASE("DINOv2 native forward matches PyTorch: 4 registers", "[backbone][dinov2][oracle]") {
   if (!dinemo::test::HaveTorch("the DINOv2 comparison")) return;
   // M = 16: 224² uses the table as it is (the official early return), the other sizes resize it
   // up and down with antialiasing.
-  CompareWithTorch(MakeOracle("dinov2_registers", 4, 16), "registers");
+  CompareWithTorchOnEveryKernel(MakeOracle("dinov2_registers", 4, 16), "registers");
 }
 
 TEST_CASE("DINOv2 state dicts: safetensors equals pth and bad tensors are named", "[backbone][dinov2][oracle]") {
