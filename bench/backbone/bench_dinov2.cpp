@@ -53,12 +53,30 @@ double Flops(const dinemo::backbone::VitConfig& c, int h, int w) {
   return 2 * hw * 588 * d + c.depth * block;
 }
 
-dinemo::backbone::Dinov2Model& Model(int a) {
-  static std::unique_ptr<dinemo::backbone::Dinov2Model> m[2];
-  if (!m[a])
-    m[a] = std::make_unique<dinemo::backbone::Dinov2Model>(dinemo::backbone::ReadCheckpoint(Checkpoint(a).string()), 0,
+/// Runs the backbone's products on `kernel` while it lives (backbone/gemm.hpp).
+class ScopedKernel {
+ public:
+  explicit ScopedKernel(dinemo::backbone::GemmKernel k) : saved_(dinemo::backbone::BackboneGemmKernel()) {
+    dinemo::backbone::SetBackboneGemmKernel(k);
+  }
+  ScopedKernel(const ScopedKernel&) = delete;
+  ScopedKernel& operator=(const ScopedKernel&) = delete;
+  ~ScopedKernel() { dinemo::backbone::SetBackboneGemmKernel(saved_); }
+
+ private:
+  dinemo::backbone::GemmKernel saved_;
+};
+
+/// The model of arch `a`, its weights packed for `kernel` (the default: the machine's best).
+dinemo::backbone::Dinov2Model& Model(int a, dinemo::backbone::GemmKernel kernel = dinemo::backbone::BackboneGemmKernel()) {
+  static std::unique_ptr<dinemo::backbone::Dinov2Model> m[2][2];
+  auto& slot = m[a][static_cast<int>(kernel)];
+  if (!slot) {
+    const ScopedKernel choice(kernel);
+    slot = std::make_unique<dinemo::backbone::Dinov2Model>(dinemo::backbone::ReadCheckpoint(Checkpoint(a).string()), 0,
                                                            Checkpoint(a).filename().string());
-  return *m[a];
+  }
+  return *slot;
 }
 
 bool HaveModels(benchmark::State& state) {
@@ -116,12 +134,14 @@ void GemmArgs(benchmark::internal::Benchmark* b) {
   }
 }
 
-void BM_NativeVit(benchmark::State& state) {
+/// The native forward on `kernel` (weights packed for it).
+void NativeVit(benchmark::State& state, dinemo::backbone::GemmKernel kernel) {
   if (!HaveModels(state)) return;
   const int h = static_cast<int>(state.range(0)), w = static_cast<int>(state.range(1));
   const int threads = static_cast<int>(state.range(2));
   const int arch = static_cast<int>(state.range(3));
-  auto& model = Model(arch);
+  auto& model = Model(arch, kernel);
+  const ScopedKernel choice(kernel);
   const auto blob = RandomBlob(h, w);
   std::vector<float> out(static_cast<std::size_t>(h / 14) * (w / 14) * model.config().embed_dim);
   const int last = model.config().depth - 1;
@@ -135,6 +155,12 @@ void BM_NativeVit(benchmark::State& state) {
                                                  benchmark::Counter::kIsRate);
   state.counters["peak_rss_MiB"] = PeakRssMiB();
 }
+
+void BM_NativeVit(benchmark::State& state) { NativeVit(state, dinemo::backbone::BackboneGemmKernel()); }
+
+/// The same forward on the generic kernel (core/gemm.hpp's OpenBLAS, Eigen's row operations),
+/// side by side with BM_NativeVit.
+void BM_NativeVitGenericKernel(benchmark::State& state) { NativeVit(state, dinemo::backbone::GemmKernel::kGeneric); }
 
 #if DINEMO_BENCH_WITH_CERES
 // Image → features → pose: a seeded H×W crop (its size a multiple of 14, so it is not resized)
@@ -224,6 +250,7 @@ void ArgsVitS(benchmark::internal::Benchmark* b) { ArgsOf(b, false); }
 
 BENCHMARK(BM_GemmRate)->Apply(GemmArgs)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_NativeVit)->Apply(Args)->UseRealTime();
+BENCHMARK(BM_NativeVitGenericKernel)->Apply(ArgsVitS)->UseRealTime();
 #if DINEMO_BENCH_WITH_CERES
 BENCHMARK(BM_FullImageNativeVitS14)->Apply(ArgsVitS)->MinTime(2.0)->UseRealTime();
 #endif
