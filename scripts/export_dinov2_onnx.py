@@ -106,14 +106,36 @@ class Mlp(nn.Module):
         return self.fc2(self.act(self.fc1(x)))
 
 
+class SwiGLUFFN(nn.Module):
+    """ViT-g's FFN (official SwiGLUFFN / SwiGLUFFNFused in eval): w3(silu(x1) * x2), where
+    x1, x2 are the two halves of w12(x)."""
+
+    def __init__(self, dim: int, hidden: int):
+        super().__init__()
+        self.w12 = nn.Linear(dim, 2 * hidden)
+        self.w3 = nn.Linear(hidden, dim)
+
+    def forward(self, x):
+        x1, x2 = self.w12(x).chunk(2, dim=-1)
+        return self.w3(F.silu(x1) * x2)
+
+
+def swiglu_hidden(dim: int) -> int:
+    """The official SwiGLUFFNFused width for mlp_ratio 4: 2/3 of 4·dim, rounded up to 8."""
+    return (int(4 * dim * 2 / 3) + 7) // 8 * 8
+
+
 class Block(nn.Module):
-    def __init__(self, dim: int, heads: int):
+    def __init__(self, dim: int, heads: int, ffn: str = "mlp", hidden: int | None = None):
         super().__init__()
         self.norm1 = nn.LayerNorm(dim, eps=1e-6)
         self.attn = Attention(dim, heads)
         self.ls1 = LayerScale(dim)
         self.norm2 = nn.LayerNorm(dim, eps=1e-6)
-        self.mlp = Mlp(dim, 4 * dim)
+        if ffn == "swiglu":
+            self.mlp = SwiGLUFFN(dim, hidden or swiglu_hidden(dim))
+        else:
+            self.mlp = Mlp(dim, hidden or 4 * dim)
         self.ls2 = LayerScale(dim)
 
     def forward(self, x):
@@ -122,9 +144,10 @@ class Block(nn.Module):
 
 
 class DinoVisionTransformer(nn.Module):
-    """DINOv2's DinoVisionTransformer (eval mode, mlp FFN, flat blocks)."""
+    """DINOv2's DinoVisionTransformer (eval mode, flat blocks; the mlp FFN, or ViT-g's SwiGLU)."""
 
-    def __init__(self, dim: int, depth: int, heads: int, pos_patches: int = 37, registers: int = 0):
+    def __init__(self, dim: int, depth: int, heads: int, pos_patches: int = 37, registers: int = 0,
+                 ffn: str = "mlp", hidden: int | None = None):
         super().__init__()
         self.embed_dim, self.num_heads, self.num_register_tokens = dim, heads, registers
         self.patch_embed = PatchEmbed(dim)
@@ -132,7 +155,8 @@ class DinoVisionTransformer(nn.Module):
         self.pos_embed = nn.Parameter(torch.zeros(1, 1 + pos_patches * pos_patches, dim))
         self.register_tokens = nn.Parameter(torch.zeros(1, registers, dim)) if registers else None
         self.mask_token = nn.Parameter(torch.zeros(1, dim))
-        self.blocks = nn.ModuleList([Block(dim, heads) for _ in range(depth)])
+        self.ffn = ffn
+        self.blocks = nn.ModuleList([Block(dim, heads, ffn, hidden) for _ in range(depth)])
         self.norm = nn.LayerNorm(dim, eps=1e-6)
         # Register models resize without the +0.1 kludge and with antialiasing (official defaults).
         self.interpolate_offset = 0.0 if registers else 0.1
@@ -213,11 +237,13 @@ def load_checkpoint(path: str, registers: int, heads_override: int | None = None
         sys.exit(f"{path}: not an official DINOv2 state dict (missing {e})")
     if "blocks.0.attn.qkv.weight" not in sd:
         sys.exit(f"{path}: chunked/ other block layout not supported (need blocks.<i>.attn.qkv.weight)")
-    heads = heads_override or {384: 6, 768: 12, 1024: 16}.get(dim)
+    heads = heads_override or {384: 6, 768: 12, 1024: 16, 1536: 24}.get(dim)
     if heads is None:
-        sys.exit(f"{path}: embed dim {dim} is not ViT-S/B/L; give --heads")
+        sys.exit(f"{path}: embed dim {dim} is not ViT-S/B/L/g; give --heads")
     regs = sd["register_tokens"].shape[1] if "register_tokens" in sd else 0
-    model = DinoVisionTransformer(dim, depth, heads, pos, regs or registers)
+    swiglu = "blocks.0.mlp.w12.weight" in sd
+    hidden = sd["blocks.0.mlp.w12.weight"].shape[0] // 2 if swiglu else sd["blocks.0.mlp.fc1.weight"].shape[0]
+    model = DinoVisionTransformer(dim, depth, heads, pos, regs or registers, "swiglu" if swiglu else "mlp", hidden)
     missing, unexpected = model.load_state_dict(sd, strict=False)
     if missing or unexpected:
         sys.exit(f"{path}: state dict mismatch: missing {missing}, unexpected {unexpected}")
@@ -230,6 +256,9 @@ def load_checkpoint(path: str, registers: int, heads_override: int | None = None
 class OpenCvDinoV2(nn.Module):
     def __init__(self, ref: DinoVisionTransformer, height: int, width: int):
         super().__init__()
+        if ref.ffn != "mlp":
+            sys.exit("the OpenCV rewrite covers the mlp FFN only, not ViT-g's SwiGLU: export the official "
+                     "module (--standard) or run the checkpoint natively (--backbone dinov2:FILE.pth)")
         self.h0, self.w0 = height // PATCH, width // PATCH
         self.dim, self.heads = ref.embed_dim, ref.num_heads
         self.regs = ref.num_register_tokens

@@ -229,7 +229,7 @@ struct Dinov2Model::Impl {
   std::vector<Block> blocks;
 
   // Per-call buffers, kept from call to call.
-  std::vector<float> patches, x, y, qkv, attn, tmp, hid, captured;
+  std::vector<float> patches, x, y, qkv, attn, tmp, hid, hid2, captured;  // hid2: SwiGLU's w12 outputs
   std::vector<int> slot;  // per block: its place in `captured`, or −1
   std::vector<std::vector<float>> scores;      // per attention worker: kQueryBlock × N
   std::vector<PackedGemmB> keys, values;       // per attention worker: the head's K and Vᵀ
@@ -360,12 +360,19 @@ Dinov2Model::Dinov2Model(TensorDict state_dict, int heads, const std::string& so
     c.registers = static_cast<int>(r->shape[1]);
     impl_->reg = sd.Take("register_tokens", r->shape);
   }
-  const CheckpointTensor* fc1 = sd.Find("blocks.0.mlp.fc1.weight");
-  DINEMO_CHECK(fc1 != nullptr, source, ": tensor '", sd.prefix(), "blocks.0.mlp.fc1.weight' is missing");
-  DINEMO_CHECK(fc1->shape.size() == 2 && fc1->shape[0] > 0 && fc1->shape[0] <= (1 << 18), source, ": tensor '",
-               sd.prefix(), "blocks.0.mlp.fc1.weight' has shape ", ShapeText(fc1->shape), ", expected (hidden, ", D, ")");
-  const std::int64_t H = fc1->shape[0];
+  // The FFN: the mlp (fc1, fc2) of ViT-S/B/L, or ViT-g's SwiGLU (w12, w3), told by block 0's keys.
+  c.swiglu = sd.Find("blocks.0.mlp.w12.weight") != nullptr && sd.Find("blocks.0.mlp.fc1.weight") == nullptr;
+  const char* const ffn_in = c.swiglu ? "blocks.0.mlp.w12.weight" : "blocks.0.mlp.fc1.weight";
+  const CheckpointTensor* fc1 = sd.Find(ffn_in);
+  DINEMO_CHECK(fc1 != nullptr, source, ": tensor '", sd.prefix(), ffn_in, "' is missing");
+  DINEMO_CHECK(fc1->shape.size() == 2 && fc1->shape[0] > 0 && fc1->shape[0] <= (1 << 18) &&
+                   (!c.swiglu || fc1->shape[0] % 2 == 0),
+               source, ": tensor '", sd.prefix(), ffn_in, "' has shape ", ShapeText(fc1->shape), ", expected (",
+               c.swiglu ? "2·hidden" : "hidden", ", ", D, ")");
+  const std::int64_t H = c.swiglu ? fc1->shape[0] / 2 : fc1->shape[0];
   c.mlp_hidden = static_cast<int>(H);
+  const std::int64_t H_in = c.swiglu ? 2 * H : H;  // the first FFN layer's outputs
+  const std::string ffn1 = c.swiglu ? "mlp.w12." : "mlp.fc1.", ffn2 = c.swiglu ? "mlp.w3." : "mlp.fc2.";
 
   // A weight (rows × cols) packed for the GEMM; the dense copy is freed.
   const auto Packed = [](const std::vector<float>& w, std::initializer_list<std::int64_t> shape) {
@@ -388,10 +395,10 @@ Dinov2Model::Dinov2Model(TensorDict state_dict, int heads, const std::string& so
     b.ls1 = sd.Take(p + "ls1.gamma", {D});
     b.n2w = sd.Take(p + "norm2.weight", {D});
     b.n2b = sd.Take(p + "norm2.bias", {D});
-    b.fc1w = Packed(sd.Take(p + "mlp.fc1.weight", {H, D}), {H, D});
-    b.fc1b = sd.Take(p + "mlp.fc1.bias", {H});
-    b.fc2w = Packed(sd.Take(p + "mlp.fc2.weight", {D, H}), {D, H});
-    b.fc2b = sd.Take(p + "mlp.fc2.bias", {D});
+    b.fc1w = Packed(sd.Take(p + ffn1 + "weight", {H_in, D}), {H_in, D});
+    b.fc1b = sd.Take(p + ffn1 + "bias", {H_in});
+    b.fc2w = Packed(sd.Take(p + ffn2 + "weight", {D, H}), {D, H});
+    b.fc2b = sd.Take(p + ffn2 + "bias", {D});
     b.ls2 = sd.Take(p + "ls2.gamma", {D});
   }
   impl_->norm_w = sd.Take("norm.weight", {D});
@@ -465,6 +472,7 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
   m.attn.resize(static_cast<std::size_t>(N) * D);
   m.tmp.resize(static_cast<std::size_t>(N) * D);
   m.hid.resize(static_cast<std::size_t>(N) * c.mlp_hidden);
+  if (c.swiglu) m.hid2.resize(static_cast<std::size_t>(N) * 2 * c.mlp_hidden);
   const int last = *std::max_element(blocks.begin(), blocks.end());
   for (int bi = 0; bi <= last; ++bi) {
     const Block& b = m.blocks[static_cast<std::size_t>(bi)];
@@ -477,7 +485,19 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
     detail::ForRows(N, threads, [&](int r0, int r1) {
       LayerNormRows(m.x.data(), r0, r1, D, b.n2w.data(), b.n2b.data(), m.y.data(), D);
     });
-    m.Linear(m.y.data(), N, D, b.fc1w, b.fc1b, c.mlp_hidden, m.hid.data(), threads, Epilogue::kGelu);
+    if (c.swiglu) {  // hid = silu(x1) ⊙ x2, (x1, x2) the halves of w12(y)
+      const int H = c.mlp_hidden;
+      m.Linear(m.y.data(), N, D, b.fc1w, b.fc1b, 2 * H, m.hid2.data(), threads, Epilogue::kBias);
+      detail::ForRows(N, threads, [&](int r0, int r1) {
+        for (int i = r0; i < r1; ++i) {
+          const float* in = m.hid2.data() + static_cast<std::size_t>(i) * 2 * H;
+          const Eigen::Map<const Eigen::ArrayXf> x1(in, H), x2(in + H, H);
+          Eigen::Map<Eigen::ArrayXf>(m.hid.data() + static_cast<std::size_t>(i) * H, H) = x1 / (1.0f + (-x1).exp()) * x2;
+        }
+      });
+    } else {
+      m.Linear(m.y.data(), N, D, b.fc1w, b.fc1b, c.mlp_hidden, m.hid.data(), threads, Epilogue::kGelu);
+    }
     m.Linear(m.hid.data(), N, c.mlp_hidden, b.fc2w, b.fc2b, D, m.tmp.data(), threads, Epilogue::kResidual, &b.ls2);
     if (const int s = slot[static_cast<std::size_t>(bi)]; s >= 0)
       std::copy(patch_rows, patch_rows + static_cast<std::size_t>(hw) * D,

@@ -22,10 +22,10 @@ struct Size {
 };
 constexpr Size kSizes[] = {{224, 224}, {252, 672}, {98, 182}};
 
-fs::path MakeOracle(const std::string& name, int registers, int pos_patches) {
+fs::path MakeOracle(const std::string& name, int registers, int pos_patches, const std::string& extra = "") {
   const fs::path dir = dinemo::test::ScratchDir(name);
   std::string args = dinemo::test::Quoted(dir) + " --embed-dim 64 --depth 2 --heads 2 --seed 7 --registers " +
-                     std::to_string(registers) + " --pos-patches " + std::to_string(pos_patches);
+                     std::to_string(registers) + " --pos-patches " + std::to_string(pos_patches) + extra;
   for (const auto& s : kSizes) args += " --size " + std::to_string(s.h) + "x" + std::to_string(s.w);
   dinemo::test::RunOracle("torch_dinov2.py", args);
   return dir;
@@ -131,6 +131,19 @@ TEST_CASE("DINOv2 native forward matches PyTorch: 4 registers", "[backbone][dino
   // M = 16: 224² uses the table as it is (the official early return), the other sizes resize it
   // up and down with antialiasing.
   CompareWithTorchOnEveryKernel(MakeOracle("dinov2_registers", 4, 16), "registers");
+}
+
+TEST_CASE("DINOv2 native forward matches PyTorch: the SwiGLU FFN of ViT-g", "[backbone][dinov2][oracle]") {
+  if (!dinemo::test::HaveTorch("the DINOv2 comparison")) return;
+  // The official width for D = 64: (int(4·64·2/3) + 7) // 8 · 8 = 176 (w12: 352 × 64).
+  const fs::path dir = MakeOracle("dinov2_swiglu", 0, 37, " --ffn swiglu");
+  CompareWithTorchOnEveryKernel(dir, "swiglu");
+  Dinov2Options o;
+  o.checkpoint_path = (dir / "model.pth").string();
+  o.heads = 2;
+  const Dinov2Extractor e(o);
+  CHECK(e.config().swiglu);
+  CHECK(e.config().mlp_hidden == 176);
 }
 
 TEST_CASE("DINOv2 state dicts: safetensors equals pth and bad tensors are named", "[backbone][dinov2][oracle]") {

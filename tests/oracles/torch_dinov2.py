@@ -9,7 +9,7 @@ torch_HxW_block<i>.f32, the final norm of block i's patch tokens as (H/14, W/14,
 every block i (the last block's is the model's output).
 
 Usage: /usr/bin/python3 tests/oracles/torch_dinov2.py OUT_DIR --embed-dim 64 --depth 2 --heads 2
-           [--registers 4] [--pos-patches 37] [--seed 0] --size 224x224 --size 252x672
+           [--registers 4] [--pos-patches 37] [--seed 0] [--ffn swiglu] --size 224x224 --size 252x672
 """
 import argparse
 import json
@@ -46,12 +46,14 @@ def main():
     ap.add_argument("--registers", type=int, default=0)
     ap.add_argument("--pos-patches", type=int, default=37)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--ffn", choices=["mlp", "swiglu"], default="mlp", help="swiglu: ViT-g's FFN")
+    ap.add_argument("--hidden", type=int, default=None, help="FFN width (default: the official one)")
     ap.add_argument("--size", action="append", default=[])
     ap.add_argument("--no-outputs", action="store_true", help="only the checkpoints")
     a = ap.parse_args()
     torch.set_num_threads(1)
     os.makedirs(a.out, exist_ok=True)
-    model = ref.DinoVisionTransformer(a.embed_dim, a.depth, a.heads, a.pos_patches, a.registers)
+    model = ref.DinoVisionTransformer(a.embed_dim, a.depth, a.heads, a.pos_patches, a.registers, a.ffn, a.hidden)
     ref.random_init(model, a.seed)
     model.eval()
     sd = model.state_dict()

@@ -6,7 +6,8 @@
 /// register tokens, the positional table resized as the official `interpolate_pos_encoding`
 /// (bicubic, A = −0.75, scale factor (h0 + 0.1)/M, no antialiasing for plain models; output size
 /// (h0, w0) with antialiasing for register models), pre-norm blocks (LayerNorm eps 1e-6,
-/// attention scaled by head_dim^−½, LayerScale, exact erf GELU) and the final norm.
+/// attention scaled by head_dim^−½, LayerScale, the FFN with exact erf GELU, or ViT-g's SwiGLU)
+/// and the final norm.
 ///
 /// `Dinov2Extractor` satisfies FeatureExtractor: image H×W×3 → (H/14)×(W/14)×D patch tokens, or
 /// the final-norm tokens of several blocks concatenated (as `get_intermediate_layers(norm=True)`).
@@ -33,7 +34,8 @@ struct VitConfig {
   int embed_dim = 0;   ///< D
   int depth = 0;       ///< blocks
   int heads = 0;       ///< D / heads is the head dimension
-  int mlp_hidden = 0;  ///< fc1's outputs (4·D in the official models)
+  int mlp_hidden = 0;  ///< the FFN's hidden width (fc1's outputs: 4·D; SwiGLU: half of w12's outputs)
+  bool swiglu = false; ///< ViT-g's FFN: w3(silu(x1) ⊙ x2) with (x1, x2) the halves of w12(x)
   int registers = 0;   ///< register tokens (0 for the plain models)
   int pos_side = 0;    ///< M: the positional table covers M×M patches (37 for the official ones)
 };
