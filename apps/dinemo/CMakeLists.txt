@@ -17,6 +17,13 @@ if(DINEMO_HAVE_BACKBONE)
 endif()
 dinemo_strict_warnings(dinemo_cli)
 dinemo_unity_build(dinemo_cli)
+# Two unity TUs rather than one: after an edit of a header every command includes, the two
+# compile on the two cores at once instead of one TU on one core.
+if(DINEMO_UNITY_BUILD)
+  list(LENGTH _cmd_sources _n_cmd)
+  math(EXPR _cli_batch "(${_n_cmd} + 2) / 2")  # the commands and main.cpp in two halves
+  set_target_properties(dinemo_cli PROPERTIES UNITY_BUILD_BATCH_SIZE ${_cli_batch})
+endif()
 if(DINEMO_INSTALL)
   install(TARGETS dinemo_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()

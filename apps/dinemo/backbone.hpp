@@ -9,7 +9,8 @@
 //                                  layers block_5_add,block_12_add,block_15_add at input scale 2
 //   dinov2:FILE.pth[:BLOCKS]       a DINOv2 ViT run natively (dinemo::backbone) from its official
 //   dinov2:FILE.safetensors[:BLOCKS]  checkpoint; BLOCKS = comma-separated block indices whose
-//                                  final-norm tokens are concatenated (default: the last block)
+//                                  final-norm tokens are concatenated (default: the last block);
+//                                  --backbone-pca P.safetensors projects them (dinemo pca)
 
 #include <CLI/CLI.hpp>
 
@@ -34,6 +35,7 @@
 #endif
 #if DINEMO_CLI_WITH_BACKBONE
 #include "dinemo/backbone/dinov2.hpp"
+#include "dinemo/backbone/feature_pca.hpp"
 #include "dinemo/backbone/tfjs_cnn_extractor.hpp"
 #endif
 
@@ -42,6 +44,7 @@ namespace dinemo::cli {
 struct BackboneArgs {
   std::string spec = "classical";
   std::string config;  // JSON preprocessing of an onnx: model (default: FILE.onnx.json)
+  std::string pca;     // a dinov2: backbone's projection (dinemo pca), or empty
   int threads = 1;
   bool allow_mismatch = false;
 };
@@ -56,6 +59,9 @@ inline void AddBackboneOptions(CLI::App& sub, BackboneArgs& a, bool estimating) 
   sub.add_option("--backbone-config", a.config,
                  "Preprocessing of an onnx: backbone, a JSON file or the JSON itself, e.g. "
                  "'{\"input\": [224, 224], \"stride\": 14}' (default: the sidecar FILE.onnx.json)");
+  sub.add_option("--backbone-pca", a.pca,
+                 "A PCA fitted by `dinemo pca` on this dinov2: backbone's features: project them onto it "
+                 "(the mesh then records the projection)");
   sub.add_option("--backbone-threads", a.threads, "Threads of the backbone's forward (0: every core)")
       ->check(CLI::Range(0, 256))->capture_default_str();
   if (estimating)
@@ -154,6 +160,8 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
   const int threads = a.threads > 0 ? a.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   namespace fs = std::filesystem;
   const std::string& spec = a.spec;
+  DINEMO_CHECK(a.pca.empty() || spec.rfind("dinov2:", 0) == 0, "--backbone-pca ", a.pca,
+               ": only dinov2: backbones take a PCA (the backbone is ", spec, ")");
   if (spec == "classical") {
     auto e = std::make_shared<dinemo::ClassicalExtractor>();
     return {e, "classical:stride=" + std::to_string(e->Stride()) + ":dim=" + std::to_string(e->Dim())};
@@ -203,6 +211,14 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
     DINEMO_CHECK(fs::is_regular_file(file), "--backbone ", spec, ": ", file, " is not a file");
     o.checkpoint_path = file;
     o.threads = threads;
+    if (!a.pca.empty()) {
+      dinemo::io::CheckInputFile(a.pca);
+      auto fitted = dinemo::backbone::ReadFeaturePca(a.pca);
+      const std::string plain = dinemo::backbone::Dinov2Extractor(o).Identity();
+      DINEMO_CHECK(fitted.backbone == plain, "--backbone-pca ", a.pca, ": fitted on the features of ", fitted.backbone,
+                   ", not of ", plain, " (run dinemo pca with this --backbone)");
+      o.pca = std::make_shared<const dinemo::backbone::FeaturePca>(std::move(fitted.pca));
+    }
     auto e = std::make_shared<dinemo::backbone::Dinov2Extractor>(o);
     const std::string id = e->Identity();
     return {e, id};

@@ -55,6 +55,46 @@ assert np.array_equal(np.load("g.npy"), f)  # the 4 extra rows and 6 columns are
 assert np.abs(np.load("t0.npy") - f).max() <= 1e-6  # threads split rows, not sums
 print(f"dinov2 features vs torch: max |error| {err:.2e}")
 PY
+# dinemo pca fits 16 of the two blocks' 256 directions on two images; --backbone-pca applies them,
+# and the identity records the projection.
+"$dinemo" pca --backbone dinov2:ck/model.pth:0,-1 --image img.png --image big.png --dim 16 --out pca.safetensors \
+  > pca.txt || fail "pca: $(cat pca.txt)"
+grep -q "pca.safetensors: 256 -> 16 dimensions from 48 pixels of 2 images" pca.txt || fail "pca report: $(cat pca.txt)"
+"$dinemo" features --backbone dinov2:ck/model.pth:0,-1 --backbone-pca pca.safetensors --image img.png --out p.npy \
+  > pf.txt || fail "features --backbone-pca: $(cat pf.txt)"
+grep -q "p.npy: 4 x 6 x 16 (stride 14) .*:blocks=0,1:norm=1:pca=16@[0-9a-f]\{16\}" pf.txt || fail "pca identity: $(cat pf.txt)"
+$py - <<'PY' || fail "--backbone-pca differs from numpy's projection"
+import json, struct
+import numpy as np
+raw = open("pca.safetensors", "rb").read()
+n = struct.unpack("<Q", raw[:8])[0]
+head = json.loads(raw[8:8 + n])
+def tensor(name):
+    t = head[name]; a, b = t["data_offsets"]
+    return np.frombuffer(raw[8 + n + a:8 + n + b], dtype={"F32": "<f4", "U8": "u1"}[t["dtype"]]).reshape(t["shape"])
+b = np.load("b.npy").reshape(-1, 256)
+y = (b - tensor("mean")) @ tensor("basis")
+y /= np.linalg.norm(y, axis=1, keepdims=True)
+p = np.load("p.npy").reshape(-1, 16)
+assert np.abs(p - y).max() <= 1e-5, np.abs(p - y).max()
+assert bytes(tensor("backbone")).decode().startswith("dinov2:model@")
+var = tensor("variance")
+assert np.all(np.diff(var) <= 0) and var[-1] >= 0, var
+PY
+refused() {  # refused WHAT PATTERN CMD...: CMD must fail with PATTERN on stderr
+  local what="$1" pattern="$2"; shift 2
+  if "$@" > out.txt 2> err.txt; then fail "$what was accepted"; fi
+  grep -q -- "$pattern" err.txt || fail "$what: $(cat err.txt)"
+}
+refused "a PCA of other blocks" "fitted on the features of" \
+  "$dinemo" features --backbone dinov2:ck/model.pth --backbone-pca pca.safetensors --image img.png --out q.npy
+refused "a PCA with classical features" "only dinov2: backbones take a PCA" \
+  "$dinemo" features --backbone classical --backbone-pca pca.safetensors --image img.png --out q.npy
+refused "more directions than dimensions" "the backbone gives 256" \
+  "$dinemo" pca --backbone dinov2:ck/model.pth:0,-1 --image img.png --dim 300 --out q.safetensors
+refused "a PCA file that is not one" "no tensor 'mean'" \
+  "$dinemo" features --backbone dinov2:ck/model.pth --backbone-pca ck/model.safetensors --image img.png --out q.npy
+
 # Train and estimate with the native ViT; its identity is recorded and enforced.
 "$dinemo" synth-chairs --out small --count 4 --seed 5 --height 56 --width 56 --focal 262 --pairs 0 > /dev/null
 "$dinemo" train --dataset small --reference small/reference_chair_0.glb --backbone dinov2:ck/model.pth --out model \

@@ -3,6 +3,9 @@
 #include <catch2/catch.hpp>
 
 #include <Eigen/QR>
+#include <cmath>
+#include <cstring>
+#include <fstream>
 #include <random>
 
 #include "dinemo/backbone/dinov2.hpp"
@@ -103,4 +106,32 @@ TEST_CASE("Dinov2Extractor with a PCA fitted on its own features", "[backbone][p
   CHECK(std::equal(f.values().begin(), f.values().end(), want.values().begin(), want.values().end()));
   o.blocks = {1};
   CHECK_THROWS_WITH(dinemo::backbone::Dinov2Extractor(o), Catch::Contains("pca takes features of dimension 128"));
+}
+
+TEST_CASE("SerializeFeaturePca and ReadFeaturePca round-trip exactly and refuse bad files", "[backbone][pca]") {
+  std::mt19937 rng(11);
+  std::normal_distribution<float> n(0.0f, 1.0f);
+  dinemo::backbone::FeaturePca pca;
+  pca.mean = Eigen::VectorXf::NullaryExpr(7, [&] { return n(rng); });
+  pca.basis = Eigen::MatrixXf::NullaryExpr(7, 3, [&] { return n(rng); });
+  pca.variance.resize(3);
+  pca.variance << 3.0f, 2.0f, 0.5f;
+  const auto dir = dinemo::test::ScratchDir("pca_file");
+  const auto write = [&](const std::string& name, const std::string& bytes) {
+    std::ofstream(dir / name, std::ios::binary) << bytes;
+    return (dir / name).string();
+  };
+  const std::string bytes = dinemo::backbone::SerializeFeaturePca(pca, "dinov2:model@0123:blocks=11");
+  const auto back = dinemo::backbone::ReadFeaturePca(write("p.safetensors", bytes));
+  CHECK(back.backbone == "dinov2:model@0123:blocks=11");
+  CHECK(back.pca.mean == pca.mean);
+  CHECK(back.pca.basis == pca.basis);  // row-major in the file, column-major here: same values
+  CHECK(back.pca.variance == pca.variance);
+  CHECK(back.pca.Sha256() == pca.Sha256());
+  // A NaN in the basis: the last float of the basis' bytes, which precede mean and variance.
+  std::string bad = bytes;
+  const float nan = std::nanf("");
+  std::memcpy(bad.data() + bad.size() - 4 * (7 + 3) - 4, &nan, 4);
+  CHECK_THROWS_WITH(dinemo::backbone::ReadFeaturePca(write("nan.safetensors", bad)), Catch::Contains("non-finite"));
+  CHECK_THROWS_WITH(dinemo::backbone::SerializeFeaturePca(pca, ""), Catch::Contains("no backbone identity"));
 }

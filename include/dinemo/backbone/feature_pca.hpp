@@ -39,4 +39,19 @@ struct FeaturePca {
 /// mixed dimensions or an out-of-range `dim`.
 [[nodiscard]] FeaturePca FitFeaturePca(std::span<const FeatureMap<float>> maps, int dim);
 
+/// A fitted PCA with the identity of the extractor whose maps it was fitted on (without a PCA).
+struct FeaturePcaFile {
+  FeaturePca pca;
+  std::string backbone;  ///< the extractor's Identity()
+};
+
+/// The bytes of a `.safetensors` file holding `pca` (docs/formats.md, "Feature PCA"): float32
+/// tensors "mean" (D_in), "basis" (D_in, D_out) and "variance" (D_out), and the uint8 tensor
+/// "backbone" (the identity's bytes). Write them with io::WriteFileAtomic.
+[[nodiscard]] std::string SerializeFeaturePca(const FeaturePca& pca, const std::string& backbone_identity);
+
+/// Reads what SerializeFeaturePca wrote (through ReadSafetensors, an untrusted file). dinemo::Error
+/// naming the file and the tensor when one is missing, misshapen or not finite.
+[[nodiscard]] FeaturePcaFile ReadFeaturePca(const std::string& path);
+
 }  // namespace dinemo::backbone
