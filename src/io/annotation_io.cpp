@@ -334,7 +334,7 @@ std::vector<Pascal3DObject> ReadPascal3DMat(const fs::path& path) {
     o.occluded = Flag(objects, "occluded", i, what);
     o.difficult = Flag(objects, "difficult", i, what);
     if (matvar_t* ci = Field(objects, "cad_index", i); ci != nullptr && !IsEmpty(ci))
-      o.cad_index = static_cast<int>(MatNumber(ci, 0, what + ".cad_index"));
+      o.cad_index = ToInt(MatNumber(ci, 0, what + ".cad_index"), "cad_index", what);
     matvar_t* vp = Field(objects, "viewpoint", i);
     if (vp == nullptr || IsEmpty(vp)) {
       o.has_viewpoint = false;

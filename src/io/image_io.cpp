@@ -46,6 +46,19 @@ bool JpegHuffmanTablesValid(const unsigned char* d, std::size_t n) {
   return true;
 }
 
+// True when the bytes are what stb_image takes for a JPEG: FF, any further FF fill bytes, D8.
+bool LooksLikeJpeg(const unsigned char* d, std::size_t n) {
+  std::size_t soi = 1;
+  while (soi < n && d[soi] == 0xFF) ++soi;
+  return n >= 4 && d[0] == 0xFF && soi < n && d[soi] == 0xD8;
+}
+
+// Every 8×8 luma block of a JPEG stb_image decodes (Huffman-coded, baseline or progressive) takes
+// at least one bit of entropy-coded data (its DC code), so n bytes hold at most 512·n pixels.
+// stb_image decodes a truncated file to the declared size from padding, which for a few hundred
+// bytes declaring tens of megapixels takes seconds.
+constexpr long long kMaxJpegPixelsPerByte = 512;
+
 // stb_image allocates a PNG chunk's declared length before reading it, so a small file could make
 // it allocate gigabytes. Every chunk up to IEND must fit in the file, and the first IDAT must hold
 // data; returns the first problem, or "" when there is none or the bytes are not a PNG.
@@ -93,6 +106,10 @@ Image DecodeImage(std::span<const std::byte> bytes, int desired_channels, const 
                ": not a decodable image (", stbi_failure_reason(), ")");
   DINEMO_CHECK(w > 0 && h > 0 && static_cast<long long>(w) * h <= kMaxPixels, source,
                ": image size ", w, "x", h, " is out of range (at most 2^26 pixels, 8192 x 8192)");
+  DINEMO_CHECK(!LooksLikeJpeg(data, bytes.size()) ||
+                   static_cast<long long>(w) * h <= kMaxJpegPixelsPerByte * static_cast<long long>(bytes.size()),
+               source, ": corrupt or truncated JPEG (", w, "x", h, " pixels cannot be coded in its ", bytes.size(),
+               " bytes)");
   const std::unique_ptr<stbi_uc, void (*)(void*)> pixels(
       stbi_load_from_memory(data, len, &w, &h, &c, desired_channels), stbi_image_free);
   DINEMO_CHECK(pixels != nullptr, source, ": cannot decode the image (", stbi_failure_reason(), ")");

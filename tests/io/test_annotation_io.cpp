@@ -183,6 +183,13 @@ std::string RecordWithEmptyObjects() {
 
 }  // namespace
 
+TEST_CASE("PASCAL3D+ .mat: a cad_index beyond int is refused, not converted", "[io][annotation][mat][fuzz]") {
+  // Found by tests/fuzz (pascal3d_mat): a cad_index of −2.2e48 was cast to int (undefined).
+  const fs::path path = dinemo::test::SourceDir() / "tests/fuzz/corpus/pascal3d_mat/finding-cad-index-range.mat";
+  CHECK_THROWS_WITH(ReadPascal3DMat(path), Catch::Contains("finding-cad-index-range.mat") &&
+                                               Catch::Contains("'cad_index' must be an integer"));
+}
+
 TEST_CASE("PASCAL3D+ .mat: counts that the bytes cannot hold are refused before matio reads them",
           "[io][annotation][mat]") {
   const auto dir = dinemo::test::ScratchDir("ann_mat_counts");

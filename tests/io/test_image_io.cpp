@@ -126,3 +126,22 @@ TEST_CASE("A PNG whose first IDAT is empty is refused before stb copies into no 
   CHECK_THROWS_WITH(ReadImage(path), Catch::Contains("finding-png-empty-idat.png") &&
                                          Catch::Contains("chunk 'IDAT' at byte 33 is empty"));
 }
+
+TEST_CASE("A JPEG declaring more pixels than its bytes can code is refused before decoding", "[io][image][fuzz]") {
+  // Found by tests/fuzz (image): 820 bytes declaring 63756 × 564 pixels, which stb_image decodes
+  // from padding (a 2 s timeout under the sanitizers). Each 8×8 block takes at least one bit.
+  const std::filesystem::path path = dinemo::test::SourceDir() / "tests/fuzz/corpus/image/finding-jpeg-truncated-large.jpg";
+  CHECK_THROWS_WITH(ReadImage(path), Catch::Contains("finding-jpeg-truncated-large.jpg") &&
+                                         Catch::Contains("63756x564 pixels cannot be coded in its 820 bytes"));
+  // Real JPEGs are far below the bound: a uniform 2048 × 1024 image (the most compressible kind).
+  const auto dir = dinemo::test::ScratchDir("jpeg_density");
+  Image flat;
+  flat.width = 2048;
+  flat.height = 1024;
+  flat.channels = 3;
+  flat.pixels.assign(static_cast<std::size_t>(2048) * 1024 * 3, 128);
+  WriteJpeg(dir / "flat.jpg", flat, 50);
+  const Image back = ReadImage(dir / "flat.jpg");
+  CHECK(back.width == 2048);
+  CHECK(back.height == 1024);
+}
