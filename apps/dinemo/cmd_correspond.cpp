@@ -38,6 +38,7 @@ struct View {
 void Run(const Args& a) {
   const fs::path dir(a.dataset);
   const auto ds = dinemo::io::ReadDataset(dir);
+  dinemo::io::ProtectDatasetInputs(ds);  // no output of this run may replace them
   std::map<std::string, const dinemo::DatasetRecord*> by_id;
   for (const auto& r : ds.records) by_id[r.id] = &r;
   std::vector<fs::path> pair_files;
@@ -140,7 +141,7 @@ void Setup(CLI::App& sub) {
   sub.add_option("--dataset", a->dataset, "Image dataset with pairs/*.json (e.g. from synth-cars)")
       ->required()
       ->check(CLI::ExistingDirectory);
-  sub.add_option("--mesh", a->mesh, "Neural mesh (.glb)")->required()->check(CLI::ExistingFile);
+  sub.add_option("--mesh", a->mesh, "Neural mesh (.glb)")->required()->check(dinemo::cli::kInputFile);
   sub.add_option("--alpha", a->alpha, "PCK threshold as a fraction of the target box")->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   sub.add_option("--limit", a->limit, "Only the first N pairs (N >= 1; default: all)")->check(dinemo::cli::kPositive);

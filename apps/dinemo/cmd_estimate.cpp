@@ -133,7 +133,13 @@ void Run(const Args& a) {
   Estimator estimator(MakeOptions(a));
   dinemo::AnyExtractor extractor = dinemo::cli::MakeBackbone(a.backbone);
   dinemo::Dataset ds;
-  if (batch) ds = dinemo::io::ReadDataset(a.dataset);
+  if (batch) {
+    ds = dinemo::io::ReadDataset(a.dataset);
+    dinemo::io::ProtectDatasetInputs(ds);
+    // Again, now that the dataset's files are known inputs: none of them may be the output.
+    dinemo::io::CheckOutputFile(a.out.empty() ? fs::path(a.dataset) / "predictions.jsonl" : fs::path(a.out),
+                                a.out.empty() ? "estimate --dataset" : "estimate --out");
+  }
   // Features the backbone computes must be the mesh's kind; precomputed .npy maps are the
   // user's responsibility.
   const bool from_images = !a.image.empty() || std::any_of(ds.records.begin(), ds.records.end(),
@@ -147,11 +153,11 @@ void Setup(CLI::App& sub) {
   auto a = std::make_shared<Args>();
   sub.add_option("--mesh", a->mesh, "Neural mesh (.glb); default DIR/neural_mesh.glb with --dataset");
   sub.add_option("--features", a->features, "Feature map .npy, (H, W, D) or (D, H, W) with --channels-first")
-      ->check(CLI::ExistingFile);
+      ->check(dinemo::cli::kInputFile);
   sub.add_flag("--channels-first", a->channels_first, "The .npy is (D, H, W)");
   sub.add_option("--image", a->image, "Image (PNG/JPEG): features from --backbone")
-      ->check(CLI::ExistingFile);
-  sub.add_option("--mask", a->mask, "Object mask PNG (feature or image resolution)")->check(CLI::ExistingFile);
+      ->check(dinemo::cli::kInputFile);
+  sub.add_option("--mask", a->mask, "Object mask PNG (feature or image resolution)")->check(dinemo::cli::kInputFile);
   sub.add_option("--camera", a->camera, "Pinhole camera fx,fy,cx,cy[,W,H] in the pixels of --features (or of --image); W,H, when given, must be its size");
   sub.add_option("--dataset", a->dataset, "Dataset folder with annotations.jsonl")->check(CLI::ExistingDirectory);
   sub.add_option("--out", a->out, "Predictions .jsonl (default: stdout, or DIR/predictions.jsonl)");

@@ -101,7 +101,7 @@ void Setup(CLI::App& sub) {
   auto a = std::make_shared<Args>();
   sub.add_option("--predictions", a->predictions, "predictions.jsonl from dinemo estimate")
       ->required()
-      ->check(CLI::ExistingFile);
+      ->check(dinemo::cli::kInputFile);
   sub.add_option("--annotations", a->annotations,
                  "annotations.jsonl, a dataset folder, or a folder of PASCAL3D+ .mat / NeMo .npz / .json files")
       ->required()

@@ -62,7 +62,7 @@ void Setup(CLI::App& sub) {
   auto args = std::make_shared<InfoArgs>();
   sub.add_option("file", args->file, "Mesh (.off .obj .gltf .glb) or neural mesh (.glb .gltf)")
       ->required()
-      ->check(CLI::ExistingFile);
+      ->check(dinemo::cli::kInputFile);
   sub.add_flag("--json", args->json, "Print JSON instead of text");
   sub.callback([args] { Run(*args); });
 }

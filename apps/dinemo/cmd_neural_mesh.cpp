@@ -48,9 +48,9 @@ void Run(const Args& a) {
 
 void Setup(CLI::App& sub) {
   auto a = std::make_shared<Args>();
-  sub.add_option("--mesh", a->mesh, "Template mesh (.off .obj .gltf .glb)")->required()->check(CLI::ExistingFile);
-  sub.add_option("--features", a->features, "Vertex features, N x D .npy")->required()->check(CLI::ExistingFile);
-  sub.add_option("--background", a->background, "Background features, K x D .npy")->check(CLI::ExistingFile);
+  sub.add_option("--mesh", a->mesh, "Template mesh (.off .obj .gltf .glb)")->required()->check(dinemo::cli::kInputFile);
+  sub.add_option("--features", a->features, "Vertex features, N x D .npy")->required()->check(dinemo::cli::kInputFile);
+  sub.add_option("--background", a->background, "Background features, K x D .npy")->check(dinemo::cli::kInputFile);
   sub.add_option("--category", a->category, "Category name")->capture_default_str();
   sub.add_flag("--normalize", a->normalize, "L2-normalise the feature rows (otherwise they must be unit)");
   sub.add_option("--out", a->out, "Output neural mesh (.glb or .gltf)")->required();

@@ -22,6 +22,7 @@ struct Args {
 
 void Run(const Args& a) {
   const auto ds = dinemo::io::ReadDataset(a.dataset);
+  dinemo::io::ProtectDatasetInputs(ds);  // no output of this run may replace them
   std::map<std::string, dinemo::io::PosePrediction> preds;
   for (auto& p : dinemo::io::ReadPredictions(a.predictions)) preds.emplace(p.id, p);
   const auto mesh = dinemo::io::LoadNeuralMesh(a.mesh).mesh.Cast<double>();
@@ -54,8 +55,8 @@ void Run(const Args& a) {
 void Setup(CLI::App& sub) {
   auto a = std::make_shared<Args>();
   sub.add_option("--dataset", a->dataset, "Image dataset folder")->required()->check(CLI::ExistingDirectory);
-  sub.add_option("--predictions", a->predictions, "predictions.jsonl")->required()->check(CLI::ExistingFile);
-  sub.add_option("--mesh", a->mesh, "Neural mesh (.glb) whose mesh is drawn")->required()->check(CLI::ExistingFile);
+  sub.add_option("--predictions", a->predictions, "predictions.jsonl")->required()->check(dinemo::cli::kInputFile);
+  sub.add_option("--mesh", a->mesh, "Neural mesh (.glb) whose mesh is drawn")->required()->check(dinemo::cli::kInputFile);
   sub.add_option("--out", a->out, "Output folder")->required();
   sub.add_option("--limit", a->limit, "At most N pictures")->check(dinemo::cli::kPositive)->capture_default_str();
   sub.callback([a] { Run(*a); });

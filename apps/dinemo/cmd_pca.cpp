@@ -51,7 +51,7 @@ void Run(const Args& a) {
 void Setup(CLI::App& sub) {
   auto a = std::make_shared<Args>();
   sub.add_option("--image", a->images, "Images (PNG/JPEG) whose feature pixels are fitted; several allowed")
-      ->required()->check(CLI::ExistingFile);
+      ->required()->check(dinemo::cli::kInputFile);
   sub.add_option("--dim", a->dim, "Directions kept (D_out)")->required()->check(CLI::Range(1, 1 << 16));
   sub.add_option("--out", a->out, "Output file (.safetensors) for --backbone-pca")->required();
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/false);

@@ -77,10 +77,10 @@ void Run(const ProjectArgs& a) {
 
 void Setup(CLI::App& sub) {
   auto args = std::make_shared<ProjectArgs>();
-  sub.add_option("--mesh", args->mesh, "Mesh (.off .obj .gltf .glb)")->required()->check(CLI::ExistingFile);
+  sub.add_option("--mesh", args->mesh, "Mesh (.off .obj .gltf .glb)")->required()->check(dinemo::cli::kInputFile);
   sub.add_option("--annotation", args->annotation, "NeMo annotation (.json or .npz)")
       ->required()
-      ->check(CLI::ExistingFile);
+      ->check(dinemo::cli::kInputFile);
   sub.add_option("--image-size", args->image_size, "Image size W H (default: from the annotation)")
       ->expected(2);
   sub.add_option("--out", args->out, "Output .json file (default: stdout)");

@@ -144,9 +144,9 @@ void Run(const RenderArgs& a) {
 
 void Setup(CLI::App& sub) {
   auto args = std::make_shared<RenderArgs>();
-  sub.add_option("--mesh", args->mesh, "Mesh (.off .obj .gltf .glb)")->required()->check(CLI::ExistingFile);
+  sub.add_option("--mesh", args->mesh, "Mesh (.off .obj .gltf .glb)")->required()->check(dinemo::cli::kInputFile);
   sub.add_option("--annotation", args->annotation, "NeMo annotation (.json or .npz): viewpoint and camera")
-      ->check(CLI::ExistingFile);
+      ->check(dinemo::cli::kInputFile);
   sub.add_option("--azimuth", args->azimuth, "Viewpoint azimuth (radians, or degrees with --degrees)");
   sub.add_option("--elevation", args->elevation, "Viewpoint elevation");
   sub.add_option("--theta", args->theta, "In-plane rotation");

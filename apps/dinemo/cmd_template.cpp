@@ -53,7 +53,7 @@ void Run(const TemplateArgs& a) {
 void Setup(CLI::App& sub) {
   auto args = std::make_shared<TemplateArgs>();
   sub.add_option("--from", args->from, "CAD meshes of the category (.off .obj .gltf .glb)")
-      ->check(CLI::ExistingFile);
+      ->check(dinemo::cli::kInputFile);
   sub.add_option("--box", args->box, "Box as xmin,ymin,zmin,xmax,ymax,zmax (CAD frame)");
   sub.add_flag("--car", args->car, "Use NeMo's car box");
   sub.add_option("--coverage", args->coverage, "Fraction of CAD vertex coordinates the box covers per axis")

@@ -87,6 +87,7 @@ std::vector<dinemo::train::ZeroShotImage> LoadImages(const fs::path& dir, int li
                                                       dinemo::AnyExtractor& extractor) {
   if (!fs::exists(dir / "annotations.jsonl")) return LoadImageFolder(dir, limit, size, extractor);
   const auto ds = dinemo::io::ReadDataset(dir);
+  dinemo::io::ProtectDatasetInputs(ds);  // no output of this run may replace them
   const std::size_t n = limit > 0 ? std::min<std::size_t>(ds.records.size(), limit) : ds.records.size();
   DINEMO_CHECK(n > 0, dir.string(), ": the dataset has no records");
   auto input_options = dinemo::cli::ExtractorInputOptions(extractor);
@@ -336,9 +337,9 @@ void Setup(CLI::App& sub) {
   sub.add_option("--reference", a->references,
                  "CAD model(s) of the category in its CAD frame (x width, y length, z up): OFF (vertex colours), "
                  "OBJ + MTL (Kd, map_Kd), glTF/GLB (base colour, textures, COLOR_0); rendered for the template features")
-      ->check(CLI::ExistingFile);
+      ->check(dinemo::cli::kInputFile);
   sub.add_option("--template", a->template_mesh, "Template mesh (default: cuboid of the references' 99% box)")
-      ->check(CLI::ExistingFile);
+      ->check(dinemo::cli::kInputFile);
   sub.add_option("--category", a->category, "Category name stored in the neural mesh (default: the first reference's file stem)");
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/false);
   sub.add_option("--epochs", a->epochs, "Epochs")->check(CLI::Range(0, 100000))->capture_default_str();

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "dinemo/io/atomic_file.hpp"
+
 namespace dinemo::cli {
 
 struct Command {
@@ -28,5 +30,15 @@ struct Registrar {
     Registry().push_back({std::move(name), std::move(description), std::move(setup)});
   }
 };
+
+/// CLI::ExistingFile that also marks the file as an input of this run (io::ProtectInput), so
+/// that no output of the run can replace it. Every input file option checks with it.
+inline const CLI::Validator kInputFile(
+    [](std::string& path) {
+      std::string problem = CLI::ExistingFile(path);
+      if (problem.empty()) dinemo::io::ProtectInput(path);
+      return problem;
+    },
+    "FILE");
 
 }  // namespace dinemo::cli

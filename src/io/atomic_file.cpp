@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -11,7 +12,11 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <mutex>
+#include <optional>
+#include <set>
 #include <string>
+#include <utility>
 #include <system_error>
 #include <vector>
 
@@ -62,7 +67,44 @@ void RenameInto(const fs::path& tmp, const fs::path& path) {
                ec.message());
 }
 
+/// The (device, inode) of every file marked by ProtectInput.
+struct InputRegistry {
+  std::mutex mutex;
+  std::set<std::pair<dev_t, ino_t>> files;
+};
+InputRegistry& Inputs() {
+  static InputRegistry registry;
+  return registry;
+}
+
+std::optional<std::pair<dev_t, ino_t>> FileIdentity(const fs::path& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return std::nullopt;
+  return std::pair<dev_t, ino_t>(st.st_dev, st.st_ino);
+}
+
+void CheckNotInput(const fs::path& path, std::string_view what) {
+  DINEMO_CHECK(!IsProtectedInput(path), what, what.empty() ? "" : ": ", path.string(),
+               " is an input of this run; refusing to replace it (write the output elsewhere)");
+}
+
 }  // namespace
+
+void ProtectInput(const fs::path& path) {
+  const auto id = FileIdentity(path);
+  if (!id) return;
+  InputRegistry& r = Inputs();
+  const std::lock_guard<std::mutex> lock(r.mutex);
+  r.files.insert(*id);
+}
+
+bool IsProtectedInput(const fs::path& path) {
+  const auto id = FileIdentity(path);
+  if (!id) return false;
+  InputRegistry& r = Inputs();
+  const std::lock_guard<std::mutex> lock(r.mutex);
+  return r.files.count(*id) > 0;
+}
 
 void WriteFileAtomic(const fs::path& path, std::string_view bytes) {
   WriteFileAtomic(path, [&](const fs::path& tmp) {
@@ -91,6 +133,7 @@ void WriteFileAtomic(const fs::path& path,
   DINEMO_CHECK(!fs::exists(status) || fs::is_regular_file(status), path.string(), ": exists and is not a regular ",
                "file (", fs::is_symlink(status) ? "a symbolic link" : "a device, FIFO or socket",
                "); refusing to replace it");
+  CheckNotInput(path, "");
   const fs::path tmp = TempPathFor(dir / path.filename());
   try {
     writer(tmp);
@@ -113,6 +156,7 @@ void CheckOutputFile(const fs::path& path, std::string_view what) {
   DINEMO_CHECK(!fs::is_directory(status), what, ": ", path.string(), " is a folder, not a file");
   DINEMO_CHECK(!fs::exists(status) || fs::is_regular_file(status), what, ": ", path.string(),
                " exists and is not a regular file; refusing to replace it");
+  CheckNotInput(path, what);
   // The nearest existing ancestor must be a writable folder.
   fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
   while (!dir.empty() && !fs::exists(dir, ec)) dir = dir.parent_path();

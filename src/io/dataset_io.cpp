@@ -234,6 +234,13 @@ Dataset ReadDataset(const fs::path& folder) {
   return d;
 }
 
+void ProtectDatasetInputs(const Dataset& dataset) {
+  for (const char* file : {"annotations.jsonl", "dataset.json", "neural_mesh.glb"}) ProtectInput(dataset.folder / file);
+  for (const auto& r : dataset.records)
+    for (const std::string* file : {&r.features, &r.image, &r.mask})
+      if (!file->empty()) ProtectInput(dataset.folder / *file);
+}
+
 void WriteDatasetAnnotations(const fs::path& path, std::span<const DatasetRecord> records) {
   std::string text;
   for (const auto& r : records) {

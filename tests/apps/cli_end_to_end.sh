@@ -294,6 +294,24 @@ grep -q "interrupted by signal 2; partial outputs were removed" err.txt || fail 
 # A NaN angle is named as a bad value, not as a missing option.
 if "$dinemo" render --mesh ds/mesh.off --azimuth nan --out nan_render 2> err.txt; then fail "render --azimuth nan accepted"; fi
 grep -q "render: --azimuth, --elevation and --theta must be finite" err.txt || fail "NaN message: $(cat err.txt)"
+# No output replaces an input of the same run, whatever name reaches it: the dataset's own
+# annotations, a feature file of a record, the command's input mesh (directly or by a hard link).
+cp ds/annotations.jsonl ann.bak
+if "$dinemo" estimate --dataset ds --out ds/annotations.jsonl > /dev/null 2> err.txt; then fail "estimate replaced its dataset"; fi
+grep -q "estimate --out: ds/annotations.jsonl is an input of this run" err.txt || fail "input message: $(cat err.txt)"
+cmp -s ds/annotations.jsonl ann.bak || fail "the dataset's annotations were changed"
+cp ds/features/0000.npy f0.bak
+if "$dinemo" estimate --dataset ds --out ds/features/0000.npy > /dev/null 2> err.txt; then fail "estimate replaced a record's features"; fi
+cmp -s ds/features/0000.npy f0.bak || fail "a record's features were changed"
+"$dinemo" template --car --out t_in.off > /dev/null
+ln -f t_in.off t_link.off
+for target in t_in.off t_link.off ./t_in.off; do
+  if "$dinemo" template --from t_in.off --out "$target" > /dev/null 2> err.txt; then fail "template replaced its input as $target"; fi
+  grep -q "is an input of this run" err.txt || fail "template input message: $(cat err.txt)"
+done
+if "$dinemo" neural-mesh --mesh ds/mesh.off --features ds/vertex_features.npy --background ds/background_features.npy \
+  --out ds/vertex_features.npy > /dev/null 2> err.txt; then fail "neural-mesh replaced its features"; fi
+"$dinemo" estimate --dataset ds > /dev/null && "$dinemo" estimate --dataset ds > /dev/null || fail "estimate into its dataset twice"
 # A mistyped command is named, with the nearest one.
 if "$dinemo" trian --dataset cars 2> err.txt; then fail "unknown command accepted"; fi
 grep -q "unknown command 'trian' (did you mean 'train'?)" err.txt || fail "unknown command message: $(cat err.txt)"

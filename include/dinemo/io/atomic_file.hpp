@@ -19,7 +19,8 @@ namespace dinemo::io {
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder is written, flushed
 /// to disk and renamed onto `path`. On failure the temporary is removed and dinemo::Error names
 /// `path`. The folder must exist. An existing `path` must be a regular file: a symbolic link, a
-/// device node, a FIFO or a socket is refused, not replaced.
+/// device node, a FIFO or a socket is refused, not replaced, and so is an input of this process
+/// (ProtectInput).
 void WriteFileAtomic(const std::filesystem::path& path, std::string_view bytes);
 
 /// Same, for writers that need a file name (third-party libraries): `writer(tmp)` must create
@@ -28,9 +29,19 @@ void WriteFileAtomic(const std::filesystem::path& path, std::string_view bytes);
 void WriteFileAtomic(const std::filesystem::path& path,
                      const std::function<void(const std::filesystem::path& tmp)>& writer);
 
+/// Marks the file `path` as an input of this process: WriteFileAtomic and CheckOutputFile refuse
+/// to replace it, whatever name reaches it (files are compared by device and inode, so another
+/// spelling, a hard link or a symbolic link to it are refused too). The CLI marks every input
+/// file option and every file of an input dataset (ProtectDatasetInputs) before the work starts.
+/// A path that is not an existing file is ignored. Thread-safe.
+void ProtectInput(const std::filesystem::path& path);
+
+/// True when `path` names an existing file marked by ProtectInput.
+[[nodiscard]] bool IsProtectedInput(const std::filesystem::path& path);
+
 /// Checks, before any work, that WriteFileAtomic(path) can succeed as far as the file system
-/// tells now: `path` is not a folder or a non-regular file, and its folder exists and is writable
-/// or does not exist yet (callers create it). dinemo::Error naming `path` and `what` (a flag).
+/// tells now: `path` is not a folder, a non-regular file or an input of this process, and its
+/// folder exists and is writable or does not exist yet (callers create it). dinemo::Error naming `path` and `what` (a flag).
 void CheckOutputFile(const std::filesystem::path& path, std::string_view what);
 /// Makes `folder` the empty output folder of one command run (created if absent). A non-empty
 /// folder is refused unless `replace`; with `replace` it is deleted first, but only if it holds

@@ -32,6 +32,11 @@ namespace dinemo::io {
 
 /// Reads `folder`/annotations.jsonl (blank lines skipped). Every record passes Check().
 [[nodiscard]] Dataset ReadDataset(const std::filesystem::path& folder);
+
+/// Marks the dataset's annotations, dataset.json, neural_mesh.glb and every record's feature,
+/// image and mask files as inputs of this process (ProtectInput): no output of the run may
+/// replace them. The CLI calls it for every dataset it reads.
+void ProtectDatasetInputs(const Dataset& dataset);
 /// Reads one annotations file; file names in the records stay relative to its folder.
 [[nodiscard]] std::vector<DatasetRecord> ReadDatasetAnnotations(const std::filesystem::path& path);
 /// Writes all records, one per line, atomically.
