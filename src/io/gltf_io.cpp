@@ -578,7 +578,9 @@ std::vector<std::byte> ImageBytes(const tinygltf::Model& model, std::size_t i, c
     return {p, p + data.size()};
   }
   const fs::path file = folder / fs::path(detail::PercentDecode(image.uri));
-  DINEMO_CHECK(fs::is_regular_file(file), what, ": texture file ", file.string(), " does not exist");
+  std::error_code ec;  // a name from the file: too long a name is an error code, not an exception
+  DINEMO_CHECK(fs::is_regular_file(file, ec), what, ": texture file ", file.string(), " does not exist",
+               ec ? " (" + ec.message() + ")" : std::string());
   return ReadFileBytes(file, detail::kMaxGltfBytes);
 }
 

@@ -90,7 +90,9 @@ std::string MaterialLibraries(std::string_view text, const fs::path& folder, con
     const std::string name(line.substr(7));
     detail::CheckRelativeModelPath(name, source, "mtllib");
     const fs::path file = folder / name;
-    DINEMO_CHECK(fs::is_regular_file(file), source, ": material library ", file.string(), " does not exist");
+    std::error_code ec;  // a name from the file: too long a name is an error code, not an exception
+    DINEMO_CHECK(fs::is_regular_file(file, ec), source, ": material library ", file.string(), " does not exist",
+                 ec ? " (" + ec.message() + ")" : std::string());
     out += ReadFileText(file);
     out += "\n";
   }

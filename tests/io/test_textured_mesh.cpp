@@ -128,6 +128,11 @@ TEST_CASE("ReadTexturedObj: Kd, map_Kd, flipped v and per-face materials", "[io]
   CHECK_THROWS_WITH(dinemo::io::ReadTexturedMesh(dir / "escape.obj"), Catch::Contains("leaves the model folder"));
   WriteText(dir / "absent.obj", "mtllib none.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
   CHECK_THROWS_WITH(dinemo::io::ReadTexturedMesh(dir / "absent.obj"), Catch::Contains("none.mtl"));
+  // Found by tests/fuzz (obj): a library name longer than the file system allows made
+  // std::filesystem throw its own exception instead of dinemo::Error.
+  WriteText(dir / "long.obj", "mtllib " + std::string(300, 'x') + ".mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  CHECK_THROWS_AS(dinemo::io::ReadTexturedObj(dir / "long.obj"), dinemo::Error);
+  CHECK_THROWS_WITH(dinemo::io::ReadTexturedObj(dir / "long.obj"), Catch::Contains("does not exist (File name too long)"));
 }
 
 TEST_CASE("WriteTexturedGltf round-trips vertex colours exactly", "[io][gltf][texture]") {
