@@ -125,36 +125,33 @@ float* PackedGemmB::Reserve(std::size_t floats) {
 }
 
 void PackedGemmB::Assign(const float* B, Eigen::Index n, Eigen::Index k, Eigen::Index ldb) {
-  DINEMO_CHECK(n >= 0 && k >= 0 && ldb >= k && (B != nullptr || n * k == 0), "PackedGemmB: bad shape n=", n,
-               " k=", k, " ldb=", ldb);
-  n_ = n;
-  k_ = k;
-  panels_ = BackboneGemmKernel() == GemmKernel::kAvx512;
-#if defined(DINEMO_BACKBONE_AVX512_GEMM)
-  if (panels_) {
-    detail::PackBPanelsAvx512(n, k, B, ldb, Reserve(detail::PackedPanelsSize(n, k)));
-    return;
-  }
-#endif
-  float* dst = Reserve(static_cast<std::size_t>(n) * static_cast<std::size_t>(k));
-  for (Eigen::Index j = 0; j < n; ++j) std::copy_n(B + j * ldb, k, dst + j * k);
+  Pack(B, n, k, ldb, /*transposed=*/false);
 }
 
 void PackedGemmB::AssignTransposed(const float* Bt, Eigen::Index n, Eigen::Index k, Eigen::Index ldbt) {
-  DINEMO_CHECK(n >= 0 && k >= 0 && ldbt >= n && (Bt != nullptr || n * k == 0), "PackedGemmB: bad shape n=", n,
-               " k=", k, " ldbt=", ldbt);
+  Pack(Bt, n, k, ldbt, /*transposed=*/true);
+}
+
+void PackedGemmB::Pack(const float* src, Eigen::Index n, Eigen::Index k, Eigen::Index ld, bool transposed) {
+  DINEMO_CHECK(n >= 0 && k >= 0 && ld >= (transposed ? n : k) && (src != nullptr || n * k == 0),
+               "PackedGemmB: bad shape n=", n, " k=", k, transposed ? " ldbt=" : " ldb=", ld);
   n_ = n;
   k_ = k;
   panels_ = BackboneGemmKernel() == GemmKernel::kAvx512;
 #if defined(DINEMO_BACKBONE_AVX512_GEMM)
   if (panels_) {
-    detail::PackBtPanelsAvx512(n, k, Bt, ldbt, Reserve(detail::PackedPanelsSize(n, k)));
+    float* panels = Reserve(detail::PackedPanelsSize(n, k));
+    if (transposed) {
+      detail::PackBtPanelsAvx512(n, k, src, ld, panels);
+    } else {
+      detail::PackBPanelsAvx512(n, k, src, ld, panels);
+    }
     return;
   }
 #endif
-  float* dst = Reserve(static_cast<std::size_t>(n) * static_cast<std::size_t>(k));
-  for (Eigen::Index p = 0; p < k; ++p)
-    for (Eigen::Index j = 0; j < n; ++j) dst[j * k + p] = Bt[p * ldbt + j];
+  float* dst = Reserve(static_cast<std::size_t>(n) * static_cast<std::size_t>(k));  // B dense, n × k
+  for (Eigen::Index j = 0; j < n; ++j)
+    for (Eigen::Index p = 0; p < k; ++p) dst[j * k + p] = transposed ? src[p * ld + j] : src[j * ld + p];
 }
 
 void BackboneGemmABt(Eigen::Index m, const float* A, Eigen::Index lda, const PackedGemmB& B, float* C,

@@ -70,6 +70,8 @@ class PackedGemmB {
  private:
   /// Sizes storage_ for `floats` values from a 64-byte boundary (kept when large enough).
   float* Reserve(std::size_t floats);
+  /// Assign (src is B, n×k) or AssignTransposed (src is Bᵀ, k×n), rows `ld` apart.
+  void Pack(const float* src, Eigen::Index n, Eigen::Index k, Eigen::Index ld, bool transposed);
 
   Eigen::Index n_ = 0, k_ = 0;
   bool panels_ = false;
