@@ -30,14 +30,14 @@ target_link_libraries(dinemo_backbone
           ${DINEMO_BACKBONE_LIBZIP_LINK_LIBRARIES})
 target_include_directories(dinemo_backbone SYSTEM PRIVATE $<BUILD_INTERFACE:${DINEMO_BACKBONE_LIBZIP_INCLUDE_DIRS}>)
 dinemo_strict_warnings(dinemo_backbone)
-# On x86-64 the AVX-512 GEMM and row kernels (gemm_avx512.hpp) are built for AVX-512F in units of
-# their own; parallel.cpp calls them only where the CPU has it.
+# On x86-64 the AVX-512 GEMM and row kernels (gemm_avx512.hpp: DINEMO_AVX512_FN functions, not
+# whole units built for AVX-512); parallel.cpp calls them only where the CPU has it.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   target_sources(dinemo_backbone PRIVATE gemm_avx512.cpp vit_kernels_avx512.cpp)
   # GCC 12's AVX-512 intrinsics start from deliberately undefined vectors (_mm512_undefined_ps),
   # which -W(maybe-)uninitialized reports once they are inlined (GCC bug 105593, fixed in 13).
   set_source_files_properties(gemm_avx512.cpp vit_kernels_avx512.cpp PROPERTIES COMPILE_OPTIONS
-    "-mavx512f;-mfma;$<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized;-Wno-uninitialized>")
+    "$<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized;-Wno-uninitialized>")
   target_compile_definitions(dinemo_backbone PRIVATE DINEMO_BACKBONE_AVX512_GEMM=1)
 endif()
 # Checkpoints and model files are untrusted bytes: their readers get every sanitizer check the

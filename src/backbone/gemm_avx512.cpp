@@ -1,7 +1,5 @@
-// C = A·Bᵀ with AVX-512F kernels (gemm_avx512.hpp). This unit alone is compiled with
-// -mavx512f -mfma; nothing here is called unless the CPU and the OS support AVX-512
-// (Avx512Available), and it includes no template library whose instantiations another unit could
-// share with other code generation.
+// C = A·Bᵀ with AVX-512F kernels (gemm_avx512.hpp). The kernels are the DINEMO_AVX512_FN
+// functions; nothing here is called unless the CPU and the OS support AVX-512 (Avx512Available).
 #include "gemm_avx512.hpp"
 
 #include <immintrin.h>
@@ -76,7 +74,7 @@ void PackB(const float* B, std::ptrdiff_t ldb, int nc, int kc, float* Bp) {
 /// The kMr × kNr tile: C (rows × two 16-lane halves, masked by m0 and m1) = or += Ap·Bp. Bp is
 /// 64-byte aligned.
 template <int Rows>
-void MicroKernel(int kc, const float* Ap, const float* Bp, float* C, std::ptrdiff_t ldc, __mmask16 m0,
+DINEMO_AVX512_FN void MicroKernel(int kc, const float* Ap, const float* Bp, float* C, std::ptrdiff_t ldc, __mmask16 m0,
                  __mmask16 m1, bool accumulate) {
   __m512 c0[Rows];
   __m512 c1[Rows];

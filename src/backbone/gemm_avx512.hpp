@@ -6,6 +6,12 @@
 
 #include <cstddef>
 
+/// The AVX-512 code of gemm_avx512.cpp and vit_kernels_avx512.cpp: only the functions so marked
+/// are compiled for AVX-512F, not the units. The standard library's templates those units use
+/// (std::min, std::fill, ...) are instantiated for the baseline ISA, so no copy with AVX-512
+/// instructions can stand in for the ones other units emit (the linker keeps one of each).
+#define DINEMO_AVX512_FN __attribute__((target("avx512f,fma")))
+
 namespace dinemo::backbone::detail {
 
 /// True where the CPU has AVX-512F and the OS saves its registers: only then may

@@ -1,6 +1,5 @@
 // The ViT forward's row kernels with AVX-512F: softmax, bias + exact GELU, LayerNorm
-// (gemm_avx512.hpp). Compiled with -mavx512f alone, like gemm_avx512.cpp, and called only where
-// Avx512Available().
+// (gemm_avx512.hpp), DINEMO_AVX512_FN functions called only where Avx512Available().
 #include <immintrin.h>
 
 #include <cmath>
@@ -14,7 +13,7 @@ namespace {
 
 /// eˣ for x ≤ 0 to about 1 ulp: x = n·ln 2 + r with |r| ≤ ln 2 / 2, eʳ by its Taylor polynomial
 /// of degree 7 (remainder below 6e-9), times 2ⁿ. Inputs below −87 give e⁻⁸⁷ (≈ 1.6e−38).
-__m512 ExpNonPositive(__m512 x) {
+DINEMO_AVX512_FN __m512 ExpNonPositive(__m512 x) {
   x = _mm512_max_ps(x, _mm512_set1_ps(-87.0f));
   const __m512 n = _mm512_roundscale_ps(_mm512_mul_ps(x, _mm512_set1_ps(1.44269504088896341f)),
                                         _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
@@ -33,7 +32,7 @@ __m512 ExpNonPositive(__m512 x) {
 
 /// erfc(z) for z ≥ 0 to a relative error below 1.2e-7: the Chebyshev fit of Press et al.,
 /// Numerical Recipes (2nd ed., section 6.2, erfcc), with t = 1 / (1 + z/2).
-__m512 ErfcNonNegative(__m512 z) {
+DINEMO_AVX512_FN __m512 ErfcNonNegative(__m512 z) {
   const __m512 t = _mm512_div_ps(_mm512_set1_ps(1.0f), _mm512_fmadd_ps(z, _mm512_set1_ps(0.5f), _mm512_set1_ps(1.0f)));
   __m512 p = _mm512_set1_ps(0.17087277f);
   for (const float c : {-0.82215223f, 1.48851587f, -1.13520398f, 0.27886807f, -0.18628806f, 0.09678418f,
@@ -44,7 +43,7 @@ __m512 ErfcNonNegative(__m512 z) {
 }
 
 /// GELU(x) = x/2 · (1 + erf(x/√2)) = x/2 · erfc(−x/√2), from erfc of |x|/√2.
-__m512 Gelu(__m512 x) {
+DINEMO_AVX512_FN __m512 Gelu(__m512 x) {
   const __m512 z = _mm512_mul_ps(_mm512_abs_ps(x), _mm512_set1_ps(0.70710678118654752f));
   const __m512 c = ErfcNonNegative(z);  // erfc(|x|/√2)
   // x ≥ 0: erfc(−z) = 2 − erfc(z); x < 0: erfc(z).
@@ -57,7 +56,7 @@ __mmask16 Tail(int lanes) { return static_cast<__mmask16>((1u << static_cast<uns
 
 }  // namespace
 
-void SoftmaxRowsAvx512(float* s, int rows, int n, std::ptrdiff_t ld, float scale) {
+DINEMO_AVX512_FN void SoftmaxRowsAvx512(float* s, int rows, int n, std::ptrdiff_t ld, float scale) {
   if (n <= 0) return;
   const int full = n / 16 * 16;
   const __mmask16 tail = Tail(n - full);
@@ -87,7 +86,7 @@ void SoftmaxRowsAvx512(float* s, int rows, int n, std::ptrdiff_t ld, float scale
   }
 }
 
-void BiasGeluAvx512(float* row, const float* bias, int n) {
+DINEMO_AVX512_FN void BiasGeluAvx512(float* row, const float* bias, int n) {
   int j = 0;
   for (; j + 16 <= n; j += 16)
     _mm512_storeu_ps(row + j, Gelu(_mm512_add_ps(_mm512_loadu_ps(row + j), _mm512_loadu_ps(bias + j))));
@@ -98,7 +97,7 @@ void BiasGeluAvx512(float* row, const float* bias, int n) {
   }
 }
 
-void LayerNormRowsAvx512(const float* x, int begin, int end, int dim, const float* w, const float* b, float* y,
+DINEMO_AVX512_FN void LayerNormRowsAvx512(const float* x, int begin, int end, int dim, const float* w, const float* b, float* y,
                          std::size_t ldy, double eps) {
   const int full = dim / 16 * 16;
   const __mmask16 tail = Tail(dim - full);
