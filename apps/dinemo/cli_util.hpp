@@ -6,6 +6,8 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <charconv>
+#include <cstdint>
 #include <cmath>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -57,6 +59,18 @@ inline CLI::Validator NumberCheck(bool allow_zero) {
 }
 inline const CLI::Validator kPositive = NumberCheck(false);
 inline const CLI::Validator kNonNegative = NumberCheck(true);
+
+/// --seed: an integer in [0, 2^53], so that dataset.json and checkpoint.json, which hold numbers
+/// as doubles, record it exactly (CLI11 would take 2^64 as 2^64 − 1 without a word).
+inline const CLI::Validator kSeed(
+    [](std::string& text) -> std::string {
+      std::uint64_t v = 0;
+      const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+      if (ec != std::errc() || end != text.data() + text.size() || v > (std::uint64_t{1} << 53))
+        return "must be an integer in [0, 2^53 = 9007199254740992], got " + text;
+      return {};
+    },
+    "SEED");
 
 /// A `--camera` value, the same in every command: "fx,fy,cx,cy" or "fx,fy,cx,cy,W,H" (pixels). A
 /// camera without a size has width = height = 0, which a command fills from its input or refuses.

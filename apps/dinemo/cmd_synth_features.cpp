@@ -26,7 +26,7 @@ void Setup(CLI::App& app) {
   app.add_flag("--force", args->force, "replace the dataset already in --out");
   app.add_option("--count", args->count, "number of scenes (each written once per level)")->capture_default_str();
   app.add_option("--seed", args->seed, "random seed (same seed, same bytes)")
-      ->check(dinemo::cli::kNonNegative)
+      ->check(dinemo::cli::kSeed)
       ->capture_default_str();
   app.add_option("--dim", o.features.dim, "feature dimension D (>= 9)")->capture_default_str();
   app.add_option("--level", args->level, "occlusion level: L0, L1, L2, L3 or all")->capture_default_str();

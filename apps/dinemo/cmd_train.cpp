@@ -354,7 +354,7 @@ void Setup(CLI::App& sub) {
       ->capture_default_str();
   sub.add_option("--limit", a->limit, "Only the first N records (N >= 1; default: all)")->check(dinemo::cli::kPositive);
   sub.add_option("--threads", a->threads, "Loss threads (0: every core)")->check(CLI::Range(0, 256))->capture_default_str();
-  sub.add_option("--seed", a->seed, "Seed")->check(dinemo::cli::kNonNegative)->capture_default_str();
+  sub.add_option("--seed", a->seed, "Seed")->check(dinemo::cli::kSeed)->capture_default_str();
   sub.add_option("--max-opposite-vote", a->max_opposite_vote,
                  "Bidirectional: keep the raw matches where the opposite azimuth bin gets more than this "
                  "fraction of the winning bin's vote (1: always refine)")

@@ -231,6 +231,8 @@ if grep -q "estimate \[" err.txt; then fail "poses were computed before the --ou
   --threads 0 > /dev/null 2>&1 || fail "train --threads 0 refused"
 # Counts and seeds out of range are refused, not taken as "all", the default or 2^64 - 1.
 for bad in "synth-cars --out neg --count 2 --pairs -3" "synth-cars --out neg --count 2 --seed -1" \
+           "synth-cars --out neg --count 2 --seed 18446744073709551616" \
+           "synth-features --out neg --count 2 --seed 9007199254740993" \
            "estimate --dataset ds --limit 0" "train --dataset cars --out neg --seed -1"; do
   # shellcheck disable=SC2086  # the arguments are several words
   if "$dinemo" $bad > /dev/null 2> err.txt; then fail "accepted: dinemo $bad"; fi
