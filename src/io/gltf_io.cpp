@@ -3,6 +3,8 @@
 #include <climits>
 #include <cmath>
 #include <initializer_list>
+#include <limits>
+#include <optional>
 #include <cstring>
 #include <glm/glm.hpp>
 #include <glm/gtc/matrix_transform.hpp>
@@ -532,6 +534,59 @@ struct Flattener {
   }
 };
 
+/// Node instances and vertices the scene's node graph would produce, counted before anything is
+/// instanced: per node once (memoised), saturating, so a DAG whose shared children multiply per
+/// path is measured in O(nodes) and refused before 2^depth instances are built. Malformed
+/// graphs (bad indices, cycles, depth) are left to Flattener::Visit, which names them.
+class SceneCounter {
+ public:
+  explicit SceneCounter(const tinygltf::Model& m) : model_(m), memo_(m.nodes.size()), on_path_(m.nodes.size(), 0) {}
+
+  struct Count {
+    std::size_t instances = 0, vertices = 0;
+  };
+
+  Count Node(int node_index, std::size_t depth) {
+    if (node_index < 0 || static_cast<std::size_t>(node_index) >= model_.nodes.size() || depth >= kMaxGltfNodeDepth)
+      return {};
+    const auto n = static_cast<std::size_t>(node_index);
+    if (on_path_[n]) return {};
+    if (memo_[n]) return *memo_[n];
+    on_path_[n] = 1;
+    Count c{1, MeshVertices(model_.nodes[n].mesh)};
+    for (const int child : model_.nodes[n].children) {
+      const Count k = Node(child, depth + 1);
+      c.instances = Add(c.instances, k.instances);
+      c.vertices = Add(c.vertices, k.vertices);
+    }
+    on_path_[n] = 0;
+    memo_[n] = c;
+    return c;
+  }
+
+  static std::size_t Add(std::size_t a, std::size_t b) { return a > kCap - b ? kCap : a + b; }
+
+ private:
+  static constexpr std::size_t kCap = std::numeric_limits<std::size_t>::max() / 2;
+
+  std::size_t MeshVertices(int mesh_index) const {
+    if (mesh_index < 0 || static_cast<std::size_t>(mesh_index) >= model_.meshes.size()) return 0;
+    std::size_t v = 0;
+    for (const auto& prim : model_.meshes[static_cast<std::size_t>(mesh_index)].primitives) {
+      const auto pos = prim.attributes.find("POSITION");
+      if (pos == prim.attributes.end() || pos->second < 0 ||
+          static_cast<std::size_t>(pos->second) >= model_.accessors.size())
+        continue;
+      v = Add(v, model_.accessors[static_cast<std::size_t>(pos->second)].count);
+    }
+    return v;
+  }
+
+  const tinygltf::Model& model_;
+  std::vector<std::optional<Count>> memo_;
+  std::vector<char> on_path_;
+};
+
 // Visits the default scene (scene 0 if none is marked) into `flat`.
 void FlattenScene(Flattener& flat) {
   const auto& model = flat.model;
@@ -539,7 +594,19 @@ void FlattenScene(Flattener& flat) {
   const int scene = model.defaultScene >= 0 ? model.defaultScene : 0;
   DINEMO_CHECK(static_cast<std::size_t>(scene) < model.scenes.size(), flat.source, ": default scene ",
                scene, " does not exist (", model.scenes.size(), " scenes)");
-  for (int root : model.scenes[static_cast<std::size_t>(scene)].nodes) flat.Visit(root, glm::dmat4(1.0), 0);
+  const auto& roots = model.scenes[static_cast<std::size_t>(scene)].nodes;
+  SceneCounter counter(model);
+  SceneCounter::Count total;
+  for (const int root : roots) {
+    const auto c = counter.Node(root, 0);
+    total.instances = SceneCounter::Add(total.instances, c.instances);
+    total.vertices = SceneCounter::Add(total.vertices, c.vertices);
+  }
+  DINEMO_CHECK(total.instances <= kMaxGltfNodeInstances, flat.source, ": the scene instances more than ",
+               kMaxGltfNodeInstances, " nodes (nodes sharing children are instanced once per path)");
+  DINEMO_CHECK(total.vertices <= kMaxGltfVertices, flat.source, ": the scene has more than ", kMaxGltfVertices,
+               " vertices (", total.vertices, " once its nodes are instanced)");
+  for (int root : roots) flat.Visit(root, glm::dmat4(1.0), 0);
 }
 
 TriangleMesh<double> ToMesh(const Flattener& flat) {

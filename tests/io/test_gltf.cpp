@@ -183,4 +183,11 @@ TEST_CASE("ReadGltf bounds the node graph: a deep chain and a doubling DAG are r
   WriteText(dir / "dag40.gltf", graph(41, 2));
   CHECK_THROWS_WITH(dinemo::io::ReadTexturedMesh(dir / "dag40.gltf"),
                     Catch::Contains("dag40.gltf") && Catch::Contains("more than 1048576 nodes"));
+  // 2^18 instances (within the node limit) of a mesh declaring 300 vertices: 78.6 M vertices are
+  // refused from the node graph's count, before one is read or instanced.
+  auto wide = nlohmann::json::parse(graph(19, 2));
+  wide["accessors"][0]["count"] = 300;
+  WriteText(dir / "wide.gltf", wide.dump());
+  CHECK_THROWS_WITH(dinemo::io::ReadGltf(dir / "wide.gltf"),
+                    Catch::Contains("wide.gltf") && Catch::Contains("more than 67108864 vertices (78643200 once"));
 }
