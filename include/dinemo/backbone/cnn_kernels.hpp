@@ -46,10 +46,10 @@ struct AxisGeometry {
 /// @param[out] out     out_h × out_w × out_c
 /// @param scratch      grown as needed for the im2col matrix (untouched for an unpadded 1×1 stride-1
 ///                     convolution, which is one GEMM on the input itself)
-/// @param threads      1 = the calling thread only (one GEMM: OpenBLAS where linked). More: im2col,
-///                     GEMM and epilogue in row blocks on the thread pool; OpenBLAS takes one GEMM
-///                     block at a time (the serial build is not safe to call concurrently), Eigen
-///                     the others.
+/// @param threads      1 = the calling thread only (one GEMM, backbone/gemm.hpp). More: im2col,
+///                     GEMM and epilogue in row blocks on the thread pool; every block runs on the
+///                     AVX-512 kernel where the CPU has it, else OpenBLAS takes one block at a time
+///                     (the serial build is not safe to call concurrently) and Eigen the others.
 void Conv2D(const float* in, const ConvGeometry& g, const float* weights, const float* bias, float lo, float hi,
             float* out, std::vector<float>& scratch, int threads);
 
