@@ -39,8 +39,9 @@ void Run(const Args& a) {
     nm.background_features.resize(0, nm.vertex_features.cols());
   }
   nm.category = a.category;
-  if (a.normalize) nm.Normalize();
-  nm.Check(a.features);
+  // Each bank's problems name the file it came from.
+  if (a.normalize) nm.Normalize(a.features, a.background);
+  nm.Check(a.features, 1e-4, a.background);
   dinemo::io::SaveNeuralMesh(a.out, nm);
   std::cout << "neural mesh '" << nm.category << "': " << nm.NumVertices() << " vertices, D = "
             << nm.FeatureDim() << ", " << nm.NumBackground() << " background features -> " << a.out << "\n";

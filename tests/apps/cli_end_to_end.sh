@@ -116,6 +116,21 @@ if "$dinemo" neural-mesh --mesh ds/mesh.off --features ds/vertex_features.npy --
   --out nm_bad.glb 2> err.txt; then fail "a background bank of D = 5 accepted"; fi
 grep -q "bg_d5.npy: background features have D = 5 but the vertex features of ds/vertex_features.npy have D = 128" err.txt ||
   fail "background dimension message: $(cat err.txt)"
+# A zero row is blamed on the file it came from, with and without --normalize.
+$py -c "
+import numpy as np
+b = np.load('ds/background_features.npy'); b[3] = 0; np.save('bg_zero.npy', b)
+v = np.load('ds/vertex_features.npy'); v[5] = 0; np.save('vf_zero.npy', v)"
+for normalize in "" "--normalize"; do
+  # shellcheck disable=SC2086  # an empty flag is no argument
+  if "$dinemo" neural-mesh --mesh ds/mesh.off --features ds/vertex_features.npy --background bg_zero.npy $normalize \
+    --out nm_bad.glb 2> err.txt; then fail "a zero background row accepted ($normalize)"; fi
+  grep -q "bg_zero.npy: background_features row 3" err.txt || fail "zero background row ($normalize): $(cat err.txt)"
+  # shellcheck disable=SC2086
+  if "$dinemo" neural-mesh --mesh ds/mesh.off --features vf_zero.npy --background ds/background_features.npy $normalize \
+    --out nm_bad.glb 2> err.txt; then fail "a zero vertex row accepted ($normalize)"; fi
+  grep -q "vf_zero.npy: vertex_features row 5" err.txt || fail "zero vertex row ($normalize): $(cat err.txt)"
+done
 if "$dinemo" estimate --dataset ds --likelihood bogus 2> err.txt; then fail "bad --likelihood accepted"; fi
 grep -q -- "--likelihood" err.txt || fail "likelihood message: $(cat err.txt)"
 # Numeric checks name the flag and the rule, never a bound of 309 digits, and refuse NaN.

@@ -40,14 +40,18 @@ struct NeuralMesh {
   [[nodiscard]] Eigen::Index NumVertices() const { return mesh.NumVertices(); }
   [[nodiscard]] Eigen::Index NumBackground() const { return background_features.rows(); }
 
-  /// Scales every feature row to unit length. Throws for an all-zero row, which has no direction.
-  void Normalize() {
-    NormalizeRows(vertex_features, "vertex_features");
-    NormalizeRows(background_features, "background_features");
+  /// Scales every feature row to unit length. Throws for an all-zero or non-finite row, which has
+  /// no direction; the message starts with `source` (with `background_source` for the background
+  /// rows, when given: e.g. the files the banks came from).
+  void Normalize(std::string_view source = "NeuralMesh::Normalize", std::string_view background_source = {}) {
+    NormalizeRows(vertex_features, source, "vertex_features");
+    NormalizeRows(background_features, background_source.empty() ? source : background_source, "background_features");
   }
 
-  /// Validates shapes, finiteness and unit norms (to `tolerance`), and the mesh itself.
-  void Check(std::string_view source = "neural mesh", double tolerance = 1e-4) const {
+  /// Validates shapes, finiteness and unit norms (to `tolerance`), and the mesh itself. Errors
+  /// start with `source`, those of background rows with `background_source` when given.
+  void Check(std::string_view source = "neural mesh", double tolerance = 1e-4,
+             std::string_view background_source = {}) const {
     mesh.Check(source);
     DINEMO_CHECK(vertex_features.rows() == mesh.NumVertices(), source, ": vertex_features has ",
                  vertex_features.rows(), " rows but the mesh has ", mesh.NumVertices(), " vertices");
@@ -57,15 +61,16 @@ struct NeuralMesh {
                  source, ": background_features has dimension ", background_features.cols(),
                  " but vertex_features has ", vertex_features.cols());
     CheckRows(vertex_features, source, "vertex_features", tolerance);
-    CheckRows(background_features, source, "background_features", tolerance);
+    CheckRows(background_features, background_source.empty() ? source : background_source, "background_features",
+              tolerance);
   }
 
  private:
-  static void NormalizeRows(Features& m, std::string_view name) {
+  static void NormalizeRows(Features& m, std::string_view source, std::string_view name) {
     for (Eigen::Index i = 0; i < m.rows(); ++i) {
       const Scalar n = m.row(i).norm();
-      DINEMO_CHECK(std::isfinite(ToDouble(n)), "NeuralMesh::Normalize: ", name, " row ", i, " is not finite");
-      DINEMO_CHECK(n > Scalar(0), "NeuralMesh::Normalize: ", name, " row ", i, " is zero");
+      DINEMO_CHECK(std::isfinite(ToDouble(n)), source, ": ", name, " row ", i, " is not finite");
+      DINEMO_CHECK(n > Scalar(0), source, ": ", name, " row ", i, " is zero");
       m.row(i) /= n;
     }
   }
