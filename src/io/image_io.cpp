@@ -19,16 +19,20 @@ namespace {
 // 8192 x 8192: decoded before any resize, so a small file cannot ask for gigabytes.
 constexpr long long kMaxPixels = 1LL << 26;
 
+// True when the bytes are what stb_image takes for a JPEG: FF, any further FF fill bytes, D8.
+bool LooksLikeJpeg(const unsigned char* d, std::size_t n) {
+  std::size_t soi = 1;
+  while (soi < n && d[soi] == 0xFF) ++soi;
+  return n >= 4 && d[0] == 0xFF && soi < n && d[soi] == 0xD8;
+}
+
 // Debian's stb_image (2022) writes past its 257-entry Huffman size list when a JPEG DHT table
 // declares more than 256 codes (fixed upstream later); such tables are invalid JPEG. Every
 // FF C4 (DHT) marker in the file is checked the way stb reads it (tables until the segment
 // length is used up, reads past the end of the file giving 0), so no segment walk that stb might
-// do differently can reach a bad table. FF C4 never occurs inside entropy-coded data. stb takes
-// a file for a JPEG when it starts with FF, any further FF fill bytes, then D8 (SOI).
+// do differently can reach a bad table. FF C4 never occurs inside entropy-coded data.
 bool JpegHuffmanTablesValid(const unsigned char* d, std::size_t n) {
-  std::size_t soi = 1;
-  while (soi < n && d[soi] == 0xFF) ++soi;
-  if (n < 4 || d[0] != 0xFF || soi >= n || d[soi] != 0xD8) return true;  // not a JPEG: nothing to check
+  if (!LooksLikeJpeg(d, n)) return true;  // not a JPEG: nothing to check
   auto get = [&](std::size_t i) -> unsigned { return i < n ? d[i] : 0u; };
   for (std::size_t p = 2; p + 1 < n; ++p) {
     if (d[p] != 0xFF || d[p + 1] != 0xC4) continue;
@@ -44,13 +48,6 @@ bool JpegHuffmanTablesValid(const unsigned char* d, std::size_t n) {
     }
   }
   return true;
-}
-
-// True when the bytes are what stb_image takes for a JPEG: FF, any further FF fill bytes, D8.
-bool LooksLikeJpeg(const unsigned char* d, std::size_t n) {
-  std::size_t soi = 1;
-  while (soi < n && d[soi] == 0xFF) ++soi;
-  return n >= 4 && d[0] == 0xFF && soi < n && d[soi] == 0xD8;
 }
 
 // Every 8×8 luma block of a JPEG stb_image decodes (Huffman-coded, baseline or progressive) takes
