@@ -10,7 +10,6 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <initializer_list>
 #include <limits>
 #include <map>
 #include <set>
@@ -225,7 +224,8 @@ enum class Epilogue { kBias, kGelu, kResidual };
 struct Dinov2Model::Impl {
   VitConfig cfg;
   std::string sha256;
-  std::vector<float> patch_w, patch_b, cls, pos, reg, norm_w, norm_b;
+  PackedGemmB patch_w;  // the patch embedding's convolution as a D × (3·14·14) GEMM weight
+  std::vector<float> patch_b, cls, pos, reg, norm_w, norm_b;
   std::vector<Block> blocks;
 
   // Per-call buffers, kept from call to call.
@@ -374,30 +374,33 @@ Dinov2Model::Dinov2Model(TensorDict state_dict, int heads, const std::string& so
   const std::int64_t H_in = c.swiglu ? 2 * H : H;  // the first FFN layer's outputs
   const std::string ffn1 = c.swiglu ? "mlp.w12." : "mlp.fc1.", ffn2 = c.swiglu ? "mlp.w3." : "mlp.fc2.";
 
-  // A weight (rows × cols) packed for the GEMM; the dense copy is freed.
-  const auto Packed = [](const std::vector<float>& w, std::initializer_list<std::int64_t> shape) {
-    const auto rows = static_cast<Eigen::Index>(*shape.begin()), cols = static_cast<Eigen::Index>(*(shape.begin() + 1));
+  // Tensor `name`, a rows × cols weight, packed for the GEMM; the dense copy is freed.
+  const auto TakePacked = [&sd](const std::string& name, std::int64_t rows, std::int64_t cols) {
+    const std::vector<float> w = sd.Take(name, {rows, cols});
     return PackedGemmB(w.data(), rows, cols, cols);
   };
   impl_->cls = sd.Take("cls_token", {1, 1, D});
   impl_->pos = sd.Take("pos_embed", pos->shape);
-  impl_->patch_w = sd.Take("patch_embed.proj.weight", {D, 3, kPatch, kPatch});
+  {
+    const std::vector<float> w = sd.Take("patch_embed.proj.weight", {D, 3, kPatch, kPatch});  // D × kPatchLen
+    impl_->patch_w = PackedGemmB(w.data(), D, kPatchLen, kPatchLen);
+  }
   impl_->patch_b = sd.Take("patch_embed.proj.bias", {D});
   for (int i = 0; i < c.depth; ++i) {
     const std::string p = "blocks." + std::to_string(i) + ".";
     Block& b = impl_->blocks.emplace_back();
     b.n1w = sd.Take(p + "norm1.weight", {D});
     b.n1b = sd.Take(p + "norm1.bias", {D});
-    b.qkvw = Packed(sd.Take(p + "attn.qkv.weight", {3 * D, D}), {3 * D, D});
+    b.qkvw = TakePacked(p + "attn.qkv.weight", 3 * D, D);
     b.qkvb = sd.Take(p + "attn.qkv.bias", {3 * D});
-    b.projw = Packed(sd.Take(p + "attn.proj.weight", {D, D}), {D, D});
+    b.projw = TakePacked(p + "attn.proj.weight", D, D);
     b.projb = sd.Take(p + "attn.proj.bias", {D});
     b.ls1 = sd.Take(p + "ls1.gamma", {D});
     b.n2w = sd.Take(p + "norm2.weight", {D});
     b.n2b = sd.Take(p + "norm2.bias", {D});
-    b.fc1w = Packed(sd.Take(p + ffn1 + "weight", {H_in, D}), {H_in, D});
+    b.fc1w = TakePacked(p + ffn1 + "weight", H_in, D);
     b.fc1b = sd.Take(p + ffn1 + "bias", {H_in});
-    b.fc2w = Packed(sd.Take(p + ffn2 + "weight", {D, H}), {D, H});
+    b.fc2w = TakePacked(p + ffn2 + "weight", D, H);
     b.fc2b = sd.Take(p + ffn2 + "bias", {D});
     b.ls2 = sd.Take(p + "ls2.gamma", {D});
   }
@@ -452,8 +455,7 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
   });
   m.x.resize(static_cast<std::size_t>(N) * D);
   float* patch_rows = m.x.data() + static_cast<std::size_t>(1 + R) * D;
-  detail::ParallelGemmABt(hw, D, kPatchLen, m.patches.data(), kPatchLen, m.patch_w.data(), kPatchLen, patch_rows, D,
-                          threads);
+  BackboneGemmABt(hw, m.patches.data(), kPatchLen, m.patch_w, patch_rows, D, threads);
   const std::vector<float>& pos = m.PatchPositions(h0, w0, height == width);
   for (std::size_t i = 0; i < static_cast<std::size_t>(hw); ++i)
     for (int k = 0; k < D; ++k) patch_rows[i * D + k] += m.patch_b[k] + pos[i * D + k];

@@ -62,18 +62,36 @@ void SoftmaxRows(float* s, int rows, int n, Eigen::Index ld, float scale) {
   }
 }
 
-void ParallelGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, Eigen::Index lda,
-                     const float* B, Eigen::Index ldb, float* C, Eigen::Index ldc, int threads) {
-  // Column blocks of whole 32-column panels, one per worker: each worker packs only its own part
-  // of B, which row blocks would pack once each.
-#if defined(DINEMO_BACKBONE_AVX512_GEMM)
+namespace {
+
+/// Runs fn(j0, j1) over column blocks of [0, n) made of whole 32-column panels (the AVX-512
+/// kernel's), one block per worker, at most one worker per panel: each worker packs only its own
+/// part of B, which row blocks would pack once each.
+template <typename Fn>
+void ForColumnPanels(Eigen::Index n, int threads, Fn&& fn) {
   constexpr Eigen::Index kPanel = 32;
   const Eigen::Index panels = (n + kPanel - 1) / kPanel;
-  if (threads > 1 && BackboneGemmKernel() == GemmKernel::kAvx512 && panels >= threads) {
-    dinemo::detail::ThreadPool::Instance().Run(threads, threads, [&](int t) {
-      const Eigen::Index j0 = std::min(n, panels * t / threads * kPanel);
-      const Eigen::Index j1 = std::min(n, panels * (t + 1) / threads * kPanel);
-      if (j1 > j0) GemmABtAvx512(m, j1 - j0, k, A, lda, B + j0 * ldb, ldb, C + j0, ldc);
+  const int workers = static_cast<int>(std::min<Eigen::Index>(threads, std::max<Eigen::Index>(panels, 1)));
+  const auto run = [&](int t) {
+    const Eigen::Index j0 = std::min(n, panels * t / workers * kPanel);
+    const Eigen::Index j1 = std::min(n, panels * (t + 1) / workers * kPanel);
+    if (j1 > j0) fn(j0, j1);
+  };
+  if (workers <= 1) {
+    run(0);
+  } else {
+    dinemo::detail::ThreadPool::Instance().Run(workers, workers, run);
+  }
+}
+
+}  // namespace
+
+void ParallelGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, Eigen::Index lda,
+                     const float* B, Eigen::Index ldb, float* C, Eigen::Index ldc, int threads) {
+#if defined(DINEMO_BACKBONE_AVX512_GEMM)
+  if (threads > 1 && BackboneGemmKernel() == GemmKernel::kAvx512 && (n + 31) / 32 >= threads) {
+    ForColumnPanels(n, threads, [&](Eigen::Index j0, Eigen::Index j1) {
+      GemmABtAvx512(m, j1 - j0, k, A, lda, B + j0 * ldb, ldb, C + j0, ldc);
     });
     return;
   }
@@ -164,20 +182,9 @@ void BackboneGemmABt(Eigen::Index m, const float* A, Eigen::Index lda, const Pac
   threads = dinemo::detail::ThreadPool::Resolve(threads);
 #if defined(DINEMO_BACKBONE_AVX512_GEMM)
   if (B.avx512_panels()) {
-    // Column blocks of whole 32-column panels, one per worker (as ParallelGemmABt).
-    constexpr Eigen::Index kPanel = 32;
-    const Eigen::Index panels = (n + kPanel - 1) / kPanel;
-    const int workers = static_cast<int>(std::min<Eigen::Index>(threads, std::max<Eigen::Index>(panels, 1)));
-    const auto run = [&](int t) {
-      const Eigen::Index j0 = std::min(n, panels * t / workers * kPanel);
-      const Eigen::Index j1 = std::min(n, panels * (t + 1) / workers * kPanel);
+    detail::ForColumnPanels(n, threads, [&](Eigen::Index j0, Eigen::Index j1) {
       detail::GemmABtPackedAvx512(m, j0, j1, n, k, A, lda, B.data(), C, ldc);
-    };
-    if (workers <= 1) {
-      run(0);
-    } else {
-      dinemo::detail::ThreadPool::Instance().Run(workers, workers, run);
-    }
+    });
     return;
   }
 #endif
