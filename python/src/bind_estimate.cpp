@@ -10,6 +10,8 @@
 
 #include "common.hpp"
 #include "dinemo/ceres/pose_estimator.hpp"
+#include "dinemo/core/error.hpp"
+#include "dinemo/features/mask.hpp"
 
 namespace dinemo::python {
 namespace {
@@ -258,7 +260,53 @@ void BindEstimate(py::module_& m) {
           py::arg("neural_mesh"), py::arg("features"), py::arg("camera"), py::arg("mask") = py::none(),
           "The pose of `neural_mesh` in a float32 C-contiguous (H, W, D) feature map seen by `camera` (in feature "
           "pixels; width = height = 0 takes the map's size). `mask`: optional (H, W) uint8, nonzero = object. "
-          "The features are copied once into the C++ map; the GIL is released while estimating.");
+          "The features are copied once into the C++ map; the GIL is released while estimating.")
+      .def(
+          "estimate_image",
+          [](PyEstimator& self, const NMesh& nmesh, const py::handle& image, PinholeCamerad camera,
+             PyExtractor& extractor, const py::handle& mask, bool allow_backbone_mismatch) {
+            const auto img = CheckedImage(image, "estimate_image: image");
+            const int H = static_cast<int>(img.shape(0)), W = static_cast<int>(img.shape(1));
+            if (camera.width == 0 && camera.height == 0) {
+              camera.width = W;
+              camera.height = H;
+            } else if (camera.width != W || camera.height != H) {
+              throw py::value_error("estimate_image: camera: size " + std::to_string(camera.width) + "x" +
+                                    std::to_string(camera.height) + " is not the image's " + std::to_string(W) + "x" +
+                                    std::to_string(H));
+            }
+            camera.Check("estimate_image: camera");
+            // A mesh that records no backbone (files older than identities) passes, as in the CLI.
+            const std::string& current = extractor.any->Identity();
+            if (!allow_backbone_mismatch && !nmesh.backbone.empty() && nmesh.backbone != current)
+              Fail("estimate_image: the neural mesh was trained on backbone '", nmesh.backbone,
+                   "' but the extractor is '", current, "'; pass allow_backbone_mismatch=True to compare them anyway");
+            std::optional<py::array_t<std::uint8_t>> m;
+            if (!mask.is_none()) m = CheckedArray<std::uint8_t>(mask, "estimate_image: mask", {H, W});
+            std::unique_lock lock(self.busy, std::try_to_lock);
+            if (!lock.owns_lock())
+              throw std::runtime_error("estimate_image: this PoseEstimator is running in another thread; use one per thread");
+            py::gil_scoped_release nogil;
+            // What LoadFeatureInput does with an image: its features, the camera at their stride,
+            // the mask brought to the map.
+            const FeatureMap<float> map = extractor.Extract(ImageFromArray(img));
+            map.Check("estimate_image: the extractor's features");
+            if (map.dim() != nmesh.FeatureDim())
+              Fail("estimate_image: the extractor gives D = ", map.dim(), " but the neural mesh has ",
+                   nmesh.FeatureDim());
+            const PinholeCamerad fcam = camera.FeatureMap(map.stride());
+            std::optional<std::vector<std::uint8_t>> fmask;
+            if (m)
+              fmask = MaskToFeatureMap(std::span<const std::uint8_t>(m->data(), static_cast<std::size_t>(m->size())),
+                                       W, H, map.width(), map.height());
+            return self.estimator.Estimate(nmesh, map, fcam, fmask ? &*fmask : nullptr);
+          },
+          py::arg("neural_mesh"), py::arg("image"), py::arg("camera"), py::arg("extractor"),
+          py::arg("mask") = py::none(), py::arg("allow_backbone_mismatch") = false,
+          "The pose of `neural_mesh` in an (H, W, 3) uint8 image through `extractor` (a dinemo.Extractor); "
+          "`camera` in image pixels, `mask` an optional (H, W) uint8 image mask (nonzero = object). A mesh that "
+          "records another backbone is refused unless allow_backbone_mismatch. The GIL is released except while "
+          "a Python extractor runs.");
 }
 
 }  // namespace dinemo::python

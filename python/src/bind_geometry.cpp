@@ -169,6 +169,15 @@ void BindGeometry(py::module_& m) {
         },
         py::arg("box_min"), py::arg("box_max"), py::arg("target_vertices") = 1000,
         "NeMo's cuboid template: the box's six faces as regular grids of about target_vertices vertices.");
+  m.def("coverage_box",
+        [](const std::vector<Mesh>& meshes, double coverage) {
+          const Box3 b = CoverageBox(meshes, coverage);
+          return py::make_tuple(std::array<double, 3>{b.min.x(), b.min.y(), b.min.z()},
+                                std::array<double, 3>{b.max.x(), b.max.y(), b.max.z()});
+        },
+        py::arg("meshes"), py::arg("coverage") = 0.99,
+        "The box (min, max) holding `coverage` of the meshes' vertices per axis (NeMo's 99% box): the "
+        "quantiles (1 - c) / 2 and (1 + c) / 2 of each coordinate, pooled over the meshes.");
 
   py::class_<PinholeCamerad>(m, "PinholeCamera",
                              "Pinhole camera: x right, y down, z forward; pixel (r, c) has centre (c + 0.5, r + 0.5).")

@@ -7,14 +7,18 @@
 #include <array>
 #include <cstdint>
 #include <initializer_list>
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
 #include "dinemo/core/camera.hpp"
+#include "dinemo/core/feature_map.hpp"
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/pose.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
 #include "dinemo/core/viewpoint.hpp"
+#include "dinemo/features/any_extractor.hpp"
 
 namespace dinemo::python {
 namespace py = pybind11;
@@ -25,6 +29,45 @@ using NMesh = NeuralMesh<float>;
 void BindGeometry(py::module_& m);
 void BindRaster(py::module_& m);
 void BindEstimate(py::module_& m);
+void BindFeatures(py::module_& m);
+void BindData(py::module_& m);
+void BindTrain(py::module_& m);
+
+/// The Python `Extractor`: a FeatureExtractor behind AnyExtractor (with its identity), either a
+/// Python callable (CallbackExtractor, features.cpp) or a native one. `serial`: a native
+/// extractor whose Extract keeps working memory takes `busy` for each call (a callable needs no
+/// lock: the GIL serialises it).
+struct PyExtractor {
+  std::shared_ptr<AnyExtractor> any;
+  bool serial = false;
+  std::mutex busy;
+
+  /// Extract without the GIL held by the caller (the callable takes it back itself).
+  FeatureMap<float> Extract(const ImageViewU8& image) {
+    if (!serial) return any->Extract(image);
+    const std::lock_guard lock(busy);
+    return any->Extract(image);
+  }
+};
+
+/// A FeatureExtractor over a PyExtractor, for the library's templates (BuildTemplateFeatures,
+/// the record input): Extract goes through PyExtractor::Extract.
+struct ExtractorRef {
+  PyExtractor* e;
+  FeatureMap<float> Extract(const ImageViewU8& image) { return e->Extract(image); }
+  [[nodiscard]] int Stride() const { return e->any->Stride(); }
+  [[nodiscard]] int Dim() const { return e->any->Dim(); }
+};
+
+/// An (H, W, D) float32 array that owns `map`'s values (moved, no copy).
+py::array FeatureMapArray(FeatureMap<float>&& map);
+/// A float32 (H, W, D) C-contiguous array copied into a FeatureMap of `stride` (0: unknown).
+FeatureMap<float> FeatureMapFromArray(const py::handle& obj, const std::string& what, int stride);
+/// A 0/1 byte per pixel from an (H, W) uint8 array (nonzero = object).
+std::vector<std::uint8_t> MaskFromArray(const py::handle& obj, const std::string& what, int height, int width);
+/// An (H, W, 3) uint8 C-contiguous array as an image view (no copy; the array must outlive it).
+ImageViewU8 ImageFromArray(const py::array_t<std::uint8_t>& arr);
+py::array_t<std::uint8_t> CheckedImage(const py::handle& obj, const std::string& what);
 
 /// The array `obj` as an array of T, without a copy, when it is a numpy array of exactly dtype T,
 /// C-contiguous, with shape `shape` (−1: any extent). Otherwise raises TypeError (not an array,

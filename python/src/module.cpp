@@ -43,4 +43,7 @@ PYBIND11_MODULE(_dinemo, m) {
   dinemo::python::BindGeometry(m);
   dinemo::python::BindRaster(m);
   dinemo::python::BindEstimate(m);
+  dinemo::python::BindFeatures(m);
+  dinemo::python::BindData(m);
+  dinemo::python::BindTrain(m);
 }

@@ -27,3 +27,20 @@ def dataset(cli, tmp_path_factory):
     out = tmp_path_factory.mktemp("synth") / "ds"
     run(cli, "synth-features", "--out", out, "--count", 2, "--seed", 7, "--dim", 16, "--noise", 0.2)
     return out
+
+
+@pytest.fixture(scope="session")
+def cars(cli, tmp_path_factory):
+    """A small SynthCars dataset: images, masks, poses, the reference CAD model and pairs."""
+    out = tmp_path_factory.mktemp("cars") / "cars"
+    run(cli, "synth-cars", "--out", out, "--count", 4, "--seed", 3, "--level", "L0", "--pairs", 3)
+    return out
+
+
+@pytest.fixture(scope="session")
+def model(cli, cars, tmp_path_factory):
+    """The CLI's zero-shot car mesh on `cars` with the classical extractor (2 epochs)."""
+    out = tmp_path_factory.mktemp("model") / "model"
+    run(cli, "train", "--dataset", cars, "--reference", cars / "reference_car.glb", "--epochs", 2, "--batch", 2,
+        "--out", out)
+    return out
