@@ -25,6 +25,7 @@
 #include <thread>
 #include <vector>
 
+#include "cli_util.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/features/any_extractor.hpp"
 #include "dinemo/features/classical_extractor.hpp"
@@ -63,7 +64,7 @@ inline void AddBackboneOptions(CLI::App& sub, BackboneArgs& a, bool estimating) 
                  "A PCA fitted by `dinemo pca` on this dinov2: backbone's features: project them onto it "
                  "(the mesh then records the projection)");
   sub.add_option("--backbone-threads", a.threads, "Threads of the backbone's forward (0: every core)")
-      ->check(CLI::Range(0, 256))->capture_default_str();
+      ->check(dinemo::cli::kThreads)->capture_default_str();
   if (estimating)
     sub.add_flag("--allow-backbone-mismatch", a.allow_mismatch,
                  "Use a neural mesh with features of another backbone (experiments only)");

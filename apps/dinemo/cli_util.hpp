@@ -9,6 +9,8 @@
 #include <charconv>
 #include <cstdint>
 #include <cmath>
+#include <filesystem>
+#include <sstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -17,6 +19,7 @@
 
 #include "dinemo/core/camera.hpp"
 #include "dinemo/core/error.hpp"
+#include "dinemo/io/atomic_file.hpp"
 
 namespace dinemo::cli {
 
@@ -60,6 +63,66 @@ inline CLI::Validator NumberCheck(bool allow_zero) {
 inline const CLI::Validator kPositive = NumberCheck(false);
 inline const CLI::Validator kNonNegative = NumberCheck(true);
 
+/// Any finite number (an angle, a coordinate): NaN, infinities and text are refused.
+inline const CLI::Validator kFinite(
+    [](std::string& text) -> std::string {
+      return ParseFinite(text) ? std::string() : "'" + text + "' is not a finite number";
+    },
+    "FINITE");
+
+/// Formats a bound of a range for a message: integers without a decimal point.
+inline std::string BoundText(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
+/// A finite number in [lo, hi] (CLI::Range lets NaN through: every comparison with it is false).
+inline CLI::Validator NumberIn(double lo, double hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& text) -> std::string {
+        const auto v = ParseFinite(text);
+        if (!v || *v < lo || *v > hi)
+          return "must be a number in [" + BoundText(lo) + ", " + BoundText(hi) + "], got " + text;
+        return {};
+      },
+      "[" + BoundText(lo) + ", " + BoundText(hi) + "]");
+}
+
+/// An integer in [lo, hi], written in decimal.
+inline CLI::Validator IntegerIn(long long lo, long long hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& text) -> std::string {
+        long long v = 0;
+        const char* begin = text.data() + (text.starts_with('+') ? 1 : 0);
+        const auto [end, ec] = std::from_chars(begin, text.data() + text.size(), v);
+        if (ec != std::errc() || end != text.data() + text.size() || v < lo || v > hi)
+          return "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + text;
+        return {};
+      },
+      "INT in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+}
+
+/// Every --threads-like option: 0 means every core.
+inline const CLI::Validator kThreads = IntegerIn(0, 256);
+
+/// An output file option: checked when the command line is read (io::CheckOutputFile: not a
+/// folder, a device, a link or an input), before any work. An existing regular file is
+/// replaced atomically when the command succeeds, and a note on stderr says so.
+inline const CLI::Validator kOutputFile(
+    [](std::string& path) -> std::string {
+      try {
+        dinemo::io::CheckOutputFile(path, "");
+      } catch (const dinemo::Error& e) {
+        return e.what();
+      }
+      std::error_code ec;
+      if (std::filesystem::exists(path, ec))
+        std::cerr << "dinemo: note: " << path << " exists; it is replaced when the command succeeds\n";
+      return {};
+    },
+    "FILE");
+
 /// --seed: an integer in [0, 2^53], so that dataset.json and checkpoint.json, which hold numbers
 /// as doubles, record it exactly (CLI11 would take 2^64 as 2^64 − 1 without a word).
 inline const CLI::Validator kSeed(
@@ -79,6 +142,7 @@ inline PinholeCamerad ParseCamera(const std::string& text, const std::string& op
   DINEMO_CHECK(n == 4 || n == 6, option, ": expected fx,fy,cx,cy or fx,fy,cx,cy,W,H, got ", n, " numbers in '",
                text, "'");
   const auto v = ParseDoubles(text, n, option);
+  DINEMO_CHECK(v[0] > 0 && v[1] > 0, option, ": the focal lengths fx and fy must be > 0, got ", v[0], " and ", v[1]);
   if (n == 4) return {v[0], v[1], v[2], v[3], 0, 0};
   DINEMO_CHECK(v[4] == std::floor(v[4]) && v[5] == std::floor(v[5]) && v[4] >= 1 && v[5] >= 1 && v[4] <= 65536 &&
                    v[5] <= 65536,

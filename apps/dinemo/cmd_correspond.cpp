@@ -25,6 +25,7 @@ struct Args {
   std::string dataset, mesh, out;
   int limit = 0, draw = 6;
   double alpha = 0.1;
+  bool force = false;
   dinemo::cli::BackboneArgs backbone;
 };
 
@@ -35,7 +36,10 @@ struct View {
   dinemo::Rigid3d T_cam_obj;      // estimated
 };
 
+const std::initializer_list<std::string_view> kOutputs = {"correspondence.md", "correspondence.json", "pair_*.png"};
+
 void Run(const Args& a) {
+  if (!a.out.empty()) dinemo::io::CheckOutputFolder(a.out, a.force, "correspond --out", kOutputs);
   const fs::path dir(a.dataset);
   const auto ds = dinemo::io::ReadDataset(dir);
   dinemo::io::ProtectDatasetInputs(ds);  // no output of this run may replace them
@@ -76,7 +80,7 @@ void Run(const Args& a) {
 
   dinemo::PckCounter mesh_pck{a.alpha}, nn_pck{a.alpha};
   nlohmann::json per_pair = nlohmann::json::array();
-  if (!a.out.empty()) fs::create_directories(fs::path(a.out));
+  if (!a.out.empty()) dinemo::io::PrepareOutputFolder(a.out, a.force, "correspond --out", kOutputs);
   dinemo::cli::ProgressBar bar("correspond", pair_files.size());
   for (std::size_t i = 0; i < pair_files.size(); ++i) {
     const auto pair = dinemo::io::ReadKeypointPair(pair_files[i]);
@@ -142,11 +146,12 @@ void Setup(CLI::App& sub) {
       ->required()
       ->check(CLI::ExistingDirectory);
   sub.add_option("--mesh", a->mesh, "Neural mesh (.glb)")->required()->check(dinemo::cli::kInputFile);
-  sub.add_option("--alpha", a->alpha, "PCK threshold as a fraction of the target box")->check(CLI::Range(0.0, 1.0))
+  sub.add_option("--alpha", a->alpha, "PCK threshold as a fraction of the target box")->check(dinemo::cli::NumberIn(0, 1))
       ->capture_default_str();
-  sub.add_option("--limit", a->limit, "Only the first N pairs (N >= 1; default: all)")->check(dinemo::cli::kPositive);
-  sub.add_option("--out", a->out, "Folder for correspondence.json/.md and pictures");
-  sub.add_option("--draw", a->draw, "Pictures of the first N pairs")->check(dinemo::cli::kNonNegative)->capture_default_str();
+  sub.add_option("--limit", a->limit, "Only the first N pairs (default: all)")->check(dinemo::cli::IntegerIn(1, 1 << 30));
+  sub.add_option("--out", a->out, "Output folder (new or empty): correspondence.json, correspondence.md, pair_ID.png");
+  sub.add_flag("--force", a->force, "Replace the results already in --out");
+  sub.add_option("--draw", a->draw, "Pictures of the first N pairs")->check(dinemo::cli::IntegerIn(0, 1 << 30))->capture_default_str();
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/true);
   sub.callback([a] { Run(*a); });
 }

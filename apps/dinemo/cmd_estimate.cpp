@@ -123,6 +123,10 @@ void Run(const Args& a) {
                "estimate: give either --dataset DIR or one of --features F.npy / --image IMG");
   DINEMO_CHECK(a.features.empty() || a.image.empty(), "estimate: give --features or --image, not both");
   DINEMO_CHECK(batch || !a.camera.empty(), "estimate: --camera fx,fy,cx,cy[,W,H] is required for one image");
+  DINEMO_CHECK(!batch || (a.camera.empty() && a.mask.empty() && !a.channels_first),
+               "estimate: --camera, --mask and --channels-first are for one image; with --dataset every record ",
+               "names its camera, mask and (H, W, D) features");
+  if (!batch) (void)dinemo::cli::ParseCamera(a.camera, "estimate --camera");  // before the mesh is read
   std::string mesh = a.mesh;
   if (mesh.empty() && batch) mesh = (fs::path(a.dataset) / "neural_mesh.glb").string();
   DINEMO_CHECK(!mesh.empty(), "estimate: --mesh N.glb is required");
@@ -160,11 +164,12 @@ void Setup(CLI::App& sub) {
   sub.add_option("--mask", a->mask, "Object mask PNG (feature or image resolution)")->check(dinemo::cli::kInputFile);
   sub.add_option("--camera", a->camera, "Pinhole camera fx,fy,cx,cy[,W,H] in the pixels of --features (or of --image); W,H, when given, must be its size");
   sub.add_option("--dataset", a->dataset, "Dataset folder with annotations.jsonl")->check(CLI::ExistingDirectory);
-  sub.add_option("--out", a->out, "Predictions .jsonl (default: stdout, or DIR/predictions.jsonl)");
+  sub.add_option("--out", a->out, "Predictions .jsonl (default: stdout, or DIR/predictions.jsonl); an existing file is replaced")
+      ->check(dinemo::cli::kOutputFile);
   sub.add_flag("--no-mask", a->no_mask, "Ignore masks");
   sub.add_option("--likelihood", a->likelihood, "nemo | dinemo")->capture_default_str();
   sub.add_option("--optimizer", a->optimizer, "ceres | adam (NeMo's 300-step baseline)")->capture_default_str();
-  sub.add_option("--threads", a->threads, "Rasteriser threads")->check(CLI::Range(0, 256))->capture_default_str();
+  sub.add_option("--threads", a->threads, "Rasteriser threads")->check(dinemo::cli::kThreads)->capture_default_str();
   sub.add_option("--cost", a->cost, "Ceres refinement cost: vertex-score | dense | vertex-feature")
       ->capture_default_str();
   sub.add_option("--init", a->init, "Grid ranking: vertex-score | dense")->capture_default_str();
@@ -181,8 +186,8 @@ void Setup(CLI::App& sub) {
   sub.add_flag("--refine-confusions", a->refine_confusions,
                "Vertex-score cost: also refine the winner's front/back and left/right confused viewpoints; "
                "the lowest exact loss wins");
-  sub.add_option("--limit", a->limit, "Only the first N records of --dataset (N >= 1; default: all)")
-      ->check(dinemo::cli::kPositive);
+  sub.add_option("--limit", a->limit, "Only the first N records of --dataset (default: all)")
+      ->check(dinemo::cli::IntegerIn(1, 1 << 30));
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/true);
   sub.callback([a] { Run(*a); });
 }

@@ -107,7 +107,9 @@ void Setup(CLI::App& sub) {
       ->required()
       ->check(CLI::ExistingPath);
   sub.add_option("--level", a->level, "Occlusion level of .mat/.npz/.json annotations")->check(CLI::Range(0, 3));
-  sub.add_option("--out", a->out, "Folder for metrics.csv, accuracy_curve.csv and accuracy.png");
+  sub.add_option("--out", a->out,
+                 "Folder (created if absent) for metrics.md, metrics.csv, accuracy_curve.csv and accuracy.png; "
+                 "these files are replaced, others are kept");
   sub.add_flag("--no-plot", a->no_plot, "Do not draw accuracy.png");
   sub.callback([a] { Run(*a); });
 }

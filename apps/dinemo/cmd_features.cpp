@@ -29,7 +29,8 @@ void Run(const Args& a) {
 void Setup(CLI::App& sub) {
   auto a = std::make_shared<Args>();
   sub.add_option("--image", a->image, "Image (PNG/JPEG)")->required()->check(dinemo::cli::kInputFile);
-  sub.add_option("--out", a->out, "Output .npy: the (h, w, D) float32 feature map")->required();
+  sub.add_option("--out", a->out, "Output .npy: the (h, w, D) float32 feature map; an existing file is replaced")
+      ->required()->check(dinemo::cli::kOutputFile);
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/false);
   sub.callback([a] { Run(*a); });
 }

@@ -54,7 +54,8 @@ void Setup(CLI::App& sub) {
   sub.add_option("--background", a->background, "Background features, K x D .npy")->check(dinemo::cli::kInputFile);
   sub.add_option("--category", a->category, "Category name")->capture_default_str();
   sub.add_flag("--normalize", a->normalize, "L2-normalise the feature rows (otherwise they must be unit)");
-  sub.add_option("--out", a->out, "Output neural mesh (.glb or .gltf)")->required();
+  sub.add_option("--out", a->out, "Output neural mesh (.glb or .gltf); an existing file is replaced")->required()
+      ->check(dinemo::cli::kOutputFile);
   sub.callback([a] { Run(*a); });
 }
 

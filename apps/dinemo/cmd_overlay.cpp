@@ -18,15 +18,17 @@ namespace fs = std::filesystem;
 struct Args {
   std::string dataset, predictions, mesh, out;
   int limit = 8;
+  bool force = false;
 };
 
 void Run(const Args& a) {
+  dinemo::io::CheckOutputFolder(a.out, a.force, "overlay --out", {"pose_*.png"});
   const auto ds = dinemo::io::ReadDataset(a.dataset);
   dinemo::io::ProtectDatasetInputs(ds);  // no output of this run may replace them
   std::map<std::string, dinemo::io::PosePrediction> preds;
   for (auto& p : dinemo::io::ReadPredictions(a.predictions)) preds.emplace(p.id, p);
   const auto mesh = dinemo::io::LoadNeuralMesh(a.mesh).mesh.Cast<double>();
-  fs::create_directories(a.out);
+  dinemo::io::PrepareOutputFolder(a.out, a.force, "overlay --out", {"pose_*.png"});
   int drawn = 0;
   dinemo::RasterBuffers raster;
   std::vector<std::uint8_t> face_visible;
@@ -57,8 +59,9 @@ void Setup(CLI::App& sub) {
   sub.add_option("--dataset", a->dataset, "Image dataset folder")->required()->check(CLI::ExistingDirectory);
   sub.add_option("--predictions", a->predictions, "predictions.jsonl")->required()->check(dinemo::cli::kInputFile);
   sub.add_option("--mesh", a->mesh, "Neural mesh (.glb) whose mesh is drawn")->required()->check(dinemo::cli::kInputFile);
-  sub.add_option("--out", a->out, "Output folder")->required();
-  sub.add_option("--limit", a->limit, "At most N pictures")->check(dinemo::cli::kPositive)->capture_default_str();
+  sub.add_option("--out", a->out, "Output folder (new or empty): pose_ID.png per drawn record")->required();
+  sub.add_flag("--force", a->force, "Replace the overlays already in --out");
+  sub.add_option("--limit", a->limit, "At most N pictures")->check(dinemo::cli::IntegerIn(1, 1 << 20))->capture_default_str();
   sub.callback([a] { Run(*a); });
 }
 

@@ -53,7 +53,8 @@ void Setup(CLI::App& sub) {
   sub.add_option("--image", a->images, "Images (PNG/JPEG) whose feature pixels are fitted; several allowed")
       ->required()->check(dinemo::cli::kInputFile);
   sub.add_option("--dim", a->dim, "Directions kept (D_out)")->required()->check(CLI::Range(1, 1 << 16));
-  sub.add_option("--out", a->out, "Output file (.safetensors) for --backbone-pca")->required();
+  sub.add_option("--out", a->out, "Output file (.safetensors) for --backbone-pca; an existing file is replaced")
+      ->required()->check(dinemo::cli::kOutputFile);
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/false);
   sub.callback([a] { Run(*a); });
 }

@@ -82,8 +82,9 @@ void Setup(CLI::App& sub) {
       ->required()
       ->check(dinemo::cli::kInputFile);
   sub.add_option("--image-size", args->image_size, "Image size W H (default: from the annotation)")
-      ->expected(2);
-  sub.add_option("--out", args->out, "Output .json file (default: stdout)");
+      ->expected(2)->check(dinemo::cli::IntegerIn(1, 65536));
+  sub.add_option("--out", args->out, "Output .json file (default: stdout); an existing file is replaced")
+      ->check(dinemo::cli::kOutputFile);
   sub.add_flag("--no-points", args->no_points, "Only the bounding box, not every projected vertex");
   sub.callback([args] { Run(*args); });
 }

@@ -14,6 +14,7 @@
 #include "interrupt.hpp"
 #include "dinemo/core/viewpoint.hpp"
 #include "dinemo/io/annotation_io.hpp"
+#include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/image_io.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/npy.hpp"
@@ -29,7 +30,7 @@ struct RenderArgs {
   std::string mesh, annotation, camera, out, visibility = "faces";
   std::optional<double> azimuth;  // given or not; a NaN given is refused as a value
   double elevation = 0, theta = 0, distance = 5;
-  bool degrees = false, cull = false;
+  bool degrees = false, cull = false, force = false;
   double near = 1e-3, rel_tol = 1e-2;
   int threads = 0;
 };
@@ -38,6 +39,10 @@ void Run(const RenderArgs& a) {
   const bool have_angles = a.azimuth.has_value();
   DINEMO_CHECK(a.annotation.empty() != !have_angles,
                "render: give either --annotation or --azimuth (with --elevation, --theta, --distance)");
+  // The output folder is checked before the work and emptied only when the results are ready.
+  const std::initializer_list<std::string_view> outputs = {"face_id.npy", "depth.npy", "bary.npy",
+                                                           "vertex_visibility.npy", "mask.png", "shaded.png"};
+  dinemo::io::CheckOutputFolder(a.out, a.force, "render --out", outputs);
   const auto mesh = dinemo::io::ReadMesh(a.mesh);
   DINEMO_CHECK(mesh.NumFaces() > 0, "render --mesh: ", a.mesh, " has no faces");
   dinemo::Pascal3DViewpointd vp;
@@ -110,7 +115,7 @@ void Run(const RenderArgs& a) {
   // Write into a staging folder inside --out, then move each finished file into place, so a
   // failure leaves no half-written output set.
   const fs::path out(a.out);
-  fs::create_directories(out);
+  dinemo::io::PrepareOutputFolder(out, a.force, "render --out", outputs);
   const fs::path stage = out / (".render-staging-" + std::to_string(::getpid()));
   fs::remove_all(stage);
   fs::create_directories(stage);
@@ -126,9 +131,7 @@ void Run(const RenderArgs& a) {
     dinemo::io::WritePng(stage / "mask.png", mask_png);
     dinemo::io::WritePng(stage / "shaded.png", shaded_png);
     ThrowIfInterrupted();
-    for (const char* name : {"face_id.npy", "depth.npy", "bary.npy", "vertex_visibility.npy",
-                             "mask.png", "shaded.png"})
-      fs::rename(stage / name, out / name);
+    for (const std::string_view name : outputs) fs::rename(stage / name, out / name);
   } catch (...) {
     std::error_code ec;
     fs::remove_all(stage, ec);
@@ -147,19 +150,27 @@ void Setup(CLI::App& sub) {
   sub.add_option("--mesh", args->mesh, "Mesh (.off .obj .gltf .glb)")->required()->check(dinemo::cli::kInputFile);
   sub.add_option("--annotation", args->annotation, "NeMo annotation (.json or .npz): viewpoint and camera")
       ->check(dinemo::cli::kInputFile);
-  sub.add_option("--azimuth", args->azimuth, "Viewpoint azimuth (radians, or degrees with --degrees)");
-  sub.add_option("--elevation", args->elevation, "Viewpoint elevation");
-  sub.add_option("--theta", args->theta, "In-plane rotation");
-  sub.add_option("--distance", args->distance, "Camera distance (CAD units)");
+  sub.add_option("--azimuth", args->azimuth, "Viewpoint azimuth (radians, or degrees with --degrees)")
+      ->check(dinemo::cli::kFinite);
+  sub.add_option("--elevation", args->elevation, "Viewpoint elevation")->check(dinemo::cli::kFinite);
+  sub.add_option("--theta", args->theta, "In-plane rotation")->check(dinemo::cli::kFinite);
+  sub.add_option("--distance", args->distance, "Camera distance (CAD units)")->check(dinemo::cli::kPositive);
   sub.add_flag("--degrees", args->degrees, "Angles are in degrees");
   sub.add_option("--camera", args->camera, "Pinhole camera fx,fy,cx,cy[,W,H] (default: the annotation's; W,H default to its image size)");
-  sub.add_option("--out", args->out, "Output folder")->required();
+  sub.add_option("--out", args->out,
+                 "Output folder (new or empty): face_id.npy, depth.npy, bary.npy, vertex_visibility.npy, mask.png, "
+                 "shaded.png")
+      ->required();
+  sub.add_flag("--force", args->force, "Replace the render already in --out");
   sub.add_flag("--cull-backfaces", args->cull, "Skip back faces");
-  sub.add_option("--near", args->near, "Near clipping plane (camera z)");
-  sub.add_option("--threads", args->threads, "Threads (0 = all cores)");
+  sub.add_option("--near", args->near, "Near clipping plane (camera z)")->check(dinemo::cli::kPositive)
+      ->capture_default_str();
+  sub.add_option("--threads", args->threads, "Threads (0: every core)")->check(dinemo::cli::kThreads)
+      ->capture_default_str();
   sub.add_option("--visibility", args->visibility,
                  "Vertex visibility rule: 'faces' (a face of the vertex wins a pixel) or 'depth'");
-  sub.add_option("--depth-tolerance", args->rel_tol, "Relative depth tolerance of --visibility depth");
+  sub.add_option("--depth-tolerance", args->rel_tol, "Relative depth tolerance of --visibility depth")
+      ->check(dinemo::cli::kNonNegative)->capture_default_str();
   sub.callback([args] { Run(*args); });
 }
 

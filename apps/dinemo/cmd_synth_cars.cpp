@@ -30,23 +30,27 @@ void Setup(CLI::App& app, Category category) {
   const std::string name = category == Category::kCar ? "synth-cars" : "synth-chairs";
   app.add_option("--out", args->out, "output dataset folder (new or empty)")->required();
   app.add_flag("--force", args->force, "replace the dataset already in --out");
-  app.add_option("--count", args->count, "number of scenes (each written once per level)")->capture_default_str();
+  app.add_option("--count", args->count, "number of scenes (each written once per level)")
+      ->check(dinemo::cli::IntegerIn(1, 1000000))->capture_default_str();
   app.add_option("--seed", args->seed, "random seed (same seed, same bytes)")
       ->check(dinemo::cli::kSeed)
       ->capture_default_str();
   app.add_option("--level", args->level, "occlusion level: L0, L1, L2, L3 or all")->capture_default_str();
   app.add_option("--pairs", args->pairs, "number of SPair-style pairs (default: --count)")
-      ->check(dinemo::cli::kNonNegative);
-  app.add_option("--height", o.image_height, "image height (px)")->capture_default_str();
-  app.add_option("--width", o.image_width, "image width (px)")->capture_default_str();
-  app.add_option("--focal", o.focal, "focal length (px)")->capture_default_str();
-  app.add_option("--shape-variation", o.shape_variation, "relative variation of the proportions")
+      ->check(dinemo::cli::IntegerIn(0, 1000000));
+  app.add_option("--height", o.image_height, "image height (px)")->check(dinemo::cli::IntegerIn(8, 8192))
       ->capture_default_str();
+  app.add_option("--width", o.image_width, "image width (px)")->check(dinemo::cli::IntegerIn(8, 8192))
+      ->capture_default_str();
+  app.add_option("--focal", o.focal, "focal length (px)")->check(dinemo::cli::kPositive)->capture_default_str();
+  app.add_option("--shape-variation", o.shape_variation, "relative variation of the proportions")
+      ->check(dinemo::cli::NumberIn(0, 0.4))->capture_default_str();
   app.add_option("--appearance", args->appearance,
                  "fixed: every instance in the reference model's part colours | varied: random colours and stripes "
                  "per instance, so colour does not identify a part")
       ->capture_default_str();
-  app.add_option("--pixel-noise", o.pixel_noise, "Gaussian pixel noise sigma (linear units)")->capture_default_str();
+  app.add_option("--pixel-noise", o.pixel_noise, "Gaussian pixel noise sigma (linear units)")
+      ->check(dinemo::cli::NumberIn(0, 1))->capture_default_str();
   app.callback([args, category, name] {
     args->options.seed = args->seed;
     args->options.appearance = dinemo::synth::ParseCarAppearance(args->appearance);

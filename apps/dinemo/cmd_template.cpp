@@ -57,9 +57,11 @@ void Setup(CLI::App& sub) {
   sub.add_option("--box", args->box, "Box as xmin,ymin,zmin,xmax,ymax,zmax (CAD frame)");
   sub.add_flag("--car", args->car, "Use NeMo's car box");
   sub.add_option("--coverage", args->coverage, "Fraction of CAD vertex coordinates the box covers per axis")
-      ->check(CLI::Range(0.5, 1.0));
-  sub.add_option("--vertices", args->vertices, "Target vertex count")->capture_default_str();
-  sub.add_option("--out", args->out, "Output mesh (.off, .glb or .gltf)")->required();
+      ->check(dinemo::cli::NumberIn(0.5, 1));
+  sub.add_option("--vertices", args->vertices, "Target vertex count")->check(dinemo::cli::IntegerIn(8, 1000000))
+      ->capture_default_str();
+  sub.add_option("--out", args->out, "Output mesh (.off, .glb or .gltf); an existing file is replaced")->required()
+      ->check(dinemo::cli::kOutputFile);
   sub.callback([args] { Run(*args); });
 }
 

@@ -352,13 +352,13 @@ void Setup(CLI::App& sub) {
       ->check(dinemo::cli::kNonNegative)->capture_default_str();
   sub.add_option("--size", a->size, "W,H the images of a plain folder are resized to (camera: f = 3000 W / 672)")
       ->capture_default_str();
-  sub.add_option("--limit", a->limit, "Only the first N records (N >= 1; default: all)")->check(dinemo::cli::kPositive);
-  sub.add_option("--threads", a->threads, "Loss threads (0: every core)")->check(CLI::Range(0, 256))->capture_default_str();
+  sub.add_option("--limit", a->limit, "Only the first N records (default: all)")->check(dinemo::cli::IntegerIn(1, 1 << 30));
+  sub.add_option("--threads", a->threads, "Loss threads (0: every core)")->check(dinemo::cli::kThreads)->capture_default_str();
   sub.add_option("--seed", a->seed, "Seed")->check(dinemo::cli::kSeed)->capture_default_str();
   sub.add_option("--max-opposite-vote", a->max_opposite_vote,
                  "Bidirectional: keep the raw matches where the opposite azimuth bin gets more than this "
                  "fraction of the winning bin's vote (1: always refine)")
-      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+      ->check(dinemo::cli::NumberIn(0, 1))->capture_default_str();
   sub.add_flag("--no-mirror", a->no_mirror, "Bidirectional: no labels for unmatched vertices from their mirror partners");
   sub.add_flag("--resume", a->resume,
                "Continue the run in OUT from its last checkpoint (OUT/checkpoint.json) when present: the same model, "

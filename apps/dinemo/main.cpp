@@ -54,6 +54,13 @@ int main(int argc, char** argv) {
       return 1;
     }
   }
+  // A command-line error is one line, like every other error: CLI11's own format adds a second
+  // ("Run with --help for more information.").
+  app.failure_message([](const CLI::App* top, const CLI::Error& e) {
+    std::string help = "dinemo --help";
+    for (const CLI::App* sub : top->get_subcommands()) help = "dinemo " + sub->get_name() + " --help";
+    return "dinemo: error: " + std::string(e.what()) + " (`" + help + "` lists the options)\n";
+  });
   dinemo::cli::InstallInterruptHandlers();
   try {
     app.parse(argc, argv);

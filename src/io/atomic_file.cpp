@@ -149,40 +149,73 @@ void WriteFileAtomic(const fs::path& path,
   }
 }
 
+namespace {
+
+// "what: " before a message, or nothing when `what` is empty.
+std::string Prefix(std::string_view what) { return what.empty() ? std::string() : std::string(what) + ": "; }
+
+// The nearest existing ancestor of `path` (itself excluded) must be a writable folder, so that
+// the missing folders on the way can be created and the file written.
+void CheckWritableAncestor(const fs::path& path, std::string_view what) {
+  std::error_code ec;
+  fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+  while (!dir.empty() && !fs::exists(fs::symlink_status(dir, ec)) && dir.has_relative_path()) dir = dir.parent_path();
+  if (dir.empty()) dir = ".";
+  DINEMO_CHECK(fs::is_directory(dir, ec), Prefix(what), dir.string(), " is a file, not a folder, so ", path.string(),
+               " cannot be written");
+  DINEMO_CHECK(::access(dir.c_str(), W_OK) == 0, Prefix(what), "the folder ", dir.string(), " is not writable");
+}
+
+}  // namespace
+
 void CheckOutputFile(const fs::path& path, std::string_view what) {
-  DINEMO_CHECK(!path.empty() && path.has_filename(), what, ": empty output path");
+  DINEMO_CHECK(!path.empty() && path.has_filename(), Prefix(what), "empty output path");
   std::error_code ec;
   const auto status = fs::symlink_status(path, ec);
-  DINEMO_CHECK(!fs::is_directory(status), what, ": ", path.string(), " is a folder, not a file");
-  DINEMO_CHECK(!fs::exists(status) || fs::is_regular_file(status), what, ": ", path.string(),
+  DINEMO_CHECK(!fs::is_directory(status), Prefix(what), path.string(), " is a folder, not a file");
+  DINEMO_CHECK(!fs::exists(status) || fs::is_regular_file(status), Prefix(what), path.string(),
                " exists and is not a regular file; refusing to replace it");
   CheckNotInput(path, what);
-  // The nearest existing ancestor must be a writable folder.
-  fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
-  while (!dir.empty() && !fs::exists(dir, ec)) dir = dir.parent_path();
-  if (dir.empty()) dir = ".";
-  DINEMO_CHECK(fs::is_directory(dir, ec), what, ": ", dir.string(), " is not a folder, so ", path.string(),
-               " cannot be written");
-  DINEMO_CHECK(::access(dir.c_str(), W_OK) == 0, what, ": the folder ", dir.string(), " is not writable");
+  CheckWritableAncestor(path, what);
+}
+
+void CheckOutputFolder(const fs::path& folder, bool replace, std::string_view what,
+                       std::initializer_list<std::string_view> markers) {
+  DINEMO_CHECK(!folder.empty(), Prefix(what), "empty output folder");
+  std::error_code ec;
+  const auto status = fs::symlink_status(folder, ec);
+  if (!fs::exists(status)) {
+    CheckWritableAncestor(folder, what);
+    return;
+  }
+  DINEMO_CHECK(fs::is_directory(fs::status(folder, ec)), Prefix(what), folder.string(), " is a file, not a folder");
+  if (fs::is_empty(folder, ec)) return;
+  DINEMO_CHECK(replace, Prefix(what), folder.string(),
+               " is not empty: give a new or empty folder, or --force to replace what it holds");
+  // A marker is a file name, or a pattern with one '*' (any characters) such as "pose_*.png".
+  const auto matches = [](std::string_view marker, std::string_view name) {
+    const auto star = marker.find('*');
+    if (star == std::string_view::npos) return marker == name;
+    const auto head = marker.substr(0, star), tail = marker.substr(star + 1);
+    return name.size() >= head.size() + tail.size() && name.starts_with(head) && name.ends_with(tail);
+  };
+  bool ours = false;
+  for (const auto& entry : fs::directory_iterator(folder, ec)) {
+    const std::string name = entry.path().filename().string();
+    ours = ours || std::any_of(markers.begin(), markers.end(), [&](std::string_view m) { return matches(m, name); });
+  }
+  DINEMO_CHECK(ours, Prefix(what), folder.string(), " holds none of the files this command writes; --force does not ",
+               "delete it");
+  DINEMO_CHECK(::access(folder.c_str(), W_OK) == 0, Prefix(what), "the folder ", folder.string(), " is not writable");
 }
 
 void PrepareOutputFolder(const fs::path& folder, bool replace, std::string_view what,
                          std::initializer_list<std::string_view> markers) {
+  CheckOutputFolder(folder, replace, what, markers);
   std::error_code ec;
-  if (!fs::exists(folder, ec)) {
-    fs::create_directories(folder);
-    return;
-  }
-  DINEMO_CHECK(fs::is_directory(folder, ec), what, ": ", folder.string(), " is not a folder");
-  if (fs::is_empty(folder, ec)) return;
-  DINEMO_CHECK(replace, what, ": ", folder.string(),
-               " is not empty: give a new or empty folder, or --force to replace what it holds");
-  const bool ours = std::any_of(markers.begin(), markers.end(),
-                                [&](std::string_view m) { return fs::exists(folder / std::string(m), ec); });
-  DINEMO_CHECK(ours, what, ": ", folder.string(), " holds none of the files this command writes; --force does not ",
-               "delete it");
-  fs::remove_all(folder);
-  fs::create_directories(folder);
+  if (fs::exists(folder, ec) && !fs::is_empty(folder, ec)) fs::remove_all(folder);
+  fs::create_directories(folder, ec);
+  DINEMO_CHECK(!ec, Prefix(what), "cannot create the folder ", folder.string(), ": ", ec.message());
 }
 
 std::size_t RemoveStaleTemporaries(const fs::path& folder, std::initializer_list<std::string_view> names) {
@@ -238,8 +271,52 @@ std::vector<std::byte> ReadFileBytes(const fs::path& path, std::size_t max_bytes
 }
 
 std::string ReadFileText(const fs::path& path, std::size_t max_bytes) {
-  const auto bytes = ReadFileBytes(path, max_bytes);
-  return {reinterpret_cast<const char*>(bytes.data()), bytes.size()};
+  std::error_code ec;
+  CheckInputFile(path);
+  const auto size = fs::file_size(path, ec);
+  DINEMO_CHECK(!ec, path.string(), ": cannot read the file size: ", ec.message());
+  DINEMO_CHECK(size <= max_bytes, path.string(), ": file has ", size, " bytes, more than the limit ",
+               max_bytes);
+  std::ifstream in(path, std::ios::binary);
+  DINEMO_CHECK(in.good(), path.string(), ": cannot open for reading");
+  std::string text(static_cast<std::size_t>(size), '\0');
+  if (!text.empty()) in.read(text.data(), static_cast<std::streamsize>(size));
+  DINEMO_CHECK(static_cast<std::uintmax_t>(in.gcount()) == size || text.empty(), path.string(),
+               ": short read (", in.gcount(), " of ", size, " bytes)");
+  return text;
+}
+
+void ForEachLine(const fs::path& path, std::size_t max_line_bytes,
+                 const std::function<void(std::string_view text, std::size_t number)>& line) {
+  CheckInputFile(path);
+  std::ifstream in(path, std::ios::binary);
+  DINEMO_CHECK(in.good(), path.string(), ": cannot open for reading");
+  std::string block(std::size_t{1} << 16, '\0');
+  std::string current;  // the line being read, at most max_line_bytes long
+  std::size_t number = 1;
+  const auto emit = [&] {
+    if (!current.empty() && current.back() == '\r') current.pop_back();
+    line(current, number);
+    current.clear();
+    ++number;
+  };
+  while (in) {
+    in.read(block.data(), static_cast<std::streamsize>(block.size()));
+    const auto got = static_cast<std::size_t>(in.gcount());
+    std::size_t begin = 0;
+    while (begin < got) {
+      const auto newline = static_cast<const char*>(std::memchr(block.data() + begin, '\n', got - begin));
+      const std::size_t end = newline ? static_cast<std::size_t>(newline - block.data()) : got;
+      DINEMO_CHECK(current.size() + (end - begin) <= max_line_bytes, path.string(), " line ", number,
+                   ": longer than the limit of ", max_line_bytes, " bytes");
+      current.append(block, begin, end - begin);
+      if (!newline) break;
+      emit();
+      begin = end + 1;
+    }
+  }
+  DINEMO_CHECK(in.eof() && !in.bad(), path.string(), ": read error after line ", number - 1);
+  if (!current.empty()) emit();
 }
 
 }  // namespace dinemo::io

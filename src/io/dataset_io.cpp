@@ -204,25 +204,17 @@ constexpr std::size_t kMaxRecordBytes = std::size_t(1) << 20;
 }  // namespace
 
 std::vector<DatasetRecord> ReadDatasetAnnotations(const fs::path& path) {
-  const std::string text = ReadFileText(path);
   std::vector<DatasetRecord> out;
-  std::unordered_map<std::string, int> line_of_id;  // predictions and pairs name records by id
-  std::istringstream in(text);
-  std::string line;
-  int number = 0;
-  while (std::getline(in, line)) {
-    ++number;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.find_first_not_of(" \t") == std::string::npos) continue;
+  std::unordered_map<std::string, std::size_t> line_of_id;  // predictions and pairs name records by id
+  // A record is a few hundred bytes (keypoints included); parsing a huge line as JSON costs
+  // several times its size in memory, so a longer line is refused before it is all read.
+  ForEachLine(path, kMaxRecordBytes, [&](std::string_view line, std::size_t number) {
+    if (line.find_first_not_of(" \t") == std::string_view::npos) return;
     const std::string source = path.string() + " line " + std::to_string(number);
-    // A record is a few hundred bytes (keypoints included); parsing a huge line as JSON costs
-    // several times its size in memory.
-    DINEMO_CHECK(line.size() <= kMaxRecordBytes, source, ": a record of ", line.size(), " bytes is longer than the ",
-                 "limit of ", kMaxRecordBytes);
     out.push_back(ParseDatasetRecord(line, source, std::to_string(number)));
     const auto [it, fresh] = line_of_id.emplace(out.back().id, number);
     DINEMO_CHECK(fresh, source, ": id '", out.back().id, "' is also the id of line ", it->second);
-  }
+  });
   return out;
 }
 

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <sstream>
+#include <unordered_map>
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/annotation_io.hpp"
@@ -98,13 +99,16 @@ PosePrediction ParsePrediction(std::string_view line, std::string_view source) {
 }
 
 std::vector<PosePrediction> ReadPredictions(const fs::path& path) {
-  std::istringstream in(ReadFileText(path));
   std::vector<PosePrediction> out;
-  std::string line;
-  for (int n = 1; std::getline(in, line); ++n) {
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    out.push_back(ParsePrediction(line, path.string() + ":" + std::to_string(n)));
-  }
+  std::unordered_map<std::string, std::size_t> line_of_id;  // one prediction per record
+  // A prediction is a few hundred bytes; a longer line is refused before it is all read.
+  ForEachLine(path, std::size_t{1} << 20, [&](std::string_view line, std::size_t number) {
+    if (line.find_first_not_of(" \t\r") == std::string_view::npos) return;
+    const std::string source = path.string() + ":" + std::to_string(number);
+    out.push_back(ParsePrediction(line, source));
+    const auto [it, fresh] = line_of_id.emplace(out.back().id, number);
+    DINEMO_CHECK(fresh, source, ": id '", out.back().id, "' is also the id of line ", it->second);
+  });
   return out;
 }
 

@@ -215,7 +215,7 @@ if "$dinemo" estimate --mesh model/neural_mesh.glb --image cars/images/0000.png 
 grep -q "unknown backbone 'nosuch'" err.txt || fail "unknown backbone message: $(cat err.txt)"
 # Resource limits, checked before the allocation: template vertices, render size, image size, record size.
 if "$dinemo" template --car --vertices 1000000000 --out big.off 2> err.txt; then fail "a billion vertices accepted"; fi
-grep -q -- "--vertices: need 8 to 1000000" err.txt || fail "vertices message: $(cat err.txt)"
+grep -q -- "--vertices: must be an integer in \[8, 1000000\]" err.txt || fail "vertices message: $(cat err.txt)"
 if "$dinemo" render --mesh car_cuboid.off --azimuth 0.5 --elevation 0.2 --distance 5 \
   --camera 3000,3000,10000,10000,20000,20000 --out big_render 2> err.txt; then fail "a 20000^2 render accepted"; fi
 grep -q "more than the limit of 2^26" err.txt || fail "render size message: $(cat err.txt)"
@@ -235,11 +235,27 @@ if "$dinemo" estimate --mesh model/neural_mesh.glb --image bomb.png --camera 300
 fi
 grep -q "bomb.png: image size 16000x16000 is out of range" err.txt || fail "PNG bomb message: $(cat err.txt)"
 if "$dinemo" estimate --dataset longline --mesh model/neural_mesh.glb 2> err.txt; then fail "2 MiB record accepted"; fi
-grep -q "annotations.jsonl line 1: a record of" err.txt || fail "long record message: $(cat err.txt)"
+grep -q "annotations.jsonl line 1: longer than the limit of 1048576 bytes" err.txt || fail "long record message: $(cat err.txt)"
+# A 128 MiB line is refused after its first MiB: the reader's memory does not grow with the line.
+$py - "$dinemo" <<'PY' || fail "a long line is read whole"
+import os, resource, subprocess, sys
+os.makedirs("hugeline", exist_ok=True)
+with open("hugeline/annotations.jsonl", "wb") as f:
+    f.write(b'{"id": "')  # in blocks: the child's peak RSS must not include this process's pages
+    for _ in range(128):
+        f.write(b"x" * (1 << 20))
+    f.write(b'"}\n')
+r = subprocess.run([sys.argv[1], "evaluate", "--predictions", "hugeline/annotations.jsonl", "--annotations",
+                    "hugeline"], capture_output=True, text=True)
+os.remove("hugeline/annotations.jsonl")
+peak_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+assert r.returncode != 0 and "line 1: longer than the limit" in r.stderr, r.stderr
+assert peak_mib < 128, f"peak RSS {peak_mib:.0f} MiB reading a 128 MiB line"
+PY
 # The output target is checked before the work: a folder as --out fails at once, no pose computed.
 mkdir -p out_is_a_folder
 if "$dinemo" estimate --dataset ds --out out_is_a_folder > est.txt 2> err.txt; then fail "a folder as --out accepted"; fi
-grep -q "estimate --out: out_is_a_folder is a folder, not a file" err.txt || fail "--out folder message: $(cat err.txt)"
+grep -q -- "--out: out_is_a_folder is a folder, not a file" err.txt || fail "--out folder message: $(cat err.txt)"
 if grep -q "estimate \[" err.txt; then fail "poses were computed before the --out check: $(cat err.txt)"; fi
 # --threads 0 means every core for train too.
 "$dinemo" train --dataset cars --reference cars/reference_car.glb --out threads0 --labels raw --epochs 1 --batch 3 \
@@ -310,7 +326,7 @@ grep -q "interrupted by signal 2; partial outputs were removed" err.txt || fail 
   --resume > out.txt 2>&1 || fail "resume after SIGINT: $(cat out.txt)"
 # A NaN angle is named as a bad value, not as a missing option.
 if "$dinemo" render --mesh ds/mesh.off --azimuth nan --out nan_render 2> err.txt; then fail "render --azimuth nan accepted"; fi
-grep -q "render: --azimuth, --elevation and --theta must be finite" err.txt || fail "NaN message: $(cat err.txt)"
+grep -q -- "--azimuth: 'nan' is not a finite number" err.txt || fail "NaN message: $(cat err.txt)"
 # No output replaces an input of the same run, whatever name reaches it: the dataset's own
 # annotations, a feature file of a record, the command's input mesh (directly or by a hard link).
 cp ds/annotations.jsonl ann.bak
@@ -339,4 +355,51 @@ if [ -w /dev/full ]; then
   if "$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --camera 375,375,42,16 \
     > /dev/full 2> err.txt; then fail "estimate to /dev/full exited 0"; fi
 fi
+# A bad value is named by its flag, on one line (CLI11's own second line is gone).
+for bad in "render --mesh car_cuboid.off --azimuth 0 --distance 5 --camera 99,99,9,9,20,20 --out x --near nan|--near: 'nan'" \
+           "render --mesh car_cuboid.off --azimuth 0 --distance 5 --camera 99,99,9,9,20,20 --out x --threads -1|--threads: must be an integer in [0, 256], got -1" \
+           "synth-cars --out x --count 1 --width -5|--width: must be an integer in [8, 8192], got -5" \
+           "synth-features --out x --count 1 --dim 4|--dim: must be an integer in [9, 65536], got 4" \
+           "correspond --dataset cars --mesh model/neural_mesh.glb --alpha nan|--alpha: must be a number in [0, 1], got nan" \
+           "estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --camera=-375,375,42,16|estimate --camera: the focal lengths fx and fy must be > 0" \
+           "estimate --dataset ds --camera 375,375,42,16|--camera, --mask and --channels-first are for one image" \
+           "template --car --out car_cuboid.off/x.off|--out: car_cuboid.off is a file, not a folder" \
+           "render --mesh car_cuboid.off --azimuth 0 --distance 5 --camera 99,99,9,9,20,20 --out car_cuboid.off/r|render --out: car_cuboid.off is a file, not a folder" \
+           "estimate --bogus|The following argument was not expected: --bogus (\`dinemo estimate --help\` lists the options)"; do
+  args="${bad%%|*}" expected="${bad#*|}"
+  # shellcheck disable=SC2086  # the arguments are several words
+  if "$dinemo" $args > /dev/null 2> err.txt; then fail "accepted: dinemo $args"; fi
+  grep -qF -- "$expected" err.txt || fail "dinemo $args: expected '$expected', got: $(cat err.txt)"
+  [ "$(wc -l < err.txt)" -eq 1 ] || fail "dinemo $args: more than one line: $(cat err.txt)"
+done
+[ ! -e x ] || fail "a refused command wrote its output"
+# Two predictions for one record are refused where they are read, naming the file and lines.
+head -n 1 preds.jsonl > twice.jsonl && head -n 1 preds.jsonl >> twice.jsonl
+if "$dinemo" evaluate --predictions twice.jsonl --annotations ds > /dev/null 2> err.txt; then fail "duplicate predictions scored"; fi
+grep -q "twice.jsonl:2: id '.*' is also the id of line 1" err.txt || fail "duplicate prediction message: $(cat err.txt)"
+# render, overlay and correspond own their folders as synth-* and train do: a used one is refused,
+# --force replaces it, and a folder that holds none of their files is not deleted.
+render_car() { "$dinemo" render --mesh car_cuboid.off --azimuth 0.5 --elevation 0.2 --distance 5 --camera 300,300,32,32,64,64 "$@"; }
+render_car --out rendered > /dev/null || fail "render"
+touch rendered/stale.txt
+if render_car --out rendered > /dev/null 2> err.txt; then fail "render into a used folder"; fi
+grep -q "render --out: rendered is not empty" err.txt || fail "render used folder message: $(cat err.txt)"
+render_car --out rendered --force > /dev/null || fail "render --force"
+[ -f rendered/mask.png ] && [ ! -e rendered/stale.txt ] || fail "render --force left a stale file"
+if render_car --out notours --force > /dev/null 2> err.txt; then fail "render --force deleted a foreign folder"; fi
+[ -f notours/keep.txt ] || fail "render touched a foreign folder"
+"$dinemo" estimate --dataset cars --mesh model/neural_mesh.glb --out cars_preds.jsonl > /dev/null
+"$dinemo" overlay --dataset cars --predictions cars_preds.jsonl --mesh model/neural_mesh.glb --out overlays --limit 2 \
+  > /dev/null || fail "overlay"
+if "$dinemo" overlay --dataset cars --predictions cars_preds.jsonl --mesh model/neural_mesh.glb --out overlays \
+  > /dev/null 2> err.txt; then fail "overlay into a used folder"; fi
+grep -q "overlay --out: overlays is not empty" err.txt || fail "overlay used folder message: $(cat err.txt)"
+"$dinemo" overlay --dataset cars --predictions cars_preds.jsonl --mesh model/neural_mesh.glb --out overlays --limit 1 \
+  --force > /dev/null || fail "overlay --force"
+[ "$(find overlays -name 'pose_*.png' | wc -l)" -eq 1 ] || fail "overlay --force kept stale pictures"
+# An existing output file is replaced, and stderr says so before the work.
+"$dinemo" template --car --vertices 200 --out replaced.off > /dev/null
+"$dinemo" template --car --out replaced.off > /dev/null 2> err.txt || fail "template over an existing file"
+grep -q "note: replaced.off exists; it is replaced when the command succeeds" err.txt || fail "replace note: $(cat err.txt)"
+"$dinemo" info replaced.off | grep -q "1024" || fail "the existing file was not replaced"
 echo "cli_end_to_end: all checks passed"

@@ -5,6 +5,7 @@
 
 #include <fstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dinemo/io/atomic_file.hpp"
@@ -93,7 +94,7 @@ TEST_CASE("CheckOutputFile accepts what WriteFileAtomic can write and names what
   REQUIRE(::mkfifo((dir / "fifo").c_str(), 0600) == 0);
   CHECK_THROWS_WITH(dinemo::io::CheckOutputFile(dir / "fifo", "--out"), Catch::Contains("not a regular file"));
   CHECK_THROWS_WITH(dinemo::io::CheckOutputFile(dir / "old.txt" / "x.txt", "--out"),
-                    Catch::Contains("is not a folder"));
+                    Catch::Contains("is a file, not a folder"));
 }
 
 TEST_CASE("inputs that are not regular files are named for what they are", "[io][atomic]") {
@@ -128,7 +129,53 @@ TEST_CASE("an output folder is new or empty, or replaced on request when it is t
                     Catch::Contains("holds none of the files"));
   CHECK(std::filesystem::exists(dir / "mine" / "thesis.tex"));
   CHECK_THROWS_WITH(dinemo::io::PrepareOutputFolder(dir / "mine" / "thesis.tex", true, "--out", {"x"}),
-                    Catch::Contains("is not a folder"));
+                    Catch::Contains("is a file, not a folder"));
+}
+
+TEST_CASE("CheckOutputFolder changes nothing; a marker may be a pattern", "[io][atomic]") {
+  namespace fs = std::filesystem;
+  const auto dir = dinemo::test::ScratchDir("check_output_folder");
+  CHECK_NOTHROW(dinemo::io::CheckOutputFolder(dir / "a" / "b", false, "--out", {"x"}));
+  CHECK_FALSE(fs::exists(dir / "a"));  // only checked, not created
+  fs::create_directories(dir / "pictures");
+  dinemo::test::WriteText(dir / "pictures" / "pose_0001.png", "x");
+  CHECK_THROWS_WITH(dinemo::io::CheckOutputFolder(dir / "pictures", false, "overlay --out", {"pose_*.png"}),
+                    Catch::Contains("overlay --out: ") && Catch::Contains("is not empty"));
+  CHECK_NOTHROW(dinemo::io::CheckOutputFolder(dir / "pictures", true, "--out", {"pose_*.png"}));
+  CHECK(fs::exists(dir / "pictures" / "pose_0001.png"));
+  // "pose_*.png" matches neither "pose_.jpg" nor "xpose_1.png": such a folder is not deleted.
+  fs::create_directories(dir / "other");
+  dinemo::test::WriteText(dir / "other" / "pose_.jpg", "x");
+  dinemo::test::WriteText(dir / "other" / "xpose_1.png", "x");
+  CHECK_THROWS_WITH(dinemo::io::PrepareOutputFolder(dir / "other", true, "--out", {"pose_*.png"}),
+                    Catch::Contains("holds none of the files"));
+  CHECK(fs::exists(dir / "other" / "pose_.jpg"));
+  CHECK_NOTHROW(dinemo::io::PrepareOutputFolder(dir / "pictures", true, "--out", {"pose_*.png"}));
+  CHECK(fs::is_empty(dir / "pictures"));
+}
+
+TEST_CASE("ForEachLine gives every line, and refuses a long one before reading it all", "[io][atomic]") {
+  const auto dir = dinemo::test::ScratchDir("for_each_line");
+  // Lines that cross the reader's 64 KiB blocks, CRLF endings, a blank line, no final newline.
+  const std::string a(70000, 'a'), b(65535, 'b');
+  dinemo::test::WriteText(dir / "t.txt", a + "\r\n" + b + "\n\nlast");
+  std::vector<std::pair<std::string, std::size_t>> got;
+  dinemo::io::ForEachLine(dir / "t.txt", 70001, [&](std::string_view text, std::size_t n) { got.emplace_back(text, n); });
+  REQUIRE(got.size() == 4);
+  CHECK(got[0] == std::pair<std::string, std::size_t>{a, 1});
+  CHECK(got[1] == std::pair<std::string, std::size_t>{b, 2});
+  CHECK(got[2] == std::pair<std::string, std::size_t>{"", 3});
+  CHECK(got[3] == std::pair<std::string, std::size_t>{"last", 4});
+  // The CR counts towards the limit while the line is read: 70000 is one byte short.
+  got.clear();
+  CHECK_THROWS_WITH(dinemo::io::ForEachLine(dir / "t.txt", 70000,
+                                            [&](std::string_view text, std::size_t n) { got.emplace_back(text, n); }),
+                    Catch::Contains("t.txt line 1: longer than the limit of 70000 bytes"));
+  CHECK(got.empty());
+  dinemo::test::WriteText(dir / "empty.txt", "");
+  std::size_t calls = 0;
+  dinemo::io::ForEachLine(dir / "empty.txt", 8, [&](std::string_view, std::size_t) { ++calls; });
+  CHECK(calls == 0);
 }
 
 TEST_CASE("RemoveStaleTemporaries removes a killed writer's temporaries only", "[io][atomic]") {

@@ -41,12 +41,20 @@ void ProtectInput(const std::filesystem::path& path);
 
 /// Checks, before any work, that WriteFileAtomic(path) can succeed as far as the file system
 /// tells now: `path` is not a folder, a non-regular file or an input of this process, and its
-/// folder exists and is writable or does not exist yet (callers create it). dinemo::Error naming `path` and `what` (a flag).
+/// nearest existing ancestor is a writable folder (callers create the missing ones). An
+/// existing regular file passes: it is replaced. dinemo::Error starting with `what` (a flag).
 void CheckOutputFile(const std::filesystem::path& path, std::string_view what);
+
+/// Checks, before any work, that PrepareOutputFolder(folder, replace, what, markers) will
+/// succeed, changing nothing: `folder` is absent (with a writable ancestor), empty, or, with
+/// `replace`, holds one of `markers`.
+void CheckOutputFolder(const std::filesystem::path& folder, bool replace, std::string_view what,
+                       std::initializer_list<std::string_view> markers);
+
 /// Makes `folder` the empty output folder of one command run (created if absent). A non-empty
 /// folder is refused unless `replace`; with `replace` it is deleted first, but only if it holds
-/// one of `markers` (files such a run writes, e.g. annotations.jsonl), so that a mistyped path is
-/// never deleted. Errors name `what` (the flag) and the folder.
+/// one of `markers` (files such a run writes, e.g. annotations.jsonl, or a pattern with one '*'
+/// such as "pose_*.png"), so that a mistyped path is never deleted. Errors start with `what` (the flag) and name the folder.
 void PrepareOutputFolder(const std::filesystem::path& folder, bool replace, std::string_view what,
                          std::initializer_list<std::string_view> markers);
 
@@ -66,8 +74,16 @@ void CheckInputFile(const std::filesystem::path& path);
 [[nodiscard]] std::vector<std::byte> ReadFileBytes(const std::filesystem::path& path,
                                                    std::size_t max_bytes = std::size_t(1) << 32);
 
-/// ReadFileBytes as a std::string (text formats).
+/// ReadFileBytes as a std::string (text formats), read into the string without a second copy.
 [[nodiscard]] std::string ReadFileText(const std::filesystem::path& path,
                                        std::size_t max_bytes = std::size_t(1) << 32);
+
+/// Calls `line(text, number)` for each line of the text file `path` (numbered from 1; the line
+/// feed and a trailing carriage return removed; a last line without a line feed included),
+/// reading the file in blocks: memory stays O(max_line_bytes) whatever the file's size. A line
+/// longer than `max_line_bytes` is refused as soon as that many bytes have been read, with
+/// dinemo::Error naming `path` and the line. Errors thrown by `line` propagate.
+void ForEachLine(const std::filesystem::path& path, std::size_t max_line_bytes,
+                 const std::function<void(std::string_view text, std::size_t number)>& line);
 
 }  // namespace dinemo::io

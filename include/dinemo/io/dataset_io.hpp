@@ -37,7 +37,9 @@ namespace dinemo::io {
 /// image and mask files as inputs of this process (ProtectInput): no output of the run may
 /// replace them. The CLI calls it for every dataset it reads.
 void ProtectDatasetInputs(const Dataset& dataset);
-/// Reads one annotations file; file names in the records stay relative to its folder.
+/// Reads one annotations file; file names in the records stay relative to its folder. Two
+/// records with one id, or a line over 1 MiB (refused before it is all read), are errors
+/// naming the file and line.
 [[nodiscard]] std::vector<DatasetRecord> ReadDatasetAnnotations(const std::filesystem::path& path);
 /// Writes all records, one per line, atomically.
 void WriteDatasetAnnotations(const std::filesystem::path& path, std::span<const DatasetRecord> records);

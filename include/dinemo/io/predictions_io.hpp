@@ -38,7 +38,8 @@ struct PosePrediction {
 [[nodiscard]] std::string SerializePrediction(const PosePrediction& p);
 /// Parses one line; null angles become NaN (a failed prediction). Errors name `source`.
 [[nodiscard]] PosePrediction ParsePrediction(std::string_view line, std::string_view source);
-/// Reads a predictions.jsonl file (blank lines skipped).
+/// Reads a predictions.jsonl file (blank lines skipped). Two lines with one id, or a line over
+/// 1 MiB, are refused naming the file and line.
 [[nodiscard]] std::vector<PosePrediction> ReadPredictions(const std::filesystem::path& path);
 /// Writes all predictions atomically.
 void WritePredictions(const std::filesystem::path& path, std::span<const PosePrediction> predictions);
