@@ -2,6 +2,8 @@
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
+#include <charconv>
+#include <cstdint>
 #include <cstdio>
 #include <exception>
 #include <iostream>
@@ -12,6 +14,7 @@
 #include "command.hpp"
 #include "interrupt.hpp"
 #include "dinemo/core/error.hpp"
+#include "dinemo/io/limits.hpp"
 
 namespace {
 
@@ -37,6 +40,28 @@ int main(int argc, char** argv) {
   CLI::App app{"dinemo: neural mesh models for category-level 3D pose estimation"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "dinemo 0.1.0");
+  // --limit NAME=N, before the command: the readers' limits of docs/formats.md, set before any
+  // command reads a file (the root's parse-complete callback runs before the command's).
+  std::vector<std::string> limits;
+  std::string limit_names;
+  for (const auto& f : dinemo::io::InputLimitFields())
+    limit_names += "\n    " + std::string(f.name) + " = " + std::to_string(dinemo::io::InputLimits{}.*f.field) + ": " +
+                   std::string(f.description);
+  app.add_option("--limit", limits, "Change a limit of the file readers, NAME=N (repeatable); the limits and their "
+                                    "defaults:" + limit_names)
+      ->type_name("NAME=N");
+  app.parse_complete_callback([&limits] {
+    for (const std::string& item : limits) {
+      const auto eq = item.find('=');
+      DINEMO_CHECK(eq != std::string::npos, "--limit: expected NAME=N, got '", item, "'");
+      const std::string value = item.substr(eq + 1);
+      std::uint64_t n = 0;
+      const auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), n);
+      DINEMO_CHECK(ec == std::errc() && end == value.data() + value.size(), "--limit ", item.substr(0, eq),
+                   ": expected a positive integer, got '", value, "'");
+      dinemo::io::SetInputLimit(std::string_view(item).substr(0, eq), n);
+    }
+  });
   auto& commands = dinemo::cli::Registry();
   std::sort(commands.begin(), commands.end(), [](const auto& a, const auto& b) { return a.name < b.name; });
   for (const auto& c : commands) c.setup(*app.add_subcommand(c.name, c.description));

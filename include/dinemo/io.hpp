@@ -8,6 +8,7 @@
 #include "dinemo/io/dataset_writer.hpp"
 #include "dinemo/io/file_digest.hpp"
 #include "dinemo/io/image_io.hpp"
+#include "dinemo/io/limits.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 #include "dinemo/io/npy.hpp"

@@ -33,6 +33,7 @@ add_library(dinemo_io STATIC
   record_input.cpp
   checkpoint_io.cpp
   file_digest.cpp
+  limits.cpp
   predictions_io.cpp
   third_party_gltf_stb.cpp
   third_party_stb_write.cpp

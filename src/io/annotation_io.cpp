@@ -11,6 +11,7 @@
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/limits.hpp"
 #include "dinemo/io/npy.hpp"
 #include "internal.hpp"
 
@@ -21,8 +22,6 @@ using nlohmann::json;
 namespace {
 
 // A PASCAL3D+ annotation file holds a few kilobytes: these bounds are far above any real one.
-constexpr std::size_t kMaxMatFileBytes = std::size_t{64} << 20;
-constexpr std::size_t kMaxMatInflatedBytes = std::size_t{256} << 20;
 
 // ---------------------------------------------------------------------------------------------
 // JSON
@@ -302,7 +301,8 @@ std::vector<Pascal3DObject> ReadPascal3DMat(const fs::path& path) {
   const std::string source = path.string();
   DINEMO_CHECK(fs::is_regular_file(path), source, ": no such file");
   // matio sizes its allocations from the file's counts: they are checked against the bytes first.
-  detail::CheckMat5Structure(ReadFileBytes(path, kMaxMatFileBytes), source, kMaxMatInflatedBytes);
+  const InputLimits limits = CurrentInputLimits();
+  detail::CheckMat5Structure(ReadFileBytes(path, limits.mat_file_bytes), source, limits.mat_inflated_bytes);
   const std::unique_ptr<mat_t, int (*)(mat_t*)> mat(Mat_Open(path.c_str(), MAT_ACC_RDONLY), Mat_Close);
   DINEMO_CHECK(mat != nullptr, source, ": not a readable MATLAB .mat file");
   const std::unique_ptr<matvar_t, void (*)(matvar_t*)> record(Mat_VarRead(mat.get(), "record"), Mat_VarFree);

@@ -8,6 +8,7 @@
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/limits.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 #include "dinemo/io/npy.hpp"
@@ -199,16 +200,12 @@ std::string SerializeDatasetRecord(const DatasetRecord& r) {
   return j.dump();
 }
 
-namespace {
-constexpr std::size_t kMaxRecordBytes = std::size_t(1) << 20;
-}  // namespace
-
 std::vector<DatasetRecord> ReadDatasetAnnotations(const fs::path& path) {
   std::vector<DatasetRecord> out;
   std::unordered_map<std::string, std::size_t> line_of_id;  // predictions and pairs name records by id
   // A record is a few hundred bytes (keypoints included); parsing a huge line as JSON costs
   // several times its size in memory, so a longer line is refused before it is all read.
-  ForEachLine(path, kMaxRecordBytes, [&](std::string_view line, std::size_t number) {
+  ForEachLine(path, CurrentInputLimits().jsonl_line_bytes, [&](std::string_view line, std::size_t number) {
     if (line.find_first_not_of(" \t") == std::string_view::npos) return;
     const std::string source = path.string() + " line " + std::to_string(number);
     out.push_back(ParseDatasetRecord(line, source, std::to_string(number)));

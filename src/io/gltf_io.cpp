@@ -14,6 +14,7 @@
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/image_io.hpp"
+#include "dinemo/io/limits.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "gltf_internal.hpp"
 #include "internal.hpp"
@@ -23,8 +24,6 @@ namespace fs = std::filesystem;
 
 namespace detail {
 namespace {
-
-constexpr std::size_t kMaxGltfBytes = std::size_t(1) << 31;
 
 int HexValue(char c) {
   if (c >= '0' && c <= '9') return c - '0';
@@ -68,7 +67,7 @@ bool SandboxRead(std::vector<unsigned char>* out, std::string* err, const std::s
     return false;
   }
   try {
-    const auto bytes = ReadFileBytes(file, kMaxGltfBytes);
+    const auto bytes = ReadFileBytes(file, CurrentInputLimits().gltf_bytes);
     out->resize(bytes.size());
     if (!bytes.empty()) std::memcpy(out->data(), bytes.data(), bytes.size());
     return true;
@@ -249,7 +248,7 @@ LoadedGltf LoadGltf(const fs::path& path) {
   const std::string source = path.string();
   const std::string ext = LowerExtension(path);
   DINEMO_CHECK(ext == ".gltf" || ext == ".glb", source, ": expected a .gltf or .glb file");
-  const auto bytes = ReadFileBytes(path, kMaxGltfBytes);
+  const auto bytes = ReadFileBytes(path, CurrentInputLimits().gltf_bytes);
   // A .gltf that starts with the GLB magic is read as GLB (and vice versa is refused clearly).
   const bool binary = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
   DINEMO_CHECK(binary || ext == ".gltf", source, ": not a GLB file (bad magic)");
@@ -388,10 +387,9 @@ glm::dmat4 LocalTransform(const tinygltf::Node& node, const std::string& source,
   return t * r * s;
 }
 
-// Limits of a flattened scene (docs/formats.md): hierarchy depth, node instances, vertices.
+// Limits of a flattened scene (docs/formats.md): the hierarchy's depth bounds the flattener's
+// recursion, so it is fixed; node instances and vertices are InputLimits.
 constexpr std::size_t kMaxGltfNodeDepth = 256;
-constexpr std::size_t kMaxGltfNodeInstances = std::size_t(1) << 20;
-constexpr std::size_t kMaxGltfVertices = std::size_t(1) << 26;
 
 struct Flattener {
   Flattener(const tinygltf::Model& m, const std::string& s) : model(m), source(s), on_path(m.nodes.size(), 0) {}
@@ -402,6 +400,7 @@ struct Flattener {
   std::vector<std::int32_t> faces;
   std::vector<char> on_path;
   std::size_t visits = 0;
+  const InputLimits limits = CurrentInputLimits();
   // Appearance (ReadTexturedGltf only): per vertex linear RGB, per face material, per corner UV.
   bool appearance = false;
   std::vector<float> colours;
@@ -420,8 +419,9 @@ struct Flattener {
     // instance them once per path (2^depth for a doubling chain).
     DINEMO_CHECK(depth < kMaxGltfNodeDepth, source, ": the node hierarchy is deeper than ", kMaxGltfNodeDepth,
                  " levels (at node ", n, ")");
-    DINEMO_CHECK(++visits <= kMaxGltfNodeInstances, source, ": the scene instances more than ",
-                 kMaxGltfNodeInstances, " nodes (nodes sharing children are instanced once per path)");
+    DINEMO_CHECK(++visits <= limits.gltf_node_instances, source, ": the scene instances more than ",
+                 limits.gltf_node_instances,
+                 " nodes, the limit gltf_node_instances (nodes sharing children are instanced once per path)");
     on_path[n] = 1;
     const auto& node = model.nodes[n];
     const glm::dmat4 world = parent * LocalTransform(node, source, n);
@@ -445,8 +445,8 @@ struct Flattener {
           detail::ReadFloatAccessor(model, pos->second, TINYGLTF_TYPE_VEC3, source, what + " POSITION");
       const std::size_t nv = xyz.size() / 3;
       const std::size_t base = vertices.size() / 3;
-      DINEMO_CHECK(base + nv <= kMaxGltfVertices, source, ": the scene has more than ", kMaxGltfVertices,
-                   " vertices (", what, " brings the count to ", base + nv, ")");
+      DINEMO_CHECK(base + nv <= limits.gltf_vertices, source, ": the scene has more than ", limits.gltf_vertices,
+                   " vertices, the limit gltf_vertices (", what, " brings the count to ", base + nv, ")");
       for (std::size_t i = 0; i < nv; ++i) {
         const glm::dvec4 w = world * glm::dvec4(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2], 1.0);
         vertices.insert(vertices.end(), {w.x, w.y, w.z});
@@ -602,10 +602,12 @@ void FlattenScene(Flattener& flat) {
     total.instances = SceneCounter::Add(total.instances, c.instances);
     total.vertices = SceneCounter::Add(total.vertices, c.vertices);
   }
-  DINEMO_CHECK(total.instances <= kMaxGltfNodeInstances, flat.source, ": the scene instances more than ",
-               kMaxGltfNodeInstances, " nodes (nodes sharing children are instanced once per path)");
-  DINEMO_CHECK(total.vertices <= kMaxGltfVertices, flat.source, ": the scene has more than ", kMaxGltfVertices,
-               " vertices (", total.vertices, " once its nodes are instanced)");
+  DINEMO_CHECK(total.instances <= flat.limits.gltf_node_instances, flat.source, ": the scene instances more than ",
+               flat.limits.gltf_node_instances,
+               " nodes, the limit gltf_node_instances (nodes sharing children are instanced once per path)");
+  DINEMO_CHECK(total.vertices <= flat.limits.gltf_vertices, flat.source, ": the scene has more than ",
+               flat.limits.gltf_vertices, " vertices, the limit gltf_vertices (", total.vertices,
+               " once its nodes are instanced)");
   for (int root : roots) flat.Visit(root, glm::dmat4(1.0), 0);
 }
 
@@ -648,7 +650,7 @@ std::vector<std::byte> ImageBytes(const tinygltf::Model& model, std::size_t i, c
   std::error_code ec;  // a name from the file: too long a name is an error code, not an exception
   DINEMO_CHECK(fs::is_regular_file(file, ec), what, ": texture file ", file.string(), " does not exist",
                ec ? " (" + ec.message() + ")" : std::string());
-  return ReadFileBytes(file, detail::kMaxGltfBytes);
+  return ReadFileBytes(file, CurrentInputLimits().gltf_bytes);
 }
 
 }  // namespace

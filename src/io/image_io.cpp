@@ -11,13 +11,13 @@
 #include <string>
 
 #include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/limits.hpp"
 
 namespace dinemo::io {
 namespace fs = std::filesystem;
 
 namespace {
 // 8192 x 8192: decoded before any resize, so a small file cannot ask for gigabytes.
-constexpr long long kMaxPixels = 1LL << 26;
 
 // True when the bytes are what stb_image takes for a JPEG: FF, any further FF fill bytes, D8.
 bool LooksLikeJpeg(const unsigned char* d, std::size_t n) {
@@ -101,8 +101,9 @@ Image DecodeImage(std::span<const std::byte> bytes, int desired_channels, const 
   int w = 0, h = 0, c = 0;
   DINEMO_CHECK(stbi_info_from_memory(data, len, &w, &h, &c) == 1, source,
                ": not a decodable image (", stbi_failure_reason(), ")");
-  DINEMO_CHECK(w > 0 && h > 0 && static_cast<long long>(w) * h <= kMaxPixels, source,
-               ": image size ", w, "x", h, " is out of range (at most 2^26 pixels, 8192 x 8192)");
+  const std::uint64_t max_pixels = CurrentInputLimits().image_pixels;
+  DINEMO_CHECK(w > 0 && h > 0 && static_cast<std::uint64_t>(w) * static_cast<std::uint64_t>(h) <= max_pixels, source,
+               ": image size ", w, "x", h, " is out of range (the limit image_pixels is ", max_pixels, ")");
   DINEMO_CHECK(!LooksLikeJpeg(data, bytes.size()) ||
                    static_cast<long long>(w) * h <= kMaxJpegPixelsPerByte * static_cast<long long>(bytes.size()),
                source, ": corrupt or truncated JPEG (", w, "x", h, " pixels cannot be coded in its ", bytes.size(),

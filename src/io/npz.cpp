@@ -6,13 +6,10 @@
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/npy.hpp"
+#include "dinemo/io/limits.hpp"
 
 namespace dinemo::io {
 namespace fs = std::filesystem;
-
-namespace {
-constexpr zip_uint64_t kMaxMemberBytes = zip_uint64_t(1) << 31;
-}
 
 std::map<std::string, NpyArray> ReadNpz(const fs::path& path) {
   const std::string source = path.string();
@@ -44,8 +41,9 @@ std::map<std::string, NpyArray> ReadNpz(const fs::path& path) {
                  source, ": cannot read entry ", i, ": ", zip_strerror(archive.get()));
     std::string name = st.name;
     if (!name.empty() && name.back() == '/') continue;  // folder entry
-    DINEMO_CHECK(st.size <= kMaxMemberBytes, source, ": member '", name, "' is too large (",
-                 st.size, " bytes)");
+    const std::uint64_t max_bytes = CurrentInputLimits().npz_member_bytes;
+    DINEMO_CHECK(st.size <= max_bytes, source, ": member '", name, "' is too large (", st.size,
+                 " bytes; the limit npz_member_bytes is ", max_bytes, ")");
     const std::unique_ptr<zip_file_t, int (*)(zip_file_t*)> file(
         zip_fopen_index(archive.get(), static_cast<zip_uint64_t>(i), 0), zip_fclose);
     DINEMO_CHECK(file != nullptr, source, ": cannot open member '", name, "': ",

@@ -13,6 +13,7 @@
 #include "dinemo/io/annotation_io.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/dataset_io.hpp"
+#include "dinemo/io/limits.hpp"
 #include "dinemo/io/predictions_io.hpp"
 #include "internal.hpp"
 
@@ -102,7 +103,7 @@ std::vector<PosePrediction> ReadPredictions(const fs::path& path) {
   std::vector<PosePrediction> out;
   std::unordered_map<std::string, std::size_t> line_of_id;  // one prediction per record
   // A prediction is a few hundred bytes; a longer line is refused before it is all read.
-  ForEachLine(path, std::size_t{1} << 20, [&](std::string_view line, std::size_t number) {
+  ForEachLine(path, CurrentInputLimits().jsonl_line_bytes, [&](std::string_view line, std::size_t number) {
     if (line.find_first_not_of(" \t\r") == std::string_view::npos) return;
     const std::string source = path.string() + ":" + std::to_string(number);
     out.push_back(ParsePrediction(line, source));

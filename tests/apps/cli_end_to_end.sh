@@ -236,6 +236,17 @@ fi
 grep -q "bomb.png: image size 16000x16000 is out of range" err.txt || fail "PNG bomb message: $(cat err.txt)"
 if "$dinemo" estimate --dataset longline --mesh model/neural_mesh.glb 2> err.txt; then fail "2 MiB record accepted"; fi
 grep -q "annotations.jsonl line 1: longer than the limit of 1048576 bytes" err.txt || fail "long record message: $(cat err.txt)"
+# The limits can be changed by name before the command: the 2 MiB record passes the raised
+# limit (and is then a record without a features file), a small image fails a lowered one.
+if "$dinemo" --limit jsonl_line_bytes=4194304 estimate --dataset longline --mesh model/neural_mesh.glb 2> err.txt; then
+  fail "a record without features estimated"
+fi
+if grep -q "longer than the limit" err.txt; then fail "--limit jsonl_line_bytes not applied: $(cat err.txt)"; fi
+if "$dinemo" --limit image_pixels=1000 estimate --mesh model/neural_mesh.glb --image cars/images/0000.png \
+  --camera 3000,3000,168,64 2> err.txt; then fail "--limit image_pixels=1000 not applied"; fi
+grep -q "the limit image_pixels is 1000" err.txt || fail "lowered limit message: $(cat err.txt)"
+if "$dinemo" --limit image_pixels=0 info car_cuboid.off 2> err.txt; then fail "--limit image_pixels=0 accepted"; fi
+grep -q "limit image_pixels must be in \[1, 2^62\], got 0" err.txt || fail "--limit range message: $(cat err.txt)"
 # A 128 MiB line is refused after its first MiB: the reader's memory does not grow with the line.
 $py - "$dinemo" <<'PY' || fail "a long line is read whole"
 import os, resource, subprocess, sys

@@ -27,7 +27,7 @@ dinemo_add_test(test_io
   SOURCES test_atomic_file.cpp test_off_obj.cpp test_gltf.cpp test_npy.cpp test_image_io.cpp
           test_annotation_io.cpp test_pascal3d_projection.cpp test_robustness.cpp
           test_dataset_writer.cpp test_record_input.cpp test_checkpoint_io.cpp test_textured_mesh.cpp
-          test_predictions_io.cpp
+          test_predictions_io.cpp test_limits.cpp
   LIBS dinemo::io)
 target_compile_definitions(test_io PRIVATE ${_io_defs})
 
