@@ -212,15 +212,14 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
     DINEMO_CHECK(fs::is_regular_file(file), "--backbone ", spec, ": ", file, " is not a file");
     o.checkpoint_path = file;
     o.threads = threads;
+    auto e = std::make_shared<dinemo::backbone::Dinov2Extractor>(o);
     if (!a.pca.empty()) {
       dinemo::io::CheckInputFile(a.pca);
       auto fitted = dinemo::backbone::ReadFeaturePca(a.pca);
-      const std::string plain = dinemo::backbone::Dinov2Extractor(o).Identity();
-      DINEMO_CHECK(fitted.backbone == plain, "--backbone-pca ", a.pca, ": fitted on the features of ", fitted.backbone,
-                   ", not of ", plain, " (run dinemo pca with this --backbone)");
-      o.pca = std::make_shared<const dinemo::backbone::FeaturePca>(std::move(fitted.pca));
+      DINEMO_CHECK(fitted.backbone == e->UnprojectedIdentity(), "--backbone-pca ", a.pca, ": fitted on the features of ",
+                   fitted.backbone, ", not of ", e->UnprojectedIdentity(), " (run dinemo pca with this --backbone)");
+      e->SetPca(std::make_shared<const dinemo::backbone::FeaturePca>(std::move(fitted.pca)));
     }
-    auto e = std::make_shared<dinemo::backbone::Dinov2Extractor>(o);
     const std::string id = e->Identity();
     return {e, id};
 #else

@@ -550,21 +550,28 @@ void Dinov2Extractor::Init(const std::string& source) {
                  depth, ") for a model of ", depth, " blocks");
     blocks_.push_back(b < 0 ? depth + b : b);
   }
-  dim_ = model_.config().embed_dim * static_cast<int>(blocks_.size());
+  source_ = source;
   const VitConfig& c = model_.config();
   std::ostringstream id;
   id << "dinov2:" << std::filesystem::path(source).stem().string() << "@" << model_.WeightsSha256().substr(0, 16)
-     << ":input=multiple:stride=" << kPatch << ":dim=" << dim_ << ":embed=" << c.embed_dim << ":depth=" << c.depth << ":heads=" << c.heads << ":registers=" << c.registers
+     << ":input=multiple:stride=" << kPatch << ":dim=" << c.embed_dim * static_cast<int>(blocks_.size())
+     << ":embed=" << c.embed_dim << ":depth=" << c.depth << ":heads=" << c.heads << ":registers=" << c.registers
      << ":blocks=";
   for (std::size_t i = 0; i < blocks_.size(); ++i) id << (i ? "," : "") << blocks_[i];
   id << ":norm=" << (options_.normalize ? 1 : 0);
-  if (options_.pca) {
-    DINEMO_CHECK(options_.pca->InputDim() == dim_, source, ": Dinov2Options.pca takes features of dimension ",
-                 options_.pca->InputDim(), ", the blocks give ", dim_);
-    dim_ = options_.pca->OutputDim();
-    id << ":pca=" << dim_ << "@" << options_.pca->Sha256().substr(0, 16);
-  }
-  identity_ = id.str();
+  unprojected_identity_ = id.str();
+  SetPca(options_.pca);
+}
+
+void Dinov2Extractor::SetPca(std::shared_ptr<const FeaturePca> pca) {
+  const int unprojected = model_.config().embed_dim * static_cast<int>(blocks_.size());
+  if (pca)
+    DINEMO_CHECK(pca->InputDim() == unprojected, source_, ": Dinov2Options.pca takes features of dimension ",
+                 pca->InputDim(), ", the blocks give ", unprojected);
+  options_.pca = std::move(pca);
+  dim_ = options_.pca ? options_.pca->OutputDim() : unprojected;
+  identity_ = unprojected_identity_;
+  if (options_.pca) identity_ += ":pca=" + std::to_string(dim_) + "@" + options_.pca->Sha256().substr(0, 16);
 }
 
 std::vector<float> Dinov2Extractor::NetworkInput(const ImageViewU8& image, int* height, int* width) const {

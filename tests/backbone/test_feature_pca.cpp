@@ -104,8 +104,22 @@ TEST_CASE("Dinov2Extractor with a PCA fitted on its own features", "[backbone][p
   const auto want = pca->Project(maps.back(), true);
   CHECK(f.dim() == 16);
   CHECK(std::equal(f.values().begin(), f.values().end(), want.values().begin(), want.values().end()));
+  CHECK(projected.UnprojectedIdentity() == plain.Identity());
+  // SetPca on the plain extractor is the same extractor as one built with the PCA; null undoes it.
+  plain.SetPca(pca);
+  CHECK(plain.Identity() == projected.Identity());
+  CHECK(plain.Dim() == 16);
+  const auto g = plain.Extract({px, 112, 168});
+  CHECK(std::equal(g.values().begin(), g.values().end(), f.values().begin(), f.values().end()));
+  plain.SetPca(nullptr);
+  CHECK(plain.Identity() == projected.UnprojectedIdentity());
+  CHECK(plain.Dim() == 128);
   o.blocks = {1};
   CHECK_THROWS_WITH(dinemo::backbone::Dinov2Extractor(o), Catch::Contains("pca takes features of dimension 128"));
+  o.pca = nullptr;
+  dinemo::backbone::Dinov2Extractor last(o);
+  CHECK_THROWS_WITH(last.SetPca(pca), Catch::Contains("pca takes features of dimension 128, the blocks give 64"));
+  CHECK(last.Dim() == 64);  // unchanged
 }
 
 TEST_CASE("SerializeFeaturePca and ReadFeaturePca round-trip exactly and refuse bad files", "[backbone][pca]") {

@@ -122,6 +122,12 @@ class Dinov2Extractor {
   /// what a trained neural mesh stores so that it is only used with the same features (a `.pth`
   /// and a `.safetensors` of the same weights and name agree).
   [[nodiscard]] const std::string& Identity() const { return identity_; }
+  /// Identity() without the PCA part: the features a FeaturePca for this extractor is fitted on.
+  [[nodiscard]] const std::string& UnprojectedIdentity() const { return unprojected_identity_; }
+  /// Projects the features onto `pca` from now on (null: no projection), as if it had been
+  /// options.pca at construction; Dim() and Identity() follow. Throws dinemo::Error when its
+  /// input dimension is not the blocks' (the extractor is then unchanged).
+  void SetPca(std::shared_ptr<const FeaturePca> pca);
   [[nodiscard]] const Dinov2Options& options() const { return options_; }
   [[nodiscard]] const VitConfig& config() const { return model_.config(); }
 
@@ -136,6 +142,8 @@ class Dinov2Extractor {
   Dinov2Model model_;
   std::vector<int> blocks_;  ///< resolved to 0-based, in request order
   int dim_ = 0;
+  std::string source_;
+  std::string unprojected_identity_;
   std::string identity_;
   std::vector<float> input_;
 };
