@@ -250,11 +250,11 @@ void BindEstimate(py::module_& m) {
             std::unique_lock lock(self.busy, std::try_to_lock);
             if (!lock.owns_lock())
               throw std::runtime_error("estimate: this PoseEstimator is running in another thread; use one per thread");
-            // The one copy of the call: FeatureMap owns its values (docs/python.md).
-            std::vector<float> values(f.data(), f.data() + f.size());
+            // The one copy of the call: FeatureMap owns its values (docs/python.md). The copy
+            // checks that they are finite on the way.
+            FeatureMap<float> map(H, W, D);
+            if (!CopyAllFinite(f.data(), map.data(), static_cast<std::size_t>(f.size()))) map.Check("estimate: features");
             py::gil_scoped_release nogil;
-            const FeatureMap<float> map(H, W, D, std::move(values));
-            map.Check("estimate: features");
             return self.estimator.Estimate(nmesh, map, camera, m ? &*m : nullptr);
           },
           py::arg("neural_mesh"), py::arg("features"), py::arg("camera"), py::arg("mask") = py::none(),
@@ -290,7 +290,7 @@ void BindEstimate(py::module_& m) {
             // What LoadFeatureInput does with an image: its features, the camera at their stride,
             // the mask brought to the map.
             const FeatureMap<float> map = extractor.Extract(ImageFromArray(img));
-            map.Check("estimate_image: the extractor's features");
+            CheckFinite(map, "estimate_image: the extractor's features");
             if (map.dim() != nmesh.FeatureDim())
               Fail("estimate_image: the extractor gives D = ", map.dim(), " but the neural mesh has ",
                    nmesh.FeatureDim());

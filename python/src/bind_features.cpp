@@ -3,6 +3,7 @@
 #include <pybind11/stl.h>
 #include <pybind11/stl/filesystem.h>
 
+#include <Eigen/Core>
 #include <cstring>
 #include <utility>
 
@@ -14,6 +15,22 @@
 
 namespace dinemo::python {
 
+void CheckFinite(const FeatureMap<float>& map, const std::string& what) {
+  const Eigen::Map<const Eigen::ArrayXf> values(map.data(), static_cast<Eigen::Index>(map.values().size()));
+  if (!values.allFinite()) map.Check(what);
+}
+
+bool CopyAllFinite(const float* src, float* dst, std::size_t n) {
+  std::uint32_t bad = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint32_t bits;
+    std::memcpy(&bits, src + i, sizeof bits);
+    std::memcpy(dst + i, &bits, sizeof bits);
+    bad |= static_cast<std::uint32_t>((bits & 0x7f800000u) == 0x7f800000u);
+  }
+  return bad == 0;
+}
+
 py::array FeatureMapArray(FeatureMap<float>&& map) {
   auto* owned = new FeatureMap<float>(std::move(map));
   py::capsule free_when_done(owned, [](void* p) { delete static_cast<FeatureMap<float>*>(p); });
@@ -24,10 +41,9 @@ FeatureMap<float> FeatureMapFromArray(const py::handle& obj, const std::string& 
   const auto f = CheckedArray<float>(obj, what, {-1, -1, -1});
   if (f.shape(0) == 0 || f.shape(1) == 0 || f.shape(2) == 0)
     throw py::value_error(what + ": the feature map is empty, shape " + std::string(py::str(f.attr("shape"))));
-  std::vector<float> values(f.data(), f.data() + f.size());
   FeatureMap<float> map(static_cast<int>(f.shape(0)), static_cast<int>(f.shape(1)), static_cast<int>(f.shape(2)),
-                        std::move(values), stride);
-  map.Check(what);
+                        stride);
+  if (!CopyAllFinite(f.data(), map.data(), static_cast<std::size_t>(f.size()))) map.Check(what);
   return map;
 }
 

@@ -218,7 +218,7 @@ void BindTrain(py::module_& m) {
             if (!pose.is_none()) z.T_cam_obj = PoseFromMatrix(pose, "TrainingImage.from_image: pose");
             py::gil_scoped_release nogil;
             z.features = extractor.Extract(ImageFromArray(img));
-            z.features.Check("TrainingImage.from_image: the extractor's features");
+            CheckFinite(z.features, "TrainingImage.from_image: the extractor's features");
             if (m)
               z.mask = MaskToFeatureMap(std::span<const std::uint8_t>(m->data(), static_cast<std::size_t>(m->size())),
                                         W, H, z.features.width(), z.features.height());

@@ -59,6 +59,12 @@ struct ExtractorRef {
   [[nodiscard]] int Dim() const { return e->any->Dim(); }
 };
 
+/// FeatureMap::Check (every value finite, dinemo.Error naming the first one that is not) with a
+/// vectorised pass first: the per-value check runs only to name a value that fails.
+void CheckFinite(const FeatureMap<float>& map, const std::string& what);
+/// Copies n floats from `src` to `dst` and tells whether all were finite, in one pass over the
+/// memory (the exponent bits of every value compared with all ones).
+bool CopyAllFinite(const float* src, float* dst, std::size_t n);
 /// An (H, W, D) float32 array that owns `map`'s values (moved, no copy).
 py::array FeatureMapArray(FeatureMap<float>&& map);
 /// A float32 (H, W, D) C-contiguous array copied into a FeatureMap of `stride` (0: unknown).
