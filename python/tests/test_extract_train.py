@@ -251,3 +251,30 @@ def test_training_stops_and_errors(trained):
     small = dinemo.TrainingImage(np.ascontiguousarray(f[:, :, :16]) * 1.0, images[0].camera, stride=8)
     with pytest.raises(ValueError, match="has D = 16, the template features 128"):
         dinemo.learn_neural_mesh([small], templ, tf)
+
+
+def test_shared_extractors_in_threads_match_serial(cars, model):
+    """One Python callable and one native extractor shared by estimators in several threads."""
+    import threading
+
+    nm = dinemo.load_neural_mesh(model / "neural_mesh.glb")
+    native = dinemo.classical_extractor()
+    shared = as_callable(native)
+    recs = records(cars)
+    inputs = [(dinemo.read_image(cars / r["image"]), dinemo.PinholeCamera(r["fx"], r["fy"], r["cx"], r["cy"]))
+              for r in recs]
+    serial = [dinemo.PoseEstimator().estimate_image(nm, im, cam, native).score for im, cam in inputs]
+    assert len(set(serial)) == len(serial)
+    out = {}
+
+    def work(i, ex):
+        out[(i, ex.identity, id(ex))] = dinemo.PoseEstimator().estimate_image(nm, *inputs[i], ex).score
+
+    threads = [threading.Thread(target=work, args=(i, ex)) for ex in (shared, native) for i in range(len(inputs))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(out) == 2 * len(inputs)
+    for (i, _, _), score in out.items():
+        assert score == serial[i]
