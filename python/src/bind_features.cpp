@@ -4,7 +4,10 @@
 #include <pybind11/stl/filesystem.h>
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <cstring>
+#include <optional>
+#include <string>
 #include <utility>
 
 #include "common.hpp"

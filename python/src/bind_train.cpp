@@ -1,6 +1,5 @@
 // Zero-shot training (DINeMo): CAD references, template features through any extractor,
 // training images from an extractor or from precomputed maps, pseudo-labels and LearnNeuralMesh.
-#include <pybind11/functional.h>
 #include <pybind11/stl.h>
 #include <pybind11/stl/filesystem.h>
 
@@ -9,7 +8,10 @@
 #include <cstring>
 #include <optional>
 #include <span>
+#include <string>
+#include <type_traits>
 #include <utility>
+#include <vector>
 
 #include "common.hpp"
 #include "dinemo/core/error.hpp"
