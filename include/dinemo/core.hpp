@@ -10,6 +10,7 @@
 #include "dinemo/core/image.hpp"
 #include "dinemo/core/mesh_symmetry.hpp"
 #include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/core/neural_mesh_fwd.hpp"
 #include "dinemo/core/pose.hpp"
 #include "dinemo/core/rotation_metrics.hpp"
 #include "dinemo/core/scalar.hpp"

@@ -419,9 +419,9 @@ struct Flattener {
     // instance them once per path (2^depth for a doubling chain).
     DINEMO_CHECK(depth < kMaxGltfNodeDepth, source, ": the node hierarchy is deeper than ", kMaxGltfNodeDepth,
                  " levels (at node ", n, ")");
-    DINEMO_CHECK(++visits <= limits.gltf_node_instances, source, ": the scene instances more than ",
-                 limits.gltf_node_instances,
-                 " nodes, the limit gltf_node_instances (nodes sharing children are instanced once per path)");
+    DINEMO_CHECK(++visits <= limits.gltf_node_instances, source, ": the scene instances more nodes than the limit ",
+                 "gltf_node_instances = ", limits.gltf_node_instances,
+                 " (nodes sharing children are instanced once per path)");
     on_path[n] = 1;
     const auto& node = model.nodes[n];
     const glm::dmat4 world = parent * LocalTransform(node, source, n);
@@ -445,8 +445,8 @@ struct Flattener {
           detail::ReadFloatAccessor(model, pos->second, TINYGLTF_TYPE_VEC3, source, what + " POSITION");
       const std::size_t nv = xyz.size() / 3;
       const std::size_t base = vertices.size() / 3;
-      DINEMO_CHECK(base + nv <= limits.gltf_vertices, source, ": the scene has more than ", limits.gltf_vertices,
-                   " vertices, the limit gltf_vertices (", what, " brings the count to ", base + nv, ")");
+      DINEMO_CHECK(base + nv <= limits.gltf_vertices, source, ": ", what, " brings the scene to ", base + nv,
+                   " vertices, more than the limit gltf_vertices = ", limits.gltf_vertices);
       for (std::size_t i = 0; i < nv; ++i) {
         const glm::dvec4 w = world * glm::dvec4(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2], 1.0);
         vertices.insert(vertices.end(), {w.x, w.y, w.z});
@@ -602,12 +602,12 @@ void FlattenScene(Flattener& flat) {
     total.instances = SceneCounter::Add(total.instances, c.instances);
     total.vertices = SceneCounter::Add(total.vertices, c.vertices);
   }
-  DINEMO_CHECK(total.instances <= flat.limits.gltf_node_instances, flat.source, ": the scene instances more than ",
-               flat.limits.gltf_node_instances,
-               " nodes, the limit gltf_node_instances (nodes sharing children are instanced once per path)");
-  DINEMO_CHECK(total.vertices <= flat.limits.gltf_vertices, flat.source, ": the scene has more than ",
-               flat.limits.gltf_vertices, " vertices, the limit gltf_vertices (", total.vertices,
-               " once its nodes are instanced)");
+  DINEMO_CHECK(total.instances <= flat.limits.gltf_node_instances, flat.source, ": the scene instances ",
+               total.instances, " nodes, more than the limit gltf_node_instances = ", flat.limits.gltf_node_instances,
+               " (nodes sharing children are instanced once per path)");
+  DINEMO_CHECK(total.vertices <= flat.limits.gltf_vertices, flat.source, ": the scene has ", total.vertices,
+               " vertices once its nodes are instanced, more than the limit gltf_vertices = ",
+               flat.limits.gltf_vertices);
   for (int root : roots) flat.Visit(root, glm::dmat4(1.0), 0);
 }
 

@@ -7,7 +7,6 @@
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/mesh_io.hpp"
-#include "dinemo/io/neural_mesh_io.hpp"
 #include "internal.hpp"
 
 namespace dinemo::io {

@@ -182,12 +182,12 @@ TEST_CASE("ReadGltf bounds the node graph: a deep chain and a doubling DAG are r
                     Catch::Contains("chain100k.gltf") && Catch::Contains("deeper than 256"));
   WriteText(dir / "dag40.gltf", graph(41, 2));
   CHECK_THROWS_WITH(dinemo::io::ReadTexturedMesh(dir / "dag40.gltf"),
-                    Catch::Contains("dag40.gltf") && Catch::Contains("more than 1048576 nodes"));
+                    Catch::Contains("dag40.gltf") && Catch::Contains("more than the limit gltf_node_instances = 1048576"));
   // 2^18 instances (within the node limit) of a mesh declaring 300 vertices: 78.6 M vertices are
   // refused from the node graph's count, before one is read or instanced.
   auto wide = nlohmann::json::parse(graph(19, 2));
   wide["accessors"][0]["count"] = 300;
   WriteText(dir / "wide.gltf", wide.dump());
   CHECK_THROWS_WITH(dinemo::io::ReadGltf(dir / "wide.gltf"),
-                    Catch::Contains("wide.gltf") && Catch::Contains("more than 67108864 vertices (78643200 once"));
+                    Catch::Contains("wide.gltf") && Catch::Contains("has 78643200 vertices once its nodes are instanced, more than the limit gltf_vertices = 67108864"));
 }

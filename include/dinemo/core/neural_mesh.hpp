@@ -9,6 +9,7 @@
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/scalar.hpp"
+#include "dinemo/core/neural_mesh_fwd.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
 
 namespace dinemo {
@@ -23,7 +24,7 @@ using FeatureMatrix =
 ///
 /// Shapes: `vertex_features` N×D (row i belongs to mesh vertex i), `background_features` K×D.
 /// All rows are unit vectors once Normalize() has run; Check() enforces it.
-template <typename Scalar, int Dim = Eigen::Dynamic>
+template <typename Scalar, int Dim>  // Dim defaults to Eigen::Dynamic (core/neural_mesh_fwd.hpp)
 struct NeuralMesh {
   using Features = FeatureMatrix<Scalar, Dim>;
   static constexpr int kDim = Dim;

@@ -21,7 +21,7 @@
 #include <optional>
 #include <string>
 
-#include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/core/neural_mesh_fwd.hpp"
 
 namespace dinemo::io {
 

@@ -16,7 +16,7 @@
 
 #include <cstdint>
 
-#include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/core/neural_mesh_fwd.hpp"
 #include "dinemo/eval/dataset.hpp"
 #include "dinemo/io/image_io.hpp"
 #include "dinemo/core/feature_map.hpp"

@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "dinemo/core/feature_map.hpp"
-#include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/core/neural_mesh_fwd.hpp"
 #include "dinemo/core/textured_mesh.hpp"
 #include "dinemo/core/triangle_mesh.hpp"
 #include "dinemo/eval/dataset.hpp"

@@ -10,6 +10,25 @@
 
 namespace dinemo::io {
 
+/// glTF output (WriteGltf, WriteTexturedGltf, and SaveNeuralMesh in io/neural_mesh_io.hpp).
+struct NeuralMeshWriteOptions {
+  /// For .gltf output: true embeds the buffer as a base64 data: URI (one self-contained file);
+  /// false writes a side-car `<stem>.bin` next to it. Ignored for .glb.
+  bool embed_buffer = true;
+
+  void Check() const {}
+};
+
+/// Writes a plain triangle mesh (positions as float, uint32 indices; no features) as glTF 2.0 with
+/// the file rules of SaveNeuralMesh (io/neural_mesh_io.hpp). Atomic.
+void WriteGltf(const std::filesystem::path& path, const TriangleMesh<double>& mesh,
+               const NeuralMeshWriteOptions& options = {});
+
+/// Writes a mesh with vertex colours (COLOR_0, float) as glTF 2.0, the file rules of
+/// SaveNeuralMesh; ReadTexturedGltf reads it back. Materials and textures are refused. Atomic.
+void WriteTexturedGltf(const std::filesystem::path& path, const TexturedMesh& mesh,
+                       const NeuralMeshWriteOptions& options = {});
+
 /// Reads an ASCII OFF file (also COFF/NOFF/STOFF variants; their extra vertex columns and the
 /// optional face colour columns are ignored). Polygons are triangulated as fans (0, k, k+1).
 /// Comments (#) and blank lines are skipped. Errors name the file and the line.
