@@ -5,7 +5,6 @@
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/image_io.hpp"
 #include "dinemo/io/mesh_io.hpp"
-#include "dinemo/io/neural_mesh_io.hpp"
 
 namespace dinemo::io {
 namespace fs = std::filesystem;
