@@ -12,6 +12,7 @@
 #include "cli_util.hpp"
 #include "command.hpp"
 #include "interrupt.hpp"
+#include "progress.hpp"
 #include "dinemo/core/viewpoint.hpp"
 #include "dinemo/io/annotation_io.hpp"
 #include "dinemo/io/atomic_file.hpp"
@@ -85,6 +86,15 @@ void Run(const RenderArgs& a) {
   DINEMO_CHECK(a.visibility == "faces" || a.visibility == "depth",
                "render --visibility: expected 'faces' or 'depth', got '", a.visibility, "'");
 
+  // A large render takes seconds per stage (rasterise, shade, visibility, six files): a progress
+  // bar then, none for the usual small one.
+  std::optional<dinemo::cli::ProgressBar> bar;
+  if (static_cast<long long>(cam.width) * cam.height >= (1LL << 22)) bar.emplace("render", 9);
+  std::size_t stages_done = 0;
+  const auto step = [&] {
+    if (bar) bar->Update(++stages_done);
+    else dinemo::cli::ThrowIfInterrupted();
+  };
   const auto T_cam_obj = dinemo::ViewpointToPose(vp);
   dinemo::RasterOptions opt;
   opt.cull_backfaces = a.cull;
@@ -92,6 +102,7 @@ void Run(const RenderArgs& a) {
   opt.num_threads = a.threads;
   dinemo::RasterBuffers raster;
   dinemo::Rasterize(mesh, T_cam_obj, cam, opt, raster);
+  step();
 
   // Everything is computed before anything is written.
   const std::size_t H = static_cast<std::size_t>(cam.height), W = static_cast<std::size_t>(cam.width);
@@ -106,38 +117,43 @@ void Run(const RenderArgs& a) {
   dinemo::io::Image shaded_png{cam.width, cam.height, 1, std::vector<std::uint8_t>(H * W, 0)};
   for (std::size_t p = 0; p < H * W; ++p)
     shaded_png.pixels[p] = static_cast<std::uint8_t>(std::lround(255.0f * std::clamp(shade[p], 0.0f, 1.0f)));
+  step();
   if (a.visibility == "faces") {
     dinemo::VisibleVerticesByFaces(raster, mesh, visible);
   } else {
     dinemo::VisibleVerticesByDepth(raster, mesh, T_cam_obj, cam, a.rel_tol, visible, a.near);
   }
+  step();
 
   // Write into a staging folder inside --out, then move each finished file into place, so a
   // failure leaves no half-written output set.
   const fs::path out(a.out);
   dinemo::io::PrepareOutputFolder(out, a.force, "render --out", outputs);
-  const fs::path stage = out / (".render-staging-" + std::to_string(::getpid()));
-  fs::remove_all(stage);
-  fs::create_directories(stage);
+  const fs::path staging = out / (".render-staging-" + std::to_string(::getpid()));
+  fs::remove_all(staging);
+  if (bar) bar->Finish();
+  fs::create_directories(staging);
   try {
-    using dinemo::cli::ThrowIfInterrupted;
-    dinemo::io::WriteNpy<std::int32_t>(stage / "face_id.npy", raster.face_id, {H, W});
-    ThrowIfInterrupted();
-    dinemo::io::WriteNpy<float>(stage / "depth.npy", depth, {H, W});
-    ThrowIfInterrupted();
-    dinemo::io::WriteNpy<float>(stage / "bary.npy", raster.bary, {H, W, 3});
-    ThrowIfInterrupted();
-    dinemo::io::WriteNpy<std::uint8_t>(stage / "vertex_visibility.npy", visible, {visible.size()});
-    dinemo::io::WritePng(stage / "mask.png", mask_png);
-    dinemo::io::WritePng(stage / "shaded.png", shaded_png);
-    ThrowIfInterrupted();
-    for (const std::string_view name : outputs) fs::rename(stage / name, out / name);
+    dinemo::io::WriteNpy<std::int32_t>(staging / "face_id.npy", raster.face_id, {H, W});
+    step();
+    dinemo::io::WriteNpy<float>(staging / "depth.npy", depth, {H, W});
+    step();
+    dinemo::io::WriteNpy<float>(staging / "bary.npy", raster.bary, {H, W, 3});
+    step();
+    dinemo::io::WriteNpy<std::uint8_t>(staging / "vertex_visibility.npy", visible, {visible.size()});
+    step();
+    dinemo::io::WritePng(staging / "mask.png", mask_png);
+    step();
+    dinemo::io::WritePng(staging / "shaded.png", shaded_png);
+    step();
+    for (const std::string_view name : outputs) fs::rename(staging / name, out / name);
   } catch (...) {
     std::error_code ec;
-    fs::remove_all(stage, ec);
+    fs::remove_all(staging, ec);
     throw;
   }
-  fs::remove_all(stage);
+  fs::remove_all(staging);
+  if (bar) bar->Finish();
   std::size_t covered = 0, nvis = 0;
   for (auto id : raster.face_id) covered += id >= 0;
   for (auto v : visible) nvis += v;

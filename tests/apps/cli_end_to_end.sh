@@ -395,8 +395,13 @@ render_car --out rendered > /dev/null || fail "render"
 touch rendered/stale.txt
 if render_car --out rendered > /dev/null 2> err.txt; then fail "render into a used folder"; fi
 grep -q "render --out: rendered is not empty" err.txt || fail "render used folder message: $(cat err.txt)"
-render_car --out rendered --force > /dev/null || fail "render --force"
+render_car --out rendered --force > /dev/null 2> err.txt || fail "render --force"
 [ -f rendered/mask.png ] && [ ! -e rendered/stale.txt ] || fail "render --force left a stale file"
+[ ! -s err.txt ] || fail "a small render printed on stderr: $(cat err.txt)"
+"$dinemo" render --mesh car_cuboid.off --azimuth 0.5 --distance 5 --camera 9000,9000,1024,1024,2048,2048 --out big \
+  > /dev/null 2> err.txt || fail "a 2048^2 render"
+grep -q "render \[#*\] 9/9" err.txt || fail "no progress bar on a large render: $(cat err.txt)"
+rm -rf big
 if render_car --out notours --force > /dev/null 2> err.txt; then fail "render --force deleted a foreign folder"; fi
 [ -f notours/keep.txt ] || fail "render touched a foreign folder"
 "$dinemo" estimate --dataset cars --mesh model/neural_mesh.glb --out cars_preds.jsonl > /dev/null
