@@ -26,6 +26,12 @@ set_target_properties(dinemo_python PROPERTIES
   LIBRARY_OUTPUT_DIRECTORY "${DINEMO_PYTHON_PACKAGE_DIR}"
   CXX_VISIBILITY_PRESET hidden)
 target_link_libraries(dinemo_python PRIVATE ${DINEMO_LINK_CERES} ${DINEMO_LINK_CORE} dinemo::io)
+# The native backbones (dinemo.dinov2_extractor) where dinemo::backbone is built.
+if(DINEMO_HAVE_BACKBONE)
+  target_sources(dinemo_python PRIVATE src/bind_backbone.cpp)
+  target_link_libraries(dinemo_python PRIVATE dinemo::backbone)
+  target_compile_definitions(dinemo_python PRIVATE DINEMO_PYTHON_WITH_BACKBONE=1)
+endif()
 dinemo_strict_warnings(dinemo_python)
 
 set(_py_sources dinemo/__init__.py)

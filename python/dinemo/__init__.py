@@ -58,4 +58,9 @@ from ._dinemo import (  # noqa: F401  (the package's public names)
     write_predictions,
 )
 
+try:  # the native backbones, where the module links dinemo::backbone
+    from ._dinemo import dinov2_extractor  # noqa: F401
+except ImportError:
+    pass
+
 __all__ = [name for name in dir() if not name.startswith("_")]

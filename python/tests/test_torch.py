@@ -92,3 +92,43 @@ def test_torch_module_trains_and_estimates(cli, cars, vit, tmp_path):
     # The mesh records the module's identity: another extractor is refused.
     with pytest.raises(dinemo.Error, match="python:vit-s2-seed0"):
         dinemo.PoseEstimator().estimate_image(nm, image, r0.camera, dinemo.classical_extractor())
+
+
+def test_native_dinov2_equals_torch_and_cli(cli, cars, tmp_path):
+    """dinemo.dinov2_extractor on a seeded checkpoint: torch's features, and the CLI's poses."""
+    if not hasattr(dinemo, "dinov2_extractor"):
+        pytest.skip("the module was built without dinemo::backbone")
+    torch.set_num_threads(1)
+    model = ref.DinoVisionTransformer(64, 2, 1, pos_patches=16)  # heads = embed / 64, as the CLI assumes
+    ref.random_init(model, 3)
+    model.eval()
+    torch.save(model.state_dict(), tmp_path / "vit.pth")
+    native = dinemo.dinov2_extractor(tmp_path / "vit.pth")
+    assert native.stride == 14 and native.dim == 64 and native.identity.startswith("dinov2:vit@")
+    ds = dinemo.read_dataset(cars)
+    r0 = ds.records[0]
+    image = dinemo.read_image(ds.resolve(r0.image))
+    x = torch.from_numpy(image).float().permute(2, 0, 1)[None] / 255.0
+    mean, std = torch.tensor(ref.MEAN).view(1, 3, 1, 1), torch.tensor(ref.STD).view(1, 3, 1, 1)
+    with torch.no_grad():
+        t = torch.nn.functional.normalize(model(((x - mean) / std).contiguous())[0], dim=0).permute(1, 2, 0).numpy()
+    f = native.extract(image)
+    assert f.shape == t.shape == (image.shape[0] // 14, image.shape[1] // 14, 64)
+    np.testing.assert_allclose(f, t, atol=2e-4)
+    # A mesh trained on the native features; the CLI's estimate with --backbone dinov2: accepts it
+    # (the same identity) and finds the same pose.
+    images = [dinemo.TrainingImage.from_record(ds, r, native) for r in ds.records]
+    ref_mesh = dinemo.read_textured_mesh(cars / "reference_car.glb")
+    templ = dinemo.cuboid_template(*dinemo.coverage_box([ref_mesh.mesh]), 600)
+    tf = dinemo.build_template_features(templ, images[0].camera, native, references=[ref_mesh],
+                                        views=dinemo.default_template_views(6))
+    nm = dinemo.learn_neural_mesh(images, templ, tf, epochs=1, batch=2)
+    assert nm.backbone == native.identity
+    dinemo.save_neural_mesh(tmp_path / "n.glb", nm)
+    est = dinemo.PoseEstimator().estimate_image(nm, image, r0.camera, native)
+    c = r0.camera
+    line = json.loads(run(cli, "estimate", "--mesh", tmp_path / "n.glb", "--image", ds.resolve(r0.image),
+                          "--camera", f"{c.fx!r},{c.fy!r},{c.cx!r},{c.cy!r}", "--backbone",
+                          f"dinov2:{tmp_path / 'vit.pth'}"))
+    assert est.azimuth * DEG == line["azimuth_deg"] and est.elevation * DEG == line["elevation_deg"]
+    assert est.score == line["score"] and list(est.covariance) == line["std_deg"]
