@@ -610,6 +610,22 @@ TEST_CASE("refining the winner's confused viewpoints never ends at a higher loss
     if (e_off[i] < 30.0) CHECK(e_on[i] < 30.0);
 }
 
+TEST_CASE("polishing every refined hypothesis never ends at a higher loss than polishing the winner",
+          "[ceres][estimator]") {
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  o.num_refine = 3;
+  std::vector<double> loss_winner, loss_all;
+  const auto e_winner = RunSynth(o, synth::OcclusionLevel::kL2, 6, true, &loss_winner);
+  o.polish_every_hypothesis = true;
+  const auto e_all = RunSynth(o, synth::OcclusionLevel::kL2, 6, true, &loss_all);
+  INFO("L2 errors: winner polished " << Catch::Detail::stringify(e_winner) << ", all polished "
+                                     << Catch::Detail::stringify(e_all));
+  // The winner's polish starts from the same pose in both runs, and is one of the candidates.
+  REQUIRE(loss_all.size() == loss_winner.size());
+  for (std::size_t i = 0; i < loss_all.size(); ++i) CHECK(loss_all[i] <= loss_winner[i]);
+}
+
 TEST_CASE("estimates from inputs that do not determine the pose are flagged", "[ceres][estimator]") {
   synth::SynthFeatureOptions so;
   so.seed = 11;
@@ -636,4 +652,16 @@ TEST_CASE("estimates from inputs that do not determine the pose are flagged", "[
   far.cx = 50.0 * camera.width;
   CHECK(est.Estimate(gen.neural_mesh(), s.features, far, &s.mask).status == EstimateStatus::kOutsideView);
   CHECK(ToString(EstimateStatus::kOutsideView) == "outside_view");
+  // Every refinement cost takes an empty mask (the dense cost then has no residual: Ceres
+  // aborted on it), and a flagged estimate reports no spread.
+  for (const RefinementCost cost : {RefinementCost::kVertexScore, RefinementCost::kDense, RefinementCost::kVertexFeature}) {
+    PoseEstimator<>::Options oc;
+    oc.cost = cost;
+    oc.compute_covariance = true;
+    PoseEstimator<> e(oc);
+    const PoseEstimate r = e.Estimate(gen.neural_mesh(), s.features, camera, &black);
+    CHECK(r.status == EstimateStatus::kNoForeground);
+    for (const double sd : r.covariance) CHECK(std::isnan(sd));
+    CHECK(std::isfinite(r.viewpoint.azimuth));
+  }
 }

@@ -20,12 +20,14 @@ namespace dinemo {
 /// m ≤ 4.
 inline Eigen::Vector3d ViewpointStdDegrees(ceres::Problem& problem, const double* x, double cost,
                                            int num_residuals) {
+  Eigen::Vector3d out = Eigen::Vector3d::Constant(std::nan(""));
+  // No residual reached the pose (an empty mask): Ceres would abort on the unknown block.
+  if (!problem.HasParameterBlock(x) || num_residuals <= 4) return out;
   ceres::Covariance::Options co;
   co.algorithm_type = ceres::DENSE_SVD;
   co.null_space_rank = -1;
   ceres::Covariance cov(co);
   const std::vector<std::pair<const double*, const double*>> pairs{{x, x}};
-  Eigen::Vector3d out = Eigen::Vector3d::Constant(std::nan(""));
   if (!cov.Compute(pairs, &problem)) return out;
   Eigen::Matrix<double, 4, 4, Eigen::RowMajor> c;
   cov.GetCovarianceBlock(x, x, c.data());

@@ -129,8 +129,11 @@ class DenseRefiner {
         problem.AddResidualBlock(c, NewLoss(o), pb);
       }
     }
+    // No residual (nothing of the object in the map, e.g. an empty mask): the blocks are not in
+    // the problem, and Ceres refuses a manifold on an unknown block.
     for (int b = 0; b < Param::kNumBlocks; ++b)
-      if (ceres::Manifold* m = Param::NewManifold(b)) problem.SetManifold(blocks[b], m);
+      if (problem.HasParameterBlock(blocks[b]))
+        if (ceres::Manifold* m = Param::NewManifold(b)) problem.SetManifold(blocks[b], m);
   }
 
   template <typename Param>
@@ -149,6 +152,12 @@ class DenseRefiner {
     popts.evaluation_callback = &eval_cb;
     ceres::Problem problem(popts);
     AddResiduals<Param>(problem, loss, blocks, cost, o, &lin);
+    if (problem.NumResidualBlocks() == 0) {  // nothing to fit: the hypothesis stands
+      PoseEstimate e;
+      e.T_cam_obj = T0;
+      e.loss = loss.Loss(T0);
+      return e;
+    }
     RefinementCallback<Param> iter_cb;
     iter_cb.self = this;
     iter_cb.loss = &loss;

@@ -127,6 +127,10 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
   };
   PoseEstimate result;
   result.loss = std::numeric_limits<double>::infinity();
+  // With polish_every_hypothesis the refined hypotheses are polished and compared by the exact
+  // loss L; otherwise by −S, and only the winner is polished (below).
+  const bool polish_each = vertex_score && o.polish_every_hypothesis && o.dense_polish_iterations > 0;
+  bool winner_polished = false;
   for (const auto& hypothesis : w.best) {
     PoseEstimate e;
     const Rigid3d T0 = ViewpointToPose(hypothesis.viewpoint);
@@ -150,8 +154,19 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
       e.T_cam_obj = T0;
       e.loss = loss0;
     }
+    if (polish_each) {
+      e.loss = loss.Loss(e.T_cam_obj);
+      PoseEstimate polished = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
+        return PolishDense<Param>(loss, e.T_cam_obj, o.dense_polish_iterations);
+      });
+      if (polished.loss < e.loss) {
+        polished.iterations += e.iterations;
+        e = polished;
+      }
+    }
     if (e.loss < result.loss) result = e;
   }
+  winner_polished = polish_each;
 
   if (vertex_score) {
     result.loss = loss.Loss(result.T_cam_obj);
@@ -166,11 +181,14 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
           return w.vertex_score.template Refine<Param>(T0, o.level_iterations, o.vertex_score_minimizer);
         });
         e.loss = loss.Loss(e.T_cam_obj);
-        if (e.loss < result.loss) result = e;
+        if (e.loss < result.loss) {
+          result = e;
+          winner_polished = false;
+        }
       }
     }
     // Dense polish of the vertex-score winner.
-    if (o.dense_polish_iterations > 0) {
+    if (o.dense_polish_iterations > 0 && !winner_polished) {
       PoseEstimate polished = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
         return PolishDense<Param>(loss, result.T_cam_obj, o.dense_polish_iterations);
       });
@@ -188,6 +206,9 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
   result.viewpoint = PoseToViewpoint(result.T_cam_obj);
   result.score = -result.loss;
   result.status = detail::DegenerateInput(features, camera, mask, result.T_cam_obj);
+  // The inputs do not determine the pose, so its spread is not measured either (a flat map gives
+  // a flat loss and standard deviations of 1e8 degrees).
+  if (result.status != EstimateStatus::kOk) result.covariance.fill(std::numeric_limits<double>::quiet_NaN());
   result.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return result;
 }

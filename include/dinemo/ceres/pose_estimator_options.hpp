@@ -114,6 +114,12 @@ struct PoseEstimatorOptions {
   /// moves the estimate to L's and mostly stops (its tolerances) well before the default budget
   /// (docs/benchmarks.md, "Pose precision on image features").
   int dense_polish_iterations = 12;
+  /// Vertex score: polish every refined hypothesis (num_refine of them), not only the one with
+  /// the best vertex score, and keep the lowest exact loss L. The surrogate's ranking of the
+  /// hypotheses is then not trusted either; it costs one polish per hypothesis, and pays where
+  /// the surrogate's optima lie far from L's (docs/benchmarks.md, "Pose precision on image
+  /// features").
+  bool polish_every_hypothesis = false;
   /// Vertex score: also refine from the winner's three confused viewpoints (front/back,
   /// left/right and both; ConfusedViewpoint, core/viewpoint.hpp) and keep whichever of the four
   /// has the lowest exact loss L. It helps where L prefers the truth but the search misses it;
