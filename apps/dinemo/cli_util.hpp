@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cstdint>
+#include <cstdlib>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -25,12 +26,11 @@ namespace dinemo::cli {
 
 /// `text` as a finite double when all of it is one number (std::stod's syntax), else none.
 inline std::optional<double> ParseFinite(const std::string& text) {
-  try {
-    std::size_t used = 0;
-    const double v = std::stod(text, &used);
-    if (used == text.size() && std::isfinite(v)) return v;
-  } catch (...) {
-  }
+  // strtod, not std::stod: stod throws on a subnormal such as 1e-320 (ERANGE), which is finite.
+  if (text.empty()) return std::nullopt;
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (end == text.c_str() + text.size() && std::isfinite(v)) return v;
   return std::nullopt;
 }
 
@@ -106,9 +106,15 @@ inline CLI::Validator IntegerIn(long long lo, long long hi) {
 /// Every --threads-like option: 0 means every core.
 inline const CLI::Validator kThreads = IntegerIn(0, 256);
 
+/// The existing files that kOutputFile options name (PrintReplacedOutputs).
+inline std::vector<std::string>& ReplacedOutputs() {
+  static std::vector<std::string> paths;
+  return paths;
+}
+
 /// An output file option: checked when the command line is read (io::CheckOutputFile: not a
 /// folder, a device, a link or an input), before any work. An existing regular file is
-/// replaced atomically when the command succeeds, and a note on stderr says so.
+/// replaced atomically when the command succeeds, and a note on stderr then says so.
 inline const CLI::Validator kOutputFile(
     [](std::string& path) -> std::string {
       try {
@@ -117,11 +123,15 @@ inline const CLI::Validator kOutputFile(
         return e.what();
       }
       std::error_code ec;
-      if (std::filesystem::exists(path, ec))
-        std::cerr << "dinemo: note: " << path << " exists; it is replaced when the command succeeds\n";
+      if (std::filesystem::exists(path, ec)) ReplacedOutputs().push_back(path);
       return {};
     },
     "FILE");
+
+/// After a command succeeded: one note on stderr per existing file it replaced.
+inline void PrintReplacedOutputs() {
+  for (const std::string& path : ReplacedOutputs()) std::cerr << "dinemo: note: replaced the existing " << path << "\n";
+}
 
 /// --seed: an integer in [0, 2^53], so that dataset.json and checkpoint.json, which hold numbers
 /// as doubles, record it exactly (CLI11 would take 2^64 as 2^64 − 1 without a word).

@@ -20,6 +20,7 @@ using Estimator = dinemo::PoseEstimator<float, Eigen::Dynamic>;
 struct Args {
   std::string mesh, features, image, mask, camera, dataset, out;
   bool channels_first = false, no_mask = false, linear_gain = false, refine_confusions = false;
+  bool polish_all = false;
   std::string likelihood = "dinemo", optimizer = "ceres", cost = "vertex-score", init = "vertex-score";
   std::string vs_minimizer = "bfgs";
   int threads = 1, refine = 1, limit = 0, levels = 3, polish = Estimator::Options{}.dense_polish_iterations;
@@ -56,6 +57,7 @@ Estimator::Options MakeOptions(const Args& a) {
   o.num_refine = a.refine;
   o.dense_polish_iterations = a.polish;
   o.refine_confusions = a.refine_confusions;
+  o.polish_every_hypothesis = a.polish_all;
   o.init_vertex_stride = a.init_stride;
   o.clamp_unmasked_gain = !a.linear_gain;
   if (a.vs_minimizer == "bfgs") o.vertex_score_minimizer = dinemo::VertexScoreMinimizer::kBfgs;
@@ -76,11 +78,22 @@ void WarnIfDegenerate(const dinemo::io::PosePrediction& p) {
               << ": the inputs do not determine the pose (its \"status\" says so)\n";
 }
 
-void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm, dinemo::AnyExtractor& extractor) {
+// The map must have the mesh's feature dimension; the estimator would say so without naming the
+// file or the mesh.
+void CheckFeatureDim(const dinemo::FeatureMap<float>& features, const dinemo::NeuralMesh<float>& nm,
+                     const std::string& features_source, const std::string& mesh) {
+  DINEMO_CHECK(features.dim() == nm.FeatureDim(), features_source, ": features of dimension ", features.dim(),
+               ", but the neural mesh ", mesh, " has dimension ", nm.FeatureDim(),
+               " (features from another backbone, or --channels-first wrong?)");
+}
+
+void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm, const std::string& mesh,
+            dinemo::AnyExtractor& extractor) {
   // Without W,H the size is the map's or the image's; with them, it must be.
   const auto cam = dinemo::cli::ParseCamera(a.camera, "estimate --camera");
   const auto in = dinemo::io::LoadFeatureInput({a.features, a.image, a.mask}, cam, InputOptions(a, extractor),
                                                "estimate --camera");
+  CheckFeatureDim(in.features, nm, a.image.empty() ? a.features : a.image + " (through --backbone)", mesh);
   const auto est = estimator.Estimate(nm, in.features, in.feature_camera, in.mask ? &*in.mask : nullptr);
   const auto p = ToPrediction(fs::path(a.image.empty() ? a.features : a.image).stem().string(), est);
   WarnIfDegenerate(p);
@@ -91,7 +104,7 @@ void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>
   }
 }
 
-void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm,
+void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm, const std::string& mesh,
                 dinemo::AnyExtractor& extractor, const dinemo::Dataset& ds) {
   const fs::path dir(a.dataset);
   std::vector<dinemo::io::PosePrediction> out;
@@ -102,6 +115,10 @@ void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<fl
   for (std::size_t i = 0; i < n; ++i) {
     const auto& r = ds.records[i];
     const auto in = dinemo::io::LoadRecordInput(ds, r, options);
+    CheckFeatureDim(in.features, nm,
+                    r.features.empty() ? ds.Resolve(r.image).string() + " (through --backbone)"
+                                       : ds.Resolve(r.features).string(),
+                    mesh);
     const auto est = estimator.Estimate(nm, in.features, in.feature_camera, in.mask ? &*in.mask : nullptr);
     out.push_back(ToPrediction(r.id, est));
     WarnIfDegenerate(out.back());
@@ -149,8 +166,8 @@ void Run(const Args& a) {
   const bool from_images = !a.image.empty() || std::any_of(ds.records.begin(), ds.records.end(),
                                                             [](const auto& r) { return r.features.empty(); });
   if (from_images) dinemo::CheckBackboneMatch(nm.backbone, extractor.Identity(), a.backbone.allow_mismatch, mesh);
-  if (batch) RunDataset(a, estimator, nm, extractor, ds);
-  else RunOne(a, estimator, nm, extractor);
+  if (batch) RunDataset(a, estimator, nm, mesh, extractor, ds);
+  else RunOne(a, estimator, nm, mesh, extractor);
 }
 
 void Setup(CLI::App& sub) {
@@ -183,6 +200,9 @@ void Setup(CLI::App& sub) {
                "Vertex score without a mask: the silhouette Z's linear gain instead of the clamped one");
   sub.add_option("--polish", a->polish, "Vertex-score cost: BFGS iterations on the exact likelihood from its estimate (0: none)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
+  sub.add_flag("--polish-all", a->polish_all,
+               "Vertex-score cost: polish every refined hypothesis (--refine N of them), not only the best-scoring "
+               "one; the lowest exact loss wins");
   sub.add_flag("--refine-confusions", a->refine_confusions,
                "Vertex-score cost: also refine the winner's front/back and left/right confused viewpoints; "
                "the lowest exact loss wins");

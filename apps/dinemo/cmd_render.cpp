@@ -43,7 +43,9 @@ void Run(const RenderArgs& a) {
   // The output folder is checked before the work and emptied only when the results are ready.
   const std::initializer_list<std::string_view> outputs = {"face_id.npy", "depth.npy", "bary.npy",
                                                            "vertex_visibility.npy", "mask.png", "shaded.png"};
-  dinemo::io::CheckOutputFolder(a.out, a.force, "render --out", outputs);
+  // A killed render leaves its staging folder: --force may then replace the folder too.
+  const std::initializer_list<std::string_view> markers = {"face_id.npy", "mask.png", ".render-staging-*"};
+  dinemo::io::CheckOutputFolder(a.out, a.force, "render --out", markers);
   const auto mesh = dinemo::io::ReadMesh(a.mesh);
   DINEMO_CHECK(mesh.NumFaces() > 0, "render --mesh: ", a.mesh, " has no faces");
   dinemo::Pascal3DViewpointd vp;
@@ -128,7 +130,7 @@ void Run(const RenderArgs& a) {
   // Write into a staging folder inside --out, then move each finished file into place, so a
   // failure leaves no half-written output set.
   const fs::path out(a.out);
-  dinemo::io::PrepareOutputFolder(out, a.force, "render --out", outputs);
+  dinemo::io::PrepareOutputFolder(out, a.force, "render --out", markers);
   const fs::path staging = out / (".render-staging-" + std::to_string(::getpid()));
   fs::remove_all(staging);
   if (bar) bar->Finish();

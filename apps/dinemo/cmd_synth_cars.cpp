@@ -4,6 +4,7 @@
 
 #include "cli_util.hpp"
 #include "command.hpp"
+#include "progress.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/dataset_writer.hpp"
 #include "dinemo/synth/synth_dataset.hpp"
@@ -57,12 +58,15 @@ void Setup(CLI::App& app, Category category) {
     const auto levels = dinemo::synth::ParseOcclusionLevels(args->level, "--level");
     DINEMO_CHECK(args->count >= 1, name, ": --count must be >= 1, got ", args->count);
     const int pairs = args->pairs >= 0 ? args->pairs : args->count;
+    std::error_code ec;
+    const bool existed = std::filesystem::exists(args->out, ec);
     dinemo::io::PrepareOutputFolder(args->out, args->force, name + " --out", {"annotations.jsonl", "dataset.json"});
     const dinemo::io::DatasetWriter writer(args->out);
-    const auto records =
-        category == Category::kCar
-            ? dinemo::synth::WriteSynthCarDataset(writer, args->options, args->count, levels, pairs)
-            : dinemo::synth::WriteSynthChairDataset(writer, args->options, args->count, levels, pairs);
+    const auto records = dinemo::cli::WriteFolderOrRemove(args->out, existed, name, [&](const auto& progress) {
+      return category == Category::kCar
+                 ? dinemo::synth::WriteSynthCarDataset(writer, args->options, args->count, levels, pairs, progress)
+                 : dinemo::synth::WriteSynthChairDataset(writer, args->options, args->count, levels, pairs, progress);
+    });
     std::cout << name << ": wrote " << records.size() << " records (" << args->count << " scenes x "
               << levels.size() << " levels) to " << args->out << "\n";
   });

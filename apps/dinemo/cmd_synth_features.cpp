@@ -3,6 +3,7 @@
 
 #include "cli_util.hpp"
 #include "command.hpp"
+#include "progress.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/dataset_writer.hpp"
 #include "dinemo/synth/synth_dataset.hpp"
@@ -63,10 +64,15 @@ void Setup(CLI::App& app) {
     args->options.seed = args->seed;
     const auto levels = dinemo::synth::ParseOcclusionLevels(args->level, "--level");
     DINEMO_CHECK(args->count >= 1, "synth-features: --count must be >= 1, got ", args->count);
+    std::error_code ec;
+    const bool existed = std::filesystem::exists(args->out, ec);
     dinemo::io::PrepareOutputFolder(args->out, args->force, "synth-features --out",
                                     {"annotations.jsonl", "dataset.json"});
-    const auto records = dinemo::synth::WriteSynthFeatureDataset(dinemo::io::DatasetWriter(args->out), args->options,
-                                                                 args->count, levels);
+    const auto records =
+        dinemo::cli::WriteFolderOrRemove(args->out, existed, "synth-features", [&](const auto& progress) {
+          return dinemo::synth::WriteSynthFeatureDataset(dinemo::io::DatasetWriter(args->out), args->options,
+                                                         args->count, levels, progress);
+        });
     std::cout << "synth-features: wrote " << records.size() << " records (" << args->count << " scenes x "
               << levels.size() << " levels) to " << args->out << "\n";
   });

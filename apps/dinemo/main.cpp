@@ -5,16 +5,22 @@
 #include <charconv>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <iostream>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "cli_util.hpp"
 #include "command.hpp"
 #include "interrupt.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/limits.hpp"
+
+#if __has_include(<glog/logging.h>)
+#include <glog/logging.h>
+#endif
 
 namespace {
 
@@ -40,24 +46,26 @@ int main(int argc, char** argv) {
   CLI::App app{"dinemo: neural mesh models for category-level 3D pose estimation"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "dinemo 0.1.0");
-  // --limit NAME=N, before the command: the readers' limits of docs/formats.md, set before any
-  // command reads a file (the root's parse-complete callback runs before the command's).
+  // --reader-limit NAME=N: the readers' limits of docs/formats.md, set before any command reads
+  // a file (the root's parse-complete callback runs before the command's). Commands fall
+  // through to the root, so it may also follow the command's name.
+  app.fallthrough();
   std::vector<std::string> limits;
   std::string limit_names;
   for (const auto& f : dinemo::io::InputLimitFields())
     limit_names += "\n    " + std::string(f.name) + " = " + std::to_string(dinemo::io::InputLimits{}.*f.field) + ": " +
                    std::string(f.description);
-  app.add_option("--limit", limits, "Change a limit of the file readers, NAME=N (repeatable); the limits and their "
-                                    "defaults:" + limit_names)
+  app.add_option("--reader-limit", limits,
+                 "Change a limit of the file readers, NAME=N (repeatable); the limits and their defaults:" + limit_names)
       ->type_name("NAME=N");
   app.parse_complete_callback([&limits] {
     for (const std::string& item : limits) {
       const auto eq = item.find('=');
-      DINEMO_CHECK(eq != std::string::npos, "--limit: expected NAME=N, got '", item, "'");
+      DINEMO_CHECK(eq != std::string::npos, "--reader-limit: expected NAME=N, got '", item, "'");
       const std::string value = item.substr(eq + 1);
       std::uint64_t n = 0;
       const auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), n);
-      DINEMO_CHECK(ec == std::errc() && end == value.data() + value.size(), "--limit ", item.substr(0, eq),
+      DINEMO_CHECK(ec == std::errc() && end == value.data() + value.size(), "--reader-limit ", item.substr(0, eq),
                    ": expected a positive integer, got '", value, "'");
       dinemo::io::SetInputLimit(std::string_view(item).substr(0, eq), n);
     }
@@ -87,6 +95,14 @@ int main(int argc, char** argv) {
     return "dinemo: error: " + std::string(e.what()) + " (`" + help + "` lists the options)\n";
   });
   dinemo::cli::InstallInterruptHandlers();
+#if __has_include(<glog/logging.h>)
+  // Ceres logs through glog. Its warnings (a BFGS numerical failure, say) are not the user's
+  // business; fatal checks still print. Nothing is written to log files. GLOG_minloglevel
+  // in the environment still chooses.
+  FLAGS_logtostderr = true;
+  if (std::getenv("GLOG_minloglevel") == nullptr) FLAGS_minloglevel = google::GLOG_ERROR;
+  google::InitGoogleLogging(argv[0]);
+#endif
   try {
     app.parse(argc, argv);
     // What a command printed must have reached its destination: a full disk or a closed pipe
@@ -94,8 +110,15 @@ int main(int argc, char** argv) {
     std::cout.flush();
     DINEMO_CHECK(std::cout.good() && std::fflush(stdout) == 0 && !std::ferror(stdout),
                  "cannot write standard output (disk full, or the reader went away)");
+    dinemo::cli::PrintReplacedOutputs();
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    const int rc = app.exit(e);  // --help and --version end here too, with 0
+    std::cout.flush();
+    if (rc == 0 && (!std::cout.good() || std::fflush(stdout) != 0 || std::ferror(stdout))) {
+      std::cerr << "dinemo: error: cannot write standard output (disk full, or the reader went away)\n";
+      return 1;
+    }
+    return rc;
   } catch (const dinemo::Error& e) {
     std::cerr << "dinemo: error: " << e.what() << "\n";
     return dinemo::cli::g_interrupt_signal != 0 ? 128 + dinemo::cli::g_interrupt_signal : 1;

@@ -6,7 +6,10 @@
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <optional>
 #include <string>
+#include <system_error>
 
 #include "interrupt.hpp"
 
@@ -49,5 +52,31 @@ class ProgressBar {
   bool tty_ = false, finished_ = false;
   std::chrono::steady_clock::time_point start_, last_draw_{};
 };
+
+/// Runs `write(progress)` into the output folder `out` that PrepareOutputFolder has just
+/// emptied, with `progress(done, total)` drawing a bar `label` (and throwing on Ctrl-C). If
+/// `write` throws, what it wrote is removed, and `out` itself when it did not exist before
+/// (`existed`): no partial dataset is left under the output's name.
+template <typename Write>
+auto WriteFolderOrRemove(const std::filesystem::path& out, bool existed, const std::string& label, Write&& write) {
+  std::optional<ProgressBar> bar;
+  const auto progress = [&](std::size_t done, std::size_t total) {
+    if (!bar) bar.emplace(label, total);
+    bar->Update(done);
+  };
+  try {
+    auto result = write(progress);
+    if (bar) bar->Finish();
+    return result;
+  } catch (...) {
+    std::error_code ec;
+    if (existed) {
+      for (const auto& entry : std::filesystem::directory_iterator(out, ec)) std::filesystem::remove_all(entry, ec);
+    } else {
+      std::filesystem::remove_all(out, ec);
+    }
+    throw;
+  }
+}
 
 }  // namespace dinemo::cli

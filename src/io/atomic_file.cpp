@@ -164,6 +164,16 @@ void CheckWritableAncestor(const fs::path& path, std::string_view what) {
   DINEMO_CHECK(fs::is_directory(dir, ec), Prefix(what), dir.string(), " is a file, not a folder, so ", path.string(),
                " cannot be written");
   DINEMO_CHECK(::access(dir.c_str(), W_OK) == 0, Prefix(what), "the folder ", dir.string(), " is not writable");
+  // access() says yes to root everywhere, /proc included: a file is created there and removed.
+  const fs::path probe = dir / (".dinemo-probe-" + std::to_string(::getpid()));
+  const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+  const int err = errno;
+  if (fd >= 0) {
+    ::close(fd);
+    ::unlink(probe.c_str());
+  }
+  DINEMO_CHECK(fd >= 0 || err == EEXIST, Prefix(what), "cannot create a file in ", dir.string(), ": ",
+               std::strerror(err));
 }
 
 }  // namespace

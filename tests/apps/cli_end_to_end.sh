@@ -236,17 +236,17 @@ fi
 grep -q "bomb.png: image size 16000x16000 is out of range" err.txt || fail "PNG bomb message: $(cat err.txt)"
 if "$dinemo" estimate --dataset longline --mesh model/neural_mesh.glb 2> err.txt; then fail "2 MiB record accepted"; fi
 grep -q "annotations.jsonl line 1: longer than the limit of 1048576 bytes" err.txt || fail "long record message: $(cat err.txt)"
-# The limits can be changed by name before the command: the 2 MiB record passes the raised
+# The limits can be changed by name, before or after the command: the 2 MiB record passes the raised
 # limit (and is then a record without a features file), a small image fails a lowered one.
-if "$dinemo" --limit jsonl_line_bytes=4194304 estimate --dataset longline --mesh model/neural_mesh.glb 2> err.txt; then
+if "$dinemo" --reader-limit jsonl_line_bytes=4194304 estimate --dataset longline --mesh model/neural_mesh.glb 2> err.txt; then
   fail "a record without features estimated"
 fi
-if grep -q "longer than the limit" err.txt; then fail "--limit jsonl_line_bytes not applied: $(cat err.txt)"; fi
-if "$dinemo" --limit image_pixels=1000 estimate --mesh model/neural_mesh.glb --image cars/images/0000.png \
-  --camera 3000,3000,168,64 2> err.txt; then fail "--limit image_pixels=1000 not applied"; fi
+if grep -q "longer than the limit" err.txt; then fail "--reader-limit jsonl_line_bytes not applied: $(cat err.txt)"; fi
+if "$dinemo" estimate --reader-limit image_pixels=1000 --mesh model/neural_mesh.glb --image cars/images/0000.png \
+  --camera 3000,3000,168,64 2> err.txt; then fail "--reader-limit image_pixels=1000 not applied"; fi
 grep -q "the limit image_pixels is 1000" err.txt || fail "lowered limit message: $(cat err.txt)"
-if "$dinemo" --limit image_pixels=0 info car_cuboid.off 2> err.txt; then fail "--limit image_pixels=0 accepted"; fi
-grep -q "limit image_pixels must be in \[1, 2^62\], got 0" err.txt || fail "--limit range message: $(cat err.txt)"
+if "$dinemo" --reader-limit image_pixels=0 info car_cuboid.off 2> err.txt; then fail "--reader-limit image_pixels=0 accepted"; fi
+grep -q "limit image_pixels must be in \[1, 2^62\], got 0" err.txt || fail "--reader-limit range message: $(cat err.txt)"
 # A 128 MiB line is refused after its first MiB: the reader's memory does not grow with the line.
 $py - "$dinemo" <<'PY' || fail "a long line is read whole"
 import os, resource, subprocess, sys
@@ -416,6 +416,52 @@ grep -q "overlay --out: overlays is not empty" err.txt || fail "overlay used fol
 # An existing output file is replaced, and stderr says so before the work.
 "$dinemo" template --car --vertices 200 --out replaced.off > /dev/null
 "$dinemo" template --car --out replaced.off > /dev/null 2> err.txt || fail "template over an existing file"
-grep -q "note: replaced.off exists; it is replaced when the command succeeds" err.txt || fail "replace note: $(cat err.txt)"
+grep -q "note: replaced the existing replaced.off" err.txt || fail "replace note: $(cat err.txt)"
 "$dinemo" info replaced.off | grep -q "1024" || fail "the existing file was not replaced"
+# Ceres' glog warnings do not reach the user: features scaled by 1e30 make BFGS fail numerically.
+"$dinemo" synth-features --out glog_ds --count 1 --level L0 > /dev/null 2>&1
+$py - <<'PY' || fail "scaled features"
+import numpy as np
+np.save("huge.npy", (np.load("glog_ds/features/0000.npy").astype(np.float64) * 1e30).astype(np.float32))
+PY
+"$dinemo" estimate --mesh glog_ds/neural_mesh.glb --features huge.npy --camera 375,375,42,16 --no-mask --vs-minimizer lm \
+  --polish 1000 > /dev/null 2> err.txt || fail "estimate on scaled features: $(cat err.txt)"
+if grep -q "InitGoogleLogging\|line_search\|^[WEF][0-9]" err.txt; then fail "glog lines on stderr: $(cat err.txt)"; fi
+# The dense cost with an empty mask: flagged, not a Ceres abort.
+$py -c "import numpy as np, zlib, struct
+def chunk(t, d): return struct.pack('>I', len(d)) + t + d + struct.pack('>I', zlib.crc32(t + d) & 0xffffffff)
+raw = b''.join(b'\0' + bytes(84) for _ in range(32))
+open('black.png', 'wb').write(b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', struct.pack('>IIBBBBB', 84, 32, 8, 0, 0, 0, 0)) + chunk(b'IDAT', zlib.compress(raw)) + chunk(b'IEND', b''))"
+"$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --camera 375,375,42,16 --mask black.png \
+  --cost dense > dense.jsonl 2> err.txt || fail "dense cost, empty mask: $(cat err.txt)"
+grep -q '"status":"no_foreground"' dense.jsonl || fail "dense cost, empty mask, status: $(cat dense.jsonl)"
+grep -q '"std_deg":\[null,null,null\]' dense.jsonl || fail "a flagged estimate reports a spread: $(cat dense.jsonl)"
+# A subnormal number is finite; --help and --version check standard output too.
+render_car --theta 1e-320 --out subnormal > /dev/null 2> err.txt || fail "a subnormal theta refused: $(cat err.txt)"
+if [ -w /dev/full ]; then
+  if "$dinemo" estimate --help > /dev/full 2> err.txt; then fail "--help to /dev/full exited 0"; fi
+  grep -q "cannot write standard output" err.txt || fail "--help to /dev/full message: $(cat err.txt)"
+fi
+# A folder where no file can be created is refused before the work (access() says yes to root).
+if [ -d /proc/self ]; then
+  if "$dinemo" estimate --dataset ds --out /proc/x.jsonl > /dev/null 2> err.txt; then fail "--out /proc/x.jsonl accepted"; fi
+  grep -q -- "--out: .*/proc" err.txt || fail "--out under /proc message: $(cat err.txt)"
+  if grep -q "estimate \[" err.txt; then fail "--out under /proc checked after the work"; fi
+fi
+# A killed render's staging folder: refused without --force, replaced with it.
+mkdir -p killed/.render-staging-999999
+if render_car --out killed > /dev/null 2> err.txt; then fail "render into a folder with a stale staging"; fi
+render_car --out killed --force > /dev/null || fail "render --force over a stale staging folder"
+[ ! -e killed/.render-staging-999999 ] || fail "the stale staging folder was kept"
+# Ctrl-C stops synth-* at once and leaves no partial dataset.
+$py - "$dinemo" <<'PY' || fail "synth-features ignores SIGINT"
+import os, signal, subprocess, sys, time
+p = subprocess.Popen([sys.argv[1], "synth-features", "--out", "synth_interrupted", "--count", "3000", "--level", "L0"],
+                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+time.sleep(1.5)
+p.send_signal(signal.SIGINT)
+_, err = p.communicate(timeout=20)
+assert p.returncode == 130, (p.returncode, err)
+assert not os.path.exists("synth_interrupted"), os.listdir("synth_interrupted")
+PY
 echo "cli_end_to_end: all checks passed"

@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -75,12 +76,17 @@ concept DatasetSink = requires(const W& w, const std::string& name, DatasetRecor
   return s;
 }
 
+/// Called after each record is written with (records written, records in all); a caller may
+/// throw from it to stop (the CLI does on Ctrl-C), leaving a partial folder to the caller.
+using SynthProgress = std::function<void(std::size_t done, std::size_t total)>;
+
 /// A simulated feature dataset: the neural mesh, then `count` scenes × `levels` records, record
 /// j = scene · |levels| + level index, named DatasetRecordName(j, total); annotations.jsonl and
 /// dataset.json (generator, seed, count, levels and the options). Returns the records as written.
 template <DatasetSink W>
 std::vector<DatasetRecord> WriteSynthFeatureDataset(const W& writer, const SynthFeatureOptions& options, int count,
-                                                    const std::vector<OcclusionLevel>& levels) {
+                                                    const std::vector<OcclusionLevel>& levels,
+                                                    const SynthProgress& progress = {}) {
   DINEMO_CHECK(count >= 1, "WriteSynthFeatureDataset: count must be >= 1, got ", count);
   DINEMO_CHECK(!levels.empty(), "WriteSynthFeatureDataset: no occlusion level");
   const SynthFeatureGenerator gen(options);
@@ -93,6 +99,7 @@ std::vector<DatasetRecord> WriteSynthFeatureDataset(const W& writer, const Synth
       sample.record.id = DatasetRecordName(records.size(), total);
       writer.WriteFeatureRecord(sample.record.id, sample.features, sample.mask, sample.record);
       records.push_back(std::move(sample.record));
+      if (progress) progress(records.size(), total);
     }
   }
   writer.WriteAnnotations(records);
@@ -153,7 +160,8 @@ template <DatasetSink W, typename Generator>
 std::vector<DatasetRecord> WriteSynthSceneDataset(const W& writer, const Generator& gen, const SynthCarOptions& options,
                                                   int count, const std::vector<OcclusionLevel>& levels, int num_pairs,
                                                   const std::string& generator,
-                                                  std::span<const std::string_view> keypoint_names) {
+                                                  std::span<const std::string_view> keypoint_names,
+                                                  const SynthProgress& progress = {}) {
   DINEMO_CHECK(count >= 1, generator, ": count must be >= 1, got ", count);
   DINEMO_CHECK(!levels.empty(), generator, ": no occlusion level");
   DINEMO_CHECK(num_pairs >= 0, generator, ": num_pairs must be >= 0, got ", num_pairs);
@@ -166,6 +174,7 @@ std::vector<DatasetRecord> WriteSynthSceneDataset(const W& writer, const Generat
       writer.WriteImageRecord(sample.record.id, options.image_width, options.image_height, sample.rgb, sample.mask,
                               sample.record);
       records.push_back(std::move(sample.record));
+      if (progress) progress(records.size(), total);
     }
   }
   writer.WriteAnnotations(records);
@@ -207,24 +216,26 @@ std::vector<DatasetRecord> WriteSynthSceneDataset(const W& writer, const Generat
 /// SynthCarGenerator.
 template <DatasetSink W>
 std::vector<DatasetRecord> WriteSynthCarDataset(const W& writer, const SynthCarOptions& options, int count,
-                                                const std::vector<OcclusionLevel>& levels, int num_pairs) {
+                                                const std::vector<OcclusionLevel>& levels, int num_pairs,
+                                                const SynthProgress& progress = {}) {
   const SynthCarGenerator gen(options);
   WriteReferenceCar(writer, gen.ReferenceCar());
   return WriteSynthSceneDataset(writer, gen, options, count, levels, num_pairs, "dinemo synth-cars",
-                                kCarKeypointNames);
+                                kCarKeypointNames, progress);
 }
 
 /// A SynthChairs dataset: reference_chair_K.glb for the CAD-like reference chairs
 /// (ReferenceChairShapes, fixed part colours) and WriteSynthSceneDataset of SynthChairGenerator.
 template <DatasetSink W>
 std::vector<DatasetRecord> WriteSynthChairDataset(const W& writer, const SynthCarOptions& options, int count,
-                                                  const std::vector<OcclusionLevel>& levels, int num_pairs) {
+                                                  const std::vector<OcclusionLevel>& levels, int num_pairs,
+                                                  const SynthProgress& progress = {}) {
   const SynthChairGenerator gen(options);
   const auto refs = ReferenceChairShapes();
   for (std::size_t k = 0; k < refs.size(); ++k)
     writer.WriteTexturedMesh("reference_chair_" + std::to_string(k) + ".glb", ToTexturedMesh(BuildChair(refs[k])));
   return WriteSynthSceneDataset(writer, gen, options, count, levels, num_pairs, "dinemo synth-chairs",
-                                kChairKeypointNames);
+                                kChairKeypointNames, progress);
 }
 
 }  // namespace dinemo::synth
