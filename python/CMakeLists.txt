@@ -20,7 +20,7 @@ find_package(pybind11 2.10 CONFIG REQUIRED)
 set(DINEMO_PYTHON_PACKAGE_DIR "${CMAKE_CURRENT_BINARY_DIR}/dinemo")
 pybind11_add_module(dinemo_python MODULE NO_EXTRAS
   src/module.cpp src/bind_geometry.cpp src/bind_raster.cpp src/bind_estimate.cpp
-  src/bind_features.cpp src/bind_data.cpp src/bind_train.cpp)
+  src/bind_features.cpp src/bind_data.cpp src/bind_train.cpp src/bind_likelihood.cpp)
 set_target_properties(dinemo_python PROPERTIES
   OUTPUT_NAME _dinemo
   LIBRARY_OUTPUT_DIRECTORY "${DINEMO_PYTHON_PACKAGE_DIR}"

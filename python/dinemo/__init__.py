@@ -10,6 +10,7 @@ from ._dinemo import (  # noqa: F401  (the package's public names)
     Estimate,
     Extractor,
     KeypointPair,
+    Likelihood,
     Mesh,
     NeuralMesh,
     PinholeCamera,

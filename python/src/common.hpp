@@ -32,6 +32,7 @@ void BindEstimate(py::module_& m);
 void BindFeatures(py::module_& m);
 void BindData(py::module_& m);
 void BindTrain(py::module_& m);
+void BindLikelihood(py::module_& m);
 /// dinemo::backbone's extractors (built when the module links it: DINEMO_PYTHON_WITH_BACKBONE).
 void BindBackbone(py::module_& m);
 

@@ -46,6 +46,7 @@ PYBIND11_MODULE(_dinemo, m) {
   dinemo::python::BindFeatures(m);
   dinemo::python::BindData(m);
   dinemo::python::BindTrain(m);
+  dinemo::python::BindLikelihood(m);
 #if DINEMO_PYTHON_WITH_BACKBONE
   dinemo::python::BindBackbone(m);
 #endif
