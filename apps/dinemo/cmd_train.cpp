@@ -199,7 +199,11 @@ void Run(const Args& a) {
   // template views for the template features; their 99% box gives the cuboid template unless
   // --template names one. Without any, the template itself is rendered, shaded and untextured.
   std::vector<dinemo::TexturedMesh> references;
-  for (const auto& r : a.references) references.push_back(dinemo::io::ReadTexturedMesh(r));
+  for (const auto& r : a.references) {
+    references.push_back(dinemo::io::ReadTexturedMesh(r));
+    DINEMO_CHECK(references.back().mesh.NumVertices() > 0 && references.back().mesh.NumFaces() > 0,
+                 "train --reference ", r, ": the model has no triangles to render");
+  }
   std::vector<dinemo::TriangleMesh<double>> shapes;
   for (const auto& r : references) shapes.push_back(r.mesh);
   const dinemo::TriangleMesh<double> templ = a.template_mesh.empty()
@@ -349,7 +353,7 @@ void Setup(CLI::App& sub) {
   sub.add_option("--background", a->background, "Background bank size")->check(CLI::Range(1, 100000))->capture_default_str();
   sub.add_option("--bins", a->bins, "Azimuth bins of the orientation vote")->check(CLI::Range(1, 360))->capture_default_str();
   sub.add_option("--penalty", a->penalty, "Score penalty of vertices invisible from the voted orientation")
-      ->check(dinemo::cli::kNonNegative)->capture_default_str();
+      ->check(dinemo::cli::NumberIn(0, 1e30))->capture_default_str();
   sub.add_option("--size", a->size, "W,H the images of a plain folder are resized to (camera: f = 3000 W / 672)")
       ->capture_default_str();
   sub.add_option("--limit", a->limit, "Only the first N records (default: all)")->check(dinemo::cli::IntegerIn(1, 1 << 30));

@@ -297,7 +297,8 @@ std::string ReadFileText(const fs::path& path, std::size_t max_bytes) {
 }
 
 void ForEachLine(const fs::path& path, std::size_t max_line_bytes,
-                 const std::function<void(std::string_view text, std::size_t number)>& line) {
+                 const std::function<void(std::string_view text, std::size_t number)>& line,
+                 std::string_view limit_name) {
   CheckInputFile(path);
   std::ifstream in(path, std::ios::binary);
   DINEMO_CHECK(in.good(), path.string(), ": cannot open for reading");
@@ -318,7 +319,8 @@ void ForEachLine(const fs::path& path, std::size_t max_line_bytes,
       const auto newline = static_cast<const char*>(std::memchr(block.data() + begin, '\n', got - begin));
       const std::size_t end = newline ? static_cast<std::size_t>(newline - block.data()) : got;
       DINEMO_CHECK(current.size() + (end - begin) <= max_line_bytes, path.string(), " line ", number,
-                   ": longer than the limit of ", max_line_bytes, " bytes");
+                   ": longer than the limit ", limit_name, limit_name.empty() ? "of " : " = ", max_line_bytes,
+                   " bytes");
       current.append(block, begin, end - begin);
       if (!newline) break;
       emit();

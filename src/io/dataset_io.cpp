@@ -211,7 +211,7 @@ std::vector<DatasetRecord> ReadDatasetAnnotations(const fs::path& path) {
     out.push_back(ParseDatasetRecord(line, source, std::to_string(number)));
     const auto [it, fresh] = line_of_id.emplace(out.back().id, number);
     DINEMO_CHECK(fresh, source, ": id '", out.back().id, "' is also the id of line ", it->second);
-  });
+  }, "jsonl_line_bytes");
   return out;
 }
 

@@ -109,7 +109,7 @@ std::vector<PosePrediction> ReadPredictions(const fs::path& path) {
     out.push_back(ParsePrediction(line, source));
     const auto [it, fresh] = line_of_id.emplace(out.back().id, number);
     DINEMO_CHECK(fresh, source, ": id '", out.back().id, "' is also the id of line ", it->second);
-  });
+  }, "jsonl_line_bytes");
   return out;
 }
 

@@ -235,7 +235,7 @@ if "$dinemo" estimate --mesh model/neural_mesh.glb --image bomb.png --camera 300
 fi
 grep -q "bomb.png: image size 16000x16000 is out of range" err.txt || fail "PNG bomb message: $(cat err.txt)"
 if "$dinemo" estimate --dataset longline --mesh model/neural_mesh.glb 2> err.txt; then fail "2 MiB record accepted"; fi
-grep -q "annotations.jsonl line 1: longer than the limit of 1048576 bytes" err.txt || fail "long record message: $(cat err.txt)"
+grep -q "annotations.jsonl line 1: longer than the limit jsonl_line_bytes = 1048576 bytes" err.txt || fail "long record message: $(cat err.txt)"
 # The limits can be changed by name, before or after the command: the 2 MiB record passes the raised
 # limit (and is then a record without a features file), a small image fails a lowered one.
 if "$dinemo" --reader-limit jsonl_line_bytes=4194304 estimate --dataset longline --mesh model/neural_mesh.glb 2> err.txt; then

@@ -42,7 +42,7 @@ TEST_CASE("a changed limit holds for the reads that follow", "[io][limits]") {
                            std::string(300, 'x') + "\"}\n";
   dinemo::test::WriteText(dir / "p.jsonl", line);
   dinemo::io::SetInputLimit("jsonl_line_bytes", 100);
-  CHECK_THROWS_WITH(dinemo::io::ReadPredictions(dir / "p.jsonl"), Catch::Contains("line 1: longer than the limit of 100"));
+  CHECK_THROWS_WITH(dinemo::io::ReadPredictions(dir / "p.jsonl"), Catch::Contains("line 1: longer than the limit jsonl_line_bytes = 100 bytes"));
   dinemo::io::SetInputLimits(dinemo::io::InputLimits{});
   CHECK(dinemo::io::ReadPredictions(dir / "p.jsonl").size() == 1);
 }

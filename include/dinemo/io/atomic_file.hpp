@@ -82,8 +82,10 @@ void CheckInputFile(const std::filesystem::path& path);
 /// feed and a trailing carriage return removed; a last line without a line feed included),
 /// reading the file in blocks: memory stays O(max_line_bytes) whatever the file's size. A line
 /// longer than `max_line_bytes` is refused as soon as that many bytes have been read, with
-/// dinemo::Error naming `path` and the line. Errors thrown by `line` propagate.
+/// dinemo::Error naming `path`, the line and `limit_name` (the limit's name, when not empty).
+/// Errors thrown by `line` propagate.
 void ForEachLine(const std::filesystem::path& path, std::size_t max_line_bytes,
-                 const std::function<void(std::string_view text, std::size_t number)>& line);
+                 const std::function<void(std::string_view text, std::size_t number)>& line,
+                 std::string_view limit_name = {});
 
 }  // namespace dinemo::io
