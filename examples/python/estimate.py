@@ -40,6 +40,8 @@ def parse_args(argv):
                     help="vertex score without a mask: the linear gain instead of the clamped one")
     ap.add_argument("--refine-confusions", action="store_true",
                     help="also refine the winner's front/back and left/right confused viewpoints")
+    ap.add_argument("--polish-all", action="store_true",
+                    help="polish every refined hypothesis on the exact loss, not only the best-scoring one")
     for flag in ESTIMATOR_OPTIONS:
         kind = str if flag in ("likelihood", "optimizer", "cost", "init", "vs_minimizer") else int
         ap.add_argument("--" + flag.replace("_", "-"), type=kind, help="as in `dinemo estimate`")
@@ -54,6 +56,8 @@ def estimator_options(a):
         kw["clamp_unmasked_gain"] = False
     if a.refine_confusions:
         kw["refine_confusions"] = True
+    if a.polish_all:
+        kw["polish_every_hypothesis"] = True
     return kw
 
 

@@ -122,6 +122,7 @@ const std::map<std::string, Field>& Fields() {
       DINEMO_BOOL("clamp_unmasked_gain", clamp_unmasked_gain),
       DINEMO_ENUM("vertex_score_minimizer", vertex_score_minimizer, kMinimizers),
       DINEMO_INT("dense_polish_iterations", dense_polish_iterations),
+      DINEMO_BOOL("polish_every_hypothesis", polish_every_hypothesis),
       DINEMO_BOOL("refine_confusions", refine_confusions),
       DINEMO_ENUM("parameterization", parameterization, kParams),
       DINEMO_ENUM("robust_loss", robust_loss, kLosses),
