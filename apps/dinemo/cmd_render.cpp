@@ -40,12 +40,8 @@ void Run(const RenderArgs& a) {
   const bool have_angles = a.azimuth.has_value();
   DINEMO_CHECK(a.annotation.empty() != !have_angles,
                "render: give either --annotation or --azimuth (with --elevation, --theta, --distance)");
-  // The output folder is checked before the work and emptied only when the results are ready.
-  const std::initializer_list<std::string_view> outputs = {"face_id.npy", "depth.npy", "bary.npy",
-                                                           "vertex_visibility.npy", "mask.png", "shaded.png"};
-  // A killed render leaves its staging folder: --force may then replace the folder too.
-  const std::initializer_list<std::string_view> markers = {"face_id.npy", "mask.png", ".render-staging-*"};
-  dinemo::io::CheckOutputFolder(a.out, a.force, "render --out", markers);
+  // The output folder is checked before the work and replaced only when the results are ready.
+  dinemo::io::CheckOutputFolder(a.out, a.force, "render --out", {"face_id.npy", "mask.png"});
   const auto mesh = dinemo::io::ReadMesh(a.mesh);
   DINEMO_CHECK(mesh.NumFaces() > 0, "render --mesh: ", a.mesh, " has no faces");
   dinemo::Pascal3DViewpointd vp;
@@ -127,14 +123,10 @@ void Run(const RenderArgs& a) {
   }
   step();
 
-  // Write into a staging folder inside --out, then move each finished file into place, so a
-  // failure leaves no half-written output set.
+  // Written into a staging folder beside --out, which then takes its place: a failure or an
+  // interruption leaves the previous output (or none), never a part of each.
   const fs::path out(a.out);
-  dinemo::io::PrepareOutputFolder(out, a.force, "render --out", markers);
-  const fs::path staging = out / (".render-staging-" + std::to_string(::getpid()));
-  fs::remove_all(staging);
-  if (bar) bar->Finish();
-  fs::create_directories(staging);
+  const fs::path staging = dinemo::io::StageOutputFolder(out);
   try {
     dinemo::io::WriteNpy<std::int32_t>(staging / "face_id.npy", raster.face_id, {H, W});
     step();
@@ -148,13 +140,12 @@ void Run(const RenderArgs& a) {
     step();
     dinemo::io::WritePng(staging / "shaded.png", shaded_png);
     step();
-    for (const std::string_view name : outputs) fs::rename(staging / name, out / name);
+    dinemo::io::CommitOutputFolder(staging, out);
   } catch (...) {
     std::error_code ec;
     fs::remove_all(staging, ec);
     throw;
   }
-  fs::remove_all(staging);
   if (bar) bar->Finish();
   std::size_t covered = 0, nvis = 0;
   for (auto id : raster.face_id) covered += id >= 0;

@@ -58,11 +58,9 @@ void Setup(CLI::App& app, Category category) {
     const auto levels = dinemo::synth::ParseOcclusionLevels(args->level, "--level");
     DINEMO_CHECK(args->count >= 1, name, ": --count must be >= 1, got ", args->count);
     const int pairs = args->pairs >= 0 ? args->pairs : args->count;
-    std::error_code ec;
-    const bool existed = std::filesystem::exists(args->out, ec);
-    dinemo::io::PrepareOutputFolder(args->out, args->force, name + " --out", {"annotations.jsonl", "dataset.json"});
-    const dinemo::io::DatasetWriter writer(args->out);
-    const auto records = dinemo::cli::WriteFolderOrRemove(args->out, existed, name, [&](const auto& progress) {
+    dinemo::io::CheckOutputFolder(args->out, args->force, name + " --out", {"annotations.jsonl", "dataset.json"});
+    const auto records = dinemo::cli::WriteFolderStaged(args->out, name, [&](const auto& folder, const auto& progress) {
+      const dinemo::io::DatasetWriter writer(folder);
       return category == Category::kCar
                  ? dinemo::synth::WriteSynthCarDataset(writer, args->options, args->count, levels, pairs, progress)
                  : dinemo::synth::WriteSynthChairDataset(writer, args->options, args->count, levels, pairs, progress);

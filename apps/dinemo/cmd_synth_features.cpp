@@ -64,13 +64,11 @@ void Setup(CLI::App& app) {
     args->options.seed = args->seed;
     const auto levels = dinemo::synth::ParseOcclusionLevels(args->level, "--level");
     DINEMO_CHECK(args->count >= 1, "synth-features: --count must be >= 1, got ", args->count);
-    std::error_code ec;
-    const bool existed = std::filesystem::exists(args->out, ec);
-    dinemo::io::PrepareOutputFolder(args->out, args->force, "synth-features --out",
-                                    {"annotations.jsonl", "dataset.json"});
+    dinemo::io::CheckOutputFolder(args->out, args->force, "synth-features --out",
+                                  {"annotations.jsonl", "dataset.json"});
     const auto records =
-        dinemo::cli::WriteFolderOrRemove(args->out, existed, "synth-features", [&](const auto& progress) {
-          return dinemo::synth::WriteSynthFeatureDataset(dinemo::io::DatasetWriter(args->out), args->options,
+        dinemo::cli::WriteFolderStaged(args->out, "synth-features", [&](const auto& folder, const auto& progress) {
+          return dinemo::synth::WriteSynthFeatureDataset(dinemo::io::DatasetWriter(folder), args->options,
                                                          args->count, levels, progress);
         });
     std::cout << "synth-features: wrote " << records.size() << " records (" << args->count << " scenes x "

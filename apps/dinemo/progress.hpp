@@ -11,6 +11,7 @@
 #include <string>
 #include <system_error>
 
+#include "dinemo/io/atomic_file.hpp"
 #include "interrupt.hpp"
 
 namespace dinemo::cli {
@@ -53,28 +54,27 @@ class ProgressBar {
   std::chrono::steady_clock::time_point start_, last_draw_{};
 };
 
-/// Runs `write(progress)` into the output folder `out` that PrepareOutputFolder has just
-/// emptied, with `progress(done, total)` drawing a bar `label` (and throwing on Ctrl-C). If
-/// `write` throws, what it wrote is removed, and `out` itself when it did not exist before
-/// (`existed`): no partial dataset is left under the output's name.
+/// Runs `write(folder, progress)` into a staging folder beside `out` (io::StageOutputFolder),
+/// with `progress(done, total)` drawing a bar `label` (and throwing on Ctrl-C), then puts it in
+/// the place of `out` (io::CommitOutputFolder), which the caller has checked
+/// (io::CheckOutputFolder). If `write` throws, the staging folder is removed and `out` is as it
+/// was: no partial dataset under the output's name, and a --force run that fails loses nothing.
 template <typename Write>
-auto WriteFolderOrRemove(const std::filesystem::path& out, bool existed, const std::string& label, Write&& write) {
+auto WriteFolderStaged(const std::filesystem::path& out, const std::string& label, Write&& write) {
   std::optional<ProgressBar> bar;
   const auto progress = [&](std::size_t done, std::size_t total) {
     if (!bar) bar.emplace(label, total);
     bar->Update(done);
   };
+  const std::filesystem::path staging = dinemo::io::StageOutputFolder(out);
   try {
-    auto result = write(progress);
+    auto result = write(staging, progress);
     if (bar) bar->Finish();
+    dinemo::io::CommitOutputFolder(staging, out);
     return result;
   } catch (...) {
     std::error_code ec;
-    if (existed) {
-      for (const auto& entry : std::filesystem::directory_iterator(out, ec)) std::filesystem::remove_all(entry, ec);
-    } else {
-      std::filesystem::remove_all(out, ec);
-    }
+    std::filesystem::remove_all(staging, ec);
     throw;
   }
 }

@@ -228,6 +228,47 @@ void PrepareOutputFolder(const fs::path& folder, bool replace, std::string_view 
   DINEMO_CHECK(!ec, Prefix(what), "cannot create the folder ", folder.string(), ": ", ec.message());
 }
 
+namespace {
+// `folder` without a trailing separator or dot components, so that it has a file name.
+fs::path Named(const fs::path& folder) {
+  fs::path p = folder.lexically_normal();
+  if (!p.has_filename()) p = p.parent_path();
+  return p;
+}
+}  // namespace
+
+fs::path StageOutputFolder(const fs::path& folder) {
+  const fs::path target = Named(folder);
+  DINEMO_CHECK(!target.empty() && target.filename() != "..", folder.string(), ": not a folder name to write");
+  const fs::path parent = target.parent_path().empty() ? fs::path(".") : target.parent_path();
+  std::error_code ec;
+  fs::create_directories(parent, ec);
+  DINEMO_CHECK(!ec, "cannot create the folder ", parent.string(), ": ", ec.message());
+  RemoveStaleTemporaries(parent, {target.filename().string()});
+  const fs::path staging = TempPathFor(parent / target.filename());
+  fs::create_directory(staging, ec);
+  DINEMO_CHECK(!ec, "cannot create the staging folder ", staging.string(), ": ", ec.message());
+  return staging;
+}
+
+void CommitOutputFolder(const fs::path& staging, const fs::path& folder) {
+  const fs::path target = Named(folder);
+  std::error_code ec;
+  fs::path aside;
+  if (fs::exists(fs::symlink_status(target, ec))) {
+    aside = TempPathFor(target);
+    fs::rename(target, aside, ec);
+    DINEMO_CHECK(!ec, folder.string(), ": cannot move the previous output aside: ", ec.message());
+  }
+  fs::rename(staging, target, ec);
+  if (ec) {
+    std::error_code back;
+    if (!aside.empty()) fs::rename(aside, target, back);
+    Fail(folder.string(), ": cannot put the new output in place: ", ec.message());
+  }
+  if (!aside.empty()) fs::remove_all(aside, ec);
+}
+
 std::size_t RemoveStaleTemporaries(const fs::path& folder, std::initializer_list<std::string_view> names) {
   std::size_t removed = 0;
   std::error_code ec;
@@ -249,7 +290,10 @@ std::size_t RemoveStaleTemporaries(const fs::path& folder, std::initializer_list
         continue;
       const long long pid = std::stoll(rest.substr(0, dash));
       const bool running = pid > 0 && pid <= INT_MAX && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM);
-      if (!running && entry.is_regular_file(ec) && fs::remove(entry.path(), ec)) ++removed;
+      // A killed command's staging folder (StageOutputFolder) goes the same way.
+      if (running) continue;
+      if (entry.is_regular_file(ec) && fs::remove(entry.path(), ec)) ++removed;
+      else if (entry.is_directory(ec) && !entry.is_symlink(ec) && fs::remove_all(entry.path(), ec) > 0) ++removed;
     }
   }
   return removed;

@@ -448,20 +448,21 @@ if [ -d /proc/self ]; then
   grep -q -- "--out: .*/proc" err.txt || fail "--out under /proc message: $(cat err.txt)"
   if grep -q "estimate \[" err.txt; then fail "--out under /proc checked after the work"; fi
 fi
-# A killed render's staging folder: refused without --force, replaced with it.
-mkdir -p killed/.render-staging-999999
-if render_car --out killed > /dev/null 2> err.txt; then fail "render into a folder with a stale staging"; fi
-render_car --out killed --force > /dev/null || fail "render --force over a stale staging folder"
-[ ! -e killed/.render-staging-999999 ] || fail "the stale staging folder was kept"
-# Ctrl-C stops synth-* at once and leaves no partial dataset.
-$py - "$dinemo" <<'PY' || fail "synth-features ignores SIGINT"
+# Ctrl-C stops synth-* at once. Its output is staged beside --out: an interrupted --force run
+# leaves the previous dataset as it was, and no staging folder.
+"$dinemo" synth-features --out synth_interrupted --count 1 --level L0 > /dev/null 2>&1
+cp synth_interrupted/annotations.jsonl before.jsonl
+$py - "$dinemo" <<'PY' || fail "synth-features --force interrupted"
 import os, signal, subprocess, sys, time
-p = subprocess.Popen([sys.argv[1], "synth-features", "--out", "synth_interrupted", "--count", "3000", "--level", "L0"],
-                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+p = subprocess.Popen([sys.argv[1], "synth-features", "--out", "synth_interrupted", "--force", "--count", "3000",
+                      "--level", "L0"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 time.sleep(1.5)
 p.send_signal(signal.SIGINT)
 _, err = p.communicate(timeout=20)
 assert p.returncode == 130, (p.returncode, err)
-assert not os.path.exists("synth_interrupted"), os.listdir("synth_interrupted")
+left = [f for f in os.listdir(".") if f.startswith(".synth_interrupted.")]
+assert not left, left
 PY
+cmp -s before.jsonl synth_interrupted/annotations.jsonl || fail "an interrupted --force run changed the dataset"
+[ "$(ls synth_interrupted/features | wc -l)" -eq 1 ] || fail "an interrupted --force run mixed datasets"
 echo "cli_end_to_end: all checks passed"

@@ -154,6 +154,31 @@ TEST_CASE("CheckOutputFolder changes nothing; a marker may be a pattern", "[io][
   CHECK(fs::is_empty(dir / "pictures"));
 }
 
+TEST_CASE("a staged output folder replaces the old one whole, and a killed run's staging is removed", "[io][atomic]") {
+  namespace fs = std::filesystem;
+  const auto dir = dinemo::test::ScratchDir("staged_folder");
+  fs::create_directories(dir / "out");
+  dinemo::test::WriteText(dir / "out" / "old.txt", "old");
+  const fs::path staging = dinemo::io::StageOutputFolder(dir / "out/");
+  CHECK(staging.parent_path() == dir);
+  CHECK(fs::is_empty(staging));
+  CHECK(fs::exists(dir / "out" / "old.txt"));  // untouched until the commit
+  dinemo::test::WriteText(staging / "new.txt", "new");
+  dinemo::io::CommitOutputFolder(staging, dir / "out");
+  CHECK(fs::exists(dir / "out" / "new.txt"));
+  CHECK_FALSE(fs::exists(dir / "out" / "old.txt"));
+  CHECK_FALSE(fs::exists(staging));
+  // Only "out" and nothing set aside remain.
+  std::size_t entries = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++entries;
+  CHECK(entries == 1);
+  // A staging folder of a process that no longer runs (PID 2^31 - 1) goes with the next stage.
+  fs::create_directories(dir / ".out.tmp-2147483647-0" / "part");
+  const fs::path next = dinemo::io::StageOutputFolder(dir / "out");
+  CHECK_FALSE(fs::exists(dir / ".out.tmp-2147483647-0"));
+  fs::remove_all(next);
+}
+
 TEST_CASE("ForEachLine gives every line, and refuses a long one before reading it all", "[io][atomic]") {
   const auto dir = dinemo::test::ScratchDir("for_each_line");
   // Lines that cross the reader's 64 KiB blocks, CRLF endings, a blank line, no final newline.

@@ -58,9 +58,21 @@ void CheckOutputFolder(const std::filesystem::path& folder, bool replace, std::s
 void PrepareOutputFolder(const std::filesystem::path& folder, bool replace, std::string_view what,
                          std::initializer_list<std::string_view> markers);
 
+/// A new empty folder beside `folder` (".NAME.tmp-PID-N" in its parent, which is created if
+/// absent) where a command writes its whole output folder; CommitOutputFolder then puts it in
+/// place. Staging folders of killed processes for the same name are removed first.
+[[nodiscard]] std::filesystem::path StageOutputFolder(const std::filesystem::path& folder);
+
+/// Puts `staging` (StageOutputFolder) in the place of `folder`. An existing `folder` is renamed
+/// aside first and deleted once the new one is in place, so an interruption at any moment leaves
+/// the old output or the new one, never a mix or nothing. Callers check `folder` first
+/// (CheckOutputFolder).
+void CommitOutputFolder(const std::filesystem::path& staging, const std::filesystem::path& folder);
+
 /// Removes the temporaries that WriteFileAtomic left in `folder` for the targets `names` when the
 /// writing process was killed (".NAME.tmp-PID-N" whose PID no longer runs); those of a running
-/// process and every other file are kept. Returns how many were removed.
+/// process and every other file are kept; a folder of that name (a StageOutputFolder) is removed
+/// too. Returns how many were removed.
 std::size_t RemoveStaleTemporaries(const std::filesystem::path& folder,
                                    std::initializer_list<std::string_view> names);
 
