@@ -1,6 +1,8 @@
 """Fixtures: the CLI the ctest test points at (DINEMO_CLI) and a small synthetic feature dataset
 written by it, so that every comparison runs the module and the CLI on the same files."""
 
+import json
+import math
 import os
 import subprocess
 
@@ -20,6 +22,22 @@ def run(cli, *args):
     done = subprocess.run([cli, *map(str, args)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     return done.stdout
+
+
+DEG = 180.0 / math.pi
+
+
+def assert_same_pose(py, cli_line):
+    """Every pose field of the CLI's prediction equals the module's, bit for bit."""
+    p = json.loads(cli_line)
+    assert py.azimuth * DEG == p["azimuth_deg"]
+    assert py.elevation * DEG == p["elevation_deg"]
+    assert py.theta * DEG == p["theta_deg"]
+    assert py.distance == p["distance"]
+    assert py.score == p["score"]
+    assert py.status == p["status"]
+    assert py.iterations == p["iterations"]
+    assert list(py.covariance) == p["std_deg"]
 
 
 @pytest.fixture(scope="session")

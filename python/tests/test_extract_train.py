@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import dinemo
-from conftest import run
+from conftest import assert_same_pose, run
 
 DEG = 180.0 / math.pi
 
@@ -17,17 +17,6 @@ DEG = 180.0 / math.pi
 def records(folder):
     with open(folder / "annotations.jsonl") as f:
         return [json.loads(line) for line in f]
-
-
-def assert_same_pose(py, cli_line):
-    p = json.loads(cli_line)
-    assert py.azimuth * DEG == p["azimuth_deg"]
-    assert py.elevation * DEG == p["elevation_deg"]
-    assert py.theta * DEG == p["theta_deg"]
-    assert py.distance == p["distance"]
-    assert py.score == p["score"]
-    assert py.status == p["status"]
-    assert list(py.covariance) == p["std_deg"]
 
 
 def as_callable(native, identity=None):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import dinemo
-from conftest import run
+from conftest import assert_same_pose, run
 
 DEG = 180.0 / math.pi  # the CLI's factor (predictions_io): the same double
 
@@ -35,19 +35,6 @@ def write_png_grey(path, a):
     with open(path, "wb") as f:
         f.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0))
                 + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
-
-
-def assert_same_pose(py, cli_line):
-    """Every pose field of the CLI's prediction equals the module's, bit for bit."""
-    p = json.loads(cli_line)
-    assert py.azimuth * DEG == p["azimuth_deg"]
-    assert py.elevation * DEG == p["elevation_deg"]
-    assert py.theta * DEG == p["theta_deg"]
-    assert py.distance == p["distance"]
-    assert py.score == p["score"]
-    assert py.status == p["status"]
-    assert py.iterations == p["iterations"]
-    assert list(py.covariance) == p["std_deg"]
 
 
 # --- estimation ---------------------------------------------------------------------------------

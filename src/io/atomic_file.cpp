@@ -308,7 +308,10 @@ void CheckInputFile(const fs::path& path) {
   Fail(path.string(), ": is not a regular file (a FIFO, a device or a socket); give a file");
 }
 
-std::vector<std::byte> ReadFileBytes(const fs::path& path, std::size_t max_bytes) {
+namespace {
+// The whole file `path` (at most `max_bytes`) in a Container of 1-byte elements, read once.
+template <typename Container>
+Container ReadWhole(const fs::path& path, std::size_t max_bytes) {
   std::error_code ec;
   CheckInputFile(path);
   const auto size = fs::file_size(path, ec);
@@ -317,28 +320,19 @@ std::vector<std::byte> ReadFileBytes(const fs::path& path, std::size_t max_bytes
                max_bytes);
   std::ifstream in(path, std::ios::binary);
   DINEMO_CHECK(in.good(), path.string(), ": cannot open for reading");
-  std::vector<std::byte> bytes(static_cast<std::size_t>(size));
-  if (!bytes.empty()) in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size));
-  DINEMO_CHECK(static_cast<std::uintmax_t>(in.gcount()) == size || bytes.empty(), path.string(),
+  Container data(static_cast<std::size_t>(size), typename Container::value_type{});
+  if (!data.empty()) in.read(reinterpret_cast<char*>(data.data()), static_cast<std::streamsize>(size));
+  DINEMO_CHECK(static_cast<std::uintmax_t>(in.gcount()) == size || data.empty(), path.string(),
                ": short read (", in.gcount(), " of ", size, " bytes)");
-  return bytes;
+  return data;
+}
+}  // namespace
+
+std::vector<std::byte> ReadFileBytes(const fs::path& path, std::size_t max_bytes) {
+  return ReadWhole<std::vector<std::byte>>(path, max_bytes);
 }
 
-std::string ReadFileText(const fs::path& path, std::size_t max_bytes) {
-  std::error_code ec;
-  CheckInputFile(path);
-  const auto size = fs::file_size(path, ec);
-  DINEMO_CHECK(!ec, path.string(), ": cannot read the file size: ", ec.message());
-  DINEMO_CHECK(size <= max_bytes, path.string(), ": file has ", size, " bytes, more than the limit ",
-               max_bytes);
-  std::ifstream in(path, std::ios::binary);
-  DINEMO_CHECK(in.good(), path.string(), ": cannot open for reading");
-  std::string text(static_cast<std::size_t>(size), '\0');
-  if (!text.empty()) in.read(text.data(), static_cast<std::streamsize>(size));
-  DINEMO_CHECK(static_cast<std::uintmax_t>(in.gcount()) == size || text.empty(), path.string(),
-               ": short read (", in.gcount(), " of ", size, " bytes)");
-  return text;
-}
+std::string ReadFileText(const fs::path& path, std::size_t max_bytes) { return ReadWhole<std::string>(path, max_bytes); }
 
 void ForEachLine(const fs::path& path, std::size_t max_line_bytes,
                  const std::function<void(std::string_view text, std::size_t number)>& line,
