@@ -315,10 +315,13 @@ void Run(const Args& a) {
   if (o.labels != dinemo::train::LabelSource::kBaseline) {
     dinemo::io::WriteFileAtomic(out / "loss.csv", loss_csv);
     // A curve needs a step: with --epochs 0 (the pseudo-labels' mesh untrained) there is none.
-    if (std::count(loss_csv.begin(), loss_csv.end(), '\n') > 1)
+    const auto rows = std::count(loss_csv.begin(), loss_csv.end(), '\n') - 1;
+    // One step gives an empty x range, which gnuplot widens with a warning on stderr: widen it here.
+    const std::string xrange = rows == 1 ? "set xrange [0:2];" : "";
+    if (rows >= 1)
       dinemo::cli::GnuplotPng(out / "loss.png",
-                              "set datafile separator ','; set grid; set xlabel 'step'; set ylabel 'loss';"
-                              "plot " + dinemo::cli::GnuplotQuoted(out / "loss.csv") +
+                              "set datafile separator ','; set grid; set xlabel 'step'; set ylabel 'loss';" + xrange +
+                                  "plot " + dinemo::cli::GnuplotQuoted(out / "loss.csv") +
                                   " using 1:3 skip 1 with lines lw 2 title 'loss', '' using 1:4 skip 1 with lines "
                                   "title 'cross-entropy'");
     else

@@ -275,6 +275,10 @@ LoadedGltf LoadGltf(const fs::path& path) {
   DINEMO_CHECK(sandbox.refusal.empty(), sandbox.refusal);
   if (!ok) {
     while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
+    // tinygltf quotes a data: URI it cannot decode whole, which can be megabytes on one line.
+    constexpr std::size_t kMaxMessage = 300;
+    if (err.size() > kMaxMessage)
+      err = err.substr(0, kMaxMessage) + "... (" + std::to_string(err.size() - kMaxMessage) + " more characters)";
     Fail(source, ": cannot load glTF: ", err.empty() ? std::string("unknown error") : err);
   }
   return out;

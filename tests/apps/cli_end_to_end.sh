@@ -465,4 +465,9 @@ assert not left, left
 PY
 cmp -s before.jsonl synth_interrupted/annotations.jsonl || fail "an interrupted --force run changed the dataset"
 [ "$(ls synth_interrupted/features | wc -l)" -eq 1 ] || fail "an interrupted --force run mixed datasets"
+# One training step: gnuplot's "empty x range" warning does not reach stderr.
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out one_step --labels raw --epochs 1 --batch 3 \
+  --limit 3 > /dev/null 2> err.txt || fail "a one-step train: $(cat err.txt)"
+if grep -q "empty x range\|Warning" err.txt; then fail "gnuplot warned on one step: $(cat err.txt)"; fi
+[ -s one_step/loss.png ] || fail "no loss curve for one step"
 echo "cli_end_to_end: all checks passed"

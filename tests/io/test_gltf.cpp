@@ -191,3 +191,22 @@ TEST_CASE("ReadGltf bounds the node graph: a deep chain and a doubling DAG are r
   CHECK_THROWS_WITH(dinemo::io::ReadGltf(dir / "wide.gltf"),
                     Catch::Contains("wide.gltf") && Catch::Contains("has 78643200 vertices once its nodes are instanced, more than the limit gltf_vertices = 67108864"));
 }
+
+TEST_CASE("a glTF that tinygltf refuses gives a message of bounded length", "[io][gltf]") {
+  const auto dir = dinemo::test::ScratchDir("gltf_long_message");
+  // A buffer that declares 10^12 bytes, with a 1 MB data URI that does not hold them: tinygltf
+  // quotes the URI in its error.
+  const std::string uri = "data:application/octet-stream;base64," + std::string(1 << 20, 'A');
+  nlohmann::json j = {{"asset", {{"version", "2.0"}}},
+                      {"buffers", {{{"byteLength", 1000000000000LL}, {"uri", uri}}}},
+                      {"scenes", {{{"nodes", nlohmann::json::array()}}}}};
+  WriteText(dir / "big.gltf", j.dump());
+  try {
+    (void)dinemo::io::ReadGltf(dir / "big.gltf");
+    FAIL("the glTF was accepted");
+  } catch (const dinemo::Error& e) {
+    const std::string message = e.what();
+    CHECK(message.find("big.gltf") != std::string::npos);
+    CHECK(message.size() < 1000);
+  }
+}
