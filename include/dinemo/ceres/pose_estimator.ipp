@@ -130,7 +130,17 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
   // With polish_every_hypothesis the refined hypotheses are polished and compared by the exact
   // loss L; otherwise by −S, and only the winner is polished (below).
   const bool polish_each = vertex_score && o.polish_every_hypothesis && o.dense_polish_iterations > 0;
-  bool winner_polished = false;
+  bool winner_polished = polish_each;
+  // Dense polish of `e` (its loss the exact L), kept where it lowers L.
+  const auto polish = [&](PoseEstimate& e) {
+    PoseEstimate polished = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
+      return PolishDense<Param>(loss, e.T_cam_obj, o.dense_polish_iterations);
+    });
+    if (polished.loss < e.loss) {
+      polished.iterations += e.iterations;
+      e = polished;
+    }
+  };
   for (const auto& hypothesis : w.best) {
     PoseEstimate e;
     const Rigid3d T0 = ViewpointToPose(hypothesis.viewpoint);
@@ -156,17 +166,10 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     }
     if (polish_each) {
       e.loss = loss.Loss(e.T_cam_obj);
-      PoseEstimate polished = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
-        return PolishDense<Param>(loss, e.T_cam_obj, o.dense_polish_iterations);
-      });
-      if (polished.loss < e.loss) {
-        polished.iterations += e.iterations;
-        e = polished;
-      }
+      polish(e);
     }
     if (e.loss < result.loss) result = e;
   }
-  winner_polished = polish_each;
 
   if (vertex_score) {
     result.loss = loss.Loss(result.T_cam_obj);
@@ -188,27 +191,17 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
       }
     }
     // Dense polish of the vertex-score winner.
-    if (o.dense_polish_iterations > 0 && !winner_polished) {
-      PoseEstimate polished = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
-        return PolishDense<Param>(loss, result.T_cam_obj, o.dense_polish_iterations);
-      });
-      if (polished.loss < result.loss) {
-        polished.iterations += result.iterations;
-        result = polished;
-      }
-    }
+    if (o.dense_polish_iterations > 0 && !winner_polished) polish(result);
   }
 
-  // Covariance.
-  if (o.compute_covariance)
-    result.covariance = vertex_score_covariance ? w.vertex_score.Covariance(result.T_cam_obj)
-                                                : w.dense.Covariance(loss, result.T_cam_obj, o.cost, o);
   result.viewpoint = PoseToViewpoint(result.T_cam_obj);
   result.score = -result.loss;
   result.status = detail::DegenerateInput(features, camera, mask, result.T_cam_obj);
-  // The inputs do not determine the pose, so its spread is not measured either (a flat map gives
-  // a flat loss and standard deviations of 1e8 degrees).
-  if (result.status != EstimateStatus::kOk) result.covariance.fill(std::numeric_limits<double>::quiet_NaN());
+  // Covariance. Where the inputs do not determine the pose its spread is not measured either (a
+  // flat map gives a flat loss and standard deviations of 1e8 degrees): it stays NaN.
+  if (o.compute_covariance && result.status == EstimateStatus::kOk)
+    result.covariance = vertex_score_covariance ? w.vertex_score.Covariance(result.T_cam_obj)
+                                                : w.dense.Covariance(loss, result.T_cam_obj, o.cost, o);
   result.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return result;
 }
