@@ -87,10 +87,9 @@ void CheckFeatureDim(const dinemo::FeatureMap<float>& features, const dinemo::Ne
                " (features from another backbone, or --channels-first wrong?)");
 }
 
-void RunOne(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<float>& nm, const std::string& mesh,
+void RunOne(const Args& a, const dinemo::PinholeCamerad& cam, Estimator& estimator, const dinemo::NeuralMesh<float>& nm, const std::string& mesh,
             dinemo::AnyExtractor& extractor) {
   // Without W,H the size is the map's or the image's; with them, it must be.
-  const auto cam = dinemo::cli::ParseCamera(a.camera, "estimate --camera");
   const auto in = dinemo::io::LoadFeatureInput({a.features, a.image, a.mask}, cam, InputOptions(a, extractor),
                                                "estimate --camera");
   CheckFeatureDim(in.features, nm, a.image.empty() ? a.features : a.image + " (through --backbone)", mesh);
@@ -143,7 +142,8 @@ void Run(const Args& a) {
   DINEMO_CHECK(!batch || (a.camera.empty() && a.mask.empty() && !a.channels_first),
                "estimate: --camera, --mask and --channels-first are for one image; with --dataset every record ",
                "names its camera, mask and (H, W, D) features");
-  if (!batch) (void)dinemo::cli::ParseCamera(a.camera, "estimate --camera");  // before the mesh is read
+  // Parsed before the mesh is read.
+  const auto camera = batch ? dinemo::PinholeCamerad{} : dinemo::cli::ParseCamera(a.camera, "estimate --camera");
   std::string mesh = a.mesh;
   if (mesh.empty() && batch) mesh = (fs::path(a.dataset) / "neural_mesh.glb").string();
   DINEMO_CHECK(!mesh.empty(), "estimate: --mesh N.glb is required");
@@ -167,7 +167,7 @@ void Run(const Args& a) {
                                                             [](const auto& r) { return r.features.empty(); });
   if (from_images) dinemo::CheckBackboneMatch(nm.backbone, extractor.Identity(), a.backbone.allow_mismatch, mesh);
   if (batch) RunDataset(a, estimator, nm, mesh, extractor, ds);
-  else RunOne(a, estimator, nm, mesh, extractor);
+  else RunOne(a, camera, estimator, nm, mesh, extractor);
 }
 
 void Setup(CLI::App& sub) {

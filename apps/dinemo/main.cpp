@@ -40,6 +40,14 @@ std::size_t EditDistance(std::string_view a, std::string_view b) {
   return row[b.size()];
 }
 
+// Whether what was printed reached standard output's destination (a full disk or a closed pipe
+// is an error, not a silent success).
+bool StdoutWritten() {
+  std::cout.flush();
+  return std::cout.good() && std::fflush(stdout) == 0 && !std::ferror(stdout);
+}
+constexpr const char* kStdoutFailed = "cannot write standard output (disk full, or the reader went away)";
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -107,15 +115,12 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
     // What a command printed must have reached its destination: a full disk or a closed pipe
     // on standard output is an error, not a silent success.
-    std::cout.flush();
-    DINEMO_CHECK(std::cout.good() && std::fflush(stdout) == 0 && !std::ferror(stdout),
-                 "cannot write standard output (disk full, or the reader went away)");
+    DINEMO_CHECK(StdoutWritten(), kStdoutFailed);
     dinemo::cli::PrintReplacedOutputs();
   } catch (const CLI::ParseError& e) {
     const int rc = app.exit(e);  // --help and --version end here too, with 0
-    std::cout.flush();
-    if (rc == 0 && (!std::cout.good() || std::fflush(stdout) != 0 || std::ferror(stdout))) {
-      std::cerr << "dinemo: error: cannot write standard output (disk full, or the reader went away)\n";
+    if (rc == 0 && !StdoutWritten()) {
+      std::cerr << "dinemo: error: " << kStdoutFailed << "\n";
       return 1;
     }
     return rc;

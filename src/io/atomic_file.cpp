@@ -212,7 +212,8 @@ void CheckOutputFolder(const fs::path& folder, bool replace, std::string_view wh
   bool ours = false;
   for (const auto& entry : fs::directory_iterator(folder, ec)) {
     const std::string name = entry.path().filename().string();
-    ours = ours || std::any_of(markers.begin(), markers.end(), [&](std::string_view m) { return matches(m, name); });
+    ours = std::any_of(markers.begin(), markers.end(), [&](std::string_view m) { return matches(m, name); });
+    if (ours) break;
   }
   DINEMO_CHECK(ours, Prefix(what), folder.string(), " holds none of the files this command writes; --force does not ",
                "delete it");
