@@ -126,8 +126,7 @@ void Run(const RenderArgs& a) {
   // Written into a staging folder beside --out, which then takes its place: a failure or an
   // interruption leaves the previous output (or none), never a part of each.
   const fs::path out(a.out);
-  const fs::path staging = dinemo::io::StageOutputFolder(out);
-  try {
+  dinemo::io::WriteFolderAtomic(out, [&](const fs::path& staging) {
     dinemo::io::WriteNpy<std::int32_t>(staging / "face_id.npy", raster.face_id, {H, W});
     step();
     dinemo::io::WriteNpy<float>(staging / "depth.npy", depth, {H, W});
@@ -140,12 +139,7 @@ void Run(const RenderArgs& a) {
     step();
     dinemo::io::WritePng(staging / "shaded.png", shaded_png);
     step();
-    dinemo::io::CommitOutputFolder(staging, out);
-  } catch (...) {
-    std::error_code ec;
-    fs::remove_all(staging, ec);
-    throw;
-  }
+  });
   if (bar) bar->Finish();
   std::size_t covered = 0, nvis = 0;
   for (auto id : raster.face_id) covered += id >= 0;

@@ -54,9 +54,9 @@ class ProgressBar {
   std::chrono::steady_clock::time_point start_, last_draw_{};
 };
 
-/// Runs `write(folder, progress)` into a staging folder beside `out` (io::StageOutputFolder),
+/// Runs `write(folder, progress)` into a staging folder beside `out` (io::WriteFolderAtomic),
 /// with `progress(done, total)` drawing a bar `label` (and throwing on Ctrl-C), then puts it in
-/// the place of `out` (io::CommitOutputFolder), which the caller has checked
+/// the place of `out`, which the caller has checked
 /// (io::CheckOutputFolder). If `write` throws, the staging folder is removed and `out` is as it
 /// was: no partial dataset under the output's name, and a --force run that fails loses nothing.
 template <typename Write>
@@ -66,17 +66,12 @@ auto WriteFolderStaged(const std::filesystem::path& out, const std::string& labe
     if (!bar) bar.emplace(label, total);
     bar->Update(done);
   };
-  const std::filesystem::path staging = dinemo::io::StageOutputFolder(out);
-  try {
-    auto result = write(staging, progress);
+  std::optional<decltype(write(out, progress))> result;
+  dinemo::io::WriteFolderAtomic(out, [&](const std::filesystem::path& staging) {
+    result.emplace(write(staging, progress));
     if (bar) bar->Finish();
-    dinemo::io::CommitOutputFolder(staging, out);
-    return result;
-  } catch (...) {
-    std::error_code ec;
-    std::filesystem::remove_all(staging, ec);
-    throw;
-  }
+  });
+  return std::move(*result);
 }
 
 }  // namespace dinemo::cli

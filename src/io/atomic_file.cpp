@@ -270,6 +270,18 @@ void CommitOutputFolder(const fs::path& staging, const fs::path& folder) {
   if (!aside.empty()) fs::remove_all(aside, ec);
 }
 
+void WriteFolderAtomic(const fs::path& folder, const std::function<void(const fs::path& staging)>& writer) {
+  const fs::path staging = StageOutputFolder(folder);
+  try {
+    writer(staging);
+    CommitOutputFolder(staging, folder);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove_all(staging, ec);
+    throw;
+  }
+}
+
 std::size_t RemoveStaleTemporaries(const fs::path& folder, std::initializer_list<std::string_view> names) {
   std::size_t removed = 0;
   std::error_code ec;

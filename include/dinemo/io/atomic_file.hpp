@@ -69,6 +69,12 @@ void PrepareOutputFolder(const std::filesystem::path& folder, bool replace, std:
 /// (CheckOutputFolder).
 void CommitOutputFolder(const std::filesystem::path& staging, const std::filesystem::path& folder);
 
+/// WriteFileAtomic for a whole folder: `writer(staging)` fills a StageOutputFolder, which
+/// CommitOutputFolder then puts in the place of `folder`. If the writer throws, the staging folder
+/// is removed and `folder` is as it was; the error propagates.
+void WriteFolderAtomic(const std::filesystem::path& folder,
+                       const std::function<void(const std::filesystem::path& staging)>& writer);
+
 /// Removes the temporaries that WriteFileAtomic left in `folder` for the targets `names` when the
 /// writing process was killed (".NAME.tmp-PID-N" whose PID no longer runs); those of a running
 /// process and every other file are kept; a folder of that name (a StageOutputFolder) is removed
