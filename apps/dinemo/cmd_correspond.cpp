@@ -80,64 +80,69 @@ void Run(const Args& a) {
 
   dinemo::PckCounter mesh_pck{a.alpha}, nn_pck{a.alpha};
   nlohmann::json per_pair = nlohmann::json::array();
-  if (!a.out.empty()) dinemo::io::PrepareOutputFolder(a.out, a.force, "correspond --out", kOutputs);
-  dinemo::cli::ProgressBar bar("correspond", pair_files.size());
-  for (std::size_t i = 0; i < pair_files.size(); ++i) {
-    const auto pair = dinemo::io::ReadKeypointPair(pair_files[i]);
-    const View& s = view(pair.src_id);
-    const View& t = view(pair.trg_id);
-    const dinemo::MeshTransfer transfer(mesh, s.T_cam_obj, s.camera, t.T_cam_obj, t.camera);
-    std::vector<Eigen::Vector2d> pred_mesh, pred_nn, truth;
-    for (std::size_t k = 0; k < pair.src_kps.size(); ++k) {
-      const Eigen::Vector2d src(pair.src_kps[k][0], pair.src_kps[k][1]);
-      pred_mesh.push_back(transfer.Transfer(src).target);
-      pred_nn.push_back(dinemo::NearestFeatureMatch(s.features, t.features, src, stride));
-      truth.emplace_back(pair.trg_kps[k][0], pair.trg_kps[k][1]);
-    }
-    mesh_pck.AddPair(pred_mesh, truth, pair.trg_bndbox);
-    nn_pck.AddPair(pred_nn, truth, pair.trg_bndbox);
-    per_pair.push_back({{"pair", pair.id}, {"keypoints", truth.size()}});
-    if (!a.out.empty() && static_cast<int>(i) < a.draw) {
-      // Source | target side by side; mesh transfer in green (correct) / red (wrong), truth as dots.
-      const int W = s.image.width + t.image.width, H = std::max(s.image.height, t.image.height);
-      dinemo::Canvas canvas(W, H, std::vector<std::uint8_t>(static_cast<std::size_t>(W) * H * 3, 0));
-      for (int r = 0; r < H; ++r)
-        for (int c = 0; c < W; ++c) {
-          const bool left = c < s.image.width;
-          const auto& im = left ? s.image : t.image;
-          const int cc = left ? c : c - s.image.width;
-          if (r >= im.height) continue;
-          for (int k = 0; k < 3; ++k)
-            canvas.rgb[(static_cast<std::size_t>(r) * W + c) * 3 + k] = im.pixels[(static_cast<std::size_t>(r) * im.width + cc) * 3 + k];
-        }
-      const Eigen::Vector2d shift(s.image.width, 0);
-      for (std::size_t k = 0; k < truth.size(); ++k) {
+  // The outputs go to a staging folder that replaces --out at the end (io::WriteFolderAtomic):
+  // an interrupted or failed run leaves the previous results as they were.
+  const auto run = [&](const fs::path& dest) {
+    dinemo::cli::ProgressBar bar("correspond", pair_files.size());
+    for (std::size_t i = 0; i < pair_files.size(); ++i) {
+      const auto pair = dinemo::io::ReadKeypointPair(pair_files[i]);
+      const View& s = view(pair.src_id);
+      const View& t = view(pair.trg_id);
+      const dinemo::MeshTransfer transfer(mesh, s.T_cam_obj, s.camera, t.T_cam_obj, t.camera);
+      std::vector<Eigen::Vector2d> pred_mesh, pred_nn, truth;
+      for (std::size_t k = 0; k < pair.src_kps.size(); ++k) {
         const Eigen::Vector2d src(pair.src_kps[k][0], pair.src_kps[k][1]);
-        const bool ok = mesh_pck.Correct(pred_mesh[k], truth[k], pair.trg_bndbox);
-        const dinemo::Colour colour = ok ? dinemo::Colour{60, 230, 60} : dinemo::Colour{240, 50, 50};
-        canvas.Dot(src, 2, {255, 255, 0});
-        canvas.Dot(truth[k] + shift, 2, {255, 255, 0});
-        if (pred_mesh[k].allFinite()) canvas.Line(src, pred_mesh[k] + shift, colour, 0.85f);
+        pred_mesh.push_back(transfer.Transfer(src).target);
+        pred_nn.push_back(dinemo::NearestFeatureMatch(s.features, t.features, src, stride));
+        truth.emplace_back(pair.trg_kps[k][0], pair.trg_kps[k][1]);
       }
-      dinemo::io::Image img{W, H, 3, canvas.rgb};
-      dinemo::io::WritePng(fs::path(a.out) / ("pair_" + pair.id + ".png"), img);
+      mesh_pck.AddPair(pred_mesh, truth, pair.trg_bndbox);
+      nn_pck.AddPair(pred_nn, truth, pair.trg_bndbox);
+      per_pair.push_back({{"pair", pair.id}, {"keypoints", truth.size()}});
+      if (!a.out.empty() && static_cast<int>(i) < a.draw) {
+        // Source | target side by side; mesh transfer in green (correct) / red (wrong), truth as dots.
+        const int W = s.image.width + t.image.width, H = std::max(s.image.height, t.image.height);
+        dinemo::Canvas canvas(W, H, std::vector<std::uint8_t>(static_cast<std::size_t>(W) * H * 3, 0));
+        for (int r = 0; r < H; ++r)
+          for (int c = 0; c < W; ++c) {
+            const bool left = c < s.image.width;
+            const auto& im = left ? s.image : t.image;
+            const int cc = left ? c : c - s.image.width;
+            if (r >= im.height) continue;
+            for (int k = 0; k < 3; ++k)
+              canvas.rgb[(static_cast<std::size_t>(r) * W + c) * 3 + k] = im.pixels[(static_cast<std::size_t>(r) * im.width + cc) * 3 + k];
+          }
+        const Eigen::Vector2d shift(s.image.width, 0);
+        for (std::size_t k = 0; k < truth.size(); ++k) {
+          const Eigen::Vector2d src(pair.src_kps[k][0], pair.src_kps[k][1]);
+          const bool ok = mesh_pck.Correct(pred_mesh[k], truth[k], pair.trg_bndbox);
+          const dinemo::Colour colour = ok ? dinemo::Colour{60, 230, 60} : dinemo::Colour{240, 50, 50};
+          canvas.Dot(src, 2, {255, 255, 0});
+          canvas.Dot(truth[k] + shift, 2, {255, 255, 0});
+          if (pred_mesh[k].allFinite()) canvas.Line(src, pred_mesh[k] + shift, colour, 0.85f);
+        }
+        dinemo::io::Image img{W, H, 3, canvas.rgb};
+        dinemo::io::WritePng(dest / ("pair_" + pair.id + ".png"), img);
+      }
+      bar.Update(i + 1);
     }
-    bar.Update(i + 1);
-  }
-  bar.Finish();
-  std::ostringstream table;
-  table << std::fixed << std::setprecision(1) << "| method | PCK@" << a.alpha << " per point | per image |\n|---|---|---|\n"
-        << "| neural mesh (pose of both images) | " << 100 * mesh_pck.PerPoint() << " | " << 100 * mesh_pck.PerImage()
-        << " |\n| nearest neighbour of raw features | " << 100 * nn_pck.PerPoint() << " | " << 100 * nn_pck.PerImage()
-        << " |\n";
-  std::cout << pair_files.size() << " pairs, " << mesh_pck.points << " keypoints\n" << table.str();
-  if (!a.out.empty()) {
-    dinemo::io::WriteFileAtomic(fs::path(a.out) / "correspondence.md", table.str());
-    const nlohmann::json summary = {{"pairs", pair_files.size()}, {"keypoints", mesh_pck.points}, {"alpha", a.alpha},
-                                    {"mesh_per_point", mesh_pck.PerPoint()}, {"mesh_per_image", mesh_pck.PerImage()},
-                                    {"nn_per_point", nn_pck.PerPoint()}, {"nn_per_image", nn_pck.PerImage()}};
-    dinemo::io::WriteFileAtomic(fs::path(a.out) / "correspondence.json", summary.dump(1) + "\n");
-  }
+    bar.Finish();
+    std::ostringstream table;
+    table << std::fixed << std::setprecision(1) << "| method | PCK@" << a.alpha << " per point | per image |\n|---|---|---|\n"
+          << "| neural mesh (pose of both images) | " << 100 * mesh_pck.PerPoint() << " | " << 100 * mesh_pck.PerImage()
+          << " |\n| nearest neighbour of raw features | " << 100 * nn_pck.PerPoint() << " | " << 100 * nn_pck.PerImage()
+          << " |\n";
+    std::cout << pair_files.size() << " pairs, " << mesh_pck.points << " keypoints\n" << table.str();
+    if (!a.out.empty()) {
+      dinemo::io::WriteFileAtomic(dest / "correspondence.md", table.str());
+      const nlohmann::json summary = {{"pairs", pair_files.size()}, {"keypoints", mesh_pck.points}, {"alpha", a.alpha},
+                                      {"mesh_per_point", mesh_pck.PerPoint()}, {"mesh_per_image", mesh_pck.PerImage()},
+                                      {"nn_per_point", nn_pck.PerPoint()}, {"nn_per_image", nn_pck.PerImage()}};
+      dinemo::io::WriteFileAtomic(dest / "correspondence.json", summary.dump(1) + "\n");
+    }
+  };
+  if (a.out.empty()) run({});
+  else dinemo::io::WriteFolderAtomic(a.out, run);
 }
 
 void Setup(CLI::App& sub) {

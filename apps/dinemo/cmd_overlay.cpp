@@ -4,6 +4,7 @@
 
 #include "cli_util.hpp"
 #include "command.hpp"
+#include "interrupt.hpp"
 #include "dinemo/eval/draw.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/io/image_io.hpp"
@@ -28,29 +29,33 @@ void Run(const Args& a) {
   std::map<std::string, dinemo::io::PosePrediction> preds;
   for (auto& p : dinemo::io::ReadPredictions(a.predictions)) preds.emplace(p.id, p);
   const auto mesh = dinemo::io::LoadNeuralMesh(a.mesh).mesh.Cast<double>();
-  dinemo::io::PrepareOutputFolder(a.out, a.force, "overlay --out", {"pose_*.png"});
+  // Drawn into a staging folder that replaces --out at the end: an interrupted or failed run
+  // leaves the previous overlays as they were.
   int drawn = 0;
-  dinemo::RasterBuffers raster;
-  std::vector<std::uint8_t> face_visible;
-  for (const auto& r : ds.records) {
-    if (drawn >= a.limit) break;
-    const auto it = preds.find(r.id);
-    if (it == preds.end() || r.image.empty() || !std::isfinite(it->second.viewpoint.azimuth)) continue;
-    const auto img = dinemo::io::ReadImage(ds.Resolve(r.image), 3);
-    const auto cam = r.Camera();
-    dinemo::Canvas canvas(img.width, img.height, img.pixels);
-    const dinemo::Rigid3d T_est = dinemo::ViewpointToPose(it->second.viewpoint);
-    // Wireframe of the faces the estimate sees, then the axes: true dimmed, estimate bright.
-    dinemo::Rasterize(mesh, T_est, cam, dinemo::RasterOptions{.barycentrics = false}, raster);
-    face_visible.assign(static_cast<std::size_t>(mesh.NumFaces()), 0);
-    for (const std::int32_t f : raster.face_id)
-      if (f >= 0) face_visible[static_cast<std::size_t>(f)] = 1;
-    dinemo::DrawWireframe(canvas, mesh, T_est, cam, {80, 255, 255}, 0.45f, &face_visible);
-    dinemo::DrawAxes(canvas, r.T_cam_obj(), cam, 0.3, 0.45);
-    dinemo::DrawAxes(canvas, T_est, cam, 0.3, 1.0);
-    dinemo::io::WritePng(fs::path(a.out) / ("pose_" + r.id + ".png"), dinemo::io::Image{img.width, img.height, 3, canvas.rgb});
-    ++drawn;
-  }
+  dinemo::io::WriteFolderAtomic(a.out, [&](const fs::path& staging) {
+    dinemo::RasterBuffers raster;
+    std::vector<std::uint8_t> face_visible;
+    for (const auto& r : ds.records) {
+      dinemo::cli::ThrowIfInterrupted();
+      if (drawn >= a.limit) break;
+      const auto it = preds.find(r.id);
+      if (it == preds.end() || r.image.empty() || !std::isfinite(it->second.viewpoint.azimuth)) continue;
+      const auto img = dinemo::io::ReadImage(ds.Resolve(r.image), 3);
+      const auto cam = r.Camera();
+      dinemo::Canvas canvas(img.width, img.height, img.pixels);
+      const dinemo::Rigid3d T_est = dinemo::ViewpointToPose(it->second.viewpoint);
+      // Wireframe of the faces the estimate sees, then the axes: true dimmed, estimate bright.
+      dinemo::Rasterize(mesh, T_est, cam, dinemo::RasterOptions{.barycentrics = false}, raster);
+      face_visible.assign(static_cast<std::size_t>(mesh.NumFaces()), 0);
+      for (const std::int32_t f : raster.face_id)
+        if (f >= 0) face_visible[static_cast<std::size_t>(f)] = 1;
+      dinemo::DrawWireframe(canvas, mesh, T_est, cam, {80, 255, 255}, 0.45f, &face_visible);
+      dinemo::DrawAxes(canvas, r.T_cam_obj(), cam, 0.3, 0.45);
+      dinemo::DrawAxes(canvas, T_est, cam, 0.3, 1.0);
+      dinemo::io::WritePng(staging / ("pose_" + r.id + ".png"), dinemo::io::Image{img.width, img.height, 3, canvas.rgb});
+      ++drawn;
+    }
+  });
   std::cout << "wrote " << drawn << " overlays to " << a.out << "\n";
 }
 
