@@ -167,11 +167,30 @@ void CheckResume(const dinemo::io::TrainingCheckpoint& c, const std::map<std::st
   }
 }
 
+const std::initializer_list<std::string_view> kOutputMarkers = {"train.json", "checkpoint.json", "neural_mesh.glb"};
+
+void RunTraining(const Args& a);
+
+// --resume continues the run that owns the folder; otherwise the run needs it to itself. The
+// folder is checked first and emptied only when training starts (RunTraining), so that bad input
+// costs no previous model; a folder this run created is removed again if it fails before
+// writing into it.
 void Run(const Args& a) {
   const fs::path out(a.out);
-  // --resume continues the run that owns the folder; otherwise the run needs it to itself.
+  if (!a.resume) dinemo::io::CheckOutputFolder(out, a.force, "train --out", kOutputMarkers);
+  std::error_code ec;
+  const bool created = !fs::exists(out, ec);
+  try {
+    RunTraining(a);
+  } catch (...) {
+    if (created && fs::is_directory(out, ec) && fs::is_empty(out, ec)) fs::remove(out, ec);
+    throw;
+  }
+}
+
+void RunTraining(const Args& a) {
+  const fs::path out(a.out);
   if (a.resume) fs::create_directories(out);
-  else dinemo::io::PrepareOutputFolder(out, a.force, "train --out", {"train.json", "checkpoint.json", "neural_mesh.glb"});
   dinemo::train::ZeroShotOptions o;
   o.labels = dinemo::train::ParseLabelSource(a.labels);
   o.pseudo.num_azimuth_bins = a.bins;
@@ -283,6 +302,7 @@ void Run(const Args& a) {
                 << o.training.loss.num_threads << "; the model may differ in its last bits from an uninterrupted run "
                 << "(give --threads " << c->threads << " to match it)\n";
   }
+  if (!a.resume) dinemo::io::PrepareOutputFolder(out, a.force, "train --out", kOutputMarkers);
   dinemo::cli::ProgressBar bar("train", static_cast<std::size_t>(std::max(0, a.epochs - first_epoch) * steps_per_epoch));
   int done = 0;
   const auto on_step = [&](const dinemo::train::TrainingStep& s, const dinemo::train::TrainingState& state) {
@@ -367,10 +387,13 @@ void Setup(CLI::App& sub) {
                  "fraction of the winning bin's vote (1: always refine)")
       ->check(dinemo::cli::NumberIn(0, 1))->capture_default_str();
   sub.add_flag("--no-mirror", a->no_mirror, "Bidirectional: no labels for unmatched vertices from their mirror partners");
-  sub.add_flag("--resume", a->resume,
-               "Continue the run in OUT from its last checkpoint (OUT/checkpoint.json) when present: the same model, "
-               "bit for bit, as the run that was not stopped");
-  sub.add_flag("--force", a->force, "Replace the model already in --out (without --resume)");
+  auto* resume = sub.add_flag("--resume", a->resume,
+                              "Continue the run in OUT from its last checkpoint (OUT/checkpoint.json) when present: the "
+                              "same model, bit for bit, as the run that was not stopped");
+  sub.add_flag("--force", a->force,
+               "Replace the model already in --out: its files are deleted when training starts, after the images, "
+               "the references and the labels have been read")
+      ->excludes(resume);
   sub.callback([a] { Run(*a); });
 }
 

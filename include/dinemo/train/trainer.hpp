@@ -177,6 +177,14 @@ void Train(TrainingState& state, std::span<const TrainingExample> data, const Tr
       TrainingStep rec{epoch, state.step, loss.Evaluate(params, batch, &grads)};
       if (options.momentum_update) momentum.Update(params, batch, loss);
       adam.Step(params, grads);
+      // A diverged run must not end as a model: NaN features score every pose alike. Rows whose
+      // squared norm overflows cannot be normalised either.
+      DINEMO_CHECK(std::isfinite(rec.terms.loss) && params.vertex_bank.rowwise().squaredNorm().allFinite() &&
+                       params.background_bank.rowwise().squaredNorm().allFinite() &&
+                       params.head_weight.allFinite() && params.head_bias.allFinite(),
+                   "Train: training diverged at step ", state.step, " (epoch ", epoch, "): ",
+                   std::isfinite(rec.terms.loss) ? "the features" : "the loss", " became infinite or NaN; lower the "
+                   "learning rate (", options.adam.learning_rate, ")");
       ++state.step;
       if (state.step == (epoch + 1) * steps_per_epoch) state.epoch = epoch + 1;
       bool go = true;

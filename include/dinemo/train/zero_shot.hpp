@@ -5,6 +5,7 @@
 /// template-view baseline), then part-contrastive training.
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
@@ -207,6 +208,21 @@ template <typename OnStep>
   DINEMO_CHECK(!images.empty(), "LearnNeuralMesh: no images");
   DINEMO_CHECK(templ.num_vertices == template_mesh.NumVertices(), "LearnNeuralMesh: template features are for ",
                templ.num_vertices, " vertices, the mesh has ", template_mesh.NumVertices());
+  // An all-black mask leaves an image without a candidate pixel: it would train nothing while
+  // the run reports success, so such data is refused, naming it.
+  std::size_t no_object = 0;
+  const ZeroShotImage* first_no_object = nullptr;
+  for (const auto& im : images) {
+    DINEMO_CHECK(im.mask.empty() || im.mask.size() == im.features.NumPixels(), "LearnNeuralMesh: the mask of image '",
+                 im.id, "' has ", im.mask.size(), " pixels, its feature map ", im.features.NumPixels());
+    if (!im.mask.empty() && std::all_of(im.mask.begin(), im.mask.end(), [](std::uint8_t m) { return m == 0; })) {
+      if (!first_no_object) first_no_object = &im;
+      ++no_object;
+    }
+  }
+  DINEMO_CHECK(no_object == 0, "LearnNeuralMesh: ", no_object, " of ", images.size(),
+               " images have a mask without an object pixel (the first: '", first_no_object ? first_no_object->id : "",
+               "'); remove them or their masks");
   TrainingState state;
   if (resume) {
     const auto& p = resume->params;
