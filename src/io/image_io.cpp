@@ -8,7 +8,9 @@
 #include <climits>
 #include <cstring>
 #include <memory>
+#include <optional>
 #include <string>
+#include <utility>
 
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/limits.hpp"
@@ -81,6 +83,17 @@ std::string PngChunkProblem(const unsigned char* d, std::size_t n) {
   return {};
 }
 
+// The width and height in a PNG's IHDR chunk, or none when the bytes are no PNG or too short.
+std::optional<std::pair<std::uint64_t, std::uint64_t>> PngHeaderSize(const unsigned char* d, std::size_t n) {
+  static constexpr unsigned char kSig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+  if (n < 24 || std::memcmp(d, kSig, 8) != 0 || std::memcmp(d + 12, "IHDR", 4) != 0) return std::nullopt;
+  const auto be32 = [d](std::size_t p) {
+    return (std::uint64_t{d[p]} << 24) | (std::uint64_t{d[p + 1]} << 16) | (std::uint64_t{d[p + 2]} << 8) |
+           std::uint64_t{d[p + 3]};
+  };
+  return std::pair{be32(16), be32(20)};
+}
+
 void AppendToString(void* context, void* data, int size) {
   static_cast<std::string*>(context)->append(static_cast<const char*>(data),
                                              static_cast<std::size_t>(size));
@@ -98,10 +111,15 @@ Image DecodeImage(std::span<const std::byte> bytes, int desired_channels, const 
                ": corrupt JPEG (a Huffman table declares more than 256 codes)");
   const std::string png_problem = PngChunkProblem(data, bytes.size());
   DINEMO_CHECK(png_problem.empty(), source, ": ", png_problem);
+  const std::uint64_t max_pixels = CurrentInputLimits().image_pixels;
+  // stb_image refuses a PNG of more than 2^30 bytes of pixels as "unknown image type": its
+  // header's size is checked here first, so that the message names the size and the limit.
+  if (const auto png = PngHeaderSize(data, bytes.size()))
+    DINEMO_CHECK(png->first > 0 && png->second > 0 && png->first * png->second <= max_pixels, source, ": image size ",
+                 png->first, "x", png->second, " is out of range (the limit image_pixels is ", max_pixels, ")");
   int w = 0, h = 0, c = 0;
   DINEMO_CHECK(stbi_info_from_memory(data, len, &w, &h, &c) == 1, source,
                ": not a decodable image (", stbi_failure_reason(), ")");
-  const std::uint64_t max_pixels = CurrentInputLimits().image_pixels;
   DINEMO_CHECK(w > 0 && h > 0 && static_cast<std::uint64_t>(w) * static_cast<std::uint64_t>(h) <= max_pixels, source,
                ": image size ", w, "x", h, " is out of range (the limit image_pixels is ", max_pixels, ")");
   DINEMO_CHECK(!LooksLikeJpeg(data, bytes.size()) ||

@@ -18,8 +18,9 @@ namespace fs = std::filesystem;
 namespace {
 // tinyobjloader drops a face of fewer than three corners and wraps an index beyond int into
 // another vertex; check the "f" lines' corner counts and vertex indices (1-based, or negative
-// from the end; 0 is not an index) so such files are refused with the line number.
-void CheckFaceLine(std::string_view line, const std::string& source, int line_no) {
+// from the last of the `vertices_so_far` declared above the line; 0 is not an index) so such
+// files are refused with the line number.
+void CheckFaceLine(std::string_view line, const std::string& source, int line_no, long long vertices_so_far) {
   int corners = 0;
   while (true) {
     while (!line.empty() && (line.front() == ' ' || line.front() == '\t' || line.front() == '\r')) line.remove_prefix(1);
@@ -38,6 +39,9 @@ void CheckFaceLine(std::string_view line, const std::string& source, int line_no
     ok = ok && value >= 1 && value <= INT_MAX;
     DINEMO_CHECK(ok, source, ":", line_no, ": face corner '", std::string(corner.substr(0, 32)),
                  "' has no vertex index in 1..", INT_MAX, " (or -1..-", INT_MAX, ")");
+    DINEMO_CHECK(!index.starts_with('-') || value <= vertices_so_far, source, ":", line_no, ": face corner '",
+                 std::string(corner.substr(0, 32)), "' counts back ", value, " vertices, but ", vertices_so_far,
+                 " are declared above this line");
     ++corners;
     line.remove_prefix(j);
   }
@@ -49,6 +53,7 @@ void CheckFaceLine(std::string_view line, const std::string& source, int line_no
 void CheckVertexLines(std::string_view text, const std::string& source) {
   std::size_t pos = 0;
   int line_no = 0;
+  long long vertices = 0;
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
     if (end == std::string_view::npos) end = text.size();
@@ -57,10 +62,11 @@ void CheckVertexLines(std::string_view text, const std::string& source) {
     ++line_no;
     while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
     if (line.size() >= 2 && line[0] == 'f' && (line[1] == ' ' || line[1] == '\t')) {
-      CheckFaceLine(line.substr(2), source, line_no);
+      CheckFaceLine(line.substr(2), source, line_no, vertices);
       continue;
     }
     if (line.size() < 2 || line[0] != 'v' || (line[1] != ' ' && line[1] != '\t')) continue;
+    ++vertices;
     line.remove_prefix(2);
     for (int k = 0; k < 3; ++k) {
       while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);

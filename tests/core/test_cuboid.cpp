@@ -31,6 +31,17 @@ Eigen::MatrixXd SortedRows(const Eigen::MatrixXd& v) {
 }  // namespace
 #endif
 
+TEST_CASE("a needle-thin or overflowing box is refused before its grid is allocated", "[core][cuboid]") {
+  dinemo::Box3 needle{Eigen::Vector3d::Zero(), Eigen::Vector3d(1e-30, 1e-30, 1.0)};
+  CHECK_THROWS_WITH(dinemo::CuboidGridSize(needle, 1000), Catch::Contains("too thin for 1000 vertices") &&
+                                                               Catch::Contains("more than 17024"));
+  const dinemo::Box3 huge{Eigen::Vector3d::Constant(-1e300), Eigen::Vector3d::Constant(1e300)};
+  CHECK_THROWS_WITH(dinemo::CuboidGridSize(huge, 1000), Catch::Contains("surface area overflows"));
+  // A long but sane box stays accepted: (2, 2, 500) for a 1 x 1 x 1000 box.
+  needle.max = Eigen::Vector3d(1, 1, 1000);
+  CHECK(dinemo::CuboidGridSize(needle, 1000) == Eigen::Vector3i(2, 2, 500));
+}
+
 TEST_CASE("car box gives NeMo's grid (10, 24, 8), 1024 vertices and 1724 faces", "[core][cuboid]") {
   const auto box = dinemo::CarBox();
   CHECK(dinemo::CuboidGridSize(box, 1000) == Eigen::Vector3i(10, 24, 8));

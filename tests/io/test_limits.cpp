@@ -37,6 +37,13 @@ TEST_CASE("a changed limit holds for the reads that follow", "[io][limits]") {
   CHECK_THROWS_WITH(dinemo::io::ReadImage(dir / "a.png"), Catch::Contains("the limit image_pixels is 199"));
   dinemo::io::SetInputLimit("image_pixels", 200);
   CHECK(dinemo::io::ReadImage(dir / "a.png").pixels.size() == 200);
+  // A PNG header declaring 100000² pixels (stb_image calls it "unknown image type") is named by
+  // its size and the limit.
+  std::string png = dinemo::test::ReadAll(dir / "a.png");
+  for (const int at : {16, 20}) png.replace(static_cast<std::size_t>(at), 4, std::string("\0\x01\x86\xa0", 4));
+  dinemo::test::WriteText(dir / "huge.png", png);
+  CHECK_THROWS_WITH(dinemo::io::ReadImage(dir / "huge.png"),
+                    Catch::Contains("image size 100000x100000 is out of range (the limit image_pixels is 200)"));
 
   const std::string line = R"({"id": "0000", "azimuth_deg": 10, "elevation_deg": 5, "theta_deg": 0, "pad": ")" +
                            std::string(300, 'x') + "\"}\n";

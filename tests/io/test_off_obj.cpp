@@ -138,6 +138,11 @@ TEST_CASE("ReadObj triangulates polygons and merges shapes", "[io][obj]") {
   CHECK_THROWS_WITH(dinemo::io::ReadObj(dir / "huge.obj"), Catch::Contains("huge.obj:4") && Catch::Contains("'99999999999'"));
   WriteText(dir / "zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0/1 1 2\n");
   CHECK_THROWS_WITH(dinemo::io::ReadObj(dir / "zero.obj"), Catch::Contains("'0/1'"));
+  // A negative index counts back from the vertices above its line: too far back is named, not
+  // reported as vertex 0.
+  WriteText(dir / "back.obj", "v 0 0 0\nv 1 0 0\nf -1 -2 -3\nv 0 1 0\n");
+  CHECK_THROWS_WITH(dinemo::io::ReadObj(dir / "back.obj"),
+                    Catch::Contains("back.obj:3") && Catch::Contains("'-3' counts back 3 vertices, but 2 are declared"));
   // Texture references, negative indices and a trailing carriage return stay accepted.
   WriteText(dir / "ok.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 -1/1\r\n");
   CHECK(dinemo::io::ReadObj(dir / "ok.obj").NumFaces() == 1);

@@ -37,10 +37,19 @@ struct Box3 {
   box.Check("CuboidGridSize");
   DINEMO_CHECK(target_vertices > 0, "CuboidGridSize: target vertex count must be positive, got ",
                target_vertices);
-  const double edge = std::sqrt(box.SurfaceArea() / target_vertices);
-  Eigen::Vector3i n;
-  for (int k = 0; k < 3; ++k) n[k] = std::max(2, static_cast<int>(box.Size()[k] / edge + 1.0));
-  return n;
+  const double area = box.SurfaceArea();
+  DINEMO_CHECK(std::isfinite(area), "CuboidGridSize: the box's surface area overflows (size ",
+               box.Size().transpose(), ")");
+  const double edge = std::sqrt(area / target_vertices);
+  // A needle-thin box gets far more vertices than asked (no axis has fewer than 2): bounded, so
+  // that a degenerate box is an error rather than an allocation of gigabytes.
+  Eigen::Vector3d nd;
+  for (int k = 0; k < 3; ++k) nd[k] = std::max(2.0, std::floor(box.Size()[k] / edge + 1.0));
+  const double vertices = 2.0 * (nd.x() * nd.y() + nd.x() * nd.z() + nd.y() * nd.z());
+  const double max_vertices = 16.0 * target_vertices + 1024.0;
+  DINEMO_CHECK(vertices <= max_vertices, "CuboidGridSize: the box (size ", box.Size().transpose(), ") is too thin for ",
+               target_vertices, " vertices: its grid would have ", vertices, " vertices, more than ", max_vertices);
+  return nd.cast<int>();
 }
 
 /// The per-axis box covering `coverage` of all vertex coordinates: the [(1−c)/2, (1+c)/2]
