@@ -144,6 +144,12 @@ grep -q -- "--lr: 'nan' is not a finite number" err.txt || fail "--lr nan messag
 "$dinemo" train --dataset cars --reference cars/reference_car.glb --out model --labels bidirectional --epochs 1 \
   --batch 3 > train.txt 2>&1 || fail "train: $(cat train.txt)"
 grep -q "orientation vote (12 azimuth bins)" train.txt || fail "train report: $(cat train.txt)"
+# A learning rate that makes the features overflow is named, and leaves no model.
+if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out diverged --labels raw --epochs 1 \
+  --lr 1e30 2> err.txt > /dev/null; then fail "a diverging --lr trained"; fi
+grep -q "training diverged at step 0 (epoch 0): the features became infinite or NaN; lower the learning rate" \
+  err.txt || fail "divergence message: $(cat err.txt)"
+[ ! -e diverged ] || fail "a diverged train left its --out folder"
 grep -q "mirror-completed labels: " train.txt || fail "train report (mirror): $(cat train.txt)"
 mkdir -p plain/masks
 cp cars/images/*.png plain/
@@ -169,6 +175,22 @@ if "$dinemo" train --dataset plain --reference cars/reference_car.glb --out bad_
   fail "bad --size accepted"
 fi
 grep -q -- "--size" err.txt || fail "size message: $(cat err.txt)"
+[ ! -e bad_model ] || fail "a failed train left its new --out folder behind"
+# Bad input costs no previous model: --force empties --out only when training starts.
+if "$dinemo" train --dataset plain --reference cars/reference_car.glb --out plain_model --force --size 100 \
+  2> err.txt; then fail "bad --size accepted with --force"; fi
+[ -f plain_model/neural_mesh.glb ] || fail "a failed train --force deleted the previous model"
+if "$dinemo" train --dataset plain --reference cars/reference_car.glb --out plain_model --force --resume \
+  2> err.txt; then fail "train --resume --force accepted"; fi
+grep -Eq -- "--(force|resume) excludes --(resume|force)" err.txt || fail "--resume --force message: $(cat err.txt)"
+# All-black masks leave no candidate pixel: refused by name, not trained silently.
+mkdir -p black_masks/masks && cp cars/images/*.png black_masks/
+for m in cars/masks/*.png; do cp black.png "black_masks/masks/$(basename "$m")"; done
+if "$dinemo" train --dataset black_masks --reference cars/reference_car.glb --out black_model --labels raw \
+  --epochs 1 --size 168,64 2> err.txt; then fail "train with all-black masks accepted"; fi
+grep -q "6 of 6 images have a mask without an object pixel (the first: '0000')" err.txt \
+  || fail "black-mask train message: $(cat err.txt)"
+[ ! -e black_model ] || fail "a failed train left its new --out folder behind"
 # Neither CAD model nor template: refused. A template alone: trained with a warning.
 if "$dinemo" train --dataset cars --out bad_model --epochs 1 2> err.txt; then fail "train without --reference accepted"; fi
 grep -q -- "--reference" err.txt || fail "reference message: $(cat err.txt)"
@@ -413,6 +435,13 @@ grep -q "overlay --out: overlays is not empty" err.txt || fail "overlay used fol
 "$dinemo" overlay --dataset cars --predictions cars_preds.jsonl --mesh model/neural_mesh.glb --out overlays --limit 1 \
   --force > /dev/null || fail "overlay --force"
 [ "$(find overlays -name 'pose_*.png' | wc -l)" -eq 1 ] || fail "overlay --force kept stale pictures"
+# A --force run that fails half-way (an image vanished) leaves the previous overlays as they were.
+cp -r cars cars_gone && rm cars_gone/images/0001.png
+if "$dinemo" overlay --dataset cars_gone --predictions cars_preds.jsonl --mesh model/neural_mesh.glb --out overlays \
+  --limit 3 --force > /dev/null 2> err.txt; then fail "overlay without an image"; fi
+grep -q "0001.png" err.txt || fail "overlay missing-image message: $(cat err.txt)"
+[ "$(find overlays -name 'pose_*.png' | wc -l)" -eq 1 ] && [ -f overlays/pose_0000.png ] \
+  || fail "a failed overlay --force changed the previous overlays: $(ls overlays)"
 # An existing output file is replaced, and stderr says so before the work.
 "$dinemo" template --car --vertices 200 --out replaced.off > /dev/null
 "$dinemo" template --car --out replaced.off > /dev/null 2> err.txt || fail "template over an existing file"
