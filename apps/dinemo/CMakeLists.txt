@@ -18,11 +18,22 @@ endif()
 dinemo_strict_warnings(dinemo_cli)
 dinemo_unity_build(dinemo_cli)
 # Two unity TUs rather than one: after an edit of a header every command includes, the two
-# compile on the two cores at once instead of one TU on one core.
+# compile on the two cores at once instead of one TU on one core. They are balanced by hand
+# (docs/benchmarks.md, "Build and test time"): train, which instantiates the whole training, and
+# correspond with the light commands in one; main and the other commands (a new one included) in
+# the other.
 if(DINEMO_UNITY_BUILD)
-  list(LENGTH _cmd_sources _n_cmd)
-  math(EXPR _cli_batch "(${_n_cmd} + 2) / 2")  # the commands and main.cpp in two halves
-  set_target_properties(dinemo_cli PROPERTIES UNITY_BUILD_BATCH_SIZE ${_cli_batch})
+  set(_cli_group_train cmd_train.cpp cmd_correspond.cpp cmd_template.cpp cmd_neural_mesh.cpp cmd_evaluate.cpp
+                       cmd_overlay.cpp)
+  set_target_properties(dinemo_cli PROPERTIES UNITY_BUILD_MODE GROUP)
+  foreach(_src main.cpp ${_cmd_sources})
+    get_filename_component(_name "${_src}" NAME)
+    if(_name IN_LIST _cli_group_train)
+      set_source_files_properties(${_src} PROPERTIES UNITY_GROUP train)
+    else()
+      set_source_files_properties(${_src} PROPERTIES UNITY_GROUP rest)
+    endif()
+  endforeach()
 endif()
 if(DINEMO_INSTALL)
   install(TARGETS dinemo_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -107,7 +107,11 @@ inline dinemo::onnx::OnnxExtractorOptions OnnxOptionsFromJson(const std::filesys
   DINEMO_CHECK(doc.is_object(), source, ": the backbone config must be a JSON object");
   dinemo::onnx::OnnxExtractorOptions o;
   o.net.model_path = model.string();
-  for (const auto& [key, value] : doc.items()) {
+  for (const auto& item : doc.items()) {
+    // Named references rather than a structured binding, which lambdas capture only from C++20
+    // compilers that implement P1091 (not clang 14).
+    const std::string& key = item.key();
+    const nlohmann::json& value = item.value();
     const auto number = [&] {
       DINEMO_CHECK(value.is_number(), source, ": '", key, "' must be a number");
       return value.get<double>();
