@@ -2,6 +2,7 @@
 // a gnuplot plot.
 #include <iomanip>
 #include <iostream>
+#include <map>
 #include <sstream>
 
 #include "cli_util.hpp"
@@ -45,11 +46,27 @@ void Run(const Args& a) {
   const std::string table = Table(ev);
   std::cout << table;
   if (ev.missing) std::cout << ev.missing << " image(s) had no prediction and count as failed\n";
+  // Estimates that estimate flagged (the inputs did not determine the pose) are scored as they
+  // are, and counted here so that a score is never read without them.
+  std::map<std::string, int> flagged;
+  for (const auto& p : preds)
+    if (p.status != "ok") ++flagged[p.status];
+  std::string flagged_note;
+  if (!flagged.empty()) {
+    int n = 0;
+    std::string kinds;
+    for (const auto& [status, count] : flagged) {
+      n += count;
+      kinds += (kinds.empty() ? "" : ", ") + status + ": " + std::to_string(count);
+    }
+    flagged_note = std::to_string(n) + " prediction(s) were flagged by estimate (" + kinds + ") and are scored as estimated\n";
+    std::cout << flagged_note;
+  }
   if (a.out.empty()) return;
 
   const fs::path dir(a.out);
   fs::create_directories(dir);
-  dinemo::io::WriteFileAtomic(dir / "metrics.md", table);
+  dinemo::io::WriteFileAtomic(dir / "metrics.md", table + (flagged_note.empty() ? "" : "\n" + flagged_note));
   std::ostringstream metrics;
   metrics << "level,images,acc_pi_6,acc_pi_18,median_deg,failed,front_back,left_right,front_back_left_right\n";
   const auto csv_row = [&](const std::string& name, const dinemo::PoseAccuracy& acc,

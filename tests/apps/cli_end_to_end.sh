@@ -410,6 +410,18 @@ done
 head -n 1 preds.jsonl > twice.jsonl && head -n 1 preds.jsonl >> twice.jsonl
 if "$dinemo" evaluate --predictions twice.jsonl --annotations ds > /dev/null 2> err.txt; then fail "duplicate predictions scored"; fi
 grep -q "twice.jsonl:2: id '.*' is also the id of line 1" err.txt || fail "duplicate prediction message: $(cat err.txt)"
+# Flagged estimates are scored and counted, never hidden in the score.
+$py - <<'PY' || fail "flagged predictions"
+import json
+rows = [json.loads(l) for l in open("preds.jsonl")]
+rows[0]["status"] = "no_foreground"
+open("flagged.jsonl", "w").write("".join(json.dumps(r) + "\n" for r in rows))
+PY
+"$dinemo" evaluate --predictions flagged.jsonl --annotations ds --out flagged_eval --no-plot > flagged.txt \
+  || fail "evaluate flagged: $(cat flagged.txt)"
+grep -q "1 prediction(s) were flagged by estimate (no_foreground: 1) and are scored as estimated" flagged.txt \
+  || fail "flagged count: $(cat flagged.txt)"
+grep -q "no_foreground: 1" flagged_eval/metrics.md || fail "flagged count in metrics.md"
 # render, overlay and correspond own their folders as synth-* and train do: a used one is refused,
 # --force replaces it, and a folder that holds none of their files is not deleted.
 render_car() { "$dinemo" render --mesh car_cuboid.off --azimuth 0.5 --elevation 0.2 --distance 5 --camera 300,300,32,32,64,64 "$@"; }
