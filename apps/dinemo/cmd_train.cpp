@@ -140,33 +140,6 @@ std::map<std::string, std::string> Provenance(const Args& a, const std::string& 
           {"--no-mirror", a.no_mirror ? "on" : "off"}};
 }
 
-// A resume continues the run that wrote the checkpoint: the same settings, an epoch that agrees
-// with the optimiser steps done, and the trainer's whole state, so that it ends with the model of
-// the run that never stopped.
-void CheckResume(const dinemo::io::TrainingCheckpoint& c, const std::map<std::string, std::string>& run,
-                 int steps_per_epoch, const fs::path& out) {
-  const std::string state = dinemo::io::CheckpointPaths(out).state.string();
-  DINEMO_CHECK(!c.run.empty() && !c.tensors.empty(), "train --resume: ", state, " records no ",
-               c.run.empty() ? "settings" : "optimiser state", " (an older dinemo wrote it); start afresh with --force");
-  for (const auto& [flag, value] : run) {
-    const auto it = c.run.find(flag);
-    DINEMO_CHECK(it != c.run.end() && it->second == value, "train --resume: ", state, " was made with ", flag, " '",
-                 it == c.run.end() ? std::string("(not recorded)") : it->second, "', this run has '", value,
-                 "'; resume with the same settings, or start afresh with --force");
-  }
-  DINEMO_CHECK(c.step == c.epoch * steps_per_epoch, "train --resume: ", state, ": epoch ", c.epoch, " and step ",
-               c.step, " disagree (", steps_per_epoch, " steps per epoch): the file was changed");
-  // Adam steps both banks at every step, so its state of each records all the steps done.
-  for (const char* bank : {"vertex_bank", "background_bank"}) {
-    if (c.step == 0) continue;
-    const std::string field = std::string("adam.") + bank + ".step";
-    const auto it = c.counters.find(field);
-    DINEMO_CHECK(it != c.counters.end() && it->second == c.step, "train --resume: ", state, ": 'state.", field, "' is ",
-                 it == c.counters.end() ? std::string("missing") : std::to_string(it->second), ", expected the ",
-                 c.step, " steps done: the optimiser state was changed");
-  }
-}
-
 const std::initializer_list<std::string_view> kOutputMarkers = {"train.json", "checkpoint.json", "neural_mesh.glb"};
 
 void RunTraining(const Args& a);
@@ -291,7 +264,7 @@ void RunTraining(const Args& a) {
             out, {"checkpoint.json", "checkpoint.glb", "neural_mesh.glb", "loss.csv", "loss.png", "train.json"}))
       std::cout << "removed " << n << " temporaries of the interrupted run\n";
   if (const auto c = a.resume ? dinemo::io::ReadTrainingCheckpoint(out) : std::nullopt) {
-    CheckResume(*c, run, steps_per_epoch, out);
+    dinemo::io::CheckCheckpointContinues(*c, run, steps_per_epoch, out, "train --resume");
     resume = dinemo::train::ImportTrainingState({c->tensors, c->counters}, c->epoch, c->step, state_path.string());
     first_epoch = c->epoch;
     if (c->loss_csv) loss_csv = *c->loss_csv;

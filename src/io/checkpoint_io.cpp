@@ -9,6 +9,7 @@
 
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/atomic_file.hpp"
+#include "dinemo/io/file_digest.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 #include "internal.hpp"
 
@@ -97,7 +98,10 @@ void WriteTrainingCheckpoint(const fs::path& folder, const NeuralMesh<float>& ne
   }
   json doc{{"epoch", c.epoch}, {"step", c.step}, {"run", c.run}};
   if (c.threads > 0) doc["threads"] = c.threads;
-  if (!state.empty()) doc["state"] = std::move(state);
+  if (!state.empty()) {
+    doc["state_sha256"] = Sha256Bytes(state.dump());
+    doc["state"] = std::move(state);
+  }
   const std::string text = doc.dump() + "\n";
   // checkpoint.json last: until it is renamed into place, the previous one stays the checkpoint.
   SaveNeuralMesh(paths.mesh, neural_mesh);
@@ -145,9 +149,40 @@ std::optional<TrainingCheckpoint> ReadTrainingCheckpoint(const fs::path& folder)
         c.tensors[name] = ParseTensor(value, name, paths.state);
       }
     }
+    // Every field above is well formed; the digest tells whether they are the ones written.
+    const auto digest = doc.find("state_sha256");
+    DINEMO_CHECK(digest != doc.end() && digest->is_string(), paths.state.string(),
+                 ": 'state_sha256' is missing (the digest of 'state' that the writer records)");
+    DINEMO_CHECK(digest->get<std::string>() == Sha256Bytes(it->dump()), paths.state.string(),
+                 ": 'state' does not match its digest 'state_sha256': the file was changed after it was written");
   }
   if (fs::exists(paths.loss)) c.loss_csv = CutLossRows(ReadFileText(paths.loss), c.step);
   return c;
+}
+
+void CheckCheckpointContinues(const TrainingCheckpoint& c, const std::map<std::string, std::string>& run,
+                              int steps_per_epoch, const fs::path& folder, std::string_view what) {
+  const std::string state = CheckpointPaths(folder).state.string();
+  DINEMO_CHECK(!c.run.empty() && !c.tensors.empty(), what, ": ", state, " records no ",
+               c.run.empty() ? "settings" : "optimiser state", " (an older dinemo wrote it); start afresh with --force");
+  for (const auto& [flag, value] : run) {
+    const auto it = c.run.find(flag);
+    DINEMO_CHECK(it != c.run.end() && it->second == value, what, ": ", state, " was made with ", flag, " '",
+                 it == c.run.end() ? std::string("(not recorded)") : it->second, "', this run has '", value,
+                 "'; resume with the same settings, or start afresh with --force");
+  }
+  DINEMO_CHECK(steps_per_epoch >= 1, what, ": steps per epoch must be >= 1, got ", steps_per_epoch);
+  DINEMO_CHECK(c.step == static_cast<long long>(c.epoch) * steps_per_epoch, what, ": ", state, ": epoch ", c.epoch,
+               " and step ", c.step, " disagree (", steps_per_epoch, " steps per epoch): the file was changed");
+  // Adam steps both banks at every step, so its state of each records all the steps done.
+  for (const char* bank : {"vertex_bank", "background_bank"}) {
+    if (c.step == 0) continue;
+    const std::string field = std::string("adam.") + bank + ".step";
+    const auto it = c.counters.find(field);
+    DINEMO_CHECK(it != c.counters.end() && it->second == c.step, what, ": ", state, ": 'state.", field, "' is ",
+                 it == c.counters.end() ? std::string("missing") : std::to_string(it->second), ", expected the ",
+                 c.step, " steps done: the optimiser state was changed");
+  }
 }
 
 }  // namespace dinemo::io

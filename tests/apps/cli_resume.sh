@@ -85,11 +85,19 @@ done
 train --out other --seed 6 > /dev/null 2> err.txt || fail "run with seed 6: $(cat err.txt)"
 if cmp -s straight/neural_mesh.glb other/neural_mesh.glb; then fail "seeds 5 and 6 gave the same model"; fi
 
-# A checkpoint whose optimiser state was cut or removed is refused by field, not resumed from.
+# A state changed after it was written no longer matches its digest: refused, not resumed from.
+rm -rf broken && cp -r straight broken
+$py -c "import json, sys; d = json.load(open(sys.argv[1])); t = d['state']['vertex_bank']; t['float32'] = 'AAAA' + t['float32'][4:]; json.dump(d, open(sys.argv[1], 'w'))" \
+  broken/checkpoint.json
+if train --seed 5 --out broken --resume > /dev/null 2> err.txt; then fail "resumed from a changed state"; fi
+grep -q "checkpoint.json: 'state' does not match its digest 'state_sha256'" err.txt || fail "digest message: $(cat err.txt)"
+# A checkpoint whose optimiser state was cut or removed (and its digest made to match) is refused
+# by field.
 tamper() {  # PYTHON-STATEMENT-ON-d EXPECTED-MESSAGE-REGEX
   rm -rf broken && cp -r straight broken
-  $py -c "import json, sys; d = json.load(open(sys.argv[1])); $1; json.dump(d, open(sys.argv[1], 'w'))" \
-    broken/checkpoint.json
+  $py -c "import json, sys, hashlib; d = json.load(open(sys.argv[1])); $1
+d['state_sha256'] = hashlib.sha256(json.dumps(d['state'], separators=(',', ':'), sort_keys=True).encode()).hexdigest()
+json.dump(d, open(sys.argv[1], 'w'))" broken/checkpoint.json
   if train --seed 5 --out broken --resume > /dev/null 2> err.txt; then fail "resumed after: $1"; fi
   grep -qE "$2" err.txt || fail "message after '$1': $(cat err.txt)"
 }

@@ -12,6 +12,7 @@
 
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/io/checkpoint_io.hpp"
+#include "dinemo/io/file_digest.hpp"
 #include "dinemo/train/zero_shot.hpp"
 #include "io_test_support.hpp"
 
@@ -207,8 +208,11 @@ TEST_CASE("Training checkpoint: a malformed state names the file and the field",
   expect(with_state("\"m\": {\"shape\": [1, 2], \"float32\": \"AACAPw==\"}"), "'state.m' is 1x2 (8 bytes of float32) but holds 4 bytes");
   expect(with_state("\"m\": {\"shape\": [4611686018427387904, 4], \"float32\": \"\"}"), "'state.m' has a shape too large");
   expect(with_state("\"m\": {\"shape\": [1, 1], \"float32\": \"AADAfw==\"}"), "'state.m' holds a value that is not finite");
-  // The same tensor as 1.0f reads back.
-  dinemo::test::WriteText(state, with_state("\"m\": {\"shape\": [1, 1], \"float32\": \"AACAPw==\"}"));
+  // The same tensor as 1.0f reads back, once its digest (of the compact, key-sorted JSON) is given.
+  const std::string one = "{\"m\":{\"float32\":\"AACAPw==\",\"shape\":[1,1]}}";
+  expect(with_state("\"m\": {\"shape\": [1, 1], \"float32\": \"AACAPw==\"}"), "'state_sha256' is missing");
+  dinemo::test::WriteText(state, "{\"epoch\": 1, \"state\": " + one + ", \"state_sha256\": \"" +
+                                     dinemo::io::Sha256Bytes(one) + "\"}");
   CHECK(dinemo::io::ReadTrainingCheckpoint(dir)->tensors.at("m")(0, 0) == 1.0f);
 }
 
@@ -474,4 +478,55 @@ TEST_CASE("A training state with a cut or changed field is refused by name", "[i
   INFO(msg);
   CHECK(msg.find("checkpoint.json: field 'state.adam.vertex_bank.m' is ") != std::string::npos);
   CHECK(msg.find(" but holds ") != std::string::npos);
+}
+
+TEST_CASE("A checkpoint's state is checked against its digest, and a resume against its run", "[io][checkpoint]") {
+  const auto dir = dinemo::test::ScratchDir("checkpoint_digest");
+  const TrainedBanks t;
+  auto c = Checkpoint(2, 4, "step\n");
+  c.run = {{"--labels", "raw"}, {"--seed", "7"}};
+  c.tensors["vertex_bank"] = t.params.vertex_bank;
+  c.counters["adam.vertex_bank.step"] = 4;
+  c.counters["adam.background_bank.step"] = 4;
+  Write(dir, t, c);
+  const auto path = dinemo::io::CheckpointPaths(dir).state;
+  const std::string text = dinemo::test::ReadAll(path);
+  // The digest is the SHA-256 of the state as written (compact JSON, sorted keys).
+  const auto state_at = text.find("\"state\":");
+  const auto digest_at = text.find("\"state_sha256\":\"");
+  REQUIRE(state_at != std::string::npos);
+  REQUIRE(digest_at != std::string::npos);
+  const std::string state = text.substr(state_at + 8, digest_at - 1 - (state_at + 8));
+  CHECK(text.substr(digest_at + 16, 64) == dinemo::io::Sha256Bytes(state));
+  const auto back = dinemo::io::ReadTrainingCheckpoint(dir);
+  REQUIRE(back);
+
+  // A counter changed in place (valid JSON, same length) is refused by the digest.
+  std::string changed = text;
+  const auto step_at = changed.find("\"adam.vertex_bank.step\":4");
+  REQUIRE(step_at != std::string::npos);
+  changed[step_at + 24] = '5';
+  dinemo::test::WriteText(path, changed);
+  CHECK(CheckpointError([&] { (void)dinemo::io::ReadTrainingCheckpoint(dir); })
+            .find("checkpoint.json: 'state' does not match its digest 'state_sha256'") != std::string::npos);
+  dinemo::test::WriteText(path, text);
+
+  // The run that continues it: the same settings, and epochs, steps and Adam's steps that agree.
+  const auto continues = [&](const dinemo::io::TrainingCheckpoint& k, const std::map<std::string, std::string>& run,
+                             int steps_per_epoch) {
+    return CheckpointError([&] { dinemo::io::CheckCheckpointContinues(k, run, steps_per_epoch, dir, "train --resume"); });
+  };
+  CHECK(continues(*back, c.run, 2).empty());
+  CHECK(continues(*back, {{"--labels", "bidirectional"}, {"--seed", "7"}}, 2)
+            .find("was made with --labels 'raw', this run has 'bidirectional'") != std::string::npos);
+  CHECK(continues(*back, {{"--labels", "raw"}, {"--views", "12"}}, 2)
+            .find("was made with --views '(not recorded)'") != std::string::npos);
+  CHECK(continues(*back, c.run, 3).find("epoch 2 and step 4 disagree (3 steps per epoch)") != std::string::npos);
+  auto stale = *back;
+  stale.counters["adam.background_bank.step"] = 3;
+  CHECK(continues(stale, c.run, 2).find("'state.adam.background_bank.step' is 3, expected the 4 steps done") !=
+        std::string::npos);
+  auto bare = *back;
+  bare.run.clear();
+  CHECK(continues(bare, c.run, 2).find("records no settings") != std::string::npos);
 }

@@ -20,6 +20,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "dinemo/core/neural_mesh_fwd.hpp"
 
@@ -59,6 +60,16 @@ void WriteTrainingCheckpoint(const std::filesystem::path& folder, const NeuralMe
 /// one too, 'threads' a positive integer, 'run' an object of strings, and 'state' an object
 /// whose members are integers (counters) or tensors `{"shape": [rows, cols], "float32": base64}`
 /// whose bytes are exactly rows · cols finite little-endian floats.
+/// The tensors and counters are checked against 'state_sha256', the digest of 'state' that
+/// the writer records, so a state changed after it was written is refused.
 [[nodiscard]] std::optional<TrainingCheckpoint> ReadTrainingCheckpoint(const std::filesystem::path& folder);
+
+/// Checks that checkpoint `c` of `folder` can be continued by a run with settings `run` (flag →
+/// value, as the writer recorded them) and `steps_per_epoch`: the same settings, an epoch that
+/// agrees with the optimiser steps done, and Adam's state of both banks at that step, so that the
+/// resumed run ends with the model of the run that never stopped. dinemo::Error starting with
+/// `what` (the flag, e.g. "train --resume") naming the file and the first difference otherwise.
+void CheckCheckpointContinues(const TrainingCheckpoint& c, const std::map<std::string, std::string>& run,
+                              int steps_per_epoch, const std::filesystem::path& folder, std::string_view what);
 
 }  // namespace dinemo::io
