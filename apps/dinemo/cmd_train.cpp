@@ -184,6 +184,10 @@ void RunTraining(const Args& a) {
                "train: give the category's CAD model(s) with --reference MESH..., or a --template");
   dinemo::AnyExtractor extractor = dinemo::cli::MakeBackbone(a.backbone);
   const auto images = LoadImages(a.dataset, a.limit, a.size, extractor);
+  if (const auto empty = dinemo::train::ImagesWithoutObject(images); !empty.empty() && empty.size() < images.size())
+    std::cerr << "warning: train: " << empty.size() << " of " << images.size()
+              << " images have no object pixel in their mask at the feature maps' resolution (the first: '"
+              << empty.front()->id << "'); they add no labels\n";
   // The crop's exclusion radius scales with the image (NeMo's 48 px at 672 px width).
   o.training.loss.exclusion_radius_px = 48.0 * images.front().camera.width / 672.0;
 

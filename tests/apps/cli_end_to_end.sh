@@ -188,9 +188,15 @@ mkdir -p black_masks/masks && cp cars/images/*.png black_masks/
 for m in cars/masks/*.png; do cp black.png "black_masks/masks/$(basename "$m")"; done
 if "$dinemo" train --dataset black_masks --reference cars/reference_car.glb --out black_model --labels raw \
   --epochs 1 --size 168,64 2> err.txt; then fail "train with all-black masks accepted"; fi
-grep -q "6 of 6 images have a mask without an object pixel (the first: '0000')" err.txt \
+grep -q "the masks of all 6 images have no object pixel at the feature maps' resolution (the first: '0000')" err.txt \
   || fail "black-mask train message: $(cat err.txt)"
 [ ! -e black_model ] || fail "a failed train left its new --out folder behind"
+# One black mask among them: trained, with a warning naming it.
+cp -r plain one_black && cp black.png one_black/masks/0002.png
+"$dinemo" train --dataset one_black --reference cars/reference_car.glb --out one_black_model --labels raw \
+  --epochs 1 --size 168,64 > /dev/null 2> err.txt || fail "train with one black mask: $(cat err.txt)"
+grep -q "warning: train: 1 of 6 images have no object pixel in their mask .* (the first: '0002'); they add no labels" \
+  err.txt || fail "one-black-mask warning: $(cat err.txt)"
 # Neither CAD model nor template: refused. A template alone: trained with a warning.
 if "$dinemo" train --dataset cars --out bad_model --epochs 1 2> err.txt; then fail "train without --reference accepted"; fi
 grep -q -- "--reference" err.txt || fail "reference message: $(cat err.txt)"

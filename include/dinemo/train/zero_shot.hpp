@@ -103,6 +103,20 @@ struct ZeroShotOptions {
   return ex;
 }
 
+/// The images whose mask has no object pixel (at the feature map's resolution): they add no label
+/// to training. An image without a mask counts every pixel as a candidate and is not among them.
+/// A mask of another size than its feature map is refused.
+[[nodiscard]] inline std::vector<const ZeroShotImage*> ImagesWithoutObject(const std::vector<ZeroShotImage>& images) {
+  std::vector<const ZeroShotImage*> out;
+  for (const auto& im : images) {
+    DINEMO_CHECK(im.mask.empty() || im.mask.size() == im.features.NumPixels(), "ImagesWithoutObject: the mask of image '",
+                 im.id, "' has ", im.mask.size(), " pixels, its feature map ", im.features.NumPixels());
+    if (!im.mask.empty() && std::all_of(im.mask.begin(), im.mask.end(), [](std::uint8_t m) { return m == 0; }))
+      out.push_back(&im);
+  }
+  return out;
+}
+
 /// The background bank: `count` unit features from off-object pixels of the images (seeded).
 [[nodiscard]] inline RowMatrixf SampleBackgroundBank(const std::vector<ZeroShotImage>& images, int count,
                                                      std::uint32_t seed) {
@@ -208,21 +222,11 @@ template <typename OnStep>
   DINEMO_CHECK(!images.empty(), "LearnNeuralMesh: no images");
   DINEMO_CHECK(templ.num_vertices == template_mesh.NumVertices(), "LearnNeuralMesh: template features are for ",
                templ.num_vertices, " vertices, the mesh has ", template_mesh.NumVertices());
-  // An all-black mask leaves an image without a candidate pixel: it would train nothing while
-  // the run reports success, so such data is refused, naming it.
-  std::size_t no_object = 0;
-  const ZeroShotImage* first_no_object = nullptr;
-  for (const auto& im : images) {
-    DINEMO_CHECK(im.mask.empty() || im.mask.size() == im.features.NumPixels(), "LearnNeuralMesh: the mask of image '",
-                 im.id, "' has ", im.mask.size(), " pixels, its feature map ", im.features.NumPixels());
-    if (!im.mask.empty() && std::all_of(im.mask.begin(), im.mask.end(), [](std::uint8_t m) { return m == 0; })) {
-      if (!first_no_object) first_no_object = &im;
-      ++no_object;
-    }
-  }
-  DINEMO_CHECK(no_object == 0, "LearnNeuralMesh: ", no_object, " of ", images.size(),
-               " images have a mask without an object pixel (the first: '", first_no_object ? first_no_object->id : "",
-               "'); remove them or their masks");
+  // Without a single object pixel in any mask there is nothing to learn from: refused, rather
+  // than a run that trains nothing and reports success.
+  const auto empty = ImagesWithoutObject(images);
+  DINEMO_CHECK(empty.empty() || empty.size() < images.size(), "LearnNeuralMesh: the masks of all ", images.size(),
+               " images have no object pixel at the feature maps' resolution (the first: '", images.front().id, "')");
   TrainingState state;
   if (resume) {
     const auto& p = resume->params;
