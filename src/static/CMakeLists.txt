@@ -2,7 +2,7 @@
 # The same headers, with DINEMO_STATIC_LIBRARY defined for every user: the heavy definitions
 # (*.ipp) are compiled here once, for the configurations the explicit instantiations below name,
 # instead of in every translation unit that includes them.
-add_library(dinemo_static STATIC render.cpp)
+add_library(dinemo_static STATIC render.cpp train.cpp)
 add_library(dinemo::dinemo_static ALIAS dinemo_static)
 set_target_properties(dinemo_static PROPERTIES EXPORT_NAME dinemo_static POSITION_INDEPENDENT_CODE ON)
 target_link_libraries(dinemo_static PUBLIC dinemo)

@@ -13,6 +13,9 @@
 
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/train.hpp"
+// The double loss (compared with the naive twin at double precision) is not among the static
+// library's instances: its definitions come from the .ipp, as core/config.hpp describes.
+#include "dinemo/train/part_contrastive_loss.ipp"
 #include "test_support.hpp"
 #include "part_contrastive_naive.hpp"
 

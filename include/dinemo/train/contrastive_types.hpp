@@ -10,7 +10,7 @@
 #include <string_view>
 
 #include "dinemo/core/error.hpp"
-#include "dinemo/core/neural_mesh.hpp"
+#include "dinemo/core/neural_mesh_fwd.hpp"
 #include "dinemo/core/scalar.hpp"
 #include "dinemo/core/feature_map.hpp"
 
