@@ -22,6 +22,9 @@ if(DINEMO_SANITIZE_READERS)
   string(STRIP "${_preload}" _preload)
   list(APPEND _env "LD_PRELOAD=${_preload}" "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
 endif()
+# A run that skips any case (no torch, no CLI) is reported to ctest as skipped (conftest.py), with
+# the reasons listed (-rs).
+list(APPEND _env "DINEMO_PYTEST_SKIP_RETURN_CODE=77")
 add_test(NAME python_pytest
-  COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR})
-set_tests_properties(python_pytest PROPERTIES ENVIRONMENT "${_env}" TIMEOUT 600)
+  COMMAND ${Python3_EXECUTABLE} -m pytest -q -rs -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR})
+set_tests_properties(python_pytest PROPERTIES ENVIRONMENT "${_env}" TIMEOUT 600 SKIP_RETURN_CODE 77)

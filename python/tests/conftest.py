@@ -9,6 +9,16 @@ import subprocess
 import pytest
 
 
+def pytest_sessionfinish(session, exitstatus):
+    """Under ctest (DINEMO_PYTEST_SKIP_RETURN_CODE set), a run that skipped any case exits with
+    that code, so ctest reports the suite as skipped rather than passed; failures keep their
+    own exit status."""
+    code = os.environ.get("DINEMO_PYTEST_SKIP_RETURN_CODE")
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    if code and exitstatus == 0 and reporter is not None and reporter.stats.get("skipped"):
+        session.exitstatus = int(code)
+
+
 @pytest.fixture(scope="session")
 def cli():
     path = os.environ.get("DINEMO_CLI")
