@@ -19,19 +19,21 @@ dinemo_strict_warnings(dinemo_cli)
 dinemo_unity_build(dinemo_cli)
 # Two unity TUs rather than one: after an edit of a header every command includes, the two
 # compile on the two cores at once instead of one TU on one core. They are balanced by hand
-# (docs/benchmarks.md, "Build and test time"): train, which instantiates the whole training, and
-# correspond with the light commands in one; main and the other commands (a new one included) in
-# the other.
+# (docs/benchmarks.md, "Build and test time"). Ninja starts ready units in the order of the
+# build file: the libraries' first, then the group of the first source (main.cpp). So that
+# group, "heavy" (main, train, which instantiates the whole training, correspond and the light
+# commands), is the longer one, and ends with "other" (the rest, a new command included), which
+# starts once the static estimator is rebuilt.
 if(DINEMO_UNITY_BUILD)
-  set(_cli_group_train cmd_train.cpp cmd_correspond.cpp cmd_template.cpp cmd_neural_mesh.cpp cmd_evaluate.cpp
-                       cmd_overlay.cpp)
+  set(_cli_heavy main.cpp cmd_train.cpp cmd_correspond.cpp cmd_template.cpp cmd_neural_mesh.cpp cmd_evaluate.cpp
+                 cmd_overlay.cpp cmd_info.cpp cmd_project.cpp)
   set_target_properties(dinemo_cli PROPERTIES UNITY_BUILD_MODE GROUP)
   foreach(_src main.cpp ${_cmd_sources})
     get_filename_component(_name "${_src}" NAME)
-    if(_name IN_LIST _cli_group_train)
-      set_source_files_properties(${_src} PROPERTIES UNITY_GROUP train)
+    if(_name IN_LIST _cli_heavy)
+      set_source_files_properties(${_src} PROPERTIES UNITY_GROUP heavy)
     else()
-      set_source_files_properties(${_src} PROPERTIES UNITY_GROUP rest)
+      set_source_files_properties(${_src} PROPERTIES UNITY_GROUP other)
     endif()
   endforeach()
 endif()
