@@ -34,6 +34,7 @@ struct RenderArgs {
   bool degrees = false, cull = false, force = false;
   double near = 1e-3, rel_tol = 1e-2;
   int threads = 0;
+  long long max_pixels = 1LL << 26;  // 8192 x 8192
 };
 
 void Run(const RenderArgs& a) {
@@ -79,8 +80,8 @@ void Run(const RenderArgs& a) {
   DINEMO_CHECK(have_camera, "render: no camera; pass --camera fx,fy,cx,cy,W,H (the annotation has no image size)");
   cam.Check("render --camera");
   // Checked before the buffers are allocated (several bytes per pixel each).
-  DINEMO_CHECK(static_cast<long long>(cam.width) * cam.height <= (1LL << 26), "render --camera: ", cam.width, "x",
-               cam.height, " pixels is more than the limit of 2^26 (8192 x 8192)");
+  DINEMO_CHECK(static_cast<long long>(cam.width) * cam.height <= a.max_pixels, "render --camera: ", cam.width, "x",
+               cam.height, " pixels is more than --max-pixels ", a.max_pixels);
   DINEMO_CHECK(a.visibility == "faces" || a.visibility == "depth",
                "render --visibility: expected 'faces' or 'depth', got '", a.visibility, "'");
 
@@ -172,6 +173,9 @@ void Setup(CLI::App& sub) {
       ->capture_default_str();
   sub.add_option("--visibility", args->visibility,
                  "Vertex visibility rule: 'faces' (a face of the vertex wins a pixel) or 'depth'");
+  sub.add_option("--max-pixels", args->max_pixels,
+                 "Refuse a camera of more pixels than this, before its buffers (several per pixel) are allocated")
+      ->check(dinemo::cli::IntegerIn(1, 1LL << 32))->capture_default_str();
   sub.add_option("--depth-tolerance", args->rel_tol, "Relative depth tolerance of --visibility depth")
       ->check(dinemo::cli::kNonNegative)->capture_default_str();
   sub.callback([args] { Run(*args); });

@@ -246,7 +246,11 @@ if "$dinemo" template --car --vertices 1000000000 --out big.off 2> err.txt; then
 grep -q -- "--vertices: must be an integer in \[8, 1000000\]" err.txt || fail "vertices message: $(cat err.txt)"
 if "$dinemo" render --mesh car_cuboid.off --azimuth 0.5 --elevation 0.2 --distance 5 \
   --camera 3000,3000,10000,10000,20000,20000 --out big_render 2> err.txt; then fail "a 20000^2 render accepted"; fi
-grep -q "more than the limit of 2^26" err.txt || fail "render size message: $(cat err.txt)"
+grep -q "20000x20000 pixels is more than --max-pixels 67108864" err.txt || fail "render size message: $(cat err.txt)"
+# The cap is the user's to move: a 64 x 64 camera under --max-pixels 4000 is refused by the flag.
+if "$dinemo" render --mesh car_cuboid.off --azimuth 0.5 --distance 5 --camera 300,300,32,32,64,64 --max-pixels 4000 \
+  --out small_cap 2> err.txt; then fail "--max-pixels ignored"; fi
+grep -q "64x64 pixels is more than --max-pixels 4000" err.txt || fail "--max-pixels message: $(cat err.txt)"
 $py - <<'PY' || fail "bomb files"
 import struct, zlib
 # A PNG header declaring 16000 x 16000 with a tiny (invalid) body: refused from the header.
