@@ -458,11 +458,13 @@ grep -q "overlay --out: overlays is not empty" err.txt || fail "overlay used fol
   --force > /dev/null || fail "overlay --force"
 [ "$(find overlays -name 'pose_*.png' | wc -l)" -eq 1 ] || fail "overlay --force kept stale pictures"
 # A --force run that fails half-way (an image vanished) leaves the previous overlays as they were.
+# (pose_9999.png stands for a picture that only the previous run drew.)
 cp -r cars cars_gone && rm cars_gone/images/0001.png
+cp overlays/pose_0000.png overlays/pose_9999.png
 if "$dinemo" overlay --dataset cars_gone --predictions cars_preds.jsonl --mesh model/neural_mesh.glb --out overlays \
   --limit 3 --force > /dev/null 2> err.txt; then fail "overlay without an image"; fi
 grep -q "0001.png" err.txt || fail "overlay missing-image message: $(cat err.txt)"
-[ "$(find overlays -name 'pose_*.png' | wc -l)" -eq 1 ] && [ -f overlays/pose_0000.png ] \
+[ "$(find overlays -name 'pose_*.png' | wc -l)" -eq 2 ] && [ -f overlays/pose_9999.png ] \
   || fail "a failed overlay --force changed the previous overlays: $(ls overlays)"
 # An existing output file is replaced, and stderr says so before the work.
 "$dinemo" template --car --vertices 200 --out replaced.off > /dev/null
