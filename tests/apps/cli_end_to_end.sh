@@ -466,6 +466,15 @@ if "$dinemo" overlay --dataset cars_gone --predictions cars_preds.jsonl --mesh m
 grep -q "0001.png" err.txt || fail "overlay missing-image message: $(cat err.txt)"
 [ "$(find overlays -name 'pose_*.png' | wc -l)" -eq 2 ] && [ -f overlays/pose_9999.png ] \
   || fail "a failed overlay --force changed the previous overlays: $(ls overlays)"
+# correspond likewise: a --force run whose images are gone keeps the previous results.
+"$dinemo" correspond --dataset cars --mesh model/neural_mesh.glb --out corr --draw 1 > /dev/null || fail "correspond"
+cp corr/correspondence.json corr/pair_9999.png
+cp -r cars cars_noimg && rm cars_noimg/images/*.png
+if "$dinemo" correspond --dataset cars_noimg --mesh model/neural_mesh.glb --out corr --force > /dev/null 2> err.txt; then
+  fail "correspond without images"
+fi
+[ -f corr/pair_9999.png ] && [ -f corr/correspondence.md ] \
+  || fail "a failed correspond --force changed the previous results: $(ls corr)"
 # An existing output file is replaced, and stderr says so before the work.
 "$dinemo" template --car --vertices 200 --out replaced.off > /dev/null
 "$dinemo" template --car --out replaced.off > /dev/null 2> err.txt || fail "template over an existing file"
