@@ -58,12 +58,13 @@ bool JpegHuffmanTablesValid(const unsigned char* d, std::size_t n) {
 // bytes declaring tens of megapixels takes seconds.
 constexpr long long kMaxJpegPixelsPerByte = 512;
 
+constexpr unsigned char kPngSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+
 // stb_image allocates a PNG chunk's declared length before reading it, so a small file could make
 // it allocate gigabytes. Every chunk up to IEND must fit in the file, and the first IDAT must hold
 // data; returns the first problem, or "" when there is none or the bytes are not a PNG.
 std::string PngChunkProblem(const unsigned char* d, std::size_t n) {
-  static constexpr unsigned char kSig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
-  if (n < 8 || std::memcmp(d, kSig, 8) != 0) return {};
+  if (n < 8 || std::memcmp(d, kPngSignature, 8) != 0) return {};
   bool have_data = false;
   for (std::size_t p = 8; p + 8 <= n;) {
     const std::size_t length = (std::size_t{d[p]} << 24) | (std::size_t{d[p + 1]} << 16) |
@@ -85,8 +86,7 @@ std::string PngChunkProblem(const unsigned char* d, std::size_t n) {
 
 // The width and height in a PNG's IHDR chunk, or none when the bytes are no PNG or too short.
 std::optional<std::pair<std::uint64_t, std::uint64_t>> PngHeaderSize(const unsigned char* d, std::size_t n) {
-  static constexpr unsigned char kSig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
-  if (n < 24 || std::memcmp(d, kSig, 8) != 0 || std::memcmp(d + 12, "IHDR", 4) != 0) return std::nullopt;
+  if (n < 24 || std::memcmp(d, kPngSignature, 8) != 0 || std::memcmp(d + 12, "IHDR", 4) != 0) return std::nullopt;
   const auto be32 = [d](std::size_t p) {
     return (std::uint64_t{d[p]} << 24) | (std::uint64_t{d[p + 1]} << 16) | (std::uint64_t{d[p + 2]} << 8) |
            std::uint64_t{d[p + 3]};
