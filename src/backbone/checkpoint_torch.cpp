@@ -491,8 +491,11 @@ class Archive {
     for (;;) {
       const std::size_t have = bytes.size();
       DINEMO_CHECK(have <= st.size, file_, ": zip entry ", name, " holds more than its ", st.size, " bytes");
-      bytes.resize(have + kChunk);
-      const zip_int64_t got = zip_fread(f.get(), bytes.data() + have, kChunk);
+      // What the header declares is left, plus one byte that reveals a longer entry: a small
+      // entry costs a small buffer, not a zero-filled chunk.
+      const std::size_t want = std::min<std::size_t>(kChunk, static_cast<std::size_t>(st.size) - have + 1);
+      bytes.resize(have + want);
+      const zip_int64_t got = zip_fread(f.get(), bytes.data() + have, want);
       DINEMO_CHECK(got >= 0, file_, ": cannot read zip entry ", name, " (", zip_file_strerror(f.get()), ")");
       bytes.resize(have + static_cast<std::size_t>(got));
       if (got == 0) break;
