@@ -209,7 +209,7 @@ struct PseudoLabels {
 /// Reusable working memory of PseudoLabeller (one per thread).
 struct PseudoLabelWorkspace {
   RowMatrixf fg;            ///< P×D foreground patch features
-  RowMatrixf sim_view;      ///< P×N_v similarities for the visible vertices of one view
+  RowMatrixf sim_view;      ///< P×max_v N_v; its first N_v columns: one view's visible vertices
   RowMatrixf best;          ///< P×N max over views (−∞ where no view sees the vertex)
   Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> best_view;  ///< P×N view of the max (−1: none)
   std::vector<int> fg_pixels;
@@ -346,13 +346,18 @@ class PseudoLabeller {
     const int N = templ_.num_vertices;
     ws.best.setConstant(P, N, -std::numeric_limits<float>::infinity());
     ws.best_view.setConstant(P, N, -1);
+    // One buffer for the widest view: resizing per view would reallocate (and fault in) it V times.
+    std::size_t widest = 0;
+    for (const auto& ids : view_vertices_) widest = std::max(widest, ids.size());
+    ws.sim_view.resize(P, static_cast<Eigen::Index>(widest));
     for (int v = 0; v < templ_.NumViews(); ++v) {
       const auto& ids = view_vertices_[static_cast<std::size_t>(v)];
       if (ids.empty()) continue;
-      ws.sim_view.noalias() = ws.fg * view_features_[static_cast<std::size_t>(v)].transpose();
       const auto nv = ids.size();
+      auto sim_view = ws.sim_view.leftCols(static_cast<Eigen::Index>(nv));
+      sim_view.noalias() = ws.fg * view_features_[static_cast<std::size_t>(v)].transpose();
       for (Eigen::Index p = 0; p < P; ++p) {
-        const float* sim = ws.sim_view.row(p).data();
+        const float* sim = sim_view.row(p).data();
         float* best = ws.best.row(p).data();
         int* view = ws.best_view.row(p).data();
         for (std::size_t k = 0; k < nv; ++k) {
