@@ -36,7 +36,6 @@ add_library(dinemo_io STATIC
   limits.cpp
   predictions_io.cpp
   third_party_gltf_stb.cpp
-  third_party_stb_write.cpp
   third_party_tinyobj.cpp)
 add_library(dinemo::io ALIAS dinemo_io)
 set_target_properties(dinemo_io PROPERTIES EXPORT_NAME io POSITION_INDEPENDENT_CODE ON)
@@ -54,11 +53,26 @@ target_include_directories(dinemo_io SYSTEM PRIVATE
   $<BUILD_INTERFACE:${DINEMO_TINYGLTF_INCLUDE_DIR}> $<BUILD_INTERFACE:${DINEMO_TINYOBJ_INCLUDE_DIR}>)
 target_include_directories(dinemo_io PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 dinemo_strict_warnings(dinemo_io)
-# The implementation units are third-party code: their warnings are not ours to fix.
-set_property(SOURCE third_party_gltf_stb.cpp third_party_stb_write.cpp third_party_tinyobj.cpp
-  APPEND PROPERTY COMPILE_OPTIONS -w)
-# Files are untrusted bytes: every sanitizer check the build can give (cmake/DinemoSanitize.cmake)
-# for every unit but the image encoder, which reads nothing from a file.
-get_target_property(_io_readers dinemo_io SOURCES)
-list(REMOVE_ITEM _io_readers third_party_stb_write.cpp)
-dinemo_sanitize_reader(dinemo_io SOURCES ${_io_readers})
+# The implementation units are third-party code: their warnings are not ours to fix. Their
+# *_IMPLEMENTATION defines keep them out of the unity TUs (a source with its own options is).
+set_property(SOURCE third_party_gltf_stb.cpp third_party_tinyobj.cpp APPEND PROPERTY COMPILE_OPTIONS -w)
+# Files are untrusted bytes: every unit gets every sanitizer check the build can give
+# (cmake/DinemoSanitize.cmake), but the image encoder, which reads nothing from a file: it is an
+# object library of its own, whose objects the archive holds.
+add_library(dinemo_io_png_writer OBJECT third_party_stb_write.cpp)
+set_target_properties(dinemo_io_png_writer PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(dinemo_io_png_writer PRIVATE PkgConfig::DINEMO_STB)
+target_compile_options(dinemo_io_png_writer PRIVATE -w)
+target_sources(dinemo_io PRIVATE $<TARGET_OBJECTS:dinemo_io_png_writer>)
+dinemo_sanitize_reader(dinemo_io)
+# Two unity TUs (cmake/DinemoUnity.cmake): the JSON formats, which share nlohmann::json's
+# instantiations, and the rest; the third-party units stay apart.
+dinemo_unity_build(dinemo_io)
+if(DINEMO_UNITY_BUILD)
+  set_target_properties(dinemo_io PROPERTIES UNITY_BUILD_MODE GROUP)
+  set_source_files_properties(dataset_io.cpp gltf_io.cpp neural_mesh_io.cpp predictions_io.cpp checkpoint_io.cpp
+                              annotation_io.cpp PROPERTIES UNITY_GROUP json)
+  set_source_files_properties(atomic_file.cpp off_io.cpp obj_io.cpp npy.cpp npz.cpp image_io.cpp mat5_check.cpp
+                              dataset_writer.cpp record_input.cpp file_digest.cpp limits.cpp
+                              PROPERTIES UNITY_GROUP files)
+endif()

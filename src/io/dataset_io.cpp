@@ -16,57 +16,56 @@
 namespace dinemo::io {
 namespace fs = std::filesystem;
 // Ordered: keypoint objects keep the order they were written in.
-using json = nlohmann::ordered_json;
 using ojson = nlohmann::ordered_json;
 
 namespace {
 
-const json* Find(const json& doc, const char* key) {
+const ojson* Find(const ojson& doc, const char* key) {
   const auto it = doc.find(key);
   return it == doc.end() || it->is_null() ? nullptr : &*it;
 }
-double Number(const json& j, const char* key, std::string_view source) {
+double Number(const ojson& j, const char* key, std::string_view source) {
   DINEMO_CHECK(j.is_number(), source, ": field '", key, "' must be a number, got ", j.dump());
   const double v = j.get<double>();
   DINEMO_CHECK(std::isfinite(v), source, ": field '", key, "' is not finite");
   return v;
 }
-double RequiredNumber(const json& doc, const char* key, std::string_view source) {
-  const json* j = Find(doc, key);
+double RequiredNumber(const ojson& doc, const char* key, std::string_view source) {
+  const ojson* j = Find(doc, key);
   DINEMO_CHECK(j, source, ": missing required field '", key, "'");
   return Number(*j, key, source);
 }
-double OptionalNumber(const json& doc, const char* key, std::string_view source, double fallback) {
-  const json* j = Find(doc, key);
+double OptionalNumber(const ojson& doc, const char* key, std::string_view source, double fallback) {
+  const ojson* j = Find(doc, key);
   return j ? Number(*j, key, source) : fallback;
 }
-int Integer(const json& j, const char* key, std::string_view source) {
+int Integer(const ojson& j, const char* key, std::string_view source) {
   const double v = Number(j, key, source);
   DINEMO_CHECK(v == std::floor(v) && std::abs(v) < 2e9, source, ": field '", key,
                "' must be an integer, got ", j.dump());
   return static_cast<int>(v);
 }
-int RequiredInt(const json& doc, const char* key, std::string_view source) {
-  const json* j = Find(doc, key);
+int RequiredInt(const ojson& doc, const char* key, std::string_view source) {
+  const ojson* j = Find(doc, key);
   DINEMO_CHECK(j, source, ": missing required field '", key, "'");
   return Integer(*j, key, source);
 }
-std::string OptionalString(const json& doc, const char* key, std::string_view source) {
-  const json* j = Find(doc, key);
+std::string OptionalString(const ojson& doc, const char* key, std::string_view source) {
+  const ojson* j = Find(doc, key);
   if (!j) return {};
   DINEMO_CHECK(j->is_string(), source, ": field '", key, "' must be a string, got ", j->dump());
   return j->get<std::string>();
 }
 /// An id may be written as a string or a number.
-std::string IdString(const json& doc, std::string_view source, std::string_view fallback) {
-  const json* j = Find(doc, "id");
+std::string IdString(const ojson& doc, std::string_view source, std::string_view fallback) {
+  const ojson* j = Find(doc, "id");
   if (!j) return std::string(fallback);
   if (j->is_string()) return j->get<std::string>();
   if (j->is_number_integer()) return std::to_string(j->get<long long>());
   Fail(source, ": field 'id' must be a string or an integer, got ", j->dump());
 }
-int Level(const json& doc, std::string_view source) {
-  const json* j = Find(doc, "level");
+int Level(const ojson& doc, std::string_view source) {
+  const ojson* j = Find(doc, "level");
   if (!j) return 0;
   int level = -1;
   if (j->is_string()) {
@@ -80,7 +79,7 @@ int Level(const json& doc, std::string_view source) {
                j->dump());
   return level;
 }
-DatasetKeypoint Keypoint(const json& v, std::string name, std::string_view source) {
+DatasetKeypoint Keypoint(const ojson& v, std::string name, std::string_view source) {
   const std::string field = "keypoints." + name;
   DINEMO_CHECK(v.is_array() && (v.size() == 2 || v.size() == 3), source, ": field '", field,
                "' must be [x, y] or [x, y, visible], got ", v.dump());
@@ -95,8 +94,8 @@ DatasetKeypoint Keypoint(const json& v, std::string name, std::string_view sourc
   }
   return k;
 }
-std::vector<DatasetKeypoint> Keypoints(const json& doc, std::string_view source) {
-  const json* j = Find(doc, "keypoints");
+std::vector<DatasetKeypoint> Keypoints(const ojson& doc, std::string_view source) {
+  const ojson* j = Find(doc, "keypoints");
   std::vector<DatasetKeypoint> out;
   if (!j) return out;
   if (j->is_object()) {
@@ -109,16 +108,16 @@ std::vector<DatasetKeypoint> Keypoints(const json& doc, std::string_view source)
   return out;
 }
 
-std::array<double, 4> Box(const json& doc, const char* key, std::string_view source) {
-  const json* j = Find(doc, key);
+std::array<double, 4> Box(const ojson& doc, const char* key, std::string_view source) {
+  const ojson* j = Find(doc, key);
   std::array<double, 4> b{};
   if (!j) return b;
   DINEMO_CHECK(j->is_array() && j->size() == 4, source, ": field '", key, "' must be [x1, y1, x2, y2]");
   for (std::size_t i = 0; i < 4; ++i) b[i] = Number((*j)[i], key, source);
   return b;
 }
-std::vector<std::array<double, 2>> Points(const json& doc, const char* key, std::string_view source) {
-  const json* j = Find(doc, key);
+std::vector<std::array<double, 2>> Points(const ojson& doc, const char* key, std::string_view source) {
+  const ojson* j = Find(doc, key);
   std::vector<std::array<double, 2>> out;
   if (!j) return out;
   DINEMO_CHECK(j->is_array(), source, ": field '", key, "' must be a list of [x, y]");
@@ -132,10 +131,10 @@ std::vector<std::array<double, 2>> Points(const json& doc, const char* key, std:
 }  // namespace
 
 DatasetRecord ParseDatasetRecord(std::string_view line, std::string_view source, std::string_view default_id) {
-  json doc;
+  ojson doc;
   try {
-    doc = json::parse(line.begin(), line.end());
-  } catch (const json::exception& e) {
+    doc = ojson::parse(line.begin(), line.end());
+  } catch (const ojson::exception& e) {
     Fail(source, ": not valid JSON (", e.what(), ")");
   }
   DINEMO_CHECK(doc.is_object(), source, ": a record must be a JSON object");
@@ -164,7 +163,7 @@ DatasetRecord ParseDatasetRecord(std::string_view line, std::string_view source,
   r.level = Level(doc, source);
   r.keypoints = Keypoints(doc, source);
   r.occlusion = OptionalNumber(doc, "occlusion", source, -1.0);
-  if (const json* j = Find(doc, "scene")) r.scene = Integer(*j, "scene", source);
+  if (const ojson* j = Find(doc, "scene")) r.scene = Integer(*j, "scene", source);
   if (Find(doc, "bbox")) r.bbox = Box(doc, "bbox", source);
   r.Check(source);
   return r;
@@ -269,17 +268,17 @@ void WriteKeypointPair(const fs::path& path, const KeypointPair& p) {
 KeypointPair ReadKeypointPair(const fs::path& path) {
   const std::string source = path.string();
   const std::string text = ReadFileText(path);
-  json doc;
+  ojson doc;
   try {
-    doc = json::parse(text);
-  } catch (const json::exception& e) {
+    doc = ojson::parse(text);
+  } catch (const ojson::exception& e) {
     Fail(source, ": not valid JSON (", e.what(), ")");
   }
   DINEMO_CHECK(doc.is_object(), source, ": a pair file must be a JSON object");
   KeypointPair p;
   p.id = OptionalString(doc, "filename", source);
   if (p.id.empty()) p.id = path.stem().string();
-  if (const json* c = Find(doc, "category"); c && c->is_string()) p.category = c->get<std::string>();
+  if (const ojson* c = Find(doc, "category"); c && c->is_string()) p.category = c->get<std::string>();
   p.src_image = OptionalString(doc, "src_imname", source);
   p.trg_image = OptionalString(doc, "trg_imname", source);
   DINEMO_CHECK(!p.src_image.empty() && !p.trg_image.empty(), source,
@@ -290,18 +289,18 @@ KeypointPair ReadKeypointPair(const fs::path& path) {
   p.trg_kps = Points(doc, "trg_kps", source);
   DINEMO_CHECK(p.src_kps.size() == p.trg_kps.size(), source, ": src_kps has ", p.src_kps.size(),
                " points but trg_kps has ", p.trg_kps.size());
-  if (const json* ids = Find(doc, "kps_ids")) {
+  if (const ojson* ids = Find(doc, "kps_ids")) {
     DINEMO_CHECK(ids->is_array() && ids->size() == p.src_kps.size(), source,
                  ": field 'kps_ids' must list one id per keypoint");
     for (const auto& v : *ids) p.kps_ids.push_back(Integer(v, "kps_ids", source));
   } else {
     for (std::size_t i = 0; i < p.src_kps.size(); ++i) p.kps_ids.push_back(static_cast<int>(i));
   }
-  if (const json* names = Find(doc, "kps_names"); names && names->is_array())
+  if (const ojson* names = Find(doc, "kps_names"); names && names->is_array())
     for (const auto& v : *names) p.kps_names.push_back(v.is_string() ? v.get<std::string>() : v.dump());
   p.src_bndbox = Box(doc, "src_bndbox", source);
   p.trg_bndbox = Box(doc, "trg_bndbox", source);
-  if (const json* v = Find(doc, "viewpoint_variation")) p.viewpoint_variation = Integer(*v, "viewpoint_variation", source);
+  if (const ojson* v = Find(doc, "viewpoint_variation")) p.viewpoint_variation = Integer(*v, "viewpoint_variation", source);
   p.azimuth_difference = OptionalNumber(doc, "azimuth_difference", source, 0.0);
   return p;
 }
