@@ -297,7 +297,7 @@ void CnnGraph::AssignSlots() {
 void CnnGraph::Forward(const float* input, int height, int width, int threads) {
   DINEMO_CHECK(input != nullptr && height > 0 && width > 0, source_, ": Forward needs a non-empty input, got ", height,
                "x", width);
-  threads = detail::ThreadPool::Resolve(threads);
+  threads = dinemo::detail::ThreadPool::Resolve(threads);
   input_ = input;
   for (Op& op : ops_) {
     const auto data_of = [&](int i) -> const float* {

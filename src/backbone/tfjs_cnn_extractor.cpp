@@ -20,7 +20,7 @@ struct Tap {
   int i0 = 0, i1 = 0;
   float w1 = 0.0f;  // weight of i1; i0 gets 1 − w1
 };
-std::vector<Tap> Taps(int dst, int src, double ratio) {
+std::vector<Tap> BilinearTaps(int dst, int src, double ratio) {
   std::vector<Tap> taps(static_cast<std::size_t>(dst));
   for (int d = 0; d < dst; ++d) {
     const double s = std::clamp((d + 0.5) * ratio - 0.5, 0.0, static_cast<double>(src - 1));
@@ -92,8 +92,8 @@ void BuildInput(const ImageViewU8& image, int stride, int scale, InputRange rang
   const float a = range == InputRange::kZeroOne ? 1.0f / 255.0f : 1.0f / 127.5f;
   const float b = range == InputRange::kZeroOne ? 0.0f : -1.0f;
   out.resize(static_cast<std::size_t>(hn) * wn * 3);
-  const auto rows = Taps(hn, hc, 1.0 / scale);
-  const auto cols = Taps(wn, wc, 1.0 / scale);
+  const auto rows = BilinearTaps(hn, hc, 1.0 / scale);
+  const auto cols = BilinearTaps(wn, wc, 1.0 / scale);
   for (int y = 0; y < hn; ++y) {
     const Tap& ty = rows[static_cast<std::size_t>(y)];
     for (int x = 0; x < wn; ++x) {
@@ -140,8 +140,8 @@ FeatureMap<float> TfjsCnnExtractor::Extract(const ImageViewU8& image) {
                    a.height, "x", a.width, ", expected ", h, "x", w, " for a ", hn, "x", wn, " network input");
     }
     const double ratio = static_cast<double>(finest) / s;
-    const auto rows = Taps(h, a.height, ratio);
-    const auto cols = Taps(w, a.width, ratio);
+    const auto rows = BilinearTaps(h, a.height, ratio);
+    const auto cols = BilinearTaps(w, a.width, ratio);
     for (int r = 0; r < h; ++r) {
       const Tap& ty = rows[static_cast<std::size_t>(r)];
       for (int c = 0; c < w; ++c) {
