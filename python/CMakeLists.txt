@@ -33,6 +33,16 @@ if(DINEMO_HAVE_BACKBONE)
   target_compile_definitions(dinemo_python PRIVATE DINEMO_PYTHON_WITH_BACKBONE=1)
 endif()
 dinemo_strict_warnings(dinemo_python)
+# Two unity TUs (cmake/DinemoUnity.cmake) instead of nine: each unit parsed pybind11, numpy's
+# casters and the bound headers again.
+dinemo_unity_build(dinemo_python)
+if(DINEMO_UNITY_BUILD)
+  set_target_properties(dinemo_python PROPERTIES UNITY_BUILD_MODE GROUP)
+  set_source_files_properties(src/module.cpp src/bind_train.cpp src/bind_estimate.cpp src/bind_raster.cpp
+                              PROPERTIES UNITY_GROUP estimate)
+  set_source_files_properties(src/bind_geometry.cpp src/bind_features.cpp src/bind_data.cpp src/bind_likelihood.cpp
+                              src/bind_backbone.cpp PROPERTIES UNITY_GROUP data)
+endif()
 
 set(_py_sources dinemo/__init__.py)
 foreach(_f IN LISTS _py_sources)
