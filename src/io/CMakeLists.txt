@@ -65,13 +65,14 @@ target_link_libraries(dinemo_io_png_writer PRIVATE PkgConfig::DINEMO_STB)
 target_compile_options(dinemo_io_png_writer PRIVATE -w)
 target_sources(dinemo_io PRIVATE $<TARGET_OBJECTS:dinemo_io_png_writer>)
 dinemo_sanitize_reader(dinemo_io)
-# Two unity TUs (cmake/DinemoUnity.cmake): the JSON formats, which share nlohmann::json's
-# instantiations, and the rest; the third-party units stay apart.
+# Three unity TUs (cmake/DinemoUnity.cmake): the JSON formats, which share nlohmann::json's
+# instantiations, in two (the three that include core/neural_mesh.hpp apart, so that an edit of
+# it rebuilds only them), and the rest; the third-party units stay apart.
 dinemo_unity_build(dinemo_io)
 if(DINEMO_UNITY_BUILD)
   set_target_properties(dinemo_io PROPERTIES UNITY_BUILD_MODE GROUP)
-  set_source_files_properties(dataset_io.cpp gltf_io.cpp neural_mesh_io.cpp predictions_io.cpp checkpoint_io.cpp
-                              annotation_io.cpp PROPERTIES UNITY_GROUP json)
+  set_source_files_properties(neural_mesh_io.cpp dataset_io.cpp checkpoint_io.cpp PROPERTIES UNITY_GROUP json_mesh)
+  set_source_files_properties(gltf_io.cpp predictions_io.cpp annotation_io.cpp PROPERTIES UNITY_GROUP json)
   set_source_files_properties(atomic_file.cpp off_io.cpp obj_io.cpp npy.cpp npz.cpp image_io.cpp mat5_check.cpp
                               dataset_writer.cpp record_input.cpp file_digest.cpp limits.cpp
                               PROPERTIES UNITY_GROUP files)
