@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "cli_util.hpp"
+#include "progress.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/features/any_extractor.hpp"
 #include "dinemo/features/classical_extractor.hpp"
@@ -216,6 +217,7 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
     DINEMO_CHECK(fs::is_regular_file(file), "--backbone ", spec, ": ", file, " is not a file");
     o.checkpoint_path = file;
     o.threads = threads;
+    o.on_block = LongCallProgress("dinov2 forward");
     auto e = std::make_shared<dinemo::backbone::Dinov2Extractor>(o);
     if (!a.pca.empty()) {
       dinemo::io::CheckInputFile(a.pca);

@@ -7,6 +7,8 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <system_error>
@@ -18,9 +20,9 @@ namespace dinemo::cli {
 
 class ProgressBar {
  public:
-  ProgressBar(std::string label, std::size_t total)
-      : label_(std::move(label)), total_(total), tty_(isatty(fileno(stderr)) != 0),
-        start_(std::chrono::steady_clock::now()) {}
+  ProgressBar(std::string label, std::size_t total,
+              std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now())
+      : label_(std::move(label)), total_(total), tty_(isatty(fileno(stderr)) != 0), start_(start) {}
   ~ProgressBar() { Finish(); }
 
   /// Also where a long command notices Ctrl-C (interrupt.hpp).
@@ -53,6 +55,32 @@ class ProgressBar {
   bool tty_ = false, finished_ = false;
   std::chrono::steady_clock::time_point start_, last_draw_{};
 };
+
+/// A progress callback for the steps of one long call (a backbone's forward pass, called with
+/// done = 0 at its start and done = 1 … total after each step): it notices Ctrl-C at every step
+/// and draws a bar `label` once the call has run for a second, so short calls stay silent.
+inline std::function<void(int, int)> LongCallProgress(std::string label) {
+  struct State {
+    std::chrono::steady_clock::time_point start;
+    std::optional<ProgressBar> bar;
+  };
+  auto state = std::make_shared<State>();
+  return [state, label = std::move(label)](int done, int total) {
+    ThrowIfInterrupted();
+    const auto now = std::chrono::steady_clock::now();
+    if (done == 0) {
+      state->bar.reset();
+      state->start = now;
+      return;
+    }
+    if (!state->bar) {
+      if (now - state->start < std::chrono::seconds(1)) return;
+      state->bar.emplace(label, static_cast<std::size_t>(total), state->start);
+    }
+    state->bar->Update(static_cast<std::size_t>(done));
+    if (done == total) state->bar.reset();
+  };
+}
 
 /// Runs `write(folder, progress)` into a staging folder beside `out` (io::WriteFolderAtomic),
 /// with `progress(done, total)` drawing a bar `label` (and throwing on Ctrl-C), then puts it in

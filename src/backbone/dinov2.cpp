@@ -418,7 +418,7 @@ const VitConfig& Dinov2Model::config() const { return impl_->cfg; }
 const std::string& Dinov2Model::WeightsSha256() const { return impl_->sha256; }
 
 void Dinov2Model::Forward(std::span<const float> input, int height, int width, std::span<const int> blocks,
-                          int threads, std::span<float> out) {
+                          int threads, std::span<float> out, const Dinov2Progress& progress) {
   Impl& m = *impl_;
   const VitConfig& c = m.cfg;
   DINEMO_CHECK(height >= kPatch && width >= kPatch && height % kPatch == 0 && width % kPatch == 0 &&
@@ -476,6 +476,7 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
   m.hid.resize(static_cast<std::size_t>(N) * c.mlp_hidden);
   if (c.swiglu) m.hid2.resize(static_cast<std::size_t>(N) * 2 * c.mlp_hidden);
   const int last = *std::max_element(blocks.begin(), blocks.end());
+  if (progress) progress(0, last + 1);
   for (int bi = 0; bi <= last; ++bi) {
     const Block& b = m.blocks[static_cast<std::size_t>(bi)];
     detail::ForRows(N, threads, [&](int r0, int r1) {
@@ -504,6 +505,7 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
     if (const int s = slot[static_cast<std::size_t>(bi)]; s >= 0)
       std::copy(patch_rows, patch_rows + static_cast<std::size_t>(hw) * D,
                 m.captured.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(s) * hw * D));
+    if (progress) progress(bi + 1, last + 1);
   }
   for (std::size_t k = 0; k < blocks.size(); ++k) {
     const float* src = m.captured.data() + static_cast<std::size_t>(slot[static_cast<std::size_t>(blocks[k])]) * hw * D;
@@ -603,7 +605,8 @@ FeatureMap<float> Dinov2Extractor::Extract(const ImageViewU8& image) {
   FillInput(image, input_, &h, &w);
   const int dim = model_.config().embed_dim * static_cast<int>(blocks_.size());
   FeatureMap<float> fm(h / kPatch, w / kPatch, dim, kPatch);
-  model_.Forward(input_, h, w, blocks_, options_.threads, {fm.data(), fm.NumPixels() * static_cast<std::size_t>(dim)});
+  model_.Forward(input_, h, w, blocks_, options_.threads, {fm.data(), fm.NumPixels() * static_cast<std::size_t>(dim)},
+                 options_.on_block);
   if (options_.normalize) {
     // Each block's part to unit length, then the pixel: every block weighs the same.
     const int D = model_.config().embed_dim;

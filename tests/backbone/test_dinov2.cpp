@@ -206,6 +206,48 @@ TEST_CASE("DINOv2 state dicts: safetensors equals pth and bad tensors are named"
 
 // Hidden from discovery ([.ort]): the ctest dinov2_onnxruntime runs it after the npm fixture that
 // installs onnxruntime-node.
+TEST_CASE("DINOv2 forward reports each block, and a callback that throws abandons only that pass",
+          "[backbone][dinov2][oracle]") {
+  if (!dinemo::test::HaveTorch("the DINOv2 progress test")) return;
+  const fs::path dir = dinemo::test::ScratchDir("dinov2_progress");
+  dinemo::test::RunOracle("torch_dinov2.py", dinemo::test::Quoted(dir) + " --depth 3 --no-outputs");
+  dinemo::backbone::Dinov2Model model(dinemo::backbone::ReadCheckpoint((dir / "model.pth").string()), 2, "model.pth");
+  REQUIRE(model.config().depth == 3);
+  const int h = 98, w = 182;
+  std::vector<float> in(3 * h * w);
+  for (std::size_t i = 0; i < in.size(); ++i) in[i] = std::sin(0.37f * static_cast<float>(i));
+  const std::size_t n = static_cast<std::size_t>(h / 14) * (w / 14) * 64 * 2;  // D · 2 blocks
+  std::vector<float> quiet(n), reported(n), again(n);
+  const int first_two[] = {1, 0};  // the pass runs blocks 0 and 1 only
+  model.Forward(in, h, w, first_two, 1, quiet);
+  std::vector<std::pair<int, int>> calls;
+  model.Forward(in, h, w, first_two, 1, reported, [&](int done, int total) { calls.emplace_back(done, total); });
+  CHECK(calls == std::vector<std::pair<int, int>>{{0, 2}, {1, 2}, {2, 2}});
+  CHECK(reported == quiet);
+  struct Stop {};
+  CHECK_THROWS_AS(model.Forward(in, h, w, first_two, 2, again, [](int done, int) { if (done == 1) throw Stop{}; }),
+                  Stop);
+  model.Forward(in, h, w, first_two, 1, again);
+  CHECK(again == quiet);
+
+  // Through the extractor: every block of the model, once per Extract.
+  Dinov2Options o;
+  o.heads = 2;
+  o.checkpoint_path = (dir / "model.pth").string();
+  int last_done = -1, count = 0;
+  o.on_block = [&](int done, int total) {
+    CHECK(total == 3);
+    CHECK(done == last_done + 1);
+    last_done = done;
+    ++count;
+  };
+  Dinov2Extractor e(o);
+  std::vector<std::uint8_t> pixels(56 * 70 * 3, 128);
+  (void)e.Extract({pixels, 56, 70});
+  CHECK(count == 4);
+  CHECK(last_done == 3);
+}
+
 TEST_CASE("DINOv2 native forward matches onnxruntime on the ONNX exports of the same checkpoint", "[.ort][dinov2]") {
   if (!dinemo::test::HaveTorch("the onnxruntime comparison")) return;
   if (std::system((dinemo::test::Python() + " -c 'import onnx' >/dev/null 2>&1").c_str()) != 0) {

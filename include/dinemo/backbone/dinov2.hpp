@@ -15,6 +15,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -39,6 +40,11 @@ struct VitConfig {
   int registers = 0;   ///< register tokens (0 for the plain models)
   int pos_side = 0;    ///< M: the positional table covers M×M patches (37 for the official ones)
 };
+
+/// Progress of one forward pass: called on the calling thread with done = 0 before the first
+/// block and done = 1 … total after each block (total: the blocks the pass runs). It may throw
+/// to abandon the pass; the exception leaves Forward, and the model stays usable.
+using Dinov2Progress = std::function<void(int done, int total)>;
 
 /// A DINOv2 ViT with its weights. Forward() reuses the buffers of the previous call (one thread
 /// at a time calls it; `threads` workers of the library's pool run inside one call).
@@ -65,8 +71,9 @@ class Dinov2Model {
   /// (D · |blocks|) row-major: per patch (row-major over the patch grid), the final norm of the
   /// patch tokens after each block in `blocks` (0-based, any order), concatenated in that order.
   /// Throws dinemo::Error for other sizes (or more than 16384 tokens), blocks or buffer lengths.
+  /// `progress`, when set, reports each block (Dinov2Progress).
   void Forward(std::span<const float> input, int height, int width, std::span<const int> blocks, int threads,
-               std::span<float> out);
+               std::span<float> out, const Dinov2Progress& progress = {});
 
  private:
   struct Impl;
@@ -93,6 +100,9 @@ struct Dinov2Options {
   /// (normalised or not, per `normalize`); the projected pixels are normalised again when
   /// `normalize`. Fit it with FitFeaturePca on Extract outputs of an extractor without `pca`.
   std::shared_ptr<const FeaturePca> pca;
+  /// Optional: the progress of every Extract's forward pass (Dinov2Progress), e.g. a progress
+  /// bar for a large image. Not part of Identity().
+  Dinov2Progress on_block;
 
   /// Throws dinemo::Error naming the field when an option is out of range.
   void Check() const;
