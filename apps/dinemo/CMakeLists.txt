@@ -21,11 +21,11 @@ dinemo_unity_build(dinemo_cli)
 # compile on the two cores at once instead of one TU on one core. They are balanced by hand
 # (docs/benchmarks.md, "Build and test time"). Ninja starts ready units in the order of the
 # build file: the libraries' first, then the group of the first source (main.cpp). So that
-# group, "heavy" (main, train, which instantiates the whole training, correspond and the light
-# commands), is the longer one, and ends with "other" (the rest, a new command included), which
-# starts once the static estimator is rebuilt.
+# group, "heavy" (main, train, which instantiates the whole training, correspond and most light
+# commands), starts first, when dinemo::io's units are done, and is the longer one; "other" (the
+# rest, evaluate and a new command included) starts once the static estimator is rebuilt.
 if(DINEMO_UNITY_BUILD)
-  set(_cli_heavy main.cpp cmd_train.cpp cmd_correspond.cpp cmd_template.cpp cmd_neural_mesh.cpp cmd_evaluate.cpp
+  set(_cli_heavy main.cpp cmd_train.cpp cmd_correspond.cpp cmd_template.cpp cmd_neural_mesh.cpp
                  cmd_overlay.cpp cmd_info.cpp cmd_project.cpp)
   set_target_properties(dinemo_cli PROPERTIES UNITY_BUILD_MODE GROUP)
   foreach(_src main.cpp ${_cmd_sources})
