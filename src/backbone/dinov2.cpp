@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <limits>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -97,6 +98,67 @@ class StateDict {
   std::set<std::string> used_;
   Sha256 sha_;
 };
+
+bool AllDigits(const std::string& s) {
+  return !s.empty() && s.size() <= 4 && s.find_first_not_of("0123456789") == std::string::npos;
+}
+
+/// DINOv2's training checkpoints (`block_chunks` > 0) hold block i as `blocks.<c>.<i>.*`, chunk c
+/// holding consecutive blocks (BlockChunk in the DINOv2 code; the hub checkpoints are
+/// unchunked). Renames such tensors to `blocks.<i>.*`, so both layouts load alike and the weights'
+/// digest is the same. A mix of the two layouts, a block in two chunks, or chunks out of block
+/// order is refused.
+TensorDict UnchunkBlocks(TensorDict sd, const std::string& source) {
+  struct Key {
+    std::string head, chunk, index, tail;  // head "…blocks.", then "<chunk>.<index>.<tail>" or "<index>.<tail>"
+  };
+  const auto split = [](const std::string& name) -> std::optional<Key> {
+    std::size_t at = name.rfind("blocks.", 0) == 0 ? 0 : name.find(".blocks.");
+    if (at == std::string::npos) return std::nullopt;
+    if (at > 0) ++at;
+    Key k;
+    k.head = name.substr(0, at + 7);
+    const std::string rest = name.substr(at + 7);
+    const auto d1 = rest.find('.');
+    const auto d2 = d1 == std::string::npos ? d1 : rest.find('.', d1 + 1);
+    if (d2 != std::string::npos && AllDigits(rest.substr(0, d1)) && AllDigits(rest.substr(d1 + 1, d2 - d1 - 1))) {
+      k.chunk = rest.substr(0, d1);
+      k.index = rest.substr(d1 + 1, d2 - d1 - 1);
+      k.tail = rest.substr(d2 + 1);
+    } else {
+      k.index = d1 == std::string::npos ? rest : rest.substr(0, d1);
+      k.tail = d1 == std::string::npos ? "" : rest.substr(d1 + 1);
+    }
+    return k;
+  };
+  std::size_t chunked = 0, plain = 0;
+  for (const auto& [name, t] : sd)
+    if (const auto k = split(name)) (k->chunk.empty() ? plain : chunked) += 1;
+  if (chunked == 0) return sd;
+  DINEMO_CHECK(plain == 0, source, ": ", chunked, " tensors of chunked blocks (blocks.<chunk>.<i>.*) beside ", plain,
+               " of plain ones (blocks.<i>.*); keep one layout");
+  std::map<int, int> chunk_of;  // block index -> chunk
+  TensorDict out;
+  for (auto& [name, t] : sd) {
+    const auto k = split(name);
+    if (!k) {
+      out.emplace(name, std::move(t));
+      continue;
+    }
+    const int c = std::stoi(k->chunk), i = std::stoi(k->index);
+    const auto [it, fresh] = chunk_of.emplace(i, c);
+    DINEMO_CHECK(fresh || it->second == c, source, ": block ", i, " is in chunk ", it->second, " and in chunk ", c,
+                 " ('", name, "')");
+    out.emplace(k->head + std::to_string(i) + "." + k->tail, std::move(t));
+  }
+  int previous = -1;
+  for (const auto& [i, c] : chunk_of) {
+    DINEMO_CHECK(c >= previous, source, ": block ", i, " is in chunk ", c, ", before a block of chunk ", previous,
+                 " (chunks hold consecutive blocks)");
+    previous = c;
+  }
+  return out;
+}
 
 struct Block {
   std::vector<float> n1w, n1b, qkvb, projb, ls1, n2w, n2b, fc1b, fc2b, ls2;
@@ -323,6 +385,7 @@ struct Dinov2Model::Impl {
 
 Dinov2Model::Dinov2Model(TensorDict state_dict, int heads, const std::string& source)
     : impl_(std::make_unique<Impl>()) {
+  state_dict = UnchunkBlocks(std::move(state_dict), source);
   StateDict sd(state_dict, source);
   VitConfig& c = impl_->cfg;
   const CheckpointTensor* cls = sd.Find("cls_token");

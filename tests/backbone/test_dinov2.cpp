@@ -206,6 +206,51 @@ TEST_CASE("DINOv2 state dicts: safetensors equals pth and bad tensors are named"
 
 // Hidden from discovery ([.ort]): the ctest dinov2_onnxruntime runs it after the npm fixture that
 // installs onnxruntime-node.
+TEST_CASE("DINOv2 chunked blocks (blocks.<chunk>.<i>.*) load as the plain layout; mixed or disordered chunks are named",
+          "[backbone][dinov2][oracle]") {
+  if (!dinemo::test::HaveTorch("the chunked-blocks test")) return;
+  const fs::path dir = dinemo::test::ScratchDir("dinov2_chunks");
+  dinemo::test::RunOracle("torch_dinov2.py", dinemo::test::Quoted(dir) + " --depth 4 --chunks 2 --no-outputs");
+  const auto chunked = dinemo::backbone::ReadCheckpoint((dir / "model_chunked.pth").string());
+  REQUIRE(chunked.count("blocks.1.3.norm1.weight") == 1);  // block 3 in chunk 1
+  REQUIRE(chunked.count("blocks.3.norm1.weight") == 0);
+  Dinov2Options o;
+  o.heads = 2;
+  o.checkpoint_path = (dir / "model.pth").string();
+  Dinov2Extractor plain(o);
+  Dinov2Extractor from_chunks(chunked, "model.pth", o);  // the same name: the identities hold the weights' digest
+  CHECK(from_chunks.config().depth == 4);
+  CHECK(from_chunks.Identity() == plain.Identity());
+  std::vector<std::uint8_t> pixels(56 * 70 * 3);
+  for (std::size_t i = 0; i < pixels.size(); ++i) pixels[i] = static_cast<std::uint8_t>((i * 7919u) >> 5);
+  const auto a = plain.Extract({pixels, 56, 70});
+  const auto b = from_chunks.Extract({pixels, 56, 70});
+  CHECK(std::equal(a.values().begin(), a.values().end(), b.values().begin(), b.values().end()));
+
+  const auto refusal = [&](dinemo::backbone::TensorDict sd) {
+    try {
+      Dinov2Extractor e(std::move(sd), "m.pth", o);
+    } catch (const dinemo::Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  auto mixed = chunked;
+  mixed["blocks.3.norm1.weight"] = chunked.at("blocks.1.3.norm1.weight");
+  CHECK_THAT(refusal(mixed), Catch::Contains("keep one layout"));
+  auto two_chunks = chunked;
+  two_chunks["blocks.0.3.norm2.weight"] = chunked.at("blocks.1.3.norm2.weight");
+  CHECK_THAT(refusal(two_chunks), Catch::Contains("block 3 is in chunk 0 and in chunk 1"));
+  dinemo::backbone::TensorDict disordered;
+  for (const auto& [name, t] : chunked) {
+    std::string n = name;
+    if (n.rfind("blocks.0.0.", 0) == 0) n = "blocks.1.0." + n.substr(11);  // block 0 into chunk 1
+    else if (n.rfind("blocks.1.3.", 0) == 0) n = "blocks.0.3." + n.substr(11);  // block 3 into chunk 0
+    disordered.emplace(n, t);
+  }
+  CHECK_THAT(refusal(disordered), Catch::Contains("chunks hold consecutive blocks"));
+}
+
 TEST_CASE("DINOv2 forward reports each block, and a callback that throws abandons only that pass",
           "[backbone][dinov2][oracle]") {
   if (!dinemo::test::HaveTorch("the DINOv2 progress test")) return;

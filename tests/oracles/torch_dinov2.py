@@ -50,6 +50,9 @@ def main():
     ap.add_argument("--hidden", type=int, default=None, help="FFN width (default: the official one)")
     ap.add_argument("--size", action="append", default=[])
     ap.add_argument("--no-outputs", action="store_true", help="only the checkpoints")
+    ap.add_argument("--chunks", type=int, default=0,
+                    help="also write model_chunked.pth: the blocks in this many chunks (blocks.<c>.<i>.*), "
+                         "as DINOv2's training checkpoints with block_chunks > 0 hold them")
     a = ap.parse_args()
     torch.set_num_threads(1)
     os.makedirs(a.out, exist_ok=True)
@@ -59,6 +62,15 @@ def main():
     sd = model.state_dict()
     torch.save(sd, os.path.join(a.out, "model.pth"))
     write_safetensors(os.path.join(a.out, "model.safetensors"), sd)
+    if a.chunks > 0:
+        size = -(-a.depth // a.chunks)  # DINOv2's chunk size, depth / block_chunks
+        chunked = {}
+        for k, v in sd.items():
+            if k.startswith("blocks."):
+                i = int(k.split(".")[1])
+                k = f"blocks.{i // size}.{k[len('blocks.'):]}"
+            chunked[k] = v
+        torch.save(chunked, os.path.join(a.out, "model_chunked.pth"))
     if a.no_outputs:
         return 0
     for s in a.size:
