@@ -12,7 +12,6 @@
 #include <filesystem>
 #include <limits>
 #include <map>
-#include <optional>
 #include <set>
 #include <sstream>
 
@@ -99,57 +98,42 @@ class StateDict {
   Sha256 sha_;
 };
 
-bool AllDigits(const std::string& s) {
+// A block or chunk index: 1 to 4 decimal digits.
+bool IsIndex(const std::string& s) {
   return !s.empty() && s.size() <= 4 && s.find_first_not_of("0123456789") == std::string::npos;
 }
 
-/// DINOv2's training checkpoints (`block_chunks` > 0) hold block i as `blocks.<c>.<i>.*`, chunk c
-/// holding consecutive blocks (BlockChunk in the DINOv2 code; the hub checkpoints are
-/// unchunked). Renames such tensors to `blocks.<i>.*`, so both layouts load alike and the weights'
-/// digest is the same. A mix of the two layouts, a block in two chunks, or chunks out of block
-/// order is refused.
-TensorDict UnchunkBlocks(TensorDict sd, const std::string& source) {
-  struct Key {
-    std::string head, chunk, index, tail;  // head "…blocks.", then "<chunk>.<index>.<tail>" or "<index>.<tail>"
+/// DINOv2's training checkpoints (`block_chunks` > 0) hold block i as `<prefix>blocks.<c>.<i>.*`,
+/// chunk c holding consecutive blocks (BlockChunk in the DINOv2 code; the hub checkpoints are
+/// unchunked). Renames such tensors in place to `<prefix>blocks.<i>.*`, so both layouts load alike
+/// and the weights' digest is the same. A mix of the two layouts, a block in two chunks, or chunks
+/// out of block order is refused.
+void UnchunkBlocks(TensorDict& sd, const std::string& prefix, const std::string& source) {
+  const std::string head = prefix + "blocks.";
+  struct Chunked {
+    std::string name, tail;
+    int chunk, index;
   };
-  const auto split = [](const std::string& name) -> std::optional<Key> {
-    std::size_t at = name.rfind("blocks.", 0) == 0 ? 0 : name.find(".blocks.");
-    if (at == std::string::npos) return std::nullopt;
-    if (at > 0) ++at;
-    Key k;
-    k.head = name.substr(0, at + 7);
-    const std::string rest = name.substr(at + 7);
+  std::vector<Chunked> chunked;
+  std::size_t plain = 0;
+  for (const auto& [name, t] : sd) {
+    if (name.compare(0, head.size(), head) != 0) continue;
+    const std::string rest = name.substr(head.size());
     const auto d1 = rest.find('.');
     const auto d2 = d1 == std::string::npos ? d1 : rest.find('.', d1 + 1);
-    if (d2 != std::string::npos && AllDigits(rest.substr(0, d1)) && AllDigits(rest.substr(d1 + 1, d2 - d1 - 1))) {
-      k.chunk = rest.substr(0, d1);
-      k.index = rest.substr(d1 + 1, d2 - d1 - 1);
-      k.tail = rest.substr(d2 + 1);
-    } else {
-      k.index = d1 == std::string::npos ? rest : rest.substr(0, d1);
-      k.tail = d1 == std::string::npos ? "" : rest.substr(d1 + 1);
-    }
-    return k;
-  };
-  std::size_t chunked = 0, plain = 0;
-  for (const auto& [name, t] : sd)
-    if (const auto k = split(name)) (k->chunk.empty() ? plain : chunked) += 1;
-  if (chunked == 0) return sd;
-  DINEMO_CHECK(plain == 0, source, ": ", chunked, " tensors of chunked blocks (blocks.<chunk>.<i>.*) beside ", plain,
-               " of plain ones (blocks.<i>.*); keep one layout");
+    if (d2 != std::string::npos && IsIndex(rest.substr(0, d1)) && IsIndex(rest.substr(d1 + 1, d2 - d1 - 1)))
+      chunked.push_back({name, rest.substr(d2 + 1), std::stoi(rest.substr(0, d1)), std::stoi(rest.substr(d1 + 1, d2 - d1 - 1))});
+    else
+      ++plain;
+  }
+  if (chunked.empty()) return;
+  DINEMO_CHECK(plain == 0, source, ": ", chunked.size(), " tensors of chunked blocks (blocks.<chunk>.<i>.*) beside ",
+               plain, " of plain ones (blocks.<i>.*); keep one layout");
   std::map<int, int> chunk_of;  // block index -> chunk
-  TensorDict out;
-  for (auto& [name, t] : sd) {
-    const auto k = split(name);
-    if (!k) {
-      out.emplace(name, std::move(t));
-      continue;
-    }
-    const int c = std::stoi(k->chunk), i = std::stoi(k->index);
-    const auto [it, fresh] = chunk_of.emplace(i, c);
-    DINEMO_CHECK(fresh || it->second == c, source, ": block ", i, " is in chunk ", it->second, " and in chunk ", c,
-                 " ('", name, "')");
-    out.emplace(k->head + std::to_string(i) + "." + k->tail, std::move(t));
+  for (const Chunked& k : chunked) {
+    const auto [it, fresh] = chunk_of.emplace(k.index, k.chunk);
+    DINEMO_CHECK(fresh || it->second == k.chunk, source, ": block ", k.index, " is in chunk ", it->second,
+                 " and in chunk ", k.chunk, " ('", k.name, "')");
   }
   int previous = -1;
   for (const auto& [i, c] : chunk_of) {
@@ -157,7 +141,13 @@ TensorDict UnchunkBlocks(TensorDict sd, const std::string& source) {
                  " (chunks hold consecutive blocks)");
     previous = c;
   }
-  return out;
+  for (const Chunked& k : chunked) {
+    auto node = sd.extract(k.name);
+    node.key() = head + std::to_string(k.index) + "." + k.tail;
+    const std::string renamed = node.key();
+    DINEMO_CHECK(sd.insert(std::move(node)).inserted, source, ": tensor '", k.name, "' would be renamed '", renamed,
+                 "', which the state dict already holds");
+  }
 }
 
 struct Block {
@@ -385,8 +375,8 @@ struct Dinov2Model::Impl {
 
 Dinov2Model::Dinov2Model(TensorDict state_dict, int heads, const std::string& source)
     : impl_(std::make_unique<Impl>()) {
-  state_dict = UnchunkBlocks(std::move(state_dict), source);
   StateDict sd(state_dict, source);
+  UnchunkBlocks(state_dict, sd.prefix(), source);
   VitConfig& c = impl_->cfg;
   const CheckpointTensor* cls = sd.Find("cls_token");
   DINEMO_CHECK(cls->shape.size() == 3 && cls->shape[0] == 1 && cls->shape[1] == 1 && cls->shape[2] > 0 &&
@@ -403,8 +393,8 @@ Dinov2Model::Dinov2Model(TensorDict state_dict, int heads, const std::string& so
     const std::string rest = name.substr(b.size());
     const auto dot = rest.find('.');
     const std::string index = rest.substr(0, dot);
-    DINEMO_CHECK(!index.empty() && index.size() <= 4 && index.find_first_not_of("0123456789") == std::string::npos,
-                 source, ": tensor '", name, "' is not part of the DINOv2 ViT architecture (blocks.<i>.<name>)");
+    DINEMO_CHECK(IsIndex(index), source, ": tensor '", name,
+                 "' is not part of the DINOv2 ViT architecture (blocks.<i>.<name>)");
     c.depth = std::max(c.depth, std::stoi(index) + 1);
   }
   DINEMO_CHECK(c.depth > 0, source, ": no tensor 'blocks.0.*' (not a DINOv2 state dict)");

@@ -204,8 +204,6 @@ TEST_CASE("DINOv2 state dicts: safetensors equals pth and bad tensors are named"
   CHECK_THROWS_WITH(pth.Extract({huge, 14 * 130, 14 * 130}), Catch::Contains("gives 16905 tokens, more than 16384"));
 }
 
-// Hidden from discovery ([.ort]): the ctest dinov2_onnxruntime runs it after the npm fixture that
-// installs onnxruntime-node.
 TEST_CASE("DINOv2 chunked blocks (blocks.<chunk>.<i>.*) load as the plain layout; mixed or disordered chunks are named",
           "[backbone][dinov2][oracle]") {
   if (!dinemo::test::HaveTorch("the chunked-blocks test")) return;
@@ -293,6 +291,8 @@ TEST_CASE("DINOv2 forward reports each block, and a callback that throws abandon
   CHECK(last_done == 3);
 }
 
+// Hidden from discovery ([.ort]): the ctest dinov2_onnxruntime runs it after the npm fixture that
+// installs onnxruntime-node.
 TEST_CASE("DINOv2 native forward matches onnxruntime on the ONNX exports of the same checkpoint", "[.ort][dinov2]") {
   if (!dinemo::test::HaveTorch("the onnxruntime comparison")) return;
   if (std::system((dinemo::test::Python() + " -c 'import onnx' >/dev/null 2>&1").c_str()) != 0) {
