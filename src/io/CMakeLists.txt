@@ -53,8 +53,9 @@ target_include_directories(dinemo_io SYSTEM PRIVATE
   $<BUILD_INTERFACE:${DINEMO_TINYGLTF_INCLUDE_DIR}> $<BUILD_INTERFACE:${DINEMO_TINYOBJ_INCLUDE_DIR}>)
 target_include_directories(dinemo_io PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 dinemo_strict_warnings(dinemo_io)
-# The implementation units are third-party code: their warnings are not ours to fix. Their
-# *_IMPLEMENTATION defines keep them out of the unity TUs (a source with its own options is).
+# The implementation units are third-party code: their warnings are not ours to fix. That option
+# also keeps them out of the unity TUs, as their *_IMPLEMENTATION defines need (CMake leaves a
+# source with options of its own out).
 set_property(SOURCE third_party_gltf_stb.cpp third_party_tinyobj.cpp APPEND PROPERTY COMPILE_OPTIONS -w)
 # Files are untrusted bytes: every unit gets every sanitizer check the build can give
 # (cmake/DinemoSanitize.cmake), but the image encoder, which reads nothing from a file: it is an
