@@ -145,7 +145,7 @@ grep -q -- "--lr: 'nan' is not a finite number" err.txt || fail "--lr nan messag
   --batch 3 > train.txt 2>&1 || fail "train: $(cat train.txt)"
 grep -q "orientation vote (12 azimuth bins)" train.txt || fail "train report: $(cat train.txt)"
 # A learning rate that makes the features overflow is named, and leaves no model.
-if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out diverged --size 168,64 --labels raw --epochs 1 \
+if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out diverged --labels raw --epochs 1 \
   --lr 1e30 2> err.txt > /dev/null; then fail "a diverging --lr trained"; fi
 grep -q "training diverged at step 0 (epoch 0): the features became infinite or NaN; lower the learning rate" \
   err.txt || fail "divergence message: $(cat err.txt)"
@@ -301,7 +301,7 @@ if "$dinemo" estimate --dataset ds --out out_is_a_folder > est.txt 2> err.txt; t
 grep -q -- "--out: out_is_a_folder is a folder, not a file" err.txt || fail "--out folder message: $(cat err.txt)"
 if grep -q "estimate \[" err.txt; then fail "poses were computed before the --out check: $(cat err.txt)"; fi
 # --threads 0 means every core for train too.
-"$dinemo" train --dataset cars --reference cars/reference_car.glb --out threads0 --size 168,64 --labels raw --epochs 1 --batch 3 \
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out threads0 --labels raw --epochs 1 --batch 3 \
   --threads 0 > /dev/null 2>&1 || fail "train --threads 0 refused"
 # Counts and seeds out of range are refused, not taken as "all", the default or 2^64 - 1.
 for bad in "synth-cars --out neg --count 2 --pairs -3" "synth-cars --out neg --count 2 --seed -1" \
@@ -328,35 +328,35 @@ grep -q "synth-cars --out: owned is not empty" err.txt || fail "used folder mess
 mkdir -p notours && touch notours/keep.txt
 if "$dinemo" synth-features --out notours --count 1 --force > /dev/null 2> err.txt; then fail "--force deleted a foreign folder"; fi
 [ -f notours/keep.txt ] || fail "a foreign folder was touched"
-if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out threads0 --size 168,64 --labels raw --epochs 1 \
+if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out threads0 --labels raw --epochs 1 \
   > /dev/null 2> err.txt; then fail "train into a used folder without --resume"; fi
 grep -q "train --out: threads0 is not empty" err.txt || fail "train used folder message: $(cat err.txt)"
 # --epochs 0 trains nothing: no loss curve and no temporary left behind (gnuplot was blamed);
 # a folder whose name has a quote still gets its curve (gnuplot runs without a shell).
-"$dinemo" train --dataset cars --reference cars/reference_car.glb --out epochs0 --size 168,64 --labels raw --epochs 0 > out.txt \
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out epochs0 --labels raw --epochs 0 > out.txt \
   || fail "train --epochs 0: $(cat out.txt)"
 [ -z "$(find epochs0 -name '.*')" ] || fail "train --epochs 0 left $(find epochs0 -name '.*')"
 grep -q "no loss curve" out.txt || fail "--epochs 0 message: $(cat out.txt)"
-"$dinemo" train --dataset cars --reference cars/reference_car.glb --out "it's" --size 168,64 --labels raw --epochs 1 --batch 3 \
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out "it's" --labels raw --epochs 1 --batch 3 \
   > /dev/null || fail "train into a folder named with a quote"
 [ -s "it's/loss.png" ] || fail "no loss curve in a folder named with a quote"
 # --resume continues only the run that wrote the checkpoint: other settings, or an epoch edited
 # in checkpoint.json, are refused by name; the same settings resume.
-"$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --size 168,64 --labels raw --epochs 1 --batch 3 \
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --labels raw --epochs 1 --batch 3 \
   > /dev/null || fail "train for the resume checks"
-if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --size 168,64 --labels bidirectional --epochs 2 \
+if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --labels bidirectional --epochs 2 \
   --batch 3 --resume > /dev/null 2> err.txt; then fail "resume with other --labels accepted"; fi
 grep -q "was made with --labels 'raw', this run has 'bidirectional'" err.txt || fail "resume labels message: $(cat err.txt)"
-"$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --size 168,64 --labels raw --epochs 2 --batch 3 \
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --labels raw --epochs 2 --batch 3 \
   --resume > out.txt || fail "resume with the same settings: $(cat out.txt)"
 grep -q "resuming after epoch 1" out.txt || fail "resume message: $(cat out.txt)"
 $py -c "import json; p = 'resumed/checkpoint.json'; d = json.load(open(p)); d['epoch'] = 1; json.dump(d, open(p, 'w'))"
-if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --size 168,64 --labels raw --epochs 3 --batch 3 \
+if "$dinemo" train --dataset cars --reference cars/reference_car.glb --out resumed --labels raw --epochs 3 --batch 3 \
   --resume > /dev/null 2> err.txt; then fail "a tampered epoch accepted"; fi
 grep -q "epoch 1 and step 4 disagree" err.txt || fail "tampered epoch message: $(cat err.txt)"
 # Ctrl-C stops a command at its next progress step: exit 130, no temporary left, and the last
 # checkpoint stays resumable.
-"$dinemo" train --dataset cars --reference cars/reference_car.glb --out interrupted --size 168,64 --labels raw --epochs 100000 \
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out interrupted --labels raw --epochs 100000 \
   --batch 3 > /dev/null 2> err.txt &
 pid=$!
 for _ in $(seq 200); do [ -f interrupted/checkpoint.json ] && break; sleep 0.1; done
@@ -365,7 +365,7 @@ rc=0; wait "$pid" || rc=$?
 [ "$rc" -eq 130 ] || fail "train after SIGINT exited $rc: $(cat err.txt)"
 grep -q "interrupted by signal 2; partial outputs were removed" err.txt || fail "SIGINT message: $(cat err.txt)"
 [ -z "$(find interrupted -name '.*')" ] || fail "SIGINT left $(find interrupted -name '.*')"
-"$dinemo" train --dataset cars --reference cars/reference_car.glb --out interrupted --size 168,64 --labels raw --epochs 3 --batch 3 \
+"$dinemo" train --dataset cars --reference cars/reference_car.glb --out interrupted --labels raw --epochs 3 --batch 3 \
   --resume > out.txt 2>&1 || fail "resume after SIGINT: $(cat out.txt)"
 # A NaN angle is named as a bad value, not as a missing option.
 if "$dinemo" render --mesh ds/mesh.off --azimuth nan --out nan_render 2> err.txt; then fail "render --azimuth nan accepted"; fi
