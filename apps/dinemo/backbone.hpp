@@ -160,6 +160,23 @@ inline dinemo::onnx::OnnxExtractorOptions OnnxOptionsFromJson(const std::filesys
 }
 #endif
 
+/// An extractor whose every Extract runs under an ActivityLine `label`: for a forward that
+/// reports no steps of its own (an ONNX network in OpenCV's dnn).
+template <dinemo::FeatureExtractor E>
+class ShowsActivity {
+ public:
+  ShowsActivity(std::shared_ptr<E> inner, std::string label) : inner_(std::move(inner)), label_(std::move(label)) {}
+  [[nodiscard]] dinemo::FeatureMap<float> Extract(const dinemo::ImageViewU8& image) {
+    return WithActivity(label_, [&] { return inner_->Extract(image); });
+  }
+  [[nodiscard]] int Stride() const { return static_cast<int>(inner_->Stride()); }
+  [[nodiscard]] int Dim() const { return static_cast<int>(inner_->Dim()); }
+
+ private:
+  std::shared_ptr<E> inner_;
+  std::string label_;
+};
+
 /// Builds the extractor a spec names (errors name the spec and the file).
 inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
   // 0 threads means every core, as --threads does in every command.
@@ -190,7 +207,7 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
                             : std::to_string(o.preprocess.input_height) + "x" + std::to_string(o.preprocess.input_width))
        << ":stride=" << e->Stride() << ":dim=" << e->Dim() << ":config@"
        << (inline_json ? dinemo::io::Sha256Bytes(sidecar) : dinemo::io::Sha256File(sidecar)).substr(0, 16);
-    return {e, id.str()};
+    return {std::make_shared<ShowsActivity<dinemo::onnx::OnnxExtractor>>(e, "onnx forward"), id.str()};
 #else
     Fail("--backbone ", spec, ": this dinemo was built without dinemo::onnx (OpenCV's dnn module was not found)");
 #endif
@@ -258,6 +275,7 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
     }
     o.model_path = rest;
     o.threads = threads;
+    o.on_layer = LongCallProgress("cnn forward");
     DINEMO_CHECK(fs::is_regular_file(o.model_path), "--backbone ", spec, ": ", o.model_path,
                  " is not a file", spec == "mobilenetv2" ? " (run scripts/fetch_models, or set DINEMO_MODELS_DIR)" : "");
     auto e = std::make_shared<dinemo::backbone::TfjsCnnExtractor>(o);

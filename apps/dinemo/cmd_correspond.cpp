@@ -8,6 +8,7 @@
 #include "backbone.hpp"
 #include "cli_util.hpp"
 #include "command.hpp"
+#include "mesh_files.hpp"
 #include "progress.hpp"
 #include "dinemo/ceres/pose_estimator.hpp"
 #include "dinemo/correspond/semantic_correspondence.hpp"
@@ -53,7 +54,7 @@ void Run(const Args& a) {
   if (a.limit > 0 && pair_files.size() > static_cast<std::size_t>(a.limit)) pair_files.resize(static_cast<std::size_t>(a.limit));
   DINEMO_CHECK(!pair_files.empty(), dir.string(), ": pairs/ holds no .json pair file");
 
-  const auto nm = dinemo::io::LoadNeuralMesh(a.mesh);
+  const auto nm = dinemo::cli::LoadNeuralMeshShown(a.mesh);
   const dinemo::TriangleMesh<double> mesh = nm.mesh.Cast<double>();
   dinemo::PoseEstimator<float, Eigen::Dynamic> estimator;
   dinemo::AnyExtractor extractor = dinemo::cli::MakeBackbone(a.backbone);

@@ -4,6 +4,7 @@
 #include "backbone.hpp"
 #include "cli_util.hpp"
 #include "command.hpp"
+#include "mesh_files.hpp"
 #include "progress.hpp"
 #include "dinemo/ceres/pose_estimator.hpp"
 #include "dinemo/io/atomic_file.hpp"
@@ -150,7 +151,7 @@ void Run(const Args& a) {
   // The output target is checked before any pose is computed.
   if (!a.out.empty()) dinemo::io::CheckOutputFile(a.out, "estimate --out");
   else if (batch) dinemo::io::CheckOutputFile(fs::path(a.dataset) / "predictions.jsonl", "estimate --dataset");
-  const auto nm = dinemo::io::LoadNeuralMesh(mesh);
+  const auto nm = dinemo::cli::LoadNeuralMeshShown(mesh);
   Estimator estimator(MakeOptions(a));
   dinemo::AnyExtractor extractor = dinemo::cli::MakeBackbone(a.backbone);
   dinemo::Dataset ds;

@@ -4,6 +4,7 @@
 
 #include "cli_util.hpp"
 #include "command.hpp"
+#include "mesh_files.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 
@@ -25,7 +26,7 @@ void Run(const InfoArgs& a) {
   bool has_features = false;
   if (ext == ".glb" || ext == ".gltf") {
     try {
-      const auto nm = dinemo::io::LoadNeuralMesh(path);
+      const auto nm = dinemo::cli::LoadNeuralMeshShown(path);
       mesh = nm.mesh.Cast<double>();
       out["category"] = nm.category;
       out["feature_dim"] = nm.FeatureDim();
@@ -35,7 +36,7 @@ void Run(const InfoArgs& a) {
       has_features = false;
     }
   }
-  if (!has_features) mesh = dinemo::io::ReadMesh(path);
+  if (!has_features) mesh = dinemo::cli::ReadMeshShown(path);
   const auto report = mesh.Check(a.file);
   const auto [lo, hi] = mesh.BoundingBox();
   out["vertices"] = mesh.NumVertices();

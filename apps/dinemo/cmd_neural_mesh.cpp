@@ -3,6 +3,7 @@
 
 #include "cli_util.hpp"
 #include "command.hpp"
+#include "mesh_files.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 #include "dinemo/io/npy.hpp"
@@ -28,7 +29,7 @@ dinemo::FeatureMatrix<float, Eigen::Dynamic> ReadMatrix(const std::string& path,
 
 void Run(const Args& a) {
   dinemo::NeuralMesh<float> nm;
-  nm.mesh = dinemo::io::ReadMesh(a.mesh).Cast<float>();
+  nm.mesh = dinemo::cli::ReadMeshShown(a.mesh).Cast<float>();
   nm.vertex_features = ReadMatrix(a.features, "vertex features");
   if (!a.background.empty()) {
     nm.background_features = ReadMatrix(a.background, "background features");

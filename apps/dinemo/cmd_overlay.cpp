@@ -5,6 +5,7 @@
 #include "cli_util.hpp"
 #include "command.hpp"
 #include "interrupt.hpp"
+#include "mesh_files.hpp"
 #include "dinemo/eval/draw.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/io/image_io.hpp"
@@ -28,7 +29,7 @@ void Run(const Args& a) {
   dinemo::io::ProtectDatasetInputs(ds);  // no output of this run may replace them
   std::map<std::string, dinemo::io::PosePrediction> preds;
   for (auto& p : dinemo::io::ReadPredictions(a.predictions)) preds.emplace(p.id, p);
-  const auto mesh = dinemo::io::LoadNeuralMesh(a.mesh).mesh.Cast<double>();
+  const auto mesh = dinemo::cli::LoadNeuralMeshShown(a.mesh).mesh.Cast<double>();
   // Drawn into a staging folder that replaces --out at the end: an interrupted or failed run
   // leaves the previous overlays as they were.
   int drawn = 0;

@@ -5,6 +5,7 @@
 
 #include "cli_util.hpp"
 #include "command.hpp"
+#include "mesh_files.hpp"
 #include "dinemo/core/viewpoint.hpp"
 #include "dinemo/io/annotation_io.hpp"
 #include "dinemo/io/atomic_file.hpp"
@@ -22,7 +23,7 @@ struct ProjectArgs {
 };
 
 void Run(const ProjectArgs& a) {
-  const auto mesh = dinemo::io::ReadMesh(a.mesh);
+  const auto mesh = dinemo::cli::ReadMeshShown(a.mesh);
   const std::string ext = std::filesystem::path(a.annotation).extension().string();
   DINEMO_CHECK(ext == ".json" || ext == ".npz", "project --annotation: ", a.annotation,
                " is neither a NeMo .json nor a .npz annotation");

@@ -12,6 +12,7 @@
 #include "cli_util.hpp"
 #include "command.hpp"
 #include "interrupt.hpp"
+#include "mesh_files.hpp"
 #include "progress.hpp"
 #include "dinemo/core/viewpoint.hpp"
 #include "dinemo/io/annotation_io.hpp"
@@ -43,7 +44,7 @@ void Run(const RenderArgs& a) {
                "render: give either --annotation or --azimuth (with --elevation, --theta, --distance)");
   // The output folder is checked before the work and replaced only when the results are ready.
   dinemo::io::CheckOutputFolder(a.out, a.force, "render --out", {"face_id.npy", "mask.png"});
-  const auto mesh = dinemo::io::ReadMesh(a.mesh);
+  const auto mesh = dinemo::cli::ReadMeshShown(a.mesh);
   DINEMO_CHECK(mesh.NumFaces() > 0, "render --mesh: ", a.mesh, " has no faces");
   dinemo::Pascal3DViewpointd vp;
   dinemo::PinholeCamerad cam;

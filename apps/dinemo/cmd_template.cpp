@@ -4,6 +4,7 @@
 
 #include "cli_util.hpp"
 #include "command.hpp"
+#include "mesh_files.hpp"
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/io/mesh_io.hpp"
 
@@ -36,7 +37,7 @@ void Run(const TemplateArgs& a) {
     source = "--box";
   } else {
     std::vector<dinemo::TriangleMesh<double>> cads;
-    for (const auto& f : a.from) cads.push_back(dinemo::io::ReadMesh(f));
+    for (const auto& f : a.from) cads.push_back(dinemo::cli::ReadMeshShown(f));
     box = dinemo::CoverageBox(cads, a.coverage);
     source = std::to_string(cads.size()) + " CAD mesh(es), " + std::to_string(a.coverage * 100) + "% box";
   }

@@ -13,6 +13,7 @@
 #include "backbone.hpp"
 #include "cli_util.hpp"
 #include "command.hpp"
+#include "mesh_files.hpp"
 #include "progress.hpp"
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/features/mask.hpp"
@@ -196,7 +197,7 @@ void RunTraining(const Args& a) {
   // --template names one. Without any, the template itself is rendered, shaded and untextured.
   std::vector<dinemo::TexturedMesh> references;
   for (const auto& r : a.references) {
-    references.push_back(dinemo::io::ReadTexturedMesh(r));
+    references.push_back(dinemo::cli::ReadTexturedMeshShown(r));
     DINEMO_CHECK(references.back().mesh.NumVertices() > 0 && references.back().mesh.NumFaces() > 0,
                  "train --reference ", r, ": the model has no triangles to render");
   }
@@ -204,7 +205,7 @@ void RunTraining(const Args& a) {
   for (const auto& r : references) shapes.push_back(r.mesh);
   const dinemo::TriangleMesh<double> templ = a.template_mesh.empty()
                                                  ? dinemo::BuildCuboidTemplate(dinemo::CoverageBox(shapes), 1000)
-                                                 : dinemo::io::ReadMesh(a.template_mesh);
+                                                 : dinemo::cli::ReadMeshShown(a.template_mesh);
   if (references.empty()) {
     std::cerr << "warning: train: no --reference; the template views render the template itself, shaded and "
                  "untextured, whose features carry little of the category's appearance\n";

@@ -5,13 +5,16 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <system_error>
+#include <thread>
 
 #include "dinemo/io/atomic_file.hpp"
 #include "interrupt.hpp"
@@ -80,6 +83,68 @@ inline std::function<void(int, int)> LongCallProgress(std::string label) {
     state->bar->Update(static_cast<std::size_t>(done));
     if (done == total) state->bar.reset();
   };
+}
+
+/// While one call that reports no steps of its own runs (reading a mesh file, an ONNX forward), a
+/// line "label 2.3s" on stderr, redrawn every 100 ms by a thread of its own once the call has run
+/// for `after`; shorter calls stay silent. Without a terminal, one line when the call ends, as the
+/// bars print. Ctrl-C is noticed after the call, at the command's next check; a second Ctrl-C ends
+/// the process at once (interrupt.hpp).
+class ActivityLine {
+ public:
+  explicit ActivityLine(std::string label, std::chrono::milliseconds after = std::chrono::seconds(1))
+      : label_(std::move(label)),
+        tty_(isatty(fileno(stderr)) != 0),
+        start_(std::chrono::steady_clock::now()),
+        after_(after) {
+    if (tty_) ticker_ = std::thread([this] { Tick(); });
+  }
+  ~ActivityLine() {
+    {
+      std::lock_guard lock(mutex_);
+      done_ = true;
+    }
+    wake_.notify_all();
+    if (ticker_.joinable()) ticker_.join();
+    const double s = Seconds();
+    if (drawn_) {
+      std::fprintf(stderr, "\r%s %.1fs\n", label_.c_str(), s);
+    } else if (!tty_ && std::chrono::duration<double>(after_).count() <= s) {
+      std::fprintf(stderr, "%s %.1fs\n", label_.c_str(), s);
+    }
+    std::fflush(stderr);
+  }
+  ActivityLine(const ActivityLine&) = delete;
+  ActivityLine& operator=(const ActivityLine&) = delete;
+
+ private:
+  double Seconds() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count(); }
+  void Tick() {
+    std::unique_lock lock(mutex_);
+    if (wake_.wait_for(lock, after_, [this] { return done_; })) return;
+    do {
+      std::fprintf(stderr, "\r%s %.1fs", label_.c_str(), Seconds());
+      std::fflush(stderr);
+      drawn_ = true;
+    } while (!wake_.wait_for(lock, std::chrono::milliseconds(100), [this] { return done_; }));
+  }
+
+  std::string label_;
+  bool tty_ = false;
+  std::chrono::steady_clock::time_point start_;
+  std::chrono::milliseconds after_{};
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool done_ = false;
+  bool drawn_ = false;  // written by the ticker, read after it has joined
+  std::thread ticker_;
+};
+
+/// `call()` under an ActivityLine `label`; returns what it returns.
+template <typename Call>
+decltype(auto) WithActivity(std::string label, Call&& call) {
+  ActivityLine line(std::move(label));
+  return std::forward<Call>(call)();
 }
 
 /// Runs `write(folder, progress)` into a staging folder beside `out` (io::WriteFolderAtomic),

@@ -9,6 +9,7 @@
 #include "dinemo/backbone/cnn_kernels.hpp"
 #include "dinemo/backbone/dinov2.hpp"
 #include "dinemo/backbone/feature_pca.hpp"
+#include "dinemo/backbone/forward_progress.hpp"
 #include "dinemo/backbone/gemm.hpp"
 #include "dinemo/backbone/sha256.hpp"
 #include "dinemo/backbone/tfjs_cnn_extractor.hpp"

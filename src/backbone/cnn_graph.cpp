@@ -294,12 +294,19 @@ void CnnGraph::AssignSlots() {
   slots_.resize(static_cast<std::size_t>(num_slots));
 }
 
-void CnnGraph::Forward(const float* input, int height, int width, int threads) {
+void CnnGraph::Forward(const float* input, int height, int width, int threads, const ForwardProgress& progress) {
   DINEMO_CHECK(input != nullptr && height > 0 && width > 0, source_, ": Forward needs a non-empty input, got ", height,
                "x", width);
   threads = dinemo::detail::ThreadPool::Resolve(threads);
   input_ = input;
+  const int steps = static_cast<int>(ops_.size());
+  if (progress) progress(0, steps);
+  int done = 0;
   for (Op& op : ops_) {
+    // Once per op, after its work.
+    const auto report = [&] {
+      if (progress) progress(++done, steps);
+    };
     const auto data_of = [&](int i) -> const float* {
       const Op& p = ops_[static_cast<std::size_t>(i)];
       return p.kind == OpKind::kInput ? input_ : slots_[static_cast<std::size_t>(p.slot)].data();
@@ -333,7 +340,10 @@ void CnnGraph::Forward(const float* input, int height, int width, int threads) {
                        " and ", p.h, "x", p.w, " tensors (input ", height, "x", width, ")");
         }
     }
-    if (op.kind == OpKind::kInput) continue;
+    if (op.kind == OpKind::kInput) {
+      report();
+      continue;
+    }
     const std::size_t count = static_cast<std::size_t>(op.h) * op.w * op.channels;
     auto& buf = slots_[static_cast<std::size_t>(op.slot)];
     if (buf.size() < count) buf.resize(count);
@@ -379,6 +389,7 @@ void CnnGraph::Forward(const float* input, int height, int width, int threads) {
       default:
         break;
     }
+    report();
   }
 }
 

@@ -125,7 +125,7 @@ std::vector<float> TfjsCnnExtractor::NetworkInput(const ImageViewU8& image, int*
 FeatureMap<float> TfjsCnnExtractor::Extract(const ImageViewU8& image) {
   int hn = 0, wn = 0;
   BuildInput(image, stride_, options_.input_scale, options_.input_range, input_, &hn, &wn);
-  graph_->Forward(input_.data(), hn, wn, options_.threads);
+  graph_->Forward(input_.data(), hn, wn, options_.threads, options_.on_layer);
   const int h = image.height / stride_, w = image.width / stride_;
   const int finest = stride_ * options_.input_scale;
   FeatureMap<float> fm(h, w, dim_, stride_);

@@ -35,3 +35,9 @@ if(TARGET dinemo_cli)
     set_tests_properties(cli_backbone PROPERTIES FIXTURES_REQUIRED "${_fixtures}")
   endif()
 endif()
+
+# The CLI's own helpers (apps/dinemo/*.hpp), unit-tested without running a command.
+if(TARGET dinemo_cli)
+  dinemo_add_test(test_cli_helpers SOURCES test_progress.cpp LIBS dinemo::io)
+  target_include_directories(test_cli_helpers PRIVATE ${PROJECT_SOURCE_DIR}/apps/dinemo)
+endif()

@@ -162,6 +162,53 @@ TEST_CASE("backbone: the folded graph equals the unfolded layers", "[backbone]")
   }
 }
 
+TEST_CASE("backbone: the forward reports each operation, and a callback that throws abandons only that pass",
+          "[backbone]") {
+  const auto m = dinemo::test::MakeTinyModel();
+  const auto path = m.Write(dinemo::test::ScratchDir("backbone_tiny_progress"));
+  const auto model = dinemo::backbone::ReadTfjsLayersModel(path);
+  const int H = 9, W = 7;
+  const auto x = Random(static_cast<std::size_t>(H) * W * 3, 5);
+  dinemo::backbone::CnnGraph graph(model, {"add"});
+  const int n = static_cast<int>(graph.NumOps());
+  REQUIRE(n == 5);
+  graph.Forward(x.data(), H, W);
+  const auto y = graph.Output(0);
+  const std::vector<float> first(y.data, y.data + static_cast<std::ptrdiff_t>(y.height) * y.width * y.channels);
+
+  std::vector<std::pair<int, int>> calls;
+  graph.Forward(x.data(), H, W, 1, [&](int done, int total) { calls.emplace_back(done, total); });
+  std::vector<std::pair<int, int>> want;
+  for (int i = 0; i <= n; ++i) want.emplace_back(i, n);
+  CHECK(calls == want);
+  CHECK(MaxAbsDiff(first, graph.Output(0).data) == 0.0);  // the callback changes nothing
+
+  // Abandoned after the second op, on a zero input: the next pass is computed afresh.
+  const std::vector<float> zeros(x.size(), 0.0f);
+  CHECK_THROWS_WITH(graph.Forward(zeros.data(), H, W, 1,
+                                  [](int done, int) {
+                                    if (done == 2) throw dinemo::Error("stop");
+                                  }),
+                    "stop");
+  graph.Forward(x.data(), H, W);
+  CHECK(MaxAbsDiff(first, graph.Output(0).data) == 0.0);
+
+  // The extractor hands its on_layer to every forward.
+  dinemo::backbone::TfjsCnnOptions o;
+  o.model_path = path;
+  o.layers = {"add"};
+  int count = 0;
+  o.on_layer = [&](int done, int total) {
+    CHECK(total == n);
+    CHECK(done == count);
+    ++count;
+  };
+  dinemo::backbone::TfjsCnnExtractor e(o);
+  const std::vector<std::uint8_t> pixels(8 * 6 * 3, 100);
+  (void)e.Extract({pixels, 8, 6});
+  CHECK(count == n + 1);
+}
+
 TEST_CASE("backbone: SHA-256 and float16 conversion", "[backbone]") {
   const auto hex = [](const std::string& s) {
     dinemo::backbone::Sha256 h;

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "dinemo/backbone/forward_progress.hpp"
 #include "dinemo/backbone/tfjs_model.hpp"
 
 namespace dinemo::backbone {
@@ -37,7 +38,9 @@ class CnnGraph {
 
   /// Runs the network on `input` (height × width × InputChannels(), NHWC). The outputs stay valid
   /// until the next call. Throws dinemo::Error when the input is too small for a layer.
-  void Forward(const float* input, int height, int width, int threads = 1);
+  /// `progress`, when set, reports each of the NumOps() operations (ForwardProgress); the outputs
+  /// of a pass it abandons are not valid.
+  void Forward(const float* input, int height, int width, int threads = 1, const ForwardProgress& progress = {});
 
   [[nodiscard]] std::size_t NumOutputs() const { return outputs_.size(); }
   [[nodiscard]] const std::vector<std::string>& OutputNames() const { return output_names_; }

@@ -15,7 +15,6 @@
 
 #include <array>
 #include <cstdint>
-#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -23,6 +22,7 @@
 
 #include "dinemo/backbone/checkpoint.hpp"
 #include "dinemo/backbone/feature_pca.hpp"
+#include "dinemo/backbone/forward_progress.hpp"
 #include "dinemo/core/feature_map.hpp"
 #include "dinemo/core/image.hpp"
 #include "dinemo/features/feature_extractor.hpp"
@@ -41,10 +41,8 @@ struct VitConfig {
   int pos_side = 0;    ///< M: the positional table covers M×M patches (37 for the official ones)
 };
 
-/// Progress of one forward pass: called on the calling thread with done = 0 before the first
-/// block and done = 1 … total after each block (total: the blocks the pass runs). It may throw
-/// to abandon the pass; the exception leaves Forward, and the model stays usable.
-using Dinov2Progress = std::function<void(int done, int total)>;
+/// Progress of one forward pass, per block (total: the blocks the pass runs; ForwardProgress).
+using Dinov2Progress = ForwardProgress;
 
 /// A DINOv2 ViT with its weights. Forward() reuses the buffers of the previous call (one thread
 /// at a time calls it; `threads` workers of the library's pool run inside one call).

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "dinemo/backbone/forward_progress.hpp"
 #include "dinemo/core/feature_map.hpp"
 #include "dinemo/core/image.hpp"
 #include "dinemo/features/feature_extractor.hpp"
@@ -44,6 +45,9 @@ struct TfjsCnnOptions {
   /// Threads of one Extract: 1 = the calling thread, 0 = one per core (cnn_kernels.hpp says what
   /// runs in parallel).
   int threads = 1;
+  /// Optional: the progress of every Extract's forward pass, per operation of the compiled
+  /// network (ForwardProgress), e.g. a progress bar for a large image. Not part of Identity().
+  ForwardProgress on_layer;
 
   /// Throws dinemo::Error naming the field when an option is out of range.
   void Check() const;

@@ -1,0 +1,26 @@
+#pragma once
+// The CLI's mesh reads: dinemo::io's readers under an ActivityLine "reading FILE", since one read
+// of a large glTF is a single call that can take seconds and reports no steps of its own.
+
+#include <filesystem>
+#include <string>
+
+#include "dinemo/io/mesh_io.hpp"
+#include "dinemo/io/neural_mesh_io.hpp"
+#include "progress.hpp"
+
+namespace dinemo::cli {
+
+inline TriangleMesh<double> ReadMeshShown(const std::filesystem::path& path) {
+  return WithActivity("reading " + path.string(), [&] { return dinemo::io::ReadMesh(path); });
+}
+
+inline TexturedMesh ReadTexturedMeshShown(const std::filesystem::path& path) {
+  return WithActivity("reading " + path.string(), [&] { return dinemo::io::ReadTexturedMesh(path); });
+}
+
+inline NeuralMesh<float> LoadNeuralMeshShown(const std::filesystem::path& path) {
+  return WithActivity("reading " + path.string(), [&] { return dinemo::io::LoadNeuralMesh(path); });
+}
+
+}  // namespace dinemo::cli
