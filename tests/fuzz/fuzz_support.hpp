@@ -93,5 +93,10 @@ void Refusable(F&& f) {
 
 }  // namespace dinemo::fuzz
 
+// libFuzzer's entry point, or, in the replay executable that holds every target in one unit
+// (replay_targets.cpp.in), the name that unit gives each target.
+#ifndef DINEMO_FUZZ_TARGET_NAME
+#define DINEMO_FUZZ_TARGET_NAME LLVMFuzzerTestOneInput
+#endif
 #define DINEMO_FUZZ_TARGET \
-  extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size)
+  extern "C" int DINEMO_FUZZ_TARGET_NAME(const std::uint8_t* data, std::size_t size)

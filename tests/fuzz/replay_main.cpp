@@ -1,9 +1,10 @@
-// A main() for the fuzz targets without libFuzzer: runs the target once on every file named on
-// the command line (folders are walked, in sorted order). Exits 1 at the first input that lets an
-// exception other than dinemo::Error escape, naming the input.
+// A main() for the fuzz targets without libFuzzer: `fuzz_replay TARGET PATH...` runs the target
+// once on every file named (folders are walked, in sorted order). Exits 1 at the first input that
+// lets an exception other than dinemo::Error escape, naming the input; 2 for a bad command line.
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -11,11 +12,21 @@
 #include <string>
 #include <vector>
 
-extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size);
+#include "replay_targets.hpp"
 
 int main(int argc, char** argv) {
+  const dinemo::fuzz::ReplayTarget* target = nullptr;
+  if (argc >= 2)
+    for (const auto& t : dinemo::fuzz::kReplayTargets)
+      if (std::strcmp(t.name, argv[1]) == 0) target = &t;
+  if (!target) {
+    std::fprintf(stderr, "replay: usage: fuzz_replay TARGET PATH...; TARGET is one of");
+    for (const auto& t : dinemo::fuzz::kReplayTargets) std::fprintf(stderr, " %s", t.name);
+    std::fprintf(stderr, "\n");
+    return 2;
+  }
   std::vector<std::filesystem::path> inputs;
-  for (int i = 1; i < argc; ++i) {
+  for (int i = 2; i < argc; ++i) {
     const std::filesystem::path arg = argv[i];
     if (std::filesystem::is_directory(arg)) {
       for (const auto& e : std::filesystem::recursive_directory_iterator(arg))
@@ -33,7 +44,7 @@ int main(int argc, char** argv) {
     std::ifstream in(p, std::ios::binary);
     const std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     try {
-      (void)LLVMFuzzerTestOneInput(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size());
+      (void)target->run(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size());
     } catch (const std::exception& e) {
       std::fprintf(stderr, "replay: %s: escaped exception: %s\n", p.string().c_str(), e.what());
       return 1;
@@ -42,6 +53,6 @@ int main(int argc, char** argv) {
       return 1;
     }
   }
-  std::printf("replay: %zu inputs, no finding\n", inputs.size());
+  std::printf("replay: %s: %zu inputs, no finding\n", target->name, inputs.size());
   return 0;
 }

@@ -1,12 +1,24 @@
 # Every public header compiles on its own: one generated translation unit per header, built with
 # the project's strict warnings. A header that needs another header it does not include fails here.
+# The Eigen-only rooms' umbrella headers (dinemo/core.hpp, dinemo/render.hpp, ...) hold nothing but
+# #include lines of headers that have units of their own, so they share one unit, which also shows
+# that all those rooms can be included together.
 file(GLOB_RECURSE _headers CONFIGURE_DEPENDS RELATIVE "${PROJECT_SOURCE_DIR}/include"
      "${PROJECT_SOURCE_DIR}/include/dinemo/*.hpp")
 set(_core_srcs)
 set(_ceres_srcs)
 set(_io_srcs)
 set(_onnx_srcs)
+set(_umbrellas "")
 foreach(h IN LISTS _headers)
+  if(h MATCHES "^dinemo/[a-z_]+[.]hpp$" AND NOT h MATCHES "^dinemo/(ceres|io|onnx)[.]hpp$")
+    file(STRINGS "${PROJECT_SOURCE_DIR}/include/${h}" _other ENCODING UTF-8 REGEX "^[ ]*[^#/ ]|^#[ ]*[^ip]|^#[ ]*i[^n]|^#[ ]*p[^r]")
+    if(_other)
+      message(FATAL_ERROR "${h} holds more than #include lines (${_other}); give it a unit of its own")
+    endif()
+    string(APPEND _umbrellas "#include \"${h}\"\n#include \"${h}\"\n")
+    continue()
+  endif()
   string(MAKE_C_IDENTIFIER "${h}" _id)
   set(_tu "${CMAKE_CURRENT_BINARY_DIR}/tu/${_id}.cpp")
   file(CONFIGURE OUTPUT "${_tu}" CONTENT "#include \"${h}\"\n#include \"${h}\"  // and twice: include guards\n")
@@ -20,6 +32,9 @@ foreach(h IN LISTS _headers)
     list(APPEND _core_srcs "${_tu}")
   endif()
 endforeach()
+
+file(CONFIGURE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/tu/dinemo_umbrellas.cpp" CONTENT "${_umbrellas}")
+list(APPEND _core_srcs "${CMAKE_CURRENT_BINARY_DIR}/tu/dinemo_umbrellas.cpp")
 
 # Eigen-only rooms must build with nothing but dinemo::dinemo.
 add_library(dinemo_header_check_core OBJECT ${_core_srcs})
