@@ -161,7 +161,7 @@ inline dinemo::onnx::OnnxExtractorOptions OnnxOptionsFromJson(const std::filesys
 #endif
 
 /// An extractor whose every Extract runs under an ActivityLine `label`: for a forward that
-/// reports no steps of its own (an ONNX network in OpenCV's dnn).
+/// reports no steps of its own (an ONNX network in OpenCV's dnn, the classical features).
 template <dinemo::FeatureExtractor E>
 class ShowsActivity {
  public:
@@ -187,7 +187,8 @@ inline dinemo::AnyExtractor MakeBackbone(const BackboneArgs& a) {
                ": only dinov2: backbones take a PCA (the backbone is ", spec, ")");
   if (spec == "classical") {
     auto e = std::make_shared<dinemo::ClassicalExtractor>();
-    return {e, "classical:stride=" + std::to_string(e->Stride()) + ":dim=" + std::to_string(e->Dim())};
+    const std::string id = "classical:stride=" + std::to_string(e->Stride()) + ":dim=" + std::to_string(e->Dim());
+    return {std::make_shared<ShowsActivity<dinemo::ClassicalExtractor>>(e, "classical features"), id};
   }
   if (spec.rfind("onnx:", 0) == 0) {
 #if DINEMO_CLI_WITH_ONNX
