@@ -3,6 +3,7 @@
 
 #include "backbone.hpp"
 #include "command.hpp"
+#include "shown_reads.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/image_io.hpp"
 #include "dinemo/io/npy.hpp"
@@ -18,7 +19,7 @@ struct Args {
 void Run(const Args& a) {
   dinemo::io::CheckOutputFile(a.out, "features --out");
   dinemo::AnyExtractor extractor = dinemo::cli::MakeBackbone(a.backbone);
-  const auto img = dinemo::io::ReadImage(a.image, 3);
+  const auto img = dinemo::cli::ReadImageShown(a.image, 3);
   const auto map = extractor.Extract({img.pixels, img.height, img.width});
   dinemo::io::WriteFeatureMapNpy(a.out, map);
   std::cout << a.out << ": " << map.height() << " x " << map.width() << " x " << map.dim() << " (stride "

@@ -3,7 +3,7 @@
 
 #include "cli_util.hpp"
 #include "command.hpp"
-#include "mesh_files.hpp"
+#include "shown_reads.hpp"
 #include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 #include "dinemo/io/npy.hpp"

@@ -5,7 +5,7 @@
 #include "cli_util.hpp"
 #include "command.hpp"
 #include "interrupt.hpp"
-#include "mesh_files.hpp"
+#include "shown_reads.hpp"
 #include "dinemo/eval/draw.hpp"
 #include "dinemo/io/dataset_io.hpp"
 #include "dinemo/io/image_io.hpp"
@@ -41,7 +41,7 @@ void Run(const Args& a) {
       if (drawn >= a.limit) break;
       const auto it = preds.find(r.id);
       if (it == preds.end() || r.image.empty() || !std::isfinite(it->second.viewpoint.azimuth)) continue;
-      const auto img = dinemo::io::ReadImage(ds.Resolve(r.image), 3);
+      const auto img = dinemo::cli::ReadImageShown(ds.Resolve(r.image), 3);
       const auto cam = r.Camera();
       dinemo::Canvas canvas(img.width, img.height, img.pixels);
       const dinemo::Rigid3d T_est = dinemo::ViewpointToPose(it->second.viewpoint);

@@ -4,6 +4,7 @@
 
 #include "backbone.hpp"
 #include "command.hpp"
+#include "shown_reads.hpp"
 #include "dinemo/io/atomic_file.hpp"
 #include "dinemo/io/image_io.hpp"
 #if DINEMO_CLI_WITH_BACKBONE
@@ -30,7 +31,7 @@ void Run(const Args& a) {
   std::vector<dinemo::FeatureMap<float>> maps;
   std::size_t pixels = 0;
   for (const auto& path : a.images) {
-    const auto img = dinemo::io::ReadImage(path, 3);
+    const auto img = dinemo::cli::ReadImageShown(path, 3);
     maps.push_back(extractor.Extract({img.pixels, img.height, img.width}));
     pixels += maps.back().NumPixels();
   }

@@ -5,7 +5,7 @@
 
 #include "cli_util.hpp"
 #include "command.hpp"
-#include "mesh_files.hpp"
+#include "shown_reads.hpp"
 #include "dinemo/core/viewpoint.hpp"
 #include "dinemo/io/annotation_io.hpp"
 #include "dinemo/io/atomic_file.hpp"

@@ -4,7 +4,7 @@
 
 #include "cli_util.hpp"
 #include "command.hpp"
-#include "mesh_files.hpp"
+#include "shown_reads.hpp"
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/io/mesh_io.hpp"
 

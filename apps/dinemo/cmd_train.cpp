@@ -13,8 +13,8 @@
 #include "backbone.hpp"
 #include "cli_util.hpp"
 #include "command.hpp"
-#include "mesh_files.hpp"
 #include "progress.hpp"
+#include "shown_reads.hpp"
 #include "dinemo/core/cuboid_template.hpp"
 #include "dinemo/features/mask.hpp"
 #include "dinemo/io/atomic_file.hpp"
@@ -65,7 +65,7 @@ std::vector<dinemo::train::ZeroShotImage> LoadImageFolder(const fs::path& dir, i
   std::vector<dinemo::train::ZeroShotImage> images;
   dinemo::cli::ProgressBar bar("features", files.size());
   for (std::size_t i = 0; i < files.size(); ++i) {
-    auto img = dinemo::io::ReadImage(files[i], 3);
+    auto img = dinemo::cli::ReadImageShown(files[i], 3);
     if (img.width != W || img.height != H) img = dinemo::io::ResizeImage(img, W, H);
     dinemo::train::ZeroShotImage z;
     z.id = files[i].stem().string();
@@ -73,7 +73,7 @@ std::vector<dinemo::train::ZeroShotImage> LoadImageFolder(const fs::path& dir, i
     z.features = extractor.Extract(img.View());
     const fs::path mask = dir / "masks" / (files[i].stem().string() + ".png");
     if (fs::exists(mask)) {
-      auto m = dinemo::io::ReadImage(mask, 1);
+      auto m = dinemo::cli::ReadImageShown(mask, 1);
       if (m.width != W || m.height != H) m = dinemo::io::ResizeImage(m, W, H);
       for (auto& px : m.pixels) px = px >= 128 ? 255 : 0;
       z.mask = dinemo::MaskToFeatureMap(m.pixels, W, H, z.features.width(), z.features.height());
