@@ -21,6 +21,11 @@
 
 namespace dinemo::cli {
 
+/// A terminal line is redrawn at most this often.
+inline constexpr std::chrono::milliseconds kRedrawEvery{100};
+/// One long call (LongCallProgress, ActivityLine) shows nothing until it has run this long.
+inline constexpr std::chrono::seconds kQuietCall{1};
+
 class ProgressBar {
  public:
   ProgressBar(std::string label, std::size_t total,
@@ -35,7 +40,7 @@ class ProgressBar {
     const bool last = done == total_;
     const auto now = std::chrono::steady_clock::now();
     if (!tty_ && !last) return;
-    if (!last && now - last_draw_ < std::chrono::milliseconds(100)) return;
+    if (!last && now - last_draw_ < kRedrawEvery) return;
     last_draw_ = now;
     const int width = 30;
     const int filled = total_ ? static_cast<int>(width * done / total_) : width;
@@ -77,7 +82,7 @@ inline std::function<void(int, int)> LongCallProgress(std::string label) {
       return;
     }
     if (!state->bar) {
-      if (now - state->start < std::chrono::seconds(1)) return;
+      if (now - state->start < kQuietCall) return;
       state->bar.emplace(label, static_cast<std::size_t>(total), state->start);
     }
     state->bar->Update(static_cast<std::size_t>(done));
@@ -85,14 +90,14 @@ inline std::function<void(int, int)> LongCallProgress(std::string label) {
   };
 }
 
-/// While one call that reports no steps of its own runs (reading a mesh file, an ONNX forward), a
-/// line "label 2.3s" on stderr, redrawn every 100 ms by a thread of its own once the call has run
-/// for `after`; shorter calls stay silent. Without a terminal, one line when the call ends, as the
+/// While one call that reports no steps of its own runs (a mesh or image read, an ONNX forward, the
+/// classical features), a line "label 2.3s" on stderr, redrawn every kRedrawEvery by a thread of
+/// its own once the call has run for `after`; shorter calls stay silent. Without a terminal, one line when the call ends, as the
 /// bars print. Ctrl-C is noticed after the call, at the command's next check; a second Ctrl-C ends
 /// the process at once (interrupt.hpp).
 class ActivityLine {
  public:
-  explicit ActivityLine(std::string label, std::chrono::milliseconds after = std::chrono::seconds(1))
+  explicit ActivityLine(std::string label, std::chrono::milliseconds after = kQuietCall)
       : label_(std::move(label)),
         tty_(isatty(fileno(stderr)) != 0),
         start_(std::chrono::steady_clock::now()),
@@ -126,7 +131,7 @@ class ActivityLine {
       std::fprintf(stderr, "\r%s %.1fs", label_.c_str(), Seconds());
       std::fflush(stderr);
       drawn_ = true;
-    } while (!wake_.wait_for(lock, std::chrono::milliseconds(100), [this] { return done_; }));
+    } while (!wake_.wait_for(lock, kRedrawEvery, [this] { return done_; }));
   }
 
   std::string label_;
