@@ -5,7 +5,6 @@
 #include "cli_util.hpp"
 #include "command.hpp"
 #include "shown_reads.hpp"
-#include "dinemo/io/mesh_io.hpp"
 #include "dinemo/io/neural_mesh_io.hpp"
 
 // A named namespace per command: the CLI builds as one unity TU.
@@ -20,23 +19,15 @@ void Run(const InfoArgs& a) {
   const std::filesystem::path path(a.file);
   nlohmann::json out;
   out["file"] = a.file;
-  dinemo::TriangleMesh<double> mesh;
-  // A .glb/.gltf written by dinemo carries features; any other glTF is read as a plain mesh.
-  const auto ext = path.extension().string();
-  bool has_features = false;
-  if (ext == ".glb" || ext == ".gltf") {
-    try {
-      const auto nm = dinemo::cli::LoadNeuralMeshShown(path);
-      mesh = nm.mesh.Cast<double>();
-      out["category"] = nm.category;
-      out["feature_dim"] = nm.FeatureDim();
-      out["background_features"] = nm.NumBackground();
-      has_features = true;
-    } catch (const dinemo::Error&) {
-      has_features = false;
-    }
+  // One read: a .glb/.gltf that carries dinemo's extras is a neural mesh, anything else a plain mesh.
+  const auto file = dinemo::cli::ReadMeshFileShown(path);
+  const auto& mesh = file.mesh;
+  const bool has_features = file.neural_mesh.has_value();
+  if (has_features) {
+    out["category"] = file.neural_mesh->category;
+    out["feature_dim"] = file.neural_mesh->FeatureDim();
+    out["background_features"] = file.neural_mesh->NumBackground();
   }
-  if (!has_features) mesh = dinemo::cli::ReadMeshShown(path);
   const auto report = mesh.Check(a.file);
   const auto [lo, hi] = mesh.BoundingBox();
   out["vertices"] = mesh.NumVertices();

@@ -29,4 +29,8 @@ inline NeuralMesh<float> LoadNeuralMeshShown(const std::filesystem::path& path) 
   return WithActivity("reading " + path.string(), [&] { return dinemo::io::LoadNeuralMesh(path); });
 }
 
+inline io::MeshFile ReadMeshFileShown(const std::filesystem::path& path) {
+  return WithActivity("reading " + path.string(), [&] { return dinemo::io::ReadMeshFile(path); });
+}
+
 }  // namespace dinemo::cli

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "dinemo/core/triangle_mesh.hpp"
+
 namespace dinemo::io::detail {
 
 struct LoadedGltf {
@@ -27,6 +29,9 @@ void CheckGltfUri(const std::string& uri, const std::string& source, const std::
 /// Loads a .gltf / .glb with every buffer/image URI checked first and all file access confined to
 /// the model's folder.
 [[nodiscard]] LoadedGltf LoadGltf(const std::filesystem::path& path);
+
+/// The mesh ReadGltf returns, from an asset already loaded from `source`.
+[[nodiscard]] TriangleMesh<double> FlattenGltf(const LoadedGltf& gltf, const std::string& source);
 
 /// A bounds-checked view of an accessor's elements.
 struct AccessorData {

@@ -659,14 +659,17 @@ std::vector<std::byte> ImageBytes(const tinygltf::Model& model, std::size_t i, c
 
 }  // namespace
 
-TriangleMesh<double> ReadGltf(const fs::path& path) {
-  const std::string source = path.string();
-  const detail::LoadedGltf gltf = detail::LoadGltf(path);
+TriangleMesh<double> detail::FlattenGltf(const LoadedGltf& gltf, const std::string& source) {
   Flattener flat(gltf.model, source);
   FlattenScene(flat);
   TriangleMesh<double> mesh = ToMesh(flat);
   mesh.Check(source);
   return mesh;
+}
+
+TriangleMesh<double> ReadGltf(const fs::path& path) {
+  const std::string source = path.string();
+  return detail::FlattenGltf(detail::LoadGltf(path), source);
 }
 
 TexturedMesh ReadTexturedGltf(const fs::path& path) {

@@ -6,6 +6,7 @@
 
 #include <cstring>
 #include <limits>
+#include <optional>
 
 #include "dinemo/io/atomic_file.hpp"
 #include "gltf_internal.hpp"
@@ -230,27 +231,25 @@ void WriteEncoded(const fs::path& path, Encoded e, const NeuralMeshWriteOptions&
 }
 }  // namespace
 
-NeuralMesh<float> LoadNeuralMesh(const fs::path& path) {
-  const std::string source = path.string();
-  const detail::LoadedGltf gltf = detail::LoadGltf(path);
-  const auto& model = gltf.model;
-  const json& doc = gltf.doc;
+namespace {
 
-  // The mesh that carries extras.dinemo (the writer uses mesh 0).
-  std::size_t mesh_index = model.meshes.size();
-  const auto meshes = doc.find("meshes");
-  if (meshes != doc.end() && meshes->is_array()) {
-    for (std::size_t m = 0; m < meshes->size() && m < model.meshes.size(); ++m) {
-      const json& jm = (*meshes)[m];
-      if (jm.is_object() && jm.contains("extras") && jm["extras"].is_object() && jm["extras"].contains("dinemo")) {
-        mesh_index = m;
-        break;
-      }
-    }
+// The first mesh that carries extras.dinemo (the writer uses mesh 0); model.meshes.size() if none.
+std::size_t NeuralMeshIndex(const detail::LoadedGltf& gltf) {
+  const auto meshes = gltf.doc.find("meshes");
+  if (meshes == gltf.doc.end() || !meshes->is_array()) return gltf.model.meshes.size();
+  for (std::size_t m = 0; m < meshes->size() && m < gltf.model.meshes.size(); ++m) {
+    const json& jm = (*meshes)[m];
+    if (jm.is_object() && jm.contains("extras") && jm["extras"].is_object() && jm["extras"].contains("dinemo"))
+      return m;
   }
-  DINEMO_CHECK(mesh_index < model.meshes.size(), source,
-               ": no mesh with extras.dinemo: not a dinemo neural mesh");
-  const json& ex = (*meshes)[mesh_index]["extras"]["dinemo"];
+  return gltf.model.meshes.size();
+}
+
+// The neural mesh of a loaded asset whose mesh `mesh_index` carries extras.dinemo.
+NeuralMesh<float> NeuralMeshFromGltf(const detail::LoadedGltf& gltf, std::size_t mesh_index,
+                                     const std::string& source) {
+  const auto& model = gltf.model;
+  const json& ex = gltf.doc["meshes"][mesh_index]["extras"]["dinemo"];
   DINEMO_CHECK(ex.is_object(), source, ": extras.dinemo is not an object");
   const std::size_t version = SizeField(ex, "version", source);
   DINEMO_CHECK(version == kFormatVersion, source, ": neural-mesh format version ", version,
@@ -321,6 +320,36 @@ NeuralMesh<float> LoadNeuralMesh(const fs::path& path) {
   }
   nm.Check(source);
   return nm;
+}
+
+}  // namespace
+
+NeuralMesh<float> LoadNeuralMesh(const fs::path& path) {
+  const std::string source = path.string();
+  const detail::LoadedGltf gltf = detail::LoadGltf(path);
+  const std::size_t mesh_index = NeuralMeshIndex(gltf);
+  DINEMO_CHECK(mesh_index < gltf.model.meshes.size(), source,
+               ": no mesh with extras.dinemo: not a dinemo neural mesh");
+  return NeuralMeshFromGltf(gltf, mesh_index, source);
+}
+
+MeshFile ReadMeshFile(const fs::path& path) {
+  const std::string ext = detail::LowerExtension(path);
+  MeshFile out;
+  if (ext != ".glb" && ext != ".gltf") {
+    out.mesh = ReadMesh(path);
+    return out;
+  }
+  const std::string source = path.string();
+  const detail::LoadedGltf gltf = detail::LoadGltf(path);
+  const std::size_t mesh_index = NeuralMeshIndex(gltf);
+  if (mesh_index == gltf.model.meshes.size()) {
+    out.mesh = detail::FlattenGltf(gltf, source);
+    return out;
+  }
+  out.neural_mesh = NeuralMeshFromGltf(gltf, mesh_index, source);
+  out.mesh = out.neural_mesh->mesh.Cast<double>();
+  return out;
 }
 
 }  // namespace dinemo::io

@@ -110,6 +110,13 @@ grep -q '"status":"outside_view"' far.jsonl || fail "far principal point status:
 "$dinemo" neural-mesh --mesh ds/mesh.off --features ds/vertex_features.npy --background ds/background_features.npy \
   --category car --out nm.glb > /dev/null
 "$dinemo" info nm.glb | grep -q "feature dim 128" || fail "neural-mesh feature dim"
+# A neural mesh with a defect in its extras is an error, not a plain mesh.
+"$dinemo" neural-mesh --mesh ds/mesh.off --features ds/vertex_features.npy --background ds/background_features.npy \
+  --category car --out nm_text.gltf > /dev/null
+sed 's/"feature_dim": 128/"feature_dim": 129/' nm_text.gltf > nm_bad_dim.gltf
+if "$dinemo" info nm_bad_dim.gltf > /dev/null 2> err.txt; then fail "info read a damaged neural mesh as a plain mesh"; fi
+grep -q "nm_bad_dim.gltf: feature_dim 129 and num_feature_attributes 32 are inconsistent" err.txt ||
+  fail "damaged neural mesh message: $(cat err.txt)"
 # A background bank of another dimension is blamed on its own file.
 $py -c "import numpy as np; np.save('bg_d5.npy', np.zeros((3, 5), np.float32) + 0.5)"
 if "$dinemo" neural-mesh --mesh ds/mesh.off --features ds/vertex_features.npy --background bg_d5.npy \

@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <array>
 #include <cstdlib>
 #include <random>
 
@@ -114,4 +115,56 @@ TEST_CASE("LoadNeuralMesh rejects files that are not dinemo neural meshes", "[io
   text.replace(at, 16, "\"feature_dim\": 9");
   dinemo::test::WriteText(dir / "t.gltf", text);
   CHECK_THROWS_WITH(dinemo::io::LoadNeuralMesh(dir / "t.gltf"), Catch::Contains("t.gltf"));
+}
+
+TEST_CASE("ReadMeshFile: one parse, the neural mesh where the file is one, its defects never read past",
+          "[io][neural_mesh]") {
+  const auto dir = dinemo::test::ScratchDir("nm_file");
+  const auto nm = RandomNeuralMesh(6, 3, 11);
+  for (const char* name : {"n.glb", "n.gltf", "n.GLB"}) {
+    INFO(name);
+    dinemo::io::SaveNeuralMesh(dir / name, nm);
+    const auto file = dinemo::io::ReadMeshFile(dir / name);
+    REQUIRE(file.neural_mesh.has_value());
+    CheckIdentical(nm, *file.neural_mesh);
+    CHECK(file.mesh.vertices == nm.mesh.vertices.cast<double>());
+    CHECK(file.mesh.faces == nm.mesh.faces);
+  }
+  // Plain meshes: what ReadMesh gives, and no neural mesh.
+  const dinemo::TriangleMesh<double> plain = nm.mesh.Cast<double>();
+  dinemo::io::WriteMesh(dir / "p.glb", plain);
+  dinemo::io::WriteMesh(dir / "p.off", plain);
+  for (const char* name : {"p.glb", "p.off"}) {
+    INFO(name);
+    const auto file = dinemo::io::ReadMeshFile(dir / name);
+    CHECK_FALSE(file.neural_mesh.has_value());
+    const auto ref = dinemo::io::ReadMesh(dir / name);
+    CHECK(file.mesh.vertices == ref.vertices);
+    CHECK(file.mesh.faces == ref.faces);
+  }
+  if (dinemo::test::HaveData("gltf/Box/glTF_Binary/Box.glb")) {
+    const auto box = dinemo::test::DataDir() / "gltf/Box/glTF_Binary/Box.glb";
+    const auto file = dinemo::io::ReadMeshFile(box);
+    CHECK_FALSE(file.neural_mesh.has_value());
+    CHECK(file.mesh.vertices == dinemo::io::ReadGltf(box).vertices);  // node transforms applied
+  }
+  // A neural mesh with a defect is an error naming the file and the field, not a plain mesh.
+  dinemo::io::SaveNeuralMesh(dir / "t.gltf", nm);
+  const std::string text = dinemo::test::ReadAll(dir / "t.gltf");
+  // Each edit replaces the first `from` after the mesh's "dinemo" extras.
+  const auto extras = text.find("\"dinemo\":");
+  REQUIRE(extras != std::string::npos);
+  for (const auto& [from, to, message] : std::vector<std::array<std::string, 3>>{
+           {"\"feature_dim\": 6", "\"feature_dim\": 9", "feature_dim 9"},
+           {"\"version\": 1", "\"version\": 2", "format version 2"},
+           {"\"category\": ", "\"kategory\": ", "lack 'category'"}}) {
+    INFO(from << " -> " << to);
+    std::string bad = text;
+    const auto at = bad.find(from, extras);
+    REQUIRE(at != std::string::npos);
+    bad.replace(at, from.size(), to);
+    dinemo::test::WriteText(dir / "t.gltf", bad);
+    CHECK_THROWS_WITH(dinemo::io::ReadMeshFile(dir / "t.gltf"),
+                      Catch::Contains("t.gltf") && Catch::Contains(message));
+  }
 }
