@@ -136,6 +136,12 @@ TEST_CASE("Every loader survives 1000 mutated variants of a valid file", "[io][r
   Case("gltf", dir, ".gltf", gltf, true, [&](const fs::path& p) { mesh_check(ReadGltf(p)); }, 3);
   Case("glb", dir, ".glb", glb, false, [&](const fs::path& p) { mesh_check(ReadGltf(p)); }, 4);
   Case("neural_glb", dir, ".glb", glb, false, [&](const fs::path& p) { LoadNeuralMesh(p).Check("fuzz"); }, 5);
+  // ReadMeshFile: the neural-mesh or the plain path, by what a mutation leaves of extras.dinemo.
+  Case("mesh_file_gltf", dir, ".gltf", gltf, true, [&](const fs::path& p) {
+    const MeshFile f = ReadMeshFile(p);
+    mesh_check(f.mesh);
+    if (f.neural_mesh) f.neural_mesh->Check("fuzz");
+  }, 12);
   if (dinemo::test::HaveData("gltf/Box/glTF_Binary/Box.glb"))
     Case("box_glb", dir, ".glb", dinemo::test::ReadAll(dinemo::test::DataDir() / "gltf/Box/glTF_Binary/Box.glb"), false,
          [&](const fs::path& p) { mesh_check(ReadGltf(p)); }, 6);
