@@ -94,7 +94,7 @@ void Refusable(F&& f) {
 }  // namespace dinemo::fuzz
 
 // libFuzzer's entry point, or, in the replay executable that holds every target in one unit
-// (replay_targets.cpp.in), the name that unit gives each target.
+// (replay_targets.cpp, which tests/fuzz/CMakeLists.txt generates), the name that unit gives each target.
 #ifndef DINEMO_FUZZ_TARGET_NAME
 #define DINEMO_FUZZ_TARGET_NAME LLVMFuzzerTestOneInput
 #endif
