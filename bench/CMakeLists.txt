@@ -1,11 +1,18 @@
 # Google Benchmark suite: one executable per area; ratios are read side by side in one run.
 find_package(benchmark REQUIRED)
-# HEADER_ONLY: compile the library's definitions into the benchmark itself (with its flags, e.g.
-# -march=native) instead of linking the static libraries.
+# -march=native for the benchmarks that measure Eigen GEMMs (what a deployment compiled for its
+# machine gets: AVX2/AVX-512 + FMA instead of the portable SSE2). The figures in
+# docs/benchmarks.md say which build they come from.
+option(DINEMO_BENCH_NATIVE "Compile the GEMM-bound benchmarks with -march=native" ON)
+# HEADER_ONLY: compile the library's definitions into the benchmark itself (with its flags)
+# instead of linking the static libraries. NATIVE: -march=native where DINEMO_BENCH_NATIVE is on;
+# it implies HEADER_ONLY, since Eigen objects compiled for AVX-512 (64-byte alignment) must not
+# cross into code of the portable static libraries (16-byte alignment): the two disagree on
+# their layout and on how they are allocated and freed.
 function(dinemo_add_bench name)
-  cmake_parse_arguments(B "HEADER_ONLY" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(B "HEADER_ONLY;NATIVE" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${B_SOURCES})
-  if(B_HEADER_ONLY)
+  if(B_HEADER_ONLY OR B_NATIVE)
     target_link_libraries(${name} PRIVATE ${B_LIBS} dinemo::dinemo benchmark::benchmark)
   else()
     target_link_libraries(${name} PRIVATE ${B_LIBS} ${DINEMO_LINK_CORE} benchmark::benchmark)
@@ -16,21 +23,14 @@ function(dinemo_add_bench name)
                                              ${PROJECT_SOURCE_DIR}/bench)
   target_compile_definitions(${name} PRIVATE DINEMO_DATA_DIR="${DINEMO_DATA_DIR}")
   dinemo_strict_warnings(${name})
-endfunction()
-# -march=native for the benchmarks that measure Eigen GEMMs (what a deployment compiled for its
-# machine gets: AVX2/AVX-512 + FMA instead of the portable SSE2). The figures in
-# docs/benchmarks.md say which build they come from.
-option(DINEMO_BENCH_NATIVE "Compile the GEMM-bound benchmarks with -march=native" ON)
-function(dinemo_bench_native target)
-  if(NOT DINEMO_BENCH_NATIVE)
-    return()
-  endif()
-  include(CheckCXXCompilerFlag)
-  check_cxx_compiler_flag(-march=native DINEMO_HAVE_MARCH_NATIVE)
-  if(DINEMO_HAVE_MARCH_NATIVE)
-    # GCC 12 with AVX-512 falsely flags Eigen's transposes (maybe-uninitialized) and the
-    # ceres::Jet vectors of the pose linearisation (uninitialized).
-    target_compile_options(${target} PRIVATE -march=native -Wno-maybe-uninitialized -Wno-uninitialized)
+  if(B_NATIVE AND DINEMO_BENCH_NATIVE)
+    include(CheckCXXCompilerFlag)
+    check_cxx_compiler_flag(-march=native DINEMO_HAVE_MARCH_NATIVE)
+    if(DINEMO_HAVE_MARCH_NATIVE)
+      # GCC 12 with AVX-512 falsely flags Eigen's transposes (maybe-uninitialized) and the
+      # ceres::Jet vectors of the pose linearisation (uninitialized).
+      target_compile_options(${name} PRIVATE -march=native -Wno-maybe-uninitialized -Wno-uninitialized)
+    endif()
   endif()
 endfunction()
 file(GLOB _bench_dirs CONFIGURE_DEPENDS LIST_DIRECTORIES true "${CMAKE_CURRENT_SOURCE_DIR}/*")
