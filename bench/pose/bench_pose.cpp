@@ -63,11 +63,12 @@ void EstimatePolish(benchmark::State& state, const Setting& s, int iterations) {
   o.dense_polish_iterations = iterations;
   Run(state, s, o);
 }
-// The same hypotheses without refinement: Estimate − InitOnly is the refinement's time.
+// The same hypotheses without refinement or polish: Estimate − InitOnly is the refinement's time.
 void InitOnly(benchmark::State& state, const Setting& s, RefinementCost cost) {
   auto o = BaseOptions(cost, 1);
   o.max_iterations = 0;
   o.level_iterations = 0;
+  o.dense_polish_iterations = 0;
   Run(state, s, o);
 }
 // Adam with the vertex-score initialisation (the Ceres run's hypotheses).
