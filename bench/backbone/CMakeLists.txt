@@ -4,7 +4,8 @@
 if(NOT TARGET dinemo::backbone)
   return()
 endif()
-dinemo_add_bench(bench_backbone SOURCES bench_backbone.cpp LIBS dinemo::backbone)
+dinemo_add_bench(bench_backbone SOURCES bench_backbone.cpp LIBS dinemo::backbone
+                 SMOKE "BM_TfjsCnnExtract/width:336/layers:1/threads:2")
 target_compile_definitions(bench_backbone PRIVATE
   DINEMO_BENCH_BACKBONE_MODEL="${PROJECT_SOURCE_DIR}/build/models/mobilenet_v2/model.json")
 
@@ -32,7 +33,7 @@ foreach(_arch IN ITEMS "vits14 384 6" "vitb14 768 12")
        "${_dinov2}/${_name}_252x672.onnx")
 endforeach()
 add_custom_target(dinemo_bench_dinov2_models DEPENDS ${_dinov2_files})
-dinemo_add_bench(bench_dinov2 SOURCES bench_dinov2.cpp LIBS dinemo::backbone)
+dinemo_add_bench(bench_dinov2 SOURCES bench_dinov2.cpp LIBS dinemo::backbone SMOKE "BM_GemmRate/m:257/n:257")
 target_compile_definitions(bench_dinov2 PRIVATE DINEMO_BENCH_DINOV2_MODELS="${_dinov2}")
 if(TARGET dinemo::onnx)
   # onnxruntime-node as in bench/onnx: DINEMO_ORT_NODE_MODULES, else the tests' npm folder.

@@ -1,7 +1,7 @@
 if(NOT TARGET dinemo::ceres)
   return()
 endif()
-dinemo_add_bench(bench_pose SOURCES bench_pose.cpp LIBS ${DINEMO_LINK_CERES})
+dinemo_add_bench(bench_pose SOURCES bench_pose.cpp LIBS ${DINEMO_LINK_CERES} SMOKE "car_polish0_1t$|car_default_init_only")
 target_include_directories(bench_pose PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 # A second build of the same benchmark for the deployment case (-march=native), so that the
 # portable and the native figures come from one configuration. Built on request only
