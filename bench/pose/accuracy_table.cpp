@@ -4,9 +4,9 @@
 // and left/right ambiguity knobs. Prints markdown tables (Acc@π/6, Acc@π/18, MedErr, ms/image).
 //
 // Usage: accuracy_table [images=40] [seed=1] [threads=2] [adam=1] [knobs=1] [levels=0123]
-//                       [noise=0.5] [refine=3] [pyr=3] [iters=10] [init_level=-1] [init_stride=1] [minimizer=bfgs|lm]
+//                       [noise=0.5] [refine=1] [pyr=3] [iters=10] [init_level=-1] [init_stride=1] [minimizer=bfgs|lm]
 //                       [clamp=1]
-//                       [polish=0]
+//                       [polish=12]
 //                       [cost=dense] [init=dense] [only=ceres]
 // ms/image is the median CPU time of the thread running PoseEstimator::Estimate (single-threaded;
 // images run on `threads` threads, one estimator each).
