@@ -9,9 +9,10 @@ option(DINEMO_BENCH_NATIVE "Compile the GEMM-bound benchmarks with -march=native
 # it implies HEADER_ONLY, since Eigen objects compiled for AVX-512 (64-byte alignment) must not
 # cross into code of the portable static libraries (16-byte alignment): the two disagree on
 # their layout and on how they are allocated and freed. SMOKE: a --benchmark_filter of cheap
-# benchmarks that ctest runs once each as bench_smoke_<name without bench_>, so that a benchmark executable that
-# crashes fails the suite of any build that builds the benchmarks (DINEMO_TEST_BENCH=1). It times
-# nothing; a benchmark that skips itself (its models absent) makes the test SKIPPED.
+# benchmarks that ctest runs once each as bench_smoke_<name without bench_>, so that a benchmark
+# executable that crashes fails the suite of any build that builds the benchmarks
+# (DINEMO_TEST_BENCH=1). It times nothing; a benchmark that skips itself (its models absent) makes
+# the test SKIPPED.
 function(dinemo_add_bench name)
   cmake_parse_arguments(B "HEADER_ONLY;NATIVE" "SMOKE" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${B_SOURCES})
