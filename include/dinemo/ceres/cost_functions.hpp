@@ -17,7 +17,9 @@
 ///      score of likelihood/vertex_score.hpp on one pyramid level, with the projected-area weights
 ///      w_i fixed per solve (like visibility; differentiating them would let the object shrink away).
 ///      ½Σ w_i (K − g_i)² = const − K·S + ½Σ w_i g_i²: for K = 2 (above every gain of a unit feature)
-///      minimising it raises the score S, and Gauss–Newton gets the curvature Σ w ∇g ∇gᵀ.
+///      each residual falls as its gain rises, and Gauss–Newton gets the curvature Σ w ∇g ∇gᵀ. With
+///      the weights and the scored vertices fixed, its minimum is not the maximum of S at the new
+///      pose; the estimator keeps the hypothesis wherever level-0 S falls (docs/conventions.md).
 ///      Each vertex remembers the corner gains of its last two cells (VertexScoreState::corners):
 ///      most evaluations of a solve find a vertex in a cell it has seen, and skip its D-dot products.
 ///      VertexScoreFunction is the same ½Σ r_i² with its gradient, for BFGS without a Problem.
