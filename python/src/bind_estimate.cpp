@@ -128,7 +128,6 @@ const std::map<std::string, Field>& Fields() {
       DINEMO_ENUM("robust_loss", robust_loss, kLosses),
       DINEMO_FLOAT("robust_scale", robust_scale),
       DINEMO_INT("max_iterations", max_iterations),
-      DINEMO_BOOL("autodiff", autodiff),
       DINEMO_BOOL("compute_covariance", compute_covariance),
       DINEMO_INT("num_threads", num_threads),
       DINEMO_FLOAT("visibility_rel_tol", visibility_rel_tol),

@@ -15,6 +15,7 @@
 #include <random>
 
 #include "../likelihood/synthetic_scene.hpp"
+#include "autodiff_twins.hpp"
 #include "dinemo/ceres.hpp"
 #include "dinemo/ceres/cost_functions.hpp"
 #include "dinemo/ceres/parameterization.hpp"
@@ -69,6 +70,31 @@ bool Check(const ceres::CostFunction& cost, double* const* blocks, double tol, s
 #endif
 }
 }  // namespace
+
+TEMPLATE_TEST_CASE("closed-form pose Jacobian equals its Jet twin", "[ceres][cost]", Pascal3DParameterization,
+                   Se3Parameterization) {
+  using Param = TestType;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> angle(-3.0, 3.0), unit(-1.0, 1.0), dist(2.0, 12.0);
+  for (int trial = 0; trial < 50; ++trial) {
+    std::array<double, 4> b0;
+    std::array<double, 3> b1{unit(rng), unit(rng), dist(rng)};
+    if constexpr (std::is_same_v<Param, Pascal3DParameterization>)
+      b0 = {angle(rng), 0.5 * angle(rng), angle(rng), dist(rng)};
+    else  // off the unit sphere too: Pose's formula is the rotation of q/|q| for any q ≠ 0
+      b0 = {unit(rng), unit(rng), unit(rng), 0.5 + unit(rng) * unit(rng)};
+    const double* blocks[2] = {b0.data(), b1.data()};
+    Eigen::Matrix3d Ra, Rj;
+    Eigen::Vector3d ta, tj;
+    Eigen::Matrix<double, 12, Param::kNumParams> Ja, Jj;
+    Param::PoseAndJacobian(blocks, Ra, ta, Ja);
+    JetPoseAndJacobian<Param>(blocks, Rj, tj, Jj);
+    INFO("trial " << trial);
+    CHECK((Ra - Rj).norm() < 1e-14);
+    CHECK((ta - tj).norm() < 1e-12);
+    CHECK((Ja - Jj).norm() < 1e-12 * (1.0 + Jj.norm()));
+  }
+}
 
 TEMPLATE_TEST_CASE("vertex featuremetric cost passes GradientChecker and equals autodiff", "[ceres][cost]",
                    Pascal3DParameterization, Se3Parameterization) {
@@ -399,7 +425,7 @@ TEST_CASE("PoseEstimator recovers seeded poses (dense cost, both likelihoods)", 
   }
 }
 
-TEST_CASE("PoseEstimator: vertex cost, SE(3), autodiff, robust loss and Adam agree", "[ceres][estimator]") {
+TEST_CASE("PoseEstimator: vertex cost, SE(3), robust loss and Adam agree", "[ceres][estimator]") {
   struct Case { const char* name; PoseEstimator<>::Options o; };
   std::vector<Case> cases;
   PoseEstimator<>::Options dense;  // these variants start from the dense grid scoring
@@ -409,9 +435,8 @@ TEST_CASE("PoseEstimator: vertex cost, SE(3), autodiff, robust loss and Adam agr
     PoseEstimator<>::Options o = dense;
     o.cost = RefinementCost::kVertexFeature;
     cases.push_back({"vertex", o});
-    o.autodiff = true;
     o.parameterization = PoseParameterization::kSe3;
-    cases.push_back({"vertex-autodiff-se3", o});
+    cases.push_back({"vertex-se3", o});
   }
   {
     PoseEstimator<>::Options o = dense;

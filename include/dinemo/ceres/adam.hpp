@@ -3,8 +3,6 @@
 /// NeMo's refinement: Adam on the camera centre and theta (C, θ) with the exact loss L and its
 /// gradient, re-rasterising every step (Wang et al., ICLR 2021).
 
-#include <ceres/jet.h>
-
 #include <Eigen/Core>
 #include <cmath>
 
@@ -30,16 +28,22 @@ PoseEstimate RefineAdam(PoseLoss<Dim>& loss, const Rigid3d& T0, const AdamOption
   double lr = a.lr;
   for (int step = 0; step < a.steps; ++step) {
     if (step > 0 && step % a.decay_every == 0) lr *= a.decay;
-    using J = ceres::Jet<double, 4>;
-    const J C0(x[0], 0), C1(x[1], 1), C2(x[2], 2), th(x[3], 3);
-    ceres_pose::Mat3<J> R;
-    ceres_pose::Vec3<J> t;
-    using std::atan2;
-    using std::sqrt;
-    const J d = sqrt(C0 * C0 + C1 * C1 + C2 * C2);
-    ceres_pose::ViewpointPoseMatrices(atan2(C0, -C1), atan2(C2, sqrt(C0 * C0 + C1 * C1)), th, d, R, t);
+    // (a, e, θ, d) of (C, θ) and M = ∂(a, e, θ, d)/∂(C, θ); then ∂(R, t)/∂(C, θ) = J M.
+    const double rho2 = x[0] * x[0] + x[1] * x[1], rho = std::sqrt(rho2);
+    const double d2 = rho2 + x[2] * x[2], d = std::sqrt(d2);
+    const double vp[4] = {std::atan2(x[0], -x[1]), std::atan2(x[2], rho), x[3], d};
+    Eigen::Matrix4d M;
+    M << -x[1] / rho2, x[0] / rho2, 0, 0,                                   //
+        -x[2] * x[0] / (d2 * rho), -x[2] * x[1] / (d2 * rho), rho / d2, 0,  //
+        0, 0, 0, 1,                                                         //
+        x[0] / d, x[1] / d, x[2] / d, 0;
+    const double* blocks[1] = {vp};
+    Eigen::Matrix3d R;
+    Eigen::Vector3d t;
+    Eigen::Matrix<double, 12, 4> J;
+    ceres_pose::Pascal3DParameterization::PoseAndJacobian(blocks, R, t, J);
     Eigen::Vector4d g;
-    LossAndGradientOfJets<4>(loss, R, t, g.data());
+    LossAndGradientOfPose<4>(loss, R, t, Eigen::Matrix<double, 12, 4>(J * M), g.data());
     m = a.beta1 * m + (1 - a.beta1) * g;
     v = a.beta2 * v + (1 - a.beta2) * g.cwiseProduct(g);
     const double bc1 = 1 - std::pow(a.beta1, step + 1), bc2 = 1 - std::pow(a.beta2, step + 1);

@@ -5,7 +5,7 @@
 /// (i)  VertexFeatureCost: per mesh vertex i, the D residuals w·(F(π(T X_i)) − C_i), with F the
 ///      bilinearly sampled feature map (pixel-perfect-sfm's featuremetric residual). Invisible
 ///      vertices (flag 0 in a shared visibility vector) give 0 residuals and 0 Jacobians.
-///      VertexFeatureCost is analytic; VertexFeatureFunctor is its autodiff twin.
+///      VertexFeatureCost is analytic (its autodiff twin is in the tests).
 /// (ii) DenseCost: per pixel p, the residual 1 − s_p(m) of the render-and-compare
 ///      likelihood (vmf.hpp) with the face covering p fixed (from a shared RasterBuffers):
 ///        kNemo:   s_p = max(o_p, c_p)                  (per-pixel Z);
@@ -120,53 +120,6 @@ class VertexFeatureCost final : public ceres::CostFunction {
   const PoseLinearization<Param>* shared_;
   mutable std::vector<double> df_;  // f, ∂f/∂u, ∂f/∂v (one residual block is never evaluated concurrently)
 };
-
-/// Autodiff twin of VertexFeatureCost: use with
-/// ceres::AutoDiffCostFunction<VertexFeatureFunctor<P>, ceres::DYNAMIC, sizes...>(f, D).
-template <typename Param>
-struct VertexFeatureFunctor {
-  const BilinearSampler<float>* sampler;
-  PinholeCamera<double> camera;
-  Eigen::Vector3d X;
-  const float* feature;
-  const std::uint8_t* visible;
-  double weight = 1.0;
-  mutable std::vector<double> scratch;
-
-  template <typename T>
-  bool Eval(T const* const* x, T* residuals) const {
-    const int D = sampler->dim();
-    Mat3<T> R;
-    Vec3<T> t;
-    Param::Pose(x, R, t);
-    const Vec3<T> P = R * X.cast<T>() + t;
-    if (!*visible || !(P.z() > T(kMinDepth))) {
-      for (int k = 0; k < D; ++k) residuals[k] = T(0);
-      return true;
-    }
-    const T u = T(camera.fx) * P.x() / P.z() + T(camera.cx);
-    const T v = T(camera.fy) * P.y() / P.z() + T(camera.cy);
-    if constexpr (std::is_same_v<T, double>) {
-      sampler->Evaluate(u, v, residuals);
-    } else {
-      scratch.resize(static_cast<std::size_t>(3 * D));
-      sampler->Evaluate(u, v, residuals, scratch.data());
-    }
-    for (int k = 0; k < D; ++k) residuals[k] = T(weight) * (residuals[k] - T(double(feature[k])));
-    return true;
-  }
-  template <typename T>
-  bool operator()(const T* x0, T* residuals) const {
-    const T* xs[1] = {x0};
-    return Eval(xs, residuals);
-  }
-  template <typename T>
-  bool operator()(const T* x0, const T* x1, T* residuals) const {
-    const T* xs[2] = {x0, x1};
-    return Eval(xs, residuals);
-  }
-};
-
 
 /// The shared, per-iteration state of DenseCost: which face covers each pixel.
 struct DenseState {

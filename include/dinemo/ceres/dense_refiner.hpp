@@ -5,7 +5,6 @@
 /// visibility are re-rasterised at the current pose after every iteration; they are never
 /// differentiated.
 
-#include <ceres/autodiff_cost_function.h>
 #include <ceres/evaluation_callback.h>
 #include <ceres/iteration_callback.h>
 #include <ceres/loss_function.h>
@@ -111,21 +110,11 @@ class DenseRefiner {
             new ceres_pose::DenseCost<Param, Dim>(&dense_state_, &nmesh, loss.camera(), p, 1.0, lin), NewLoss(o), pb);
       }
     } else {
-      const int D = static_cast<int>(nmesh.FeatureDim());
       for (Eigen::Index i = 0; i < nmesh.NumVertices(); ++i) {
         const Eigen::Vector3d X = nmesh.mesh.vertices.row(i).transpose().template cast<double>();
         const float* f = nmesh.vertex_features.row(i).data();
         const std::uint8_t* vis = &visible_[static_cast<std::size_t>(i)];
-        ceres::CostFunction* c;
-        if (o.autodiff) {
-          auto* functor = new ceres_pose::VertexFeatureFunctor<Param>{&*sampler_, loss.camera(), X, f, vis, 1.0, {}};
-          if constexpr (Param::kNumBlocks == 1)
-            c = new ceres::AutoDiffCostFunction<ceres_pose::VertexFeatureFunctor<Param>, ceres::DYNAMIC, 4>(functor, D);
-          else
-            c = new ceres::AutoDiffCostFunction<ceres_pose::VertexFeatureFunctor<Param>, ceres::DYNAMIC, 4, 3>(functor, D);
-        } else {
-          c = new ceres_pose::VertexFeatureCost<Param>(&*sampler_, loss.camera(), X, f, vis, 1.0, lin);
-        }
+        auto* c = new ceres_pose::VertexFeatureCost<Param>(&*sampler_, loss.camera(), X, f, vis, 1.0, lin);
         problem.AddResidualBlock(c, NewLoss(o), pb);
       }
     }

@@ -1,6 +1,6 @@
 #pragma once
 /// \file
-/// Pose parameterisations for refinement, generic over the Scalar (double or ceres::Jet).
+/// Pose parameterisations for refinement (Pose is generic over the Scalar: double or ceres::Jet).
 ///
 ///  - Pascal3DParameterization: one block x = (azimuth, elevation, theta, distance) (radians, CAD
 ///    units), T_cam_obj = ViewpointToPose(x). The object origin stays on the optical axis (the
@@ -8,10 +8,9 @@
 ///  - Se3Parameterization: a unit quaternion block (x, y, z, w: Eigen's order, with
 ///    ceres::EigenQuaternionManifold) and a translation block, T_cam_obj = (q, t).
 ///
-/// Each provides Pose<T>(params, R, t) and conversions to and from Rigid3d; PoseJacobian gives
-/// ∂(R, t)/∂params by one forward-mode pass, shared by every analytic cost at an evaluation point.
+/// Each provides Pose<T>(params, R, t), PoseAndJacobian (R, t and ∂(vec R, t)/∂params in closed
+/// form, the analytic costs' linearisation) and conversions to and from Rigid3d.
 
-#include <ceres/jet.h>
 #include <ceres/manifold.h>
 
 #include <Eigen/Core>
@@ -22,6 +21,7 @@
 
 #include "dinemo/ceres/pose_estimator_options.hpp"
 #include "dinemo/core/pose.hpp"
+#include "dinemo/core/se3.hpp"
 #include "dinemo/core/viewpoint.hpp"
 
 namespace dinemo::ceres_pose {
@@ -47,6 +47,28 @@ struct Pascal3DParameterization {
   template <typename T>
   static void Pose(T const* const* x, Mat3<T>& R, Vec3<T>& t) {
     ViewpointPoseMatrices(x[0][0], x[0][1], x[0][2], x[0][3], R, t);
+  }
+  /// R = Rx(π) Rz(θ) Rx(e − π/2) Rz(−a), t = −R C(a, e, d); column k of J is ∂(vec R, t)/∂x_k,
+  /// from Rz(φ)' = Hat(z) Rz(φ) and Rx(φ)' = Hat(x) Rx(φ).
+  static void PoseAndJacobian(double const* const* x, Mat3<double>& R, Vec3<double>& t,
+                              Eigen::Matrix<double, 12, 4>& J) {
+    const double a = x[0][0], e = x[0][1], theta = x[0][2], d = x[0][3];
+    const Mat3<double> A = PascalToCvAxes<double>();
+    const Mat3<double> Z = detail::Rz(theta), X = detail::Rx(e - std::numbers::pi / 2), Y = detail::Rz(-a);
+    const Mat3<double> Hz = Hat(Vec3<double>(0, 0, 1)), Hx = Hat(Vec3<double>(1, 0, 0));
+    R = A * Z * X * Y;
+    const double ca = std::cos(a), sa = std::sin(a), ce = std::cos(e), se = std::sin(e);
+    const Vec3<double> C_dir(ce * sa, -ce * ca, se);  // C / d
+    t = -(R * (d * C_dir));
+    const std::array<Mat3<double>, 4> dR{-(A * Z * X * Hz * Y), A * Z * Hx * X * Y, A * Hz * Z * X * Y,
+                                         Mat3<double>::Zero()};
+    const std::array<Vec3<double>, 4> dC{d * Vec3<double>(ce * ca, ce * sa, 0.0),
+                                         d * Vec3<double>(-se * sa, se * ca, ce), Vec3<double>::Zero(), C_dir};
+    for (int k = 0; k < 4; ++k) {
+      const auto ku = static_cast<std::size_t>(k);
+      J.col(k).head<9>() = dR[ku].reshaped();
+      J.col(k).tail<3>() = -(dR[ku] * (d * C_dir)) - R * dC[ku];
+    }
   }
   static void FromPose(const Rigid3d& T_cam_obj, double* b0, double* /*b1*/) {
     const Pascal3DViewpointd vp = PoseToViewpoint(T_cam_obj);
@@ -74,6 +96,32 @@ struct Se3Parameterization {
         s * (qx * qy + qz * qw), T(1) - s * (qx * qx + qz * qz), s * (qy * qz - qx * qw),
         s * (qx * qz - qy * qw), s * (qy * qz + qx * qw), T(1) - s * (qx * qx + qy * qy);
     t << x[1][0], x[1][1], x[1][2];
+  }
+  /// R = I + s M(q) with s = 2/|q|² and M quadratic in q (the formula of Pose), t = x[1]; column k
+  /// of J is ∂(vec R, t)/∂x_k: ∂R/∂q_k = (∂s/∂q_k) M + s ∂M/∂q_k, ∂t/∂t_k = e_k.
+  static void PoseAndJacobian(double const* const* x, Mat3<double>& R, Vec3<double>& t,
+                              Eigen::Matrix<double, 12, 7>& J) {
+    const double qx = x[0][0], qy = x[0][1], qz = x[0][2], qw = x[0][3];
+    const double n2 = qx * qx + qy * qy + qz * qz + qw * qw;
+    const double s = 2.0 / n2;
+    Mat3<double> M;
+    M << -(qy * qy + qz * qz), qx * qy - qz * qw, qx * qz + qy * qw,  //
+        qx * qy + qz * qw, -(qx * qx + qz * qz), qy * qz - qx * qw,   //
+        qx * qz - qy * qw, qy * qz + qx * qw, -(qx * qx + qy * qy);
+    R = Mat3<double>::Identity() + s * M;
+    t << x[1][0], x[1][1], x[1][2];
+    std::array<Mat3<double>, 4> dM;
+    dM[0] << 0, qy, qz, qy, -2 * qx, -qw, qz, qw, -2 * qx;
+    dM[1] << -2 * qy, qx, qw, qx, 0, qz, -qw, qz, -2 * qy;
+    dM[2] << -2 * qz, -qw, qx, qw, -2 * qz, qy, qx, qy, 0;
+    dM[3] << 0, -qz, qy, qz, 0, -qx, -qy, qx, 0;
+    const double q[4] = {qx, qy, qz, qw};
+    J.setZero();
+    for (int k = 0; k < 4; ++k) {
+      const Mat3<double> dR = (-2.0 * s * q[k] / n2) * M + s * dM[static_cast<std::size_t>(k)];
+      J.col(k).head<9>() = dR.reshaped();
+    }
+    J.bottomRightCorner<3, 3>().setIdentity();
   }
   static void FromPose(const Rigid3d& T_cam_obj, double* b0, double* b1) {
     const Eigen::Quaterniond& q = T_cam_obj.rotation();
@@ -109,27 +157,10 @@ struct PoseLinearization {
   bool valid = false;
 
   void Compute(double const* const* params) {
-    using J_t = ceres::Jet<double, N>;
-    std::array<std::array<J_t, 4>, 2> jx{};
-    J_t const* ptrs[2] = {jx[0].data(), jx[1].data()};
     int k = 0;
     for (int b = 0; b < Param::kNumBlocks; ++b)
-      for (int i = 0; i < Param::kBlockSizes[b]; ++i, ++k) {
-        x[k] = params[b][i];
-        jx[b][i] = J_t(params[b][i], k);
-      }
-    Mat3<J_t> Rj;
-    Vec3<J_t> tj;
-    Param::Pose(ptrs, Rj, tj);
-    for (int c = 0; c < 3; ++c)
-      for (int r = 0; r < 3; ++r) {
-        R(r, c) = Rj(r, c).a;
-        J.row(3 * c + r) = Rj(r, c).v.transpose();
-      }
-    for (int r = 0; r < 3; ++r) {
-      t(r) = tj(r).a;
-      J.row(9 + r) = tj(r).v.transpose();
-    }
+      for (int i = 0; i < Param::kBlockSizes[b]; ++i, ++k) x[k] = params[b][i];
+    Param::PoseAndJacobian(params, R, t, J);
     valid = true;
   }
   [[nodiscard]] bool Matches(double const* const* params) const {

@@ -130,7 +130,6 @@ struct PoseEstimatorOptions {
   RobustLoss robust_loss = RobustLoss::kNone;
   double robust_scale = 0.5;     ///< Huber/Cauchy scale on the residual
   int max_iterations = 50;       ///< Ceres iterations per hypothesis
-  bool autodiff = false;         ///< vertex cost: autodiff twin instead of the analytic cost
   bool compute_covariance = true;
   int num_threads = 1;           ///< rasteriser threads (Ceres runs single-threaded)
   double visibility_rel_tol = 0.01;  ///< VisibleVerticesByDepth tolerance for the vertex cost
