@@ -3,6 +3,7 @@
 #include <ceres/autodiff_cost_function.h>
 #include <ceres/gradient_checker.h>
 #include <ceres/manifold.h>
+#include <ceres/product_manifold.h>
 // glog (through Ceres) defines CHECK; Catch's must win, so Ceres comes first.
 #undef CHECK
 #include <catch2/catch.hpp>
@@ -38,6 +39,12 @@ struct Fixture {
   // Evaluation pose a few degrees off the truth.
   Rigid3d T_eval = ViewpointToPose(Pascal3DViewpointd{1.1 + 3 * kDeg, 0.25 - 2 * kDeg, -0.15 + 2 * kDeg, 5.2});
 };
+
+template <typename Param>
+PoseChart ChartOf() {
+  return PoseChart(std::is_same_v<Param, Se3Parameterization> ? PoseParameterization::kSe3
+                                                             : PoseParameterization::kPascal3D);
+}
 
 template <typename Param>
 void ParamsOf(const Rigid3d& T, std::array<double, 4>& b0, std::array<double, 3>& b1) {
@@ -93,6 +100,45 @@ TEMPLATE_TEST_CASE("closed-form pose Jacobian equals its Jet twin", "[ceres][cos
     CHECK((Ra - Rj).norm() < 1e-14);
     CHECK((ta - tj).norm() < 1e-12);
     CHECK((Ja - Jj).norm() < 1e-12 * (1.0 + Jj.norm()));
+    // The run-time chart forwards to the same formulas.
+    const PoseChart chart = ChartOf<Param>();
+    PoseLinearization lin;
+    lin.Compute(chart, blocks);
+    CHECK(lin.n == Param::kNumParams);
+    CHECK(lin.R == Ra);
+    CHECK(lin.J == Ja);
+    CHECK(lin.Matches(chart, blocks));
+    CHECK(chart.ToPose(blocks).RotationMatrix().isApprox(Ra, 1e-12));
+  }
+}
+
+TEST_CASE("QuaternionTranslationManifold equals Ceres' product manifold", "[ceres][cost]") {
+  const QuaternionTranslationManifold mine;
+  const ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>> ref;
+  REQUIRE(mine.AmbientSize() == ref.AmbientSize());
+  REQUIRE(mine.TangentSize() == ref.TangentSize());
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    std::array<double, 7> x, y, a, b;
+    std::array<double, 6> d, ma, mb;
+    std::array<double, 42> ja, jb;
+    Eigen::Map<Eigen::Quaterniond>(x.data()) = Eigen::Quaterniond(u(rng), u(rng), u(rng), u(rng)).normalized();
+    Eigen::Map<Eigen::Quaterniond>(y.data()) = Eigen::Quaterniond(u(rng), u(rng), u(rng), u(rng)).normalized();
+    for (int k = 4; k < 7; ++k) x[k] = 5 * u(rng), y[k] = 5 * u(rng);
+    for (double& v : d) v = 0.3 * u(rng);
+    REQUIRE(mine.Plus(x.data(), d.data(), a.data()));
+    REQUIRE(ref.Plus(x.data(), d.data(), b.data()));
+    CHECK(a == b);
+    REQUIRE(mine.PlusJacobian(x.data(), ja.data()));
+    REQUIRE(ref.PlusJacobian(x.data(), jb.data()));
+    CHECK(ja == jb);
+    REQUIRE(mine.Minus(y.data(), x.data(), ma.data()));
+    REQUIRE(ref.Minus(y.data(), x.data(), mb.data()));
+    CHECK(ma == mb);
+    REQUIRE(mine.MinusJacobian(x.data(), ja.data()));
+    REQUIRE(ref.MinusJacobian(x.data(), jb.data()));
+    CHECK(ja == jb);
   }
 }
 
@@ -115,7 +161,7 @@ TEMPLATE_TEST_CASE("vertex featuremetric cost passes GradientChecker and equals 
     // to one that the finite differences straddle it.
     const Eigen::Vector2d uv = fx.cam.Project<double>(fx.T_eval * X) - Eigen::Vector2d(0.5, 0.5);
     if ((uv - uv.array().round().matrix()).cwiseAbs().minCoeff() < 0.02) continue;
-    VertexFeatureCost<Param> analytic(&sampler, fx.cam, X, f, &visible, 1.0);
+    VertexFeatureCost analytic(ChartOf<Param>(), &sampler, fx.cam, X, f, &visible, 1.0);
     std::string log;
     const bool ok = Check<Param>(analytic, blocks, 1e-5, &log);
     INFO(log);
@@ -141,7 +187,7 @@ TEMPLATE_TEST_CASE("vertex featuremetric cost passes GradientChecker and equals 
   CHECK(checked > 20);
   // Invisible vertex: zero residual, zero Jacobian.
   const std::uint8_t hidden = 0;
-  VertexFeatureCost<Param> off(&sampler, fx.cam, fx.nm.mesh.Vertex(0).cast<double>(),
+  VertexFeatureCost off(ChartOf<Param>(), &sampler, fx.cam, fx.nm.mesh.Vertex(0).cast<double>(),
                                fx.nm.vertex_features.row(0).data(), &hidden, 1.0);
   std::vector<double> r(D), j0(D * 4, 1.0), j1(D * 3, 1.0);
   double* j[2] = {j0.data(), j1.data()};
@@ -167,7 +213,7 @@ TEMPLATE_TEST_CASE("dense render-and-compare cost passes GradientChecker", "[cer
     int active = 0;
     for (int p = 0; p < static_cast<int>(raster.face_id.size()); p += 7) {
       if (raster.face_id[static_cast<std::size_t>(p)] < 0) continue;
-      DenseCost<Param> cost(&state, &fx.nm, fx.cam, p, 1.0);
+      DenseCost<> cost(ChartOf<Param>(), &state, &fx.nm, fx.cam, p, 1.0);
       double r;
       std::array<double, 4> j0{};
       std::array<double, 3> j1{};
@@ -220,7 +266,7 @@ TEMPLATE_TEST_CASE("vertex-score cost passes GradientChecker; its FirstOrderFunc
         kept += state.sqrt_weight[static_cast<std::size_t>(i)] > 0;
       }
       CHECK(kept > 50);
-      VertexScoreCost<Param> cost(&state);
+      VertexScoreCost cost(ChartOf<Param>(), &state);
       CHECK(cost.num_residuals() == static_cast<int>(geo.size()));
       std::string log;
       const bool ok = Check<Param>(cost, blocks, 1e-5, &log);
@@ -247,7 +293,7 @@ TEMPLATE_TEST_CASE("vertex-score cost passes GradientChecker; its FirstOrderFunc
       std::array<double, n> x{};
       std::copy_n(b0.begin(), Param::kBlockSizes[0], x.begin());
       std::copy_n(b1.begin(), Param::kBlockSizes[1], x.begin() + Param::kBlockSizes[0]);
-      const VertexScoreFunction<Param> fn(&state);
+      const VertexScoreFunction fn(ChartOf<Param>(), &state);
       REQUIRE(fn.NumParameters() == n);
       double f = 0.0;
       std::array<double, n> grad{};
@@ -303,7 +349,7 @@ TEST_CASE("vertex-score cost reuses its corner gains exactly and forgets them on
   };
   VertexScoreState kept = make_state();
   const std::vector<double> sqrt_weight = kept.sqrt_weight;
-  VertexScoreCost<Param> kept_cost(&kept);
+  VertexScoreCost kept_cost(ChartOf<Param>(), &kept);
   const auto N = static_cast<std::size_t>(geo.size());
   std::array<double, 4> b0;
   std::array<double, 3> b1;
@@ -317,7 +363,7 @@ TEST_CASE("vertex-score cost reuses its corner gains exactly and forgets them on
     b0[3] -= 0.003;
     VertexScoreState fresh = make_state();
     fresh.sqrt_weight = sqrt_weight;
-    VertexScoreCost<Param> fresh_cost(&fresh);
+    VertexScoreCost fresh_cost(ChartOf<Param>(), &fresh);
     REQUIRE(kept_cost.Evaluate(blocks, r.data(), jac));
     REQUIRE(fresh_cost.Evaluate(blocks, r_ref.data(), jac_ref));
     CHECK(r == r_ref);
@@ -567,7 +613,7 @@ TEMPLATE_TEST_CASE("LossAndGradientIn matches central differences of the loss", 
     std::array<double, 7> x{};
     Param::FromPose(ViewpointToPose(vp), x.data(), x.data() + Param::kBlockSizes[0]);
     std::array<double, 7> g{};
-    const double L = LossAndGradientIn<Param>(loss, x.data(), g.data());
+    const double L = LossAndGradientIn(loss, ChartOf<Param>(), x.data(), g.data());
     CHECK(L == Approx(loss.Loss(ViewpointToPose(vp))).epsilon(1e-6));  // EvaluateLoss sums in another order
     double norm = 0;
     for (int k = 0; k < Param::kNumParams; ++k) {
@@ -575,8 +621,8 @@ TEMPLATE_TEST_CASE("LossAndGradientIn matches central differences of the loss", 
       auto xp = x, xm = x;
       xp[static_cast<std::size_t>(k)] += h;
       xm[static_cast<std::size_t>(k)] -= h;
-      const double fd = (LossAndGradientIn<Param>(loss, xp.data(), nullptr) -
-                         LossAndGradientIn<Param>(loss, xm.data(), nullptr)) / (2 * h);
+      const double fd = (LossAndGradientIn(loss, ChartOf<Param>(), xp.data(), nullptr) -
+                         LossAndGradientIn(loss, ChartOf<Param>(), xm.data(), nullptr)) / (2 * h);
       CAPTURE(k, variant == LikelihoodVariant::kNemo);
       CHECK(g[static_cast<std::size_t>(k)] == Approx(fd).epsilon(1e-3).margin(1e-6));
       norm += g[static_cast<std::size_t>(k)] * g[static_cast<std::size_t>(k)];

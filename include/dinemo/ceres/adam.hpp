@@ -43,7 +43,7 @@ PoseEstimate RefineAdam(PoseLoss<Dim>& loss, const Rigid3d& T0, const AdamOption
     Eigen::Matrix<double, 12, 4> J;
     ceres_pose::Pascal3DParameterization::PoseAndJacobian(blocks, R, t, J);
     Eigen::Vector4d g;
-    LossAndGradientOfPose<4>(loss, R, t, Eigen::Matrix<double, 12, 4>(J * M), g.data());
+    LossAndGradientOfPose(loss, R, t, ceres_pose::PoseJacobian(J * M), g.data());
     m = a.beta1 * m + (1 - a.beta1) * g;
     v = a.beta2 * v + (1 - a.beta2) * g.cwiseProduct(g);
     const double bc1 = 1 - std::pow(a.beta1, step + 1), bc2 = 1 - std::pow(a.beta2, step + 1);

@@ -53,35 +53,32 @@ namespace dinemo::ceres_pose {
 /// Points this close to the camera plane (or behind it) are treated as invisible.
 inline constexpr double kMinDepth = 1e-3;
 
-template <typename Param>
 class VertexFeatureCost final : public ceres::CostFunction {
  public:
   /// `feature` (D floats) and everything pointed to must outlive the cost.
-  VertexFeatureCost(const BilinearSampler<float>* sampler, const PinholeCamera<double>& camera,
+  VertexFeatureCost(const PoseChart& chart, const BilinearSampler<float>* sampler, const PinholeCamera<double>& camera,
                     const Eigen::Vector3d& X_obj, const float* feature, const std::uint8_t* visible,
-                    double weight, const PoseLinearization<Param>* shared = nullptr)
-      : sampler_(sampler), camera_(camera), X_(X_obj), feature_(feature), visible_(visible),
+                    double weight, const PoseLinearization* shared = nullptr)
+      : chart_(chart), sampler_(sampler), camera_(camera), X_(X_obj), feature_(feature), visible_(visible),
         weight_(weight), shared_(shared), df_(static_cast<std::size_t>(3 * sampler->dim())) {
     set_num_residuals(sampler->dim());
-    for (int b = 0; b < Param::kNumBlocks; ++b)
-      mutable_parameter_block_sizes()->push_back(Param::kBlockSizes[b]);
+    for (int b = 0; b < chart.NumBlocks(); ++b) mutable_parameter_block_sizes()->push_back(chart.BlockSize(b));
   }
 
   bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {
-    constexpr int N = Param::kNumParams;
     const int D = sampler_->dim();
-    PoseLinearization<Param> local;
-    const PoseLinearization<Param>* lin = shared_;
-    if (!lin || !lin->Matches(x)) {
-      local.Compute(x);
+    PoseLinearization local;
+    const PoseLinearization* lin = shared_;
+    if (!lin || !lin->Matches(chart_, x)) {
+      local.Compute(chart_, x);
       lin = &local;
     }
     const Eigen::Vector3d P = lin->R * X_ + lin->t;
     if (!*visible_ || !(P.z() > kMinDepth)) {
       std::fill(residuals, residuals + D, 0.0);
       if (jacobians)
-        for (int b = 0; b < Param::kNumBlocks; ++b)
-          if (jacobians[b]) std::fill(jacobians[b], jacobians[b] + D * Param::kBlockSizes[b], 0.0);
+        for (int b = 0; b < chart_.NumBlocks(); ++b)
+          if (jacobians[b]) std::fill(jacobians[b], jacobians[b] + D * chart_.BlockSize(b), 0.0);
       return true;
     }
     const double iz = 1.0 / P.z();
@@ -96,28 +93,24 @@ class VertexFeatureCost final : public ceres::CostFunction {
     Eigen::Matrix<double, 2, 3> dpi;
     dpi << camera_.fx * iz, 0, -camera_.fx * P.x() * iz * iz, 0, camera_.fy * iz,
         -camera_.fy * P.y() * iz * iz;
-    const Eigen::Matrix<double, 2, N> duv = dpi * lin->PointJacobian(X_);
-    int col0 = 0;
-    for (int b = 0; b < Param::kNumBlocks; ++b) {
-      const int nb = Param::kBlockSizes[b];
-      if (jacobians[b]) {
-        for (int k = 0; k < D; ++k)
-          for (int i = 0; i < nb; ++i)
-            jacobians[b][k * nb + i] = weight_ * (du[k] * duv(0, col0 + i) + dv[k] * duv(1, col0 + i));
-      }
-      col0 += nb;
+    const Eigen::Matrix<double, 2, Eigen::Dynamic, 0, 2, 7> duv = dpi * lin->PointJacobian(X_);
+    Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, 7> dr(lin->n);
+    for (int k = 0; k < D; ++k) {
+      dr = weight_ * (du[k] * duv.row(0) + dv[k] * duv.row(1));
+      ScatterJacobianRow(chart_, dr.data(), k, jacobians);
     }
     return true;
   }
 
  private:
+  PoseChart chart_;
   const BilinearSampler<float>* sampler_;
   PinholeCamera<double> camera_;
   Eigen::Vector3d X_;
   const float* feature_;
   const std::uint8_t* visible_;
   double weight_;
-  const PoseLinearization<Param>* shared_;
+  const PoseLinearization* shared_;
   mutable std::vector<double> df_;  // f, ∂f/∂u, ∂f/∂v (one residual block is never evaluated concurrently)
 };
 
@@ -127,37 +120,34 @@ struct DenseState {
   const RasterBuffers* raster = nullptr;
 };
 
-template <typename Param, int Dim = Eigen::Dynamic>
+template <int Dim = Eigen::Dynamic>
 class DenseCost final : public ceres::CostFunction {
  public:
-  DenseCost(const DenseState* state, const NeuralMesh<float, Dim>* nmesh,
-            const PinholeCamera<double>& camera, int pixel, double weight,
-            const PoseLinearization<Param>* shared = nullptr)
-      : state_(state), nmesh_(nmesh), camera_(camera), pixel_(pixel), weight_(weight), shared_(shared) {
+  DenseCost(const PoseChart& chart, const DenseState* state, const NeuralMesh<float, Dim>* nmesh,
+            const PinholeCamera<double>& camera, int pixel, double weight, const PoseLinearization* shared = nullptr)
+      : chart_(chart), state_(state), nmesh_(nmesh), camera_(camera), pixel_(pixel), weight_(weight), shared_(shared) {
     set_num_residuals(1);
-    for (int b = 0; b < Param::kNumBlocks; ++b)
-      mutable_parameter_block_sizes()->push_back(Param::kBlockSizes[b]);
+    for (int b = 0; b < chart.NumBlocks(); ++b) mutable_parameter_block_sizes()->push_back(chart.BlockSize(b));
   }
 
   bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {
-    constexpr int N = Param::kNumParams;
     const LikelihoodImage& img = *state_->image;
     const auto p = static_cast<std::size_t>(pixel_);
     const std::int32_t f = state_->raster->face_id[p];
     const auto zero_jac = [&] {
       if (jacobians)
-        for (int b = 0; b < Param::kNumBlocks; ++b)
-          if (jacobians[b]) std::fill(jacobians[b], jacobians[b] + Param::kBlockSizes[b], 0.0);
+        for (int b = 0; b < chart_.NumBlocks(); ++b)
+          if (jacobians[b]) std::fill(jacobians[b], jacobians[b] + chart_.BlockSize(b), 0.0);
     };
     if (f < 0) {
       residuals[0] = weight_ * (1.0 - Score(img, p, false, 0.0, nullptr));
       zero_jac();
       return true;
     }
-    PoseLinearization<Param> local;
-    const PoseLinearization<Param>* lin = shared_;
-    if (!lin || !lin->Matches(x)) {
-      local.Compute(x);
+    PoseLinearization local;
+    const PoseLinearization* lin = shared_;
+    if (!lin || !lin->Matches(chart_, x)) {
+      local.Compute(chart_, x);
       lin = &local;
     }
     const auto& F = img.features;
@@ -183,15 +173,11 @@ class DenseCost final : public ceres::CostFunction {
       return true;
     }
     const Eigen::Matrix<double, 1, 9> do_dP = g[0] * db_dP.row(0) + g[1] * db_dP.row(1) + g[2] * db_dP.row(2);
-    Eigen::Matrix<double, 1, N> dr = Eigen::Matrix<double, 1, N>::Zero();
+    Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, 7> dr =
+        Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, 7>::Zero(lin->n);
     for (int j = 0; j < 3; ++j) dr += do_dP.segment<3>(3 * j) * lin->PointJacobian(X[j]);
     dr *= -weight_ * ds_do;
-    int col0 = 0;
-    for (int bl = 0; bl < Param::kNumBlocks; ++bl) {
-      if (jacobians[bl])
-        for (int i = 0; i < Param::kBlockSizes[bl]; ++i) jacobians[bl][i] = dr(col0 + i);
-      col0 += Param::kBlockSizes[bl];
-    }
+    ScatterJacobianRow(chart_, dr.data(), 0, jacobians);
     return true;
   }
 
@@ -215,12 +201,13 @@ class DenseCost final : public ceres::CostFunction {
   }
 
  private:
+  PoseChart chart_;
   const DenseState* state_;
   const NeuralMesh<float, Dim>* nmesh_;
   PinholeCamera<double> camera_;
   int pixel_;
   double weight_;
-  const PoseLinearization<Param>* shared_;
+  const PoseLinearization* shared_;
 };
 
 /// Shared state of VertexScoreCost: the level sampled, the geometry and features of the mesh, and
@@ -291,58 +278,51 @@ inline bool VertexScoreResidual(const VertexScoreState& s, Eigen::Index i, const
   return true;
 }
 
-template <typename Param>
 class VertexScoreCost final : public ceres::CostFunction {
  public:
-  explicit VertexScoreCost(const VertexScoreState* state) : state_(state) {
+  VertexScoreCost(const PoseChart& chart, const VertexScoreState* state) : chart_(chart), state_(state) {
     set_num_residuals(static_cast<int>(state->geometry->size()));
-    for (int b = 0; b < Param::kNumBlocks; ++b)
-      mutable_parameter_block_sizes()->push_back(Param::kBlockSizes[b]);
+    for (int b = 0; b < chart.NumBlocks(); ++b) mutable_parameter_block_sizes()->push_back(chart.BlockSize(b));
   }
 
   bool Evaluate(double const* const* x, double* residuals, double** jacobians) const override {
-    constexpr int N = Param::kNumParams;
     const VertexScoreState& s = *state_;
-    PoseLinearization<Param> lin;
-    lin.Compute(x);
+    PoseLinearization lin;
+    lin.Compute(chart_, x);
     s.BeginEvaluation();
+    Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, 7> dr(lin.n);
     for (Eigen::Index i = 0; i < s.geometry->size(); ++i) {
       Eigen::RowVector3d dr_dP = Eigen::RowVector3d::Zero();
       const bool scored = VertexScoreResidual(s, i, lin.R, lin.t, residuals[i], jacobians ? &dr_dP : nullptr);
       if (!jacobians) continue;
-      const Eigen::Matrix<double, 1, N> dr =
-          scored ? Eigen::Matrix<double, 1, N>(dr_dP * lin.PointJacobian(s.geometry->X.row(i).transpose()))
-                 : Eigen::Matrix<double, 1, N>::Zero();
-      int col0 = 0;
-      for (int b = 0; b < Param::kNumBlocks; ++b) {
-        const int nb = Param::kBlockSizes[b];
-        if (jacobians[b])
-          for (int j = 0; j < nb; ++j) jacobians[b][i * nb + j] = dr(col0 + j);
-        col0 += nb;
-      }
+      if (scored)
+        dr = dr_dP * lin.PointJacobian(s.geometry->X.row(i).transpose());
+      else
+        dr.setZero();
+      ScatterJacobianRow(chart_, dr.data(), static_cast<int>(i), jacobians);
     }
     return true;
   }
 
  private:
+  PoseChart chart_;
   const VertexScoreState* state_;
 };
 
 /// f = ½Σ r_i² of VertexScoreCost and ∂f/∂x as one ceres::FirstOrderFunction, x the blocks of
-/// Param one after the other: what BFGS (ceres::GradientProblemSolver) needs. Through a Problem,
+/// the chart one after the other: what BFGS (ceres::GradientProblemSolver) needs. Through a Problem,
 /// Ceres would have the N × n Jacobian written, check every entry and form Jᵀr; here the gradient
 /// is summed in (vec R, t), 12 numbers, and mapped through ∂(R, t)/∂x once per evaluation.
-template <typename Param>
 class VertexScoreFunction final : public ceres::FirstOrderFunction {
  public:
-  explicit VertexScoreFunction(const VertexScoreState* state) : state_(state) {}
-  [[nodiscard]] int NumParameters() const override { return Param::kNumParams; }
+  VertexScoreFunction(const PoseChart& chart, const VertexScoreState* state) : chart_(chart), state_(state) {}
+  [[nodiscard]] int NumParameters() const override { return chart_.NumParams(); }
 
   bool Evaluate(const double* x, double* cost, double* gradient) const override {
     const VertexScoreState& s = *state_;
-    const double* blocks[2] = {x, x + Param::kBlockSizes[0]};
-    PoseLinearization<Param> lin;
-    lin.Compute(blocks);
+    const double* blocks[2] = {x, x + chart_.BlockSize(0)};
+    PoseLinearization lin;
+    lin.Compute(chart_, blocks);
     s.BeginEvaluation();
     double f = 0.0;
     // ∂f/∂(vec R, t): rows 3c + r for R(r, c), then t (PoseLinearization's order).
@@ -359,12 +339,12 @@ class VertexScoreFunction final : public ceres::FirstOrderFunction {
     }
     *cost = 0.5 * f;
     if (!gradient) return std::isfinite(*cost);
-    Eigen::Map<Eigen::Matrix<double, Param::kNumParams, 1>> grad(gradient);
-    grad = lin.J.transpose() * g;
-    return std::isfinite(*cost) && grad.allFinite();
+    lin.Pullback(g, gradient);
+    return std::isfinite(*cost) && std::all_of(gradient, gradient + lin.n, [](double v) { return std::isfinite(v); });
   }
 
  private:
+  PoseChart chart_;
   const VertexScoreState* state_;
 };
 

@@ -33,21 +33,62 @@ class DenseRefiner {
   /// Refines from T0 on `cost` (kDense or kVertexFeature) with the options' parameterisation,
   /// robust loss, derivative mode and iteration cap; the result carries L (`loss`) at the end.
   PoseEstimate Refine(PoseLoss<Dim>& loss, const Rigid3d& T0, RefinementCost cost, const PoseEstimatorOptions& o) {
-    return ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
-      return this->template Refine<Param>(loss, T0, cost, o);
-    });
+    const ceres_pose::PoseChart chart(o.parameterization);
+    std::array<double, 4> b0{};
+    std::array<double, 3> b1{};
+    chart.FromPose(T0, b0.data(), b1.data());
+    double* blocks[2] = {b0.data(), b1.data()};
+    sampler_.emplace(loss.image().features);
+    UpdateAssignment(loss, T0, cost, o);
+    ceres_pose::PoseLinearization lin;
+    LinearizationCallback eval_cb;
+    eval_cb.chart = &chart;
+    eval_cb.lin = &lin;
+    eval_cb.blocks = blocks;
+    ceres::Problem::Options popts;
+    popts.evaluation_callback = &eval_cb;
+    ceres::Problem problem(popts);
+    AddResiduals(problem, chart, loss, blocks, cost, o, &lin);
+    if (problem.NumResidualBlocks() == 0) {  // nothing to fit: the hypothesis stands
+      PoseEstimate e;
+      e.T_cam_obj = T0;
+      e.loss = loss.Loss(T0);
+      return e;
+    }
+    RefinementCallback iter_cb;
+    iter_cb.self = this;
+    iter_cb.chart = &chart;
+    iter_cb.loss = &loss;
+    iter_cb.options = &o;
+    iter_cb.blocks = blocks;
+    iter_cb.cost = cost;
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_QR;
+    so.max_num_iterations = o.max_iterations;
+    so.num_threads = 1;
+    so.update_state_every_iteration = true;
+    so.callbacks.push_back(&iter_cb);
+    so.logging_type = ceres::SILENT;
+    so.minimizer_progress_to_stdout = false;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, &problem, &summary);
+    PoseEstimate e;
+    e.T_cam_obj = chart.ToPose(blocks);
+    e.loss = loss.Loss(e.T_cam_obj);
+    e.iterations = static_cast<int>(summary.iterations.size());
+    return e;
   }
 
   /// Std of (a, e, θ) in degrees (ViewpointStdDegrees) of `cost` at T, PASCAL3D+ parameters.
   Eigen::Vector3d Covariance(PoseLoss<Dim>& loss, const Rigid3d& T, RefinementCost cost, const PoseEstimatorOptions& o) {
-    using Param = ceres_pose::Pascal3DParameterization;
+    const ceres_pose::PoseChart chart(PoseParameterization::kPascal3D);
     std::array<double, 4> b0{};
-    Param::FromPose(T, b0.data(), nullptr);
+    chart.FromPose(T, b0.data(), nullptr);
     double* blocks[2] = {b0.data(), nullptr};
     sampler_.emplace(loss.image().features);
     UpdateAssignment(loss, T, cost, o);
     ceres::Problem problem;
-    AddResiduals<Param>(problem, loss, blocks, cost, o, nullptr);
+    AddResiduals(problem, chart, loss, blocks, cost, o, nullptr);
     double value = 0.0;
     problem.Evaluate(ceres::Problem::EvaluateOptions{}, &value, nullptr, nullptr, nullptr);
     return ViewpointStdDegrees(problem, b0.data(), value, problem.NumResiduals());
@@ -55,25 +96,25 @@ class DenseRefiner {
 
  private:
   // Re-rasterises at the current parameters after every iteration (faces, visibility).
-  template <typename Param>
   struct RefinementCallback final : ceres::IterationCallback {
     DenseRefiner* self;
+    const ceres_pose::PoseChart* chart;
     PoseLoss<Dim>* loss;
     const PoseEstimatorOptions* options;
     double* const* blocks;
     RefinementCost cost;
     ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
-      self->UpdateAssignment(*loss, ceres_pose::ToPose<Param>(blocks), cost, *options);
+      self->UpdateAssignment(*loss, chart->ToPose(blocks), cost, *options);
       return ceres::SOLVER_CONTINUE;
     }
   };
   // Computes the shared pose linearisation once per evaluation point.
-  template <typename Param>
   struct LinearizationCallback final : ceres::EvaluationCallback {
-    ceres_pose::PoseLinearization<Param>* lin;
+    const ceres_pose::PoseChart* chart;
+    ceres_pose::PoseLinearization* lin;
     double* const* blocks;
     void PrepareForEvaluation(bool, bool new_point) override {
-      if (new_point || !lin->valid) lin->Compute(blocks);
+      if (new_point || !lin->valid) lin->Compute(*chart, blocks);
     }
   };
 
@@ -94,12 +135,12 @@ class DenseRefiner {
   }
 
   /// Adds the residual blocks of `cost_kind` (kDense or kVertexFeature) on `blocks`.
-  template <typename Param>
-  void AddResiduals(ceres::Problem& problem, const PoseLoss<Dim>& loss, double* const* blocks, RefinementCost cost_kind,
-                    const PoseEstimatorOptions& o, const ceres_pose::PoseLinearization<Param>* lin) {
+  void AddResiduals(ceres::Problem& problem, const ceres_pose::PoseChart& chart, const PoseLoss<Dim>& loss,
+                    double* const* blocks, RefinementCost cost_kind, const PoseEstimatorOptions& o,
+                    const ceres_pose::PoseLinearization* lin) {
     const auto& nmesh = loss.neural_mesh();
     const auto& image = loss.image();
-    std::vector<double*> pb(blocks, blocks + Param::kNumBlocks);
+    std::vector<double*> pb(blocks, blocks + chart.NumBlocks());
     if (cost_kind == RefinementCost::kDense) {
       dense_state_ = {&image, &raster_};
       const int n = static_cast<int>(image.features.NumPixels());
@@ -107,67 +148,22 @@ class DenseRefiner {
       for (int p = 0; p < n; ++p) {
         if (mask_only && !image.fg[static_cast<std::size_t>(p)]) continue;  // constant residual
         problem.AddResidualBlock(
-            new ceres_pose::DenseCost<Param, Dim>(&dense_state_, &nmesh, loss.camera(), p, 1.0, lin), NewLoss(o), pb);
+            new ceres_pose::DenseCost<Dim>(chart, &dense_state_, &nmesh, loss.camera(), p, 1.0, lin), NewLoss(o), pb);
       }
     } else {
       for (Eigen::Index i = 0; i < nmesh.NumVertices(); ++i) {
         const Eigen::Vector3d X = nmesh.mesh.vertices.row(i).transpose().template cast<double>();
         const float* f = nmesh.vertex_features.row(i).data();
         const std::uint8_t* vis = &visible_[static_cast<std::size_t>(i)];
-        auto* c = new ceres_pose::VertexFeatureCost<Param>(&*sampler_, loss.camera(), X, f, vis, 1.0, lin);
+        auto* c = new ceres_pose::VertexFeatureCost(chart, &*sampler_, loss.camera(), X, f, vis, 1.0, lin);
         problem.AddResidualBlock(c, NewLoss(o), pb);
       }
     }
     // No residual (nothing of the object in the map, e.g. an empty mask): the blocks are not in
     // the problem, and Ceres refuses a manifold on an unknown block.
-    for (int b = 0; b < Param::kNumBlocks; ++b)
+    for (int b = 0; b < chart.NumBlocks(); ++b)
       if (problem.HasParameterBlock(blocks[b]))
-        if (ceres::Manifold* m = Param::NewManifold(b)) problem.SetManifold(blocks[b], m);
-  }
-
-  template <typename Param>
-  PoseEstimate Refine(PoseLoss<Dim>& loss, const Rigid3d& T0, RefinementCost cost, const PoseEstimatorOptions& o) {
-    std::array<double, 4> b0{};
-    std::array<double, 3> b1{};
-    Param::FromPose(T0, b0.data(), b1.data());
-    double* blocks[2] = {b0.data(), b1.data()};
-    sampler_.emplace(loss.image().features);
-    UpdateAssignment(loss, T0, cost, o);
-    ceres_pose::PoseLinearization<Param> lin;
-    LinearizationCallback<Param> eval_cb;
-    eval_cb.lin = &lin;
-    eval_cb.blocks = blocks;
-    ceres::Problem::Options popts;
-    popts.evaluation_callback = &eval_cb;
-    ceres::Problem problem(popts);
-    AddResiduals<Param>(problem, loss, blocks, cost, o, &lin);
-    if (problem.NumResidualBlocks() == 0) {  // nothing to fit: the hypothesis stands
-      PoseEstimate e;
-      e.T_cam_obj = T0;
-      e.loss = loss.Loss(T0);
-      return e;
-    }
-    RefinementCallback<Param> iter_cb;
-    iter_cb.self = this;
-    iter_cb.loss = &loss;
-    iter_cb.options = &o;
-    iter_cb.blocks = blocks;
-    iter_cb.cost = cost;
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
-    so.max_num_iterations = o.max_iterations;
-    so.num_threads = 1;
-    so.update_state_every_iteration = true;
-    so.callbacks.push_back(&iter_cb);
-    so.logging_type = ceres::SILENT;
-    so.minimizer_progress_to_stdout = false;
-    ceres::Solver::Summary summary;
-    ceres::Solve(so, &problem, &summary);
-    PoseEstimate e;
-    e.T_cam_obj = ceres_pose::ToPose<Param>(blocks);
-    e.loss = loss.Loss(e.T_cam_obj);
-    e.iterations = static_cast<int>(summary.iterations.size());
-    return e;
+        if (ceres::Manifold* m = chart.NewManifold(b)) problem.SetManifold(blocks[b], m);
   }
 
   RasterBuffers raster_;

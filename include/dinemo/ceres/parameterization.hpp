@@ -15,6 +15,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <numbers>
@@ -53,21 +54,26 @@ struct Pascal3DParameterization {
   static void PoseAndJacobian(double const* const* x, Mat3<double>& R, Vec3<double>& t,
                               Eigen::Matrix<double, 12, 4>& J) {
     const double a = x[0][0], e = x[0][1], theta = x[0][2], d = x[0][3];
+    // Products of two 3 × 3 matrices only (one Eigen expression type: cheap to compile).
     const Mat3<double> A = PascalToCvAxes<double>();
-    const Mat3<double> Z = detail::Rz(theta), X = detail::Rx(e - std::numbers::pi / 2), Y = detail::Rz(-a);
     const Mat3<double> Hz = Hat(Vec3<double>(0, 0, 1)), Hx = Hat(Vec3<double>(1, 0, 0));
-    R = A * Z * X * Y;
+    const Mat3<double> Z = detail::Rz(theta), X = detail::Rx(e - std::numbers::pi / 2), Y = detail::Rz(-a);
+    const Mat3<double> AZ = A * Z, AZX = AZ * X, XY = X * Y, HzY = Hz * Y, HxXY = Hx * XY, AHz = A * Hz;
+    const Mat3<double> AHzZ = AHz * Z;
+    R = AZX * Y;
+    std::array<Mat3<double>, 4> dR{AZX * HzY, AZ * HxXY, AHzZ * XY, Mat3<double>::Zero()};
+    dR[0] *= -1.0;
     const double ca = std::cos(a), sa = std::sin(a), ce = std::cos(e), se = std::sin(e);
-    const Vec3<double> C_dir(ce * sa, -ce * ca, se);  // C / d
-    t = -(R * (d * C_dir));
-    const std::array<Mat3<double>, 4> dR{-(A * Z * X * Hz * Y), A * Z * Hx * X * Y, A * Hz * Z * X * Y,
-                                         Mat3<double>::Zero()};
-    const std::array<Vec3<double>, 4> dC{d * Vec3<double>(ce * ca, ce * sa, 0.0),
-                                         d * Vec3<double>(-se * sa, se * ca, ce), Vec3<double>::Zero(), C_dir};
-    for (int k = 0; k < 4; ++k) {
-      const auto ku = static_cast<std::size_t>(k);
-      J.col(k).head<9>() = dR[ku].reshaped();
-      J.col(k).tail<3>() = -(dR[ku] * (d * C_dir)) - R * dC[ku];
+    const Vec3<double> C(d * ce * sa, -d * ce * ca, d * se);
+    const std::array<Vec3<double>, 4> dC{Vec3<double>(d * ce * ca, d * ce * sa, 0.0),
+                                         Vec3<double>(-d * se * sa, d * se * ca, d * ce), Vec3<double>::Zero(),
+                                         Vec3<double>(ce * sa, -ce * ca, se)};
+    t = R * C;
+    t *= -1.0;
+    for (std::size_t k = 0; k < 4; ++k) {
+      const Vec3<double> dRC = dR[k] * C, RdC = R * dC[k];
+      for (int i = 0; i < 9; ++i) J(i, static_cast<int>(k)) = dR[k].data()[i];  // column-major vec
+      for (int i = 0; i < 3; ++i) J(9 + i, static_cast<int>(k)) = -(dRC[i] + RdC[i]);
     }
   }
   static void FromPose(const Rigid3d& T_cam_obj, double* b0, double* /*b1*/) {
@@ -108,7 +114,8 @@ struct Se3Parameterization {
     M << -(qy * qy + qz * qz), qx * qy - qz * qw, qx * qz + qy * qw,  //
         qx * qy + qz * qw, -(qx * qx + qz * qz), qy * qz - qx * qw,   //
         qx * qz - qy * qw, qy * qz + qx * qw, -(qx * qx + qy * qy);
-    R = Mat3<double>::Identity() + s * M;
+    for (int c = 0; c < 3; ++c)
+      for (int r = 0; r < 3; ++r) R(r, c) = (r == c ? 1.0 : 0.0) + s * M(r, c);
     t << x[1][0], x[1][1], x[1][2];
     std::array<Mat3<double>, 4> dM;
     dM[0] << 0, qy, qz, qy, -2 * qx, -qw, qz, qw, -2 * qx;
@@ -118,10 +125,11 @@ struct Se3Parameterization {
     const double q[4] = {qx, qy, qz, qw};
     J.setZero();
     for (int k = 0; k < 4; ++k) {
-      const Mat3<double> dR = (-2.0 * s * q[k] / n2) * M + s * dM[static_cast<std::size_t>(k)];
-      J.col(k).head<9>() = dR.reshaped();
+      const double ds = -2.0 * s * q[k] / n2;
+      const double* dMk = dM[static_cast<std::size_t>(k)].data();
+      for (int i = 0; i < 9; ++i) J(i, k) = ds * M.data()[i] + s * dMk[i];  // column-major vec
     }
-    J.bottomRightCorner<3, 3>().setIdentity();
+    for (int i = 0; i < 3; ++i) J(9 + i, 4 + i) = 1.0;
   }
   static void FromPose(const Rigid3d& T_cam_obj, double* b0, double* b1) {
     const Eigen::Quaterniond& q = T_cam_obj.rotation();
@@ -136,55 +144,165 @@ struct Se3Parameterization {
   }
 };
 
-/// Rigid3d of a parameter vector.
-template <typename Param>
-[[nodiscard]] Rigid3d ToPose(double const* const* x) {
-  Mat3<double> R;
-  Vec3<double> t;
-  Param::Pose(x, R, t);
-  return Rigid3d(R, t);
-}
-
-/// The pose at the parameters and ∂(vec R, t)/∂x: rows 0..8 are R(r, c) at 3c + r (column-major
-/// vec), rows 9..11 are t; columns follow the parameter blocks in order.
-template <typename Param>
-struct PoseLinearization {
-  static constexpr int N = Param::kNumParams;
-  std::array<double, N> x{};
-  Mat3<double> R;
-  Vec3<double> t;
-  Eigen::Matrix<double, 12, N> J;
-  bool valid = false;
-
-  void Compute(double const* const* params) {
-    int k = 0;
-    for (int b = 0; b < Param::kNumBlocks; ++b)
-      for (int i = 0; i < Param::kBlockSizes[b]; ++i, ++k) x[k] = params[b][i];
-    Param::PoseAndJacobian(params, R, t, J);
-    valid = true;
+/// The SE(3) blocks stored one after the other, (q, t) with q = (x, y, z, w): Eigen's quaternion
+/// manifold on q, Euclidean on t. What ceres::ProductManifold of the two gives, in closed form
+/// and compiled once (the product's variadic template costs a header-only consumer more).
+class QuaternionTranslationManifold final : public ceres::Manifold {
+ public:
+  [[nodiscard]] int AmbientSize() const override { return 7; }
+  [[nodiscard]] int TangentSize() const override { return 6; }
+  bool Plus(const double* x, const double* delta, double* x_plus_delta) const override {
+    for (int k = 4; k < 7; ++k) x_plus_delta[k] = x[k] + delta[k - 1];
+    return q_.Plus(x, delta, x_plus_delta);
   }
-  [[nodiscard]] bool Matches(double const* const* params) const {
-    if (!valid) return false;
-    int k = 0;
-    for (int b = 0; b < Param::kNumBlocks; ++b)
-      for (int i = 0; i < Param::kBlockSizes[b]; ++i, ++k)
-        if (x[k] != params[b][i]) return false;
+  /// 7 × 6, row-major.
+  bool PlusJacobian(const double* x, double* jacobian) const override {
+    std::array<double, 12> jq{};
+    if (!q_.PlusJacobian(x, jq.data())) return false;
+    std::fill(jacobian, jacobian + 42, 0.0);
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 3; ++c) jacobian[6 * r + c] = jq[static_cast<std::size_t>(3 * r + c)];
+    for (int k = 0; k < 3; ++k) jacobian[6 * (4 + k) + 3 + k] = 1.0;
     return true;
   }
-  /// ∂P/∂x (3 × N) for the object point X, P = R X + t.
-  [[nodiscard]] Eigen::Matrix<double, 3, N> PointJacobian(const Eigen::Vector3d& X) const {
-    Eigen::Matrix<double, 3, N> d = J.template bottomRows<3>();
-    for (int c = 0; c < 3; ++c) d += X[c] * J.template middleRows<3>(3 * c);
+  bool Minus(const double* y, const double* x, double* y_minus_x) const override {
+    for (int k = 4; k < 7; ++k) y_minus_x[k - 1] = y[k] - x[k];
+    return q_.Minus(y, x, y_minus_x);
+  }
+  /// 6 × 7, row-major.
+  bool MinusJacobian(const double* x, double* jacobian) const override {
+    std::array<double, 12> jq{};
+    if (!q_.MinusJacobian(x, jq.data())) return false;
+    std::fill(jacobian, jacobian + 42, 0.0);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) jacobian[7 * r + c] = jq[static_cast<std::size_t>(4 * r + c)];
+    for (int k = 0; k < 3; ++k) jacobian[7 * (3 + k) + 4 + k] = 1.0;
+    return true;
+  }
+
+ private:
+  ceres::EigenQuaternionManifold q_;
+};
+
+/// ∂(vec R, t)/∂x of a chart's n ≤ 7 parameters (PoseLinearization's rows).
+using PoseJacobian = Eigen::Matrix<double, 12, Eigen::Dynamic, 0, 12, 7>;
+
+/// The parameterisation that a refinement runs in, chosen at run time: its blocks and the
+/// formulas of Pascal3DParameterization or Se3Parameterization behind them. Every stage and cost
+/// takes a chart rather than a Param type, so each is compiled once for both (a header-only
+/// consumer compiles every stage; docs/architecture.md).
+class PoseChart {
+ public:
+  explicit PoseChart(PoseParameterization kind = PoseParameterization::kPascal3D) : kind_(kind) {}
+
+  [[nodiscard]] PoseParameterization kind() const { return kind_; }
+  [[nodiscard]] bool IsSe3() const { return kind_ == PoseParameterization::kSe3; }
+  [[nodiscard]] int NumBlocks() const { return IsSe3() ? Se3Parameterization::kNumBlocks : 1; }
+  [[nodiscard]] int BlockSize(int block) const {
+    const auto b = static_cast<std::size_t>(block);
+    return IsSe3() ? Se3Parameterization::kBlockSizes[b] : Pascal3DParameterization::kBlockSizes[b];
+  }
+  [[nodiscard]] int NumParams() const {
+    return IsSe3() ? Se3Parameterization::kNumParams : Pascal3DParameterization::kNumParams;
+  }
+
+  void PoseAndJacobian(double const* const* x, Mat3<double>& R, Vec3<double>& t, PoseJacobian& J) const {
+    if (IsSe3()) {
+      Eigen::Matrix<double, 12, 7> Jf;
+      Se3Parameterization::PoseAndJacobian(x, R, t, Jf);
+      J.resize(12, 7);
+      std::copy_n(Jf.data(), 12 * 7, J.data());
+    } else {
+      Eigen::Matrix<double, 12, 4> Jf;
+      Pascal3DParameterization::PoseAndJacobian(x, R, t, Jf);
+      J.resize(12, 4);
+      std::copy_n(Jf.data(), 12 * 4, J.data());
+    }
+  }
+  [[nodiscard]] Rigid3d ToPose(double const* const* x) const {
+    Mat3<double> R;
+    Vec3<double> t;
+    if (IsSe3())
+      Se3Parameterization::Pose(x, R, t);
+    else
+      Pascal3DParameterization::Pose(x, R, t);
+    return Rigid3d(R, t);
+  }
+  /// The blocks of T_cam_obj (b1 is not written for one block).
+  void FromPose(const Rigid3d& T_cam_obj, double* b0, double* b1) const {
+    if (IsSe3())
+      Se3Parameterization::FromPose(T_cam_obj, b0, b1);
+    else
+      Pascal3DParameterization::FromPose(T_cam_obj, b0, b1);
+  }
+  /// The manifold of one block in a ceres::Problem (null: Euclidean); the caller owns it.
+  [[nodiscard]] ceres::Manifold* NewManifold(int block) const {
+    return IsSe3() ? Se3Parameterization::NewManifold(block) : nullptr;
+  }
+  /// The manifold of all blocks stored one after the other, for a ceres::GradientProblem (null:
+  /// Euclidean); the caller owns it.
+  [[nodiscard]] ceres::Manifold* NewJointManifold() const {
+    if (!IsSe3()) return nullptr;
+    return new QuaternionTranslationManifold;
+  }
+
+ private:
+  PoseParameterization kind_;
+};
+
+/// The pose at a chart's parameters and ∂(vec R, t)/∂x: rows 0..8 are R(r, c) at 3c + r
+/// (column-major vec), rows 9..11 are t; columns follow the parameter blocks in order.
+struct PoseLinearization {
+  std::array<double, 7> x{};
+  int n = 0;
+  Mat3<double> R;
+  Vec3<double> t;
+  PoseJacobian J;
+  bool valid = false;
+
+  void Compute(const PoseChart& chart, double const* const* params) {
+    n = 0;
+    for (int b = 0; b < chart.NumBlocks(); ++b)
+      for (int i = 0; i < chart.BlockSize(b); ++i, ++n) x[static_cast<std::size_t>(n)] = params[b][i];
+    chart.PoseAndJacobian(params, R, t, J);
+    valid = true;
+  }
+  /// Whether this linearisation is at `params` (of a chart with the same blocks).
+  [[nodiscard]] bool Matches(const PoseChart& chart, double const* const* params) const {
+    if (!valid) return false;
+    int k = 0;
+    for (int b = 0; b < chart.NumBlocks(); ++b)
+      for (int i = 0; i < chart.BlockSize(b); ++i, ++k)
+        if (x[static_cast<std::size_t>(k)] != params[b][i]) return false;
+    return k == n;
+  }
+  /// ∂P/∂x (3 × n) for the object point X, P = R X + t.
+  [[nodiscard]] Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, 7> PointJacobian(const Eigen::Vector3d& X) const {
+    Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, 7> d(3, n);
+    for (int k = 0; k < n; ++k)
+      for (int r = 0; r < 3; ++r) d(r, k) = J(9 + r, k) + X[0] * J(r, k) + X[1] * J(3 + r, k) + X[2] * J(6 + r, k);
     return d;
+  }
+  /// ∂f/∂x (n values into `grad`) of a function whose gradient in (vec R, t) is g (J's rows).
+  void Pullback(const Eigen::Matrix<double, 12, 1>& g, double* grad) const {
+    for (int k = 0; k < n; ++k) {
+      double sum = 0.0;
+      for (int i = 0; i < 12; ++i) sum += J(i, k) * g[i];
+      grad[k] = sum;
+    }
   }
 };
 
-/// `fn.template operator()<Param>()` with the parameterisation type that `p` names: one dispatch
-/// from the runtime option to the compile-time Param for every refinement stage.
-template <typename Fn>
-decltype(auto) WithParameterization(PoseParameterization p, Fn&& fn) {
-  if (p == PoseParameterization::kPascal3D) return fn.template operator()<Pascal3DParameterization>();
-  return fn.template operator()<Se3Parameterization>();
+/// Writes ∂r/∂x of residual `row` (n values, blocks in order) into a ceres::CostFunction's
+/// per-block Jacobians (row-major, one row per residual); null blocks are skipped.
+inline void ScatterJacobianRow(const PoseChart& chart, const double* dr_dx, int row, double** jacobians) {
+  int col0 = 0;
+  for (int b = 0; b < chart.NumBlocks(); ++b) {
+    const int nb = chart.BlockSize(b);
+    if (jacobians[b])
+      for (int j = 0; j < nb; ++j) jacobians[b][row * nb + j] = dr_dx[col0 + j];
+    col0 += nb;
+  }
 }
 
 }  // namespace dinemo::ceres_pose

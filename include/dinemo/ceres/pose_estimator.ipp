@@ -125,6 +125,7 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
   const auto vertex_loss = [&](const Rigid3d& T) {
     return -VertexScore<Dim>(w.pyramid.level(0), w.geometry, nmesh.vertex_features, T);
   };
+  const ceres_pose::PoseChart chart(o.parameterization);
   PoseEstimate result;
   result.loss = std::numeric_limits<double>::infinity();
   // With polish_every_hypothesis the refined hypotheses are polished and compared by the exact
@@ -133,9 +134,7 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
   bool winner_polished = polish_each;
   // Dense polish of `e` (its loss the exact L), kept where it lowers L.
   const auto polish = [&](PoseEstimate& e) {
-    PoseEstimate polished = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
-      return PolishDense<Param>(loss, e.T_cam_obj, o.dense_polish_iterations);
-    });
+    PoseEstimate polished = PolishDense(loss, chart, e.T_cam_obj, o.dense_polish_iterations);
     if (polished.loss < e.loss) {
       polished.iterations += e.iterations;
       e = polished;
@@ -152,9 +151,7 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     if (o.optimizer == Optimizer::kAdam) {
       e = RefineAdam(loss, T0, o.adam);
     } else if (vertex_score) {
-      e = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
-        return w.vertex_score.template Refine<Param>(T0, o.level_iterations, o.vertex_score_minimizer);
-      });
+      e = w.vertex_score.Refine(chart, T0, o.level_iterations, o.vertex_score_minimizer);
       e.loss = vertex_loss(e.T_cam_obj);
     } else {
       e = w.dense.Refine(loss, T0, o.cost, o);
@@ -180,9 +177,7 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
       for (PoseConfusion c :
            {PoseConfusion::kFrontBack, PoseConfusion::kLeftRight, PoseConfusion::kFrontBackLeftRight}) {
         const Rigid3d T0(ViewpointToPose(ConfusedViewpoint(vp, c)).RotationMatrix(), t_cam_obj);
-        PoseEstimate e = ceres_pose::WithParameterization(o.parameterization, [&]<typename Param>() {
-          return w.vertex_score.template Refine<Param>(T0, o.level_iterations, o.vertex_score_minimizer);
-        });
+        PoseEstimate e = w.vertex_score.Refine(chart, T0, o.level_iterations, o.vertex_score_minimizer);
         e.loss = loss.Loss(e.T_cam_obj);
         if (e.loss < result.loss) {
           result = e;

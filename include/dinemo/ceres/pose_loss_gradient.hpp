@@ -12,32 +12,32 @@
 
 namespace dinemo {
 
-/// L at the pose (R, t) and ∂L/∂x into `grad` (N values; may be null), where column k of J is
-/// ∂(vec R, t)/∂x_k (PoseLinearization's rows). The left-perturbation gradient (∇_ρ, ∇_φ) of
+/// L at the pose (R, t) and ∂L/∂x into `grad` (J.cols() values; may be null), where column k of
+/// J is ∂(vec R, t)/∂x_k (PoseLinearization's rows). The left-perturbation gradient (∇_ρ, ∇_φ) of
 /// PoseLoss maps to x by ∂L/∂x_k = ∇_ρ · (∂t/∂x_k − φ_k × t) + ∇_φ · φ_k, φ_k = vee(∂R/∂x_k Rᵀ).
-template <int N, int Dim>
+template <int Dim>
 double LossAndGradientOfPose(PoseLoss<Dim>& loss, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                             const Eigen::Matrix<double, 12, N>& J, double* grad) {
+                             const ceres_pose::PoseJacobian& J, double* grad) {
   Eigen::Matrix<double, 6, 1> g6;
   const double value = loss.LossAndGradient(Rigid3d(R, t), grad ? &g6 : nullptr);
   if (!grad) return value;
-  for (int k = 0; k < N; ++k) {
-    const Eigen::Matrix3d dR = J.col(k).template head<9>().reshaped(3, 3);
+  for (Eigen::Index k = 0; k < J.cols(); ++k) {
+    const Eigen::Matrix3d dR = J.col(k).head<9>().reshaped(3, 3);
     const Eigen::Vector3d phi = Vee(Eigen::Matrix3d(dR * R.transpose()));
-    const Eigen::Vector3d rho = J.col(k).template tail<3>() - phi.cross(t);
+    const Eigen::Vector3d rho = J.col(k).tail<3>() - phi.cross(t);
     grad[k] = g6.head<3>().dot(rho) + g6.tail<3>().dot(phi);
   }
   return value;
 }
 
-/// L at the parameters x of `Param` (its blocks one after the other, Param::kNumParams values)
+/// L at the parameters x of `chart` (its blocks one after the other, chart.NumParams() values)
 /// and ∂L/∂x into `grad` (may be null).
-template <typename Param, int Dim>
-double LossAndGradientIn(PoseLoss<Dim>& loss, const double* x, double* grad) {
-  const double* blocks[2] = {x, x + Param::kBlockSizes[0]};
-  ceres_pose::PoseLinearization<Param> lin;
-  lin.Compute(blocks);
-  return LossAndGradientOfPose<Param::kNumParams>(loss, lin.R, lin.t, lin.J, grad);
+template <int Dim>
+double LossAndGradientIn(PoseLoss<Dim>& loss, const ceres_pose::PoseChart& chart, const double* x, double* grad) {
+  const double* blocks[2] = {x, x + chart.BlockSize(0)};
+  ceres_pose::PoseLinearization lin;
+  lin.Compute(chart, blocks);
+  return LossAndGradientOfPose(loss, lin.R, lin.t, lin.J, grad);
 }
 
 }  // namespace dinemo

@@ -12,13 +12,11 @@
 #include <ceres/gradient_problem_solver.h>
 #include <ceres/manifold.h>
 #include <ceres/problem.h>
-#include <ceres/product_manifold.h>
 #include <ceres/solver.h>
 
 #include <Eigen/Core>
 #include <array>
 #include <memory>
-#include <type_traits>
 
 #include "dinemo/ceres/cost_functions.hpp"
 #include "dinemo/ceres/covariance.hpp"
@@ -45,8 +43,8 @@ class VertexScoreRefiner {
 
   /// Refines from T0 with `level_iterations` per level; the result's loss is not set (the
   /// caller scores it), its iterations are summed over the levels.
-  template <typename Param>
-  PoseEstimate Refine(const Rigid3d& T0, int level_iterations, VertexScoreMinimizer minimizer) {
+  PoseEstimate Refine(const ceres_pose::PoseChart& chart, const Rigid3d& T0, int level_iterations,
+                      VertexScoreMinimizer minimizer) {
     const bool bfgs = minimizer == VertexScoreMinimizer::kBfgs;
     const auto blocks = ws_->Blocks();
     ceres::GradientProblemSolver::Options bo;
@@ -61,13 +59,13 @@ class VertexScoreRefiner {
     so.minimizer_progress_to_stdout = false;
     so.max_num_iterations = level_iterations;
     // Built (once) before the weights are set: building resets the state.
-    ceres::Problem* lm = bfgs ? nullptr : &Problem<Param>();
-    ceres::GradientProblem* gp = bfgs ? &GradientProblem<Param>() : nullptr;
-    Param::FromPose(T0, blocks[0], blocks[1]);
+    ceres::Problem* lm = bfgs ? nullptr : &Problem(chart);
+    ceres::GradientProblem* gp = bfgs ? &GradientProblem(chart) : nullptr;
+    chart.FromPose(T0, blocks[0], blocks[1]);
     int iterations = 0;
     for (int l = pyramid_->NumLevels() - 1; l >= 0; --l) {
       ws_->state.level = &pyramid_->level(l);
-      if (ws_->state.UpdateWeights(ceres_pose::ToPose<Param>(blocks.data())) == 0) break;
+      if (ws_->state.UpdateWeights(chart.ToPose(blocks.data())) == 0) break;
       if (bfgs) {
         ceres::GradientProblemSolver::Summary summary;
         ceres::Solve(bo, *gp, ws_->x.data(), &summary);
@@ -79,16 +77,16 @@ class VertexScoreRefiner {
       }
     }
     PoseEstimate e;
-    e.T_cam_obj = ceres_pose::ToPose<Param>(blocks.data());
+    e.T_cam_obj = chart.ToPose(blocks.data());
     e.iterations = iterations;
     return e;
   }
 
   /// Std of (a, e, θ) in degrees from the level-0 problem at T (ViewpointStdDegrees).
   Eigen::Vector3d Covariance(const Rigid3d& T) {
-    using Param = ceres_pose::Pascal3DParameterization;
-    ceres::Problem& problem = Problem<Param>();
-    Param::FromPose(T, ws_->x.data(), nullptr);
+    const ceres_pose::PoseChart chart(PoseParameterization::kPascal3D);
+    ceres::Problem& problem = Problem(chart);
+    chart.FromPose(T, ws_->x.data(), nullptr);
     ws_->state.level = &pyramid_->level(0);
     const int m = ws_->state.UpdateWeights(T);
     double cost = 0.0;
@@ -106,40 +104,35 @@ class VertexScoreRefiner {
     static_assert(ceres_pose::Pascal3DParameterization::kBlockSizes[0] == 4 &&
                   ceres_pose::Se3Parameterization::kBlockSizes[0] == 4);
     [[nodiscard]] std::array<double*, 2> Blocks() { return {x.data(), x.data() + 4}; }
-    std::unique_ptr<ceres::Problem> pascal, se3;                   // LM, covariance
-    std::unique_ptr<ceres::GradientProblem> pascal_bfgs, se3_bfgs;  // BFGS
+    std::array<std::unique_ptr<ceres::Problem>, 2> lm;            // by chart (Pascal, SE(3)): LM, covariance
+    std::array<std::unique_ptr<ceres::GradientProblem>, 2> bfgs;  // by chart: BFGS
   };
 
   /// The reused Problem (one block of N residuals; a robust loss would act on its whole norm, so
   /// none).
-  template <typename Param>
-  ceres::Problem& Problem() {
-    auto& problem = std::is_same_v<Param, ceres_pose::Pascal3DParameterization> ? ws_->pascal : ws_->se3;
+  ceres::Problem& Problem(const ceres_pose::PoseChart& chart) {
+    auto& problem = ws_->lm[chart.IsSe3() ? 1 : 0];
     if (!problem) {
       ws_->state.level = &pyramid_->level(0);
       ws_->state.sqrt_weight.assign(static_cast<std::size_t>(bound_size_), 0.0);
       problem = std::make_unique<ceres::Problem>();
       const auto blocks = ws_->Blocks();
-      std::vector<double*> pb(blocks.begin(), blocks.begin() + Param::kNumBlocks);
-      problem->AddResidualBlock(new ceres_pose::VertexScoreCost<Param>(&ws_->state), nullptr, pb);
-      for (int b = 0; b < Param::kNumBlocks; ++b)
-        if (ceres::Manifold* m = Param::NewManifold(b)) problem->SetManifold(blocks[static_cast<std::size_t>(b)], m);
+      std::vector<double*> pb(blocks.begin(), blocks.begin() + chart.NumBlocks());
+      problem->AddResidualBlock(new ceres_pose::VertexScoreCost(chart, &ws_->state), nullptr, pb);
+      for (int b = 0; b < chart.NumBlocks(); ++b)
+        if (ceres::Manifold* m = chart.NewManifold(b)) problem->SetManifold(blocks[static_cast<std::size_t>(b)], m);
     }
     return *problem;
   }
 
   /// The reused GradientProblem: VertexScoreFunction on the shared state.
-  template <typename Param>
-  ceres::GradientProblem& GradientProblem() {
-    constexpr bool kPascal = std::is_same_v<Param, ceres_pose::Pascal3DParameterization>;
-    auto& problem = kPascal ? ws_->pascal_bfgs : ws_->se3_bfgs;
+  ceres::GradientProblem& GradientProblem(const ceres_pose::PoseChart& chart) {
+    auto& problem = ws_->bfgs[chart.IsSe3() ? 1 : 0];
     if (!problem) {
-      auto* f = new ceres_pose::VertexScoreFunction<Param>(&ws_->state);
-      if constexpr (kPascal)
-        problem = std::make_unique<ceres::GradientProblem>(f);
-      else
-        problem = std::make_unique<ceres::GradientProblem>(
-            f, new ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>>());
+      auto* f = new ceres_pose::VertexScoreFunction(chart, &ws_->state);
+      ceres::Manifold* manifold = chart.NewJointManifold();
+      problem = manifold ? std::make_unique<ceres::GradientProblem>(f, manifold)
+                         : std::make_unique<ceres::GradientProblem>(f);
     }
     return *problem;
   }
