@@ -20,10 +20,11 @@ void CheckLooksLikeOnnx(const std::string& path, const std::string& what) {
   char first = 0;
   DINEMO_CHECK(!ec && size >= 16 && in.read(&first, 1), what, ": ", path,
                " is not an ONNX file (expected a serialised onnx.ModelProto, got ", size, " bytes)");
+  char first_hex[3] = {};
+  std::snprintf(first_hex, sizeof first_hex, "%x", static_cast<unsigned>(static_cast<unsigned char>(first)));
   DINEMO_CHECK(first == 0x08, what, ": ", path,
                " is not an ONNX file (expected a serialised onnx.ModelProto starting with its "
-               "ir_version field, first byte is 0x", std::hex, static_cast<int>(static_cast<unsigned char>(first)),
-               ")");
+               "ir_version field, first byte is 0x", first_hex, ")");
 }
 
 }  // namespace
