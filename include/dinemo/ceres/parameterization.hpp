@@ -159,10 +159,7 @@ class QuaternionTranslationManifold final : public ceres::Manifold {
   bool PlusJacobian(const double* x, double* jacobian) const override {
     std::array<double, 12> jq{};
     if (!q_.PlusJacobian(x, jq.data())) return false;
-    std::fill(jacobian, jacobian + 42, 0.0);
-    for (int r = 0; r < 4; ++r)
-      for (int c = 0; c < 3; ++c) jacobian[6 * r + c] = jq[static_cast<std::size_t>(3 * r + c)];
-    for (int k = 0; k < 3; ++k) jacobian[6 * (4 + k) + 3 + k] = 1.0;
+    WithTranslation(jq.data(), 4, 3, jacobian);
     return true;
   }
   bool Minus(const double* y, const double* x, double* y_minus_x) const override {
@@ -173,14 +170,19 @@ class QuaternionTranslationManifold final : public ceres::Manifold {
   bool MinusJacobian(const double* x, double* jacobian) const override {
     std::array<double, 12> jq{};
     if (!q_.MinusJacobian(x, jq.data())) return false;
-    std::fill(jacobian, jacobian + 42, 0.0);
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 4; ++c) jacobian[7 * r + c] = jq[static_cast<std::size_t>(4 * r + c)];
-    for (int k = 0; k < 3; ++k) jacobian[7 * (3 + k) + 4 + k] = 1.0;
+    WithTranslation(jq.data(), 3, 4, jacobian);
     return true;
   }
 
  private:
+  /// [jq 0; 0 I₃] (row-major) from the quaternion block's rows × cols Jacobian jq.
+  static void WithTranslation(const double* jq, int rows, int cols, double* out) {
+    const int n = cols + 3;
+    std::fill(out, out + (rows + 3) * n, 0.0);
+    for (int r = 0; r < rows; ++r)
+      for (int c = 0; c < cols; ++c) out[n * r + c] = jq[cols * r + c];
+    for (int k = 0; k < 3; ++k) out[n * (rows + k) + cols + k] = 1.0;
+  }
   ceres::EigenQuaternionManifold q_;
 };
 
