@@ -94,10 +94,14 @@ class VertexFeatureCost final : public ceres::CostFunction {
     dpi << camera_.fx * iz, 0, -camera_.fx * P.x() * iz * iz, 0, camera_.fy * iz,
         -camera_.fy * P.y() * iz * iz;
     const Eigen::Matrix<double, 2, Eigen::Dynamic, 0, 2, 7> duv = dpi * lin->PointJacobian(X_);
-    Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, 7> dr(lin->n);
-    for (int k = 0; k < D; ++k) {
-      dr = weight_ * (du[k] * duv.row(0) + dv[k] * duv.row(1));
-      ScatterJacobianRow(chart_, dr.data(), k, jacobians);
+    int col0 = 0;
+    for (int b = 0; b < chart_.NumBlocks(); ++b) {
+      const int nb = chart_.BlockSize(b);
+      if (jacobians[b])
+        for (int k = 0; k < D; ++k)
+          for (int i = 0; i < nb; ++i)
+            jacobians[b][k * nb + i] = weight_ * (du[k] * duv(0, col0 + i) + dv[k] * duv(1, col0 + i));
+      col0 += nb;
     }
     return true;
   }
