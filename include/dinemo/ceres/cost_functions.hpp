@@ -76,9 +76,7 @@ class VertexFeatureCost final : public ceres::CostFunction {
     const Eigen::Vector3d P = lin->R * X_ + lin->t;
     if (!*visible_ || !(P.z() > kMinDepth)) {
       std::fill(residuals, residuals + D, 0.0);
-      if (jacobians)
-        for (int b = 0; b < chart_.NumBlocks(); ++b)
-          if (jacobians[b]) std::fill(jacobians[b], jacobians[b] + D * chart_.BlockSize(b), 0.0);
+      if (jacobians) ZeroJacobians(chart_, D, jacobians);
       return true;
     }
     const double iz = 1.0 / P.z();
@@ -138,14 +136,9 @@ class DenseCost final : public ceres::CostFunction {
     const LikelihoodImage& img = *state_->image;
     const auto p = static_cast<std::size_t>(pixel_);
     const std::int32_t f = state_->raster->face_id[p];
-    const auto zero_jac = [&] {
-      if (jacobians)
-        for (int b = 0; b < chart_.NumBlocks(); ++b)
-          if (jacobians[b]) std::fill(jacobians[b], jacobians[b] + chart_.BlockSize(b), 0.0);
-    };
     if (f < 0) {
       residuals[0] = weight_ * (1.0 - Score(img, p, false, 0.0, nullptr));
-      zero_jac();
+      if (jacobians) ZeroJacobians(chart_, 1, jacobians);
       return true;
     }
     PoseLinearization local;
@@ -173,7 +166,7 @@ class DenseCost final : public ceres::CostFunction {
     residuals[0] = weight_ * (1.0 - Score(img, p, true, o, &ds_do));
     if (!jacobians) return true;
     if (ds_do == 0.0) {
-      zero_jac();
+      if (jacobians) ZeroJacobians(chart_, 1, jacobians);
       return true;
     }
     const Eigen::Matrix<double, 1, 9> do_dP = g[0] * db_dP.row(0) + g[1] * db_dP.row(1) + g[2] * db_dP.row(2);

@@ -295,6 +295,12 @@ struct PoseLinearization {
   }
 };
 
+/// Zeroes a ceres::CostFunction's per-block Jacobians of `rows` residuals; null blocks are skipped.
+inline void ZeroJacobians(const PoseChart& chart, int rows, double** jacobians) {
+  for (int b = 0; b < chart.NumBlocks(); ++b)
+    if (jacobians[b]) std::fill(jacobians[b], jacobians[b] + rows * chart.BlockSize(b), 0.0);
+}
+
 /// Writes ∂r/∂x of residual `row` (n values, blocks in order) into a ceres::CostFunction's
 /// per-block Jacobians (row-major, one row per residual); null blocks are skipped.
 inline void ScatterJacobianRow(const PoseChart& chart, const double* dr_dx, int row, double** jacobians) {
