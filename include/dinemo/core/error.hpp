@@ -25,8 +25,9 @@ namespace detail {
 /// One part of an error message, formatted as `operator<<` on a default std::ostream formats it.
 /// A part only refers to its argument (which lives until the end of the check's full expression)
 /// and is formatted inside FailWith: the checks build thousands of messages, and formatting at
-/// each call site, or an instance per argument list, was a tenth of a consumer's code. Types
-/// other than text, characters and numbers are formatted by an ostringstream, one instance per type.
+/// each call site, or an instance per argument list, was a large share of a header-only
+/// consumer's code (docs/benchmarks.md). Types other than text, characters and numbers are
+/// formatted by an ostringstream, one instance per type.
 class MessagePart {
  public:
   MessagePart(const char* s) : kind_(Kind::kText), text_(s ? s : "(null)") {}
