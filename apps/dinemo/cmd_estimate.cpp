@@ -26,6 +26,8 @@ struct Args {
   std::string vs_minimizer = "bfgs";
   int threads = 1, refine = 1, limit = 0, levels = 3, polish = Estimator::Options{}.dense_polish_iterations;
   int init_stride = Estimator::Options{}.init_vertex_stride;
+  int polish_top = Estimator::Options{}.polished_hypotheses;
+  int polish_stall = Estimator::Options{}.runner_up_stall_limit;
   dinemo::cli::BackboneArgs backbone;
 };
 
@@ -58,7 +60,8 @@ Estimator::Options MakeOptions(const Args& a) {
   o.num_refine = a.refine;
   o.dense_polish_iterations = a.polish;
   o.refine_confusions = a.refine_confusions;
-  o.polish_every_hypothesis = a.polish_all;
+  o.polished_hypotheses = a.polish_all ? a.refine : a.polish_top;
+  o.runner_up_stall_limit = a.polish_stall;
   o.init_vertex_stride = a.init_stride;
   o.clamp_unmasked_gain = !a.linear_gain;
   if (a.vs_minimizer == "bfgs") o.vertex_score_minimizer = dinemo::VertexScoreMinimizer::kBfgs;
@@ -201,9 +204,16 @@ void Setup(CLI::App& sub) {
                "Vertex score without a mask: the silhouette Z's linear gain instead of the clamped one");
   sub.add_option("--polish", a->polish, "Vertex-score cost: BFGS iterations on the exact likelihood from its estimate (0: none)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
-  sub.add_flag("--polish-all", a->polish_all,
-               "Vertex-score cost: polish every refined hypothesis (--refine N of them), not only the best-scoring "
-               "one; the lowest exact loss wins");
+  auto* top = sub.add_option("--polish-top", a->polish_top,
+                              "Vertex-score cost: polish the N refined hypotheses of the best vertex scores; the "
+                              "lowest exact loss wins")
+                   ->check(CLI::Range(1, 144))->capture_default_str();
+  sub.add_flag("--polish-all", a->polish_all, "Vertex-score cost: polish every refined hypothesis (--polish-top N of --refine N)")
+      ->excludes(top);
+  sub.add_option("--polish-stall", a->polish_stall,
+                 "Vertex-score cost: the polishes after the vertex-score winner's end after N line searches that use "
+                 "all their evaluations (0: never)")
+      ->check(CLI::Range(0, 1000))->capture_default_str();
   sub.add_flag("--refine-confusions", a->refine_confusions,
                "Vertex-score cost: also refine the winner's front/back and left/right confused viewpoints; "
                "the lowest exact loss wins");

@@ -23,6 +23,8 @@ ESTIMATOR_OPTIONS = {
     "levels": "pyramid_levels",
     "refine": "num_refine",
     "polish": "dense_polish_iterations",
+    "polish_top": "polished_hypotheses",
+    "polish_stall": "runner_up_stall_limit",
     "vs_minimizer": "vertex_score_minimizer",
     "init_stride": "init_vertex_stride",
     "threads": "num_threads",
@@ -41,7 +43,7 @@ def parse_args(argv):
     ap.add_argument("--refine-confusions", action="store_true",
                     help="also refine the winner's front/back and left/right confused viewpoints")
     ap.add_argument("--polish-all", action="store_true",
-                    help="polish every refined hypothesis on the exact loss, not only the best-scoring one")
+                    help="polish every refined hypothesis on the exact loss, not only the best-scoring two")
     for flag in ESTIMATOR_OPTIONS:
         kind = str if flag in ("likelihood", "optimizer", "cost", "init", "vs_minimizer") else int
         ap.add_argument("--" + flag.replace("_", "-"), type=kind, help="as in `dinemo estimate`")
@@ -57,7 +59,7 @@ def estimator_options(a):
     if a.refine_confusions:
         kw["refine_confusions"] = True
     if a.polish_all:
-        kw["polish_every_hypothesis"] = True
+        kw["polished_hypotheses"] = kw.get("num_refine", 1)
     return kw
 
 

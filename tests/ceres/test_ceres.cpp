@@ -2,6 +2,7 @@
 // the analytic vertex cost equals its autodiff twin, and PoseEstimator recovers seeded poses.
 #include <ceres/autodiff_cost_function.h>
 #include <ceres/gradient_checker.h>
+#include <ceres/iteration_callback.h>
 #include <ceres/manifold.h>
 #include <ceres/product_manifold.h>
 // glog (through Ceres) defines CHECK; Catch's must win, so Ceres comes first.
@@ -19,6 +20,7 @@
 #include "autodiff_twins.hpp"
 #include "dinemo/ceres.hpp"
 #include "dinemo/ceres/cost_functions.hpp"
+#include "dinemo/ceres/dense_polish.hpp"
 #include "dinemo/ceres/parameterization.hpp"
 #include "dinemo/ceres/pose_loss_gradient.hpp"
 #include "dinemo/likelihood/pose_loss.hpp"
@@ -681,20 +683,80 @@ TEST_CASE("refining the winner's confused viewpoints never ends at a higher loss
     if (e_off[i] < 30.0) CHECK(e_on[i] < 30.0);
 }
 
-TEST_CASE("polishing every refined hypothesis never ends at a higher loss than polishing the winner",
-          "[ceres][estimator]") {
+TEST_CASE("polishing more of the refined hypotheses never ends at a higher loss", "[ceres][estimator]") {
   PoseEstimator<>::Options o;
   o.compute_covariance = false;
   o.num_refine = 3;
-  std::vector<double> loss_winner, loss_all;
-  const auto e_winner = RunSynth(o, synth::OcclusionLevel::kL2, 6, true, &loss_winner);
-  o.polish_every_hypothesis = true;
-  const auto e_all = RunSynth(o, synth::OcclusionLevel::kL2, 6, true, &loss_all);
-  INFO("L2 errors: winner polished " << Catch::Detail::stringify(e_winner) << ", all polished "
-                                     << Catch::Detail::stringify(e_all));
-  // The winner's polish starts from the same pose in both runs, and is one of the candidates.
-  REQUIRE(loss_all.size() == loss_winner.size());
-  for (std::size_t i = 0; i < loss_all.size(); ++i) CHECK(loss_all[i] <= loss_winner[i]);
+  std::vector<std::vector<double>> losses(3);
+  std::vector<std::vector<double>> errors(3);
+  for (int k = 1; k <= 3; ++k) {
+    o.polished_hypotheses = k;
+    errors[k - 1] = RunSynth(o, synth::OcclusionLevel::kL2, 6, true, &losses[k - 1]);
+  }
+  INFO("L2 errors with 1, 2, 3 polished: " << Catch::Detail::stringify(errors));
+  // The candidates of k polished hypotheses are those of k − 1 and one more, each polished from
+  // the same pose in the same way.
+  for (int k = 1; k < 3; ++k) {
+    REQUIRE(losses[k].size() == losses[k - 1].size());
+    for (std::size_t i = 0; i < losses[k].size(); ++i) CHECK(losses[k][i] <= losses[k - 1][i]);
+  }
+  o.polished_hypotheses = 0;
+  CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+  o.polished_hypotheses = 2;
+  o.runner_up_stall_limit = -1;
+  CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+}
+
+TEST_CASE("PolishStallStop ends a minimisation at the stall_limit-th line search that uses its whole budget",
+          "[ceres][estimator]") {
+  const auto step = [](int iteration, int evaluations) {
+    ceres::IterationSummary s;
+    s.iteration = iteration;
+    s.line_search_function_evaluations = evaluations;
+    return s;
+  };
+  PolishStallStop two(2);
+  CHECK(two(step(0, kPolishLineSearchEvaluations)) == ceres::SOLVER_CONTINUE);  // iteration 0 has no search
+  CHECK(two(step(1, 1)) == ceres::SOLVER_CONTINUE);
+  CHECK(two(step(2, kPolishLineSearchEvaluations)) == ceres::SOLVER_CONTINUE);
+  CHECK(two(step(3, kPolishLineSearchEvaluations - 1)) == ceres::SOLVER_CONTINUE);
+  CHECK(two(step(4, kPolishLineSearchEvaluations)) == ceres::SOLVER_TERMINATE_SUCCESSFULLY);
+  PolishStallStop never(0);
+  for (int i = 1; i < 10; ++i) CHECK(never(step(i, kPolishLineSearchEvaluations)) == ceres::SOLVER_CONTINUE);
+}
+
+TEST_CASE("a polish cut by its stall limit ends where an iteration cap at that count ends it", "[ceres][estimator]") {
+  synth::SynthFeatureOptions so;
+  so.seed = 5;
+  const synth::SynthFeatureGenerator gen(so);
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  o.dense_polish_iterations = 0;  // the start points below are vertex-score estimates
+  PoseEstimator<> est(o);
+  int cut = 0;
+  for (int i = 0; i < 6; ++i) {
+    const auto s = gen.Generate(i, synth::OcclusionLevel::kL3);
+    const PoseEstimate e = est.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
+    LikelihoodImage image;
+    image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
+    PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
+    Pascal3DViewpointd vp = e.viewpoint;
+    vp.azimuth += 0.15;
+    vp.elevation -= 0.05;
+    const Rigid3d T0 = ViewpointToPose(vp);
+    const ceres_pose::PoseChart chart(PoseParameterization::kPascal3D);
+    const PoseEstimate stalled = PolishDense(loss, chart, T0, 40, 1);
+    // Iterations count Ceres' iteration 0 too.
+    const PoseEstimate capped = PolishDense(loss, chart, T0, stalled.iterations - 1, 0);
+    CAPTURE(i, stalled.iterations);
+    CHECK(stalled.iterations == capped.iterations);
+    CHECK(stalled.loss == capped.loss);
+    CHECK((stalled.T_cam_obj.translation() - capped.T_cam_obj.translation()).norm() == 0.0);
+    CHECK((stalled.T_cam_obj.RotationMatrix() - capped.T_cam_obj.RotationMatrix()).norm() == 0.0);
+    CHECK(stalled.loss <= loss.Loss(T0));
+    if (stalled.iterations - 1 < 40) ++cut;
+  }
+  CHECK(cut >= 1);  // the stop happened, the comparison above is not between two full runs
 }
 
 TEST_CASE("estimates from inputs that do not determine the pose are flagged", "[ceres][estimator]") {

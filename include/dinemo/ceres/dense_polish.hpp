@@ -5,6 +5,7 @@
 
 #include <ceres/gradient_problem.h>
 #include <ceres/gradient_problem_solver.h>
+#include <ceres/iteration_callback.h>
 
 #include <array>
 #include <cmath>
@@ -33,12 +34,33 @@ class DenseLossFunction final : public ceres::FirstOrderFunction {
   ceres_pose::PoseChart chart_;
 };
 
+/// Evaluations of L per line search of the polish.
+inline constexpr int kPolishLineSearchEvaluations = 4;
+
+/// Ends a Ceres line-search minimisation after `limit` iterations whose line search used
+/// kPolishLineSearchEvaluations evaluations (0: never).
+class PolishStallStop final : public ceres::IterationCallback {
+ public:
+  explicit PolishStallStop(int limit) : left_(limit) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    if (left_ > 0 && s.iteration > 0 && s.line_search_function_evaluations >= kPolishLineSearchEvaluations &&
+        --left_ == 0)
+      return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+    return ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  int left_;
+};
+
 /// `iterations` of BFGS on L from T0; the result carries L at the end point. L is only piecewise
 /// smooth (faces change between evaluations), so the Wolfe search seldom meets its curvature
-/// condition: the line search is capped at 4 evaluations per step, which keeps the accuracy of
-/// Ceres' default of 20 at a fraction of the evaluations (docs/benchmarks.md).
+/// condition: the line search is capped at kPolishLineSearchEvaluations per step, which keeps the
+/// accuracy of Ceres' default of 20 at a fraction of the evaluations (docs/benchmarks.md). With
+/// `stall_limit` > 0 the polish also ends after that many line searches that used the cap.
 template <int Dim>
-PoseEstimate PolishDense(PoseLoss<Dim>& loss, const ceres_pose::PoseChart& chart, const Rigid3d& T0, int iterations) {
+PoseEstimate PolishDense(PoseLoss<Dim>& loss, const ceres_pose::PoseChart& chart, const Rigid3d& T0, int iterations,
+                         int stall_limit = 0) {
   std::array<double, 7> x{};
   chart.FromPose(T0, x.data(), x.data() + chart.BlockSize(0));
   ceres::Manifold* manifold = chart.NewJointManifold();
@@ -48,8 +70,10 @@ PoseEstimate PolishDense(PoseLoss<Dim>& loss, const ceres_pose::PoseChart& chart
   ceres::GradientProblemSolver::Options so;
   so.line_search_direction_type = ceres::BFGS;
   so.max_num_iterations = iterations;
-  so.max_num_line_search_step_size_iterations = 4;
+  so.max_num_line_search_step_size_iterations = kPolishLineSearchEvaluations;
   so.logging_type = ceres::SILENT;
+  PolishStallStop stall(stall_limit);
+  if (stall_limit > 0) so.callbacks.push_back(&stall);
   ceres::GradientProblemSolver::Summary summary;
   ceres::Solve(so, *problem, x.data(), &summary);
   const double* blocks[2] = {x.data(), x.data() + chart.BlockSize(0)};

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <limits>
+#include <vector>
 
 #include "dinemo/ceres/adam.hpp"
 #include "dinemo/ceres/dense_polish.hpp"
@@ -126,25 +127,21 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     return -VertexScore<Dim>(w.pyramid.level(0), w.geometry, nmesh.vertex_features, T);
   };
   const ceres_pose::PoseChart chart(o.parameterization);
-  PoseEstimate result;
-  result.loss = std::numeric_limits<double>::infinity();
-  // With polish_every_hypothesis the refined hypotheses are polished and compared by the exact
-  // loss L; otherwise by −S, and only the winner is polished (below).
-  const bool polish_each = vertex_score && o.polish_every_hypothesis && o.dense_polish_iterations > 0;
-  bool winner_polished = polish_each;
   // Dense polish of `e` (its loss the exact L), kept where it lowers L.
-  const auto polish = [&](PoseEstimate& e) {
-    PoseEstimate polished = PolishDense(loss, chart, e.T_cam_obj, o.dense_polish_iterations);
+  const auto polish = [&](PoseEstimate& e, int stall_limit) {
+    PoseEstimate polished = PolishDense(loss, chart, e.T_cam_obj, o.dense_polish_iterations, stall_limit);
     if (polished.loss < e.loss) {
       polished.iterations += e.iterations;
       e = polished;
     }
   };
+  // Each hypothesis refined; its loss is what refined poses are compared by: the dense loss, or
+  // on the vertex-score path −S on level 0 (cheap; the exact L of the polished ones comes below).
+  std::vector<PoseEstimate> refined;
+  refined.reserve(w.best.size());
   for (const auto& hypothesis : w.best) {
     PoseEstimate e;
     const Rigid3d T0 = ViewpointToPose(hypothesis.viewpoint);
-    // What refined poses are compared by: the dense loss, or on the vertex-score path −S on
-    // level 0 (cheap; the winner's dense loss is computed once at the end).
     const double loss0 = vertex_score ? vertex_loss(T0)
                          : o.init_scoring == InitScoring::kDense ? hypothesis.loss
                                                                  : loss.Loss(T0);
@@ -161,16 +158,28 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
       e.T_cam_obj = T0;
       e.loss = loss0;
     }
-    if (polish_each) {
-      e.loss = loss.Loss(e.T_cam_obj);
-      polish(e);
-    }
-    if (e.loss < result.loss) result = e;
+    refined.push_back(e);
   }
+  // Best first; stable, so that ties keep the grid's order.
+  std::stable_sort(refined.begin(), refined.end(),
+                   [](const PoseEstimate& a, const PoseEstimate& b) { return a.loss < b.loss; });
+  PoseEstimate result = refined.front();
 
   if (vertex_score) {
+    // The best polished_hypotheses by S, polished and compared by the exact loss L. Only the
+    // vertex-score winner's polish runs to its iteration limit.
+    const std::size_t polished =
+        o.dense_polish_iterations > 0 ? std::min<std::size_t>(refined.size(), std::size_t(o.polished_hypotheses)) : 0;
     result.loss = loss.Loss(result.T_cam_obj);
-    // The winner's confused viewpoints, refined and compared by the exact loss.
+    if (polished > 0) polish(result, 0);
+    for (std::size_t i = 1; i < polished; ++i) {
+      PoseEstimate e = refined[i];
+      e.loss = loss.Loss(e.T_cam_obj);
+      polish(e, o.runner_up_stall_limit);
+      if (e.loss < result.loss) result = e;
+    }
+    // The winner's confused viewpoints, refined, polished as the runners-up are, and compared by
+    // the exact loss.
     if (o.refine_confusions) {
       const Pascal3DViewpointd vp = PoseToViewpoint(result.T_cam_obj);
       const Eigen::Vector3d t_cam_obj = result.T_cam_obj.translation();
@@ -179,14 +188,10 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
         const Rigid3d T0(ViewpointToPose(ConfusedViewpoint(vp, c)).RotationMatrix(), t_cam_obj);
         PoseEstimate e = w.vertex_score.Refine(chart, T0, o.level_iterations, o.vertex_score_minimizer);
         e.loss = loss.Loss(e.T_cam_obj);
-        if (e.loss < result.loss) {
-          result = e;
-          winner_polished = false;
-        }
+        if (o.dense_polish_iterations > 0) polish(e, o.runner_up_stall_limit);
+        if (e.loss < result.loss) result = e;
       }
     }
-    // Dense polish of the vertex-score winner.
-    if (o.dense_polish_iterations > 0 && !winner_polished) polish(result);
   }
 
   result.viewpoint = PoseToViewpoint(result.T_cam_obj);

@@ -109,17 +109,22 @@ struct PoseEstimatorOptions {
   /// under occlusion (docs/benchmarks.md).
   VertexScoreMinimizer vertex_score_minimizer = VertexScoreMinimizer::kBfgs;
   /// Vertex score: BFGS iterations (ceres::GradientProblemSolver) on the exact likelihood loss L
-  /// from the vertex-score winner, re-rasterising at every evaluation (0: none). The vertex score
-  /// is a surrogate whose optimum lies away from L's on features computed from images; the polish
-  /// moves the estimate to L's and mostly stops (its tolerances) well before the default budget
-  /// (docs/benchmarks.md, "Pose precision on image features").
+  /// from each polished hypothesis (polished_hypotheses), re-rasterising at every evaluation (0:
+  /// none). The vertex score is a surrogate whose optimum lies away from L's on features computed
+  /// from images; the polish moves the estimate to L's, and on the demo's meshes many polishes use
+  /// the whole budget (docs/benchmarks.md, "Pose precision on image features").
   int dense_polish_iterations = 12;
-  /// Vertex score: polish every refined hypothesis (num_refine of them), not only the one with
-  /// the best vertex score, and keep the lowest exact loss L. The surrogate's ranking of the
-  /// hypotheses is then not trusted either; it costs one polish per hypothesis, and pays where
-  /// the surrogate's optima lie far from L's (docs/benchmarks.md, "Pose precision on image
-  /// features").
-  bool polish_every_hypothesis = false;
+  /// Vertex score: how many of the refined hypotheses, best vertex score first, are polished; the
+  /// lowest exact loss L of the polished ones wins. The surrogate ranks the refined hypotheses
+  /// unlike L: after the polish, L often prefers another than S's best (docs/benchmarks.md).
+  /// 1 polishes the vertex-score winner only; num_refine or more polishes all.
+  int polished_hypotheses = 2;
+  /// Vertex score: the polish of every polished hypothesis but the vertex-score winner ends after
+  /// this many line searches that use all their evaluations (0: no such end). There L is kinked
+  /// (faces change between evaluations) and the steps are a small fraction of BFGS's. That polish
+  /// only has to tell whether the hypothesis beats the winner, so it stops early; the winner's
+  /// polish is never cut (docs/benchmarks.md, "Pose precision on image features").
+  int runner_up_stall_limit = 2;
   /// Vertex score: also refine from the winner's three confused viewpoints (front/back,
   /// left/right and both; ConfusedViewpoint, core/viewpoint.hpp) and keep whichever of the four
   /// has the lowest exact loss L. It helps where L prefers the truth but the search misses it;
@@ -149,6 +154,9 @@ struct PoseEstimatorOptions {
     DINEMO_CHECK(level_iterations >= 0, source, ".level_iterations must be >= 0");
     DINEMO_CHECK(dense_polish_iterations >= 0, source, ".dense_polish_iterations must be >= 0, got ",
                  dense_polish_iterations);
+    DINEMO_CHECK(polished_hypotheses >= 1, source, ".polished_hypotheses must be >= 1, got ", polished_hypotheses);
+    DINEMO_CHECK(runner_up_stall_limit >= 0, source, ".runner_up_stall_limit must be >= 0, got ",
+                 runner_up_stall_limit);
     DINEMO_CHECK(min_level_size >= 1, source, ".min_level_size must be >= 1, got ", min_level_size);
     DINEMO_CHECK(robust_scale > 0 && std::isfinite(robust_scale), source, ".robust_scale must be > 0");
     DINEMO_CHECK(num_threads >= 0, source, ".num_threads must be >= 0");
