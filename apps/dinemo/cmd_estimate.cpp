@@ -202,7 +202,7 @@ void Setup(CLI::App& sub) {
       ->check(CLI::Range(1, 64))->capture_default_str();
   sub.add_flag("--linear-gain", a->linear_gain,
                "Vertex score without a mask: the silhouette Z's linear gain instead of the clamped one");
-  sub.add_option("--polish", a->polish, "Vertex-score cost: BFGS iterations on the exact likelihood from its estimate (0: none)")
+  sub.add_option("--polish", a->polish, "Vertex-score cost: BFGS iterations on the exact likelihood from each polished hypothesis (0: none)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
   auto* top = sub.add_option("--polish-top", a->polish_top,
                               "Vertex-score cost: polish the N refined hypotheses of the best vertex scores; the "

@@ -126,10 +126,10 @@ struct PoseEstimatorOptions {
   /// polish is never cut (docs/benchmarks.md, "Pose precision on image features").
   int runner_up_stall_limit = 2;
   /// Vertex score: also refine from the winner's three confused viewpoints (front/back,
-  /// left/right and both; ConfusedViewpoint, core/viewpoint.hpp) and keep whichever of the four
-  /// has the lowest exact loss L. It helps where L prefers the truth but the search misses it;
-  /// where L itself scores the flip better (the meshes of docs/benchmarks.md) it adds flips, so
-  /// it is off by default and serves to tell the two cases apart.
+  /// left/right and both; ConfusedViewpoint, core/viewpoint.hpp), polish them as the runners-up,
+  /// and keep whichever of the four has the lowest exact loss L. It helps where L prefers the
+  /// truth but the search misses it (semantic features); where L itself scores the flip better
+  /// (the classical-feature meshes of docs/benchmarks.md) it adds flips, so it is off by default.
   bool refine_confusions = false;
   PoseParameterization parameterization = PoseParameterization::kPascal3D;
   RobustLoss robust_loss = RobustLoss::kNone;
