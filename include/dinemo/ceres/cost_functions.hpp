@@ -166,7 +166,7 @@ class DenseCost final : public ceres::CostFunction {
     residuals[0] = weight_ * (1.0 - Score(img, p, true, o, &ds_do));
     if (!jacobians) return true;
     if (ds_do == 0.0) {
-      if (jacobians) ZeroJacobians(chart_, 1, jacobians);
+      ZeroJacobians(chart_, 1, jacobians);
       return true;
     }
     const Eigen::Matrix<double, 1, 9> do_dP = g[0] * db_dP.row(0) + g[1] * db_dP.row(1) + g[2] * db_dP.row(2);

@@ -63,10 +63,7 @@ PoseEstimate PolishDense(PoseLoss<Dim>& loss, const ceres_pose::PoseChart& chart
                          int stall_limit = 0) {
   std::array<double, 7> x{};
   chart.FromPose(T0, x.data(), x.data() + chart.BlockSize(0));
-  ceres::Manifold* manifold = chart.NewJointManifold();
-  auto* f = new DenseLossFunction<Dim>(&loss, chart);
-  auto problem = manifold ? std::make_unique<ceres::GradientProblem>(f, manifold)
-                          : std::make_unique<ceres::GradientProblem>(f);
+  const auto problem = chart.NewGradientProblem(new DenseLossFunction<Dim>(&loss, chart));
   ceres::GradientProblemSolver::Options so;
   so.line_search_direction_type = ceres::BFGS;
   so.max_num_iterations = iterations;

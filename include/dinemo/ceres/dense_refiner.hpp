@@ -31,7 +31,7 @@ template <int Dim = Eigen::Dynamic>
 class DenseRefiner {
  public:
   /// Refines from T0 on `cost` (kDense or kVertexFeature) with the options' parameterisation,
-  /// robust loss, derivative mode and iteration cap; the result carries L (`loss`) at the end.
+  /// robust loss and iteration cap; the result carries L (`loss`) at the end.
   PoseEstimate Refine(PoseLoss<Dim>& loss, const Rigid3d& T0, RefinementCost cost, const PoseEstimatorOptions& o) {
     const ceres_pose::PoseChart chart(o.parameterization);
     std::array<double, 4> b0{};

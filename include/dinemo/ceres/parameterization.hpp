@@ -11,6 +11,7 @@
 /// Each provides Pose<T>(params, R, t), PoseAndJacobian (R, t and ∂(vec R, t)/∂params in closed
 /// form, the analytic costs' linearisation) and conversions to and from Rigid3d.
 
+#include <ceres/gradient_problem.h>
 #include <ceres/manifold.h>
 
 #include <Eigen/Core>
@@ -18,6 +19,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <memory>
 #include <numbers>
 
 #include "dinemo/ceres/pose_estimator_options.hpp"
@@ -241,11 +243,11 @@ class PoseChart {
   [[nodiscard]] ceres::Manifold* NewManifold(int block) const {
     return IsSe3() ? Se3Parameterization::NewManifold(block) : nullptr;
   }
-  /// The manifold of all blocks stored one after the other, for a ceres::GradientProblem (null:
-  /// Euclidean); the caller owns it.
-  [[nodiscard]] ceres::Manifold* NewJointManifold() const {
-    if (!IsSe3()) return nullptr;
-    return new QuaternionTranslationManifold;
+  /// A ceres::GradientProblem of `f` (which it takes ownership of) on all blocks stored one after
+  /// the other, with their joint manifold (none for PASCAL3D+).
+  [[nodiscard]] std::unique_ptr<ceres::GradientProblem> NewGradientProblem(ceres::FirstOrderFunction* f) const {
+    if (!IsSe3()) return std::make_unique<ceres::GradientProblem>(f);
+    return std::make_unique<ceres::GradientProblem>(f, new QuaternionTranslationManifold);
   }
 
  private:

@@ -128,12 +128,7 @@ class VertexScoreRefiner {
   /// The reused GradientProblem: VertexScoreFunction on the shared state.
   ceres::GradientProblem& GradientProblem(const ceres_pose::PoseChart& chart) {
     auto& problem = ws_->bfgs[chart.IsSe3() ? 1 : 0];
-    if (!problem) {
-      auto* f = new ceres_pose::VertexScoreFunction(chart, &ws_->state);
-      ceres::Manifold* manifold = chart.NewJointManifold();
-      problem = manifold ? std::make_unique<ceres::GradientProblem>(f, manifold)
-                         : std::make_unique<ceres::GradientProblem>(f);
-    }
+    if (!problem) problem = chart.NewGradientProblem(new ceres_pose::VertexScoreFunction(chart, &ws_->state));
     return *problem;
   }
 
