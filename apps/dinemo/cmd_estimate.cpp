@@ -28,6 +28,8 @@ struct Args {
   int init_stride = Estimator::Options{}.init_vertex_stride;
   int polish_top = Estimator::Options{}.polished_hypotheses;
   int polish_stall = Estimator::Options{}.runner_up_stall_limit;
+  double probe = Estimator::Options{}.viewpoint_probe_degrees;
+  int probe_rounds = Estimator::Options{}.viewpoint_probe_rounds;
   dinemo::cli::BackboneArgs backbone;
 };
 
@@ -62,6 +64,8 @@ Estimator::Options MakeOptions(const Args& a) {
   o.refine_confusions = a.refine_confusions;
   o.polished_hypotheses = a.polish_all ? a.refine : a.polish_top;
   o.runner_up_stall_limit = a.polish_stall;
+  o.viewpoint_probe_degrees = a.probe;
+  o.viewpoint_probe_rounds = a.probe_rounds;
   o.init_vertex_stride = a.init_stride;
   o.clamp_unmasked_gain = !a.linear_gain;
   if (a.vs_minimizer == "bfgs") o.vertex_score_minimizer = dinemo::VertexScoreMinimizer::kBfgs;
@@ -214,6 +218,12 @@ void Setup(CLI::App& sub) {
                  "Vertex-score cost: the polishes after the vertex-score winner's end after N line searches that use "
                  "all their evaluations (0: never)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
+  sub.add_option("--probe", a->probe,
+                 "Vertex-score cost: after the polishes, the exact loss at the winner's azimuth, elevation and "
+                 "in-plane rotation moved by +-DEG degrees; a lower one is polished and wins (0: none)")
+      ->check(CLI::Range(0.0, 89.0))->capture_default_str();
+  sub.add_option("--probe-rounds", a->probe_rounds, "Vertex-score cost: probe rounds while a probe lowers the loss")
+      ->check(CLI::Range(0, 100))->capture_default_str();
   sub.add_flag("--refine-confusions", a->refine_confusions,
                "Vertex-score cost: also refine the winner's front/back and left/right confused viewpoints; "
                "the lowest exact loss wins");

@@ -25,6 +25,8 @@ ESTIMATOR_OPTIONS = {
     "polish": "dense_polish_iterations",
     "polish_top": "polished_hypotheses",
     "polish_stall": "runner_up_stall_limit",
+    "probe": "viewpoint_probe_degrees",
+    "probe_rounds": "viewpoint_probe_rounds",
     "vs_minimizer": "vertex_score_minimizer",
     "init_stride": "init_vertex_stride",
     "threads": "num_threads",
@@ -46,6 +48,7 @@ def parse_args(argv):
                     help="polish every refined hypothesis on the exact loss, not only the best-scoring two")
     for flag in ESTIMATOR_OPTIONS:
         kind = str if flag in ("likelihood", "optimizer", "cost", "init", "vs_minimizer") else int
+        kind = float if flag == "probe" else kind
         ap.add_argument("--" + flag.replace("_", "-"), type=kind, help="as in `dinemo estimate`")
     return ap.parse_args(argv)
 

@@ -759,6 +759,95 @@ TEST_CASE("a polish cut by its stall limit ends where an iteration cap at that c
   CHECK(cut >= 1);  // the stop happened, the comparison above is not between two full runs
 }
 
+namespace {
+Eigen::Matrix3d AboutZ(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
+Eigen::Matrix3d AboutX(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()).toRotationMatrix(); }
+}  // namespace
+
+TEST_CASE("ProbeViewpoints returns the lowest loss of the six moved viewpoints", "[ceres][estimator]") {
+  synth::SynthFeatureOptions so;
+  so.seed = 5;
+  const synth::SynthFeatureGenerator gen(so);
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  o.dense_polish_iterations = 0;
+  PoseEstimator<> est(o);
+  const double degrees = 4.0, d = degrees * std::numbers::pi / 180.0;
+  for (int i = 0; i < 3; ++i) {
+    const auto s = gen.Generate(i, synth::OcclusionLevel::kL2);
+    const PoseEstimate e = est.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
+    LikelihoodImage image;
+    image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
+    PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
+    const PoseEstimate probe = ProbeViewpoints(loss, e.T_cam_obj, degrees);
+    // The six rotations built in the group instead of through the viewpoint's angles:
+    // R_cam_obj = Rx(π) Rz(θ) Rx(e − π/2) Rz(−a) (core/viewpoint.hpp), so moving a right-multiplies
+    // by Rz(∓d), moving θ left-multiplies by Rx(π) Rz(±d) Rx(π) = Rz(∓d), and moving e
+    // left-multiplies by Rx(π) Rz(θ) Rx(±d) Rz(−θ) Rx(π).
+    const Eigen::Matrix3d R = e.T_cam_obj.RotationMatrix();
+    const double th = e.viewpoint.theta;
+    std::vector<Eigen::Matrix3d> moved;
+    for (const double sign : {-1.0, 1.0}) moved.push_back(R * AboutZ(-sign * d));
+    for (const double sign : {-1.0, 1.0})
+      moved.push_back(AboutX(std::numbers::pi) * AboutZ(th) * AboutX(sign * d) * AboutZ(-th) * AboutX(std::numbers::pi) * R);
+    for (const double sign : {-1.0, 1.0}) moved.push_back(AboutZ(-sign * d) * R);
+    double best = std::numeric_limits<double>::infinity();
+    std::size_t best_k = 0;
+    for (std::size_t k = 0; k < moved.size(); ++k) {
+      const double l = loss.Loss(Rigid3d(moved[k], e.T_cam_obj.translation()));
+      if (l < best) {
+        best = l;
+        best_k = k;
+      }
+    }
+    CAPTURE(i, best_k);
+    CHECK(probe.loss == Approx(best).epsilon(1e-12));
+    CHECK((probe.T_cam_obj.RotationMatrix() - moved[best_k]).norm() < 1e-9);
+    CHECK((probe.T_cam_obj.translation() - e.T_cam_obj.translation()).norm() == 0.0);
+    CHECK(probe.loss == loss.Loss(probe.T_cam_obj));
+    CHECK(GeodesicError(probe.T_cam_obj.RotationMatrix(), R) == Approx(d).epsilon(1e-9));
+  }
+  LikelihoodImage image;
+  const auto s = gen.Generate(0, synth::OcclusionLevel::kL0);
+  image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
+  PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
+  CHECK_THROWS_AS(ProbeViewpoints(loss, Rigid3d(), 0.0), Error);
+  CHECK_THROWS_AS(ProbeViewpoints(loss, Rigid3d(), 90.0), Error);
+}
+
+TEST_CASE("probing the winner's viewpoints never ends at a higher loss", "[ceres][estimator]") {
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  o.dense_polish_iterations = 0;  // vertex-score estimates, off L's minimum: some probes lower L
+  o.viewpoint_probe_degrees = 0.0;
+  std::vector<double> loss_off, loss_on, loss_rounds;
+  const auto e_off = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss_off);
+  o.viewpoint_probe_degrees = 3.0;
+  const auto e_on = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss_on);
+  o.viewpoint_probe_rounds = 3;
+  const auto e_rounds = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss_rounds);
+  INFO("L3 errors without probes " << Catch::Detail::stringify(e_off) << ", one round "
+                                   << Catch::Detail::stringify(e_on) << ", three " << Catch::Detail::stringify(e_rounds));
+  // A probe replaces the winner only where its polished loss is lower; a later round starts from
+  // the last round's winner.
+  REQUIRE(loss_on.size() == loss_off.size());
+  REQUIRE(loss_rounds.size() == loss_off.size());
+  int lowered = 0;
+  for (std::size_t i = 0; i < loss_off.size(); ++i) {
+    CHECK(loss_on[i] <= loss_off[i]);
+    CHECK(loss_rounds[i] <= loss_on[i]);
+    lowered += loss_on[i] < loss_off[i];
+  }
+  CHECK(lowered >= 1);  // the probes acted: the comparison is not between two equal runs
+  for (const double bad : {-1.0, 90.0, std::nan("")}) {
+    o.viewpoint_probe_degrees = bad;
+    CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+  }
+  o.viewpoint_probe_degrees = 3.0;
+  o.viewpoint_probe_rounds = -1;
+  CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+}
+
 TEST_CASE("estimates from inputs that do not determine the pose are flagged", "[ceres][estimator]") {
   synth::SynthFeatureOptions so;
   so.seed = 11;

@@ -1,7 +1,7 @@
 #pragma once
 /// \file
 /// Dense polish: BFGS (ceres::GradientProblemSolver) on the exact likelihood loss L from a pose,
-/// in a pose parameterisation.
+/// in a pose parameterisation; and the viewpoint probes around a polished pose.
 
 #include <ceres/gradient_problem.h>
 #include <ceres/gradient_problem_solver.h>
@@ -9,11 +9,15 @@
 
 #include <array>
 #include <cmath>
+#include <limits>
+#include <numbers>
 #include <memory>
 
 #include "dinemo/ceres/parameterization.hpp"
 #include "dinemo/ceres/pose_estimator_options.hpp"
 #include "dinemo/ceres/pose_loss_gradient.hpp"
+#include "dinemo/core/error.hpp"
+#include "dinemo/core/viewpoint.hpp"
 #include "dinemo/likelihood/pose_loss.hpp"
 
 namespace dinemo {
@@ -79,6 +83,32 @@ PoseEstimate PolishDense(PoseLoss<Dim>& loss, const ceres_pose::PoseChart& chart
   e.loss = loss.Loss(e.T_cam_obj);
   e.iterations = static_cast<int>(summary.iterations.size());
   return e;
+}
+
+/// The lowest exact loss L of the six poses whose viewpoint (PoseToViewpoint) is T_cam_obj's with
+/// its azimuth, elevation or in-plane rotation θ moved by ±`degrees`, the camera-frame translation
+/// kept; the pose and its L, iterations 0. The first of equal losses wins, in the order azimuth −,
+/// +, elevation −, +, θ −, +. Six evaluations of L, no gradient.
+template <int Dim>
+PoseEstimate ProbeViewpoints(PoseLoss<Dim>& loss, const Rigid3d& T_cam_obj, double degrees) {
+  DINEMO_CHECK(degrees > 0 && degrees < 90, "ProbeViewpoints: degrees must be in (0, 90), got ", degrees);
+  const Pascal3DViewpointd vp = PoseToViewpoint(T_cam_obj);
+  const double step = degrees * (std::numbers::pi / 180.0);
+  PoseEstimate best;
+  best.loss = std::numeric_limits<double>::infinity();
+  for (double Pascal3DViewpointd::*angle :
+       {&Pascal3DViewpointd::azimuth, &Pascal3DViewpointd::elevation, &Pascal3DViewpointd::theta})
+    for (const double sign : {-1.0, 1.0}) {
+      Pascal3DViewpointd moved = vp;
+      moved.*angle += sign * step;
+      const Rigid3d T(ViewpointToPose(moved).RotationMatrix(), T_cam_obj.translation());
+      const double l = loss.Loss(T);
+      if (l < best.loss) {
+        best.T_cam_obj = T;
+        best.loss = l;
+      }
+    }
+  return best;
 }
 
 }  // namespace dinemo

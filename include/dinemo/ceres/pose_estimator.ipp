@@ -177,6 +177,14 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
       polish(e, o.runner_up_stall_limit);
       if (e.loss < result.loss) result = e;
     }
+    // Viewpoint probes around the winner; a lower one is polished as the runners-up are.
+    for (int round = 0; o.viewpoint_probe_degrees > 0 && round < o.viewpoint_probe_rounds; ++round) {
+      PoseEstimate probe = ProbeViewpoints(loss, result.T_cam_obj, o.viewpoint_probe_degrees);
+      if (!(probe.loss < result.loss)) break;
+      probe.iterations = result.iterations;
+      if (o.dense_polish_iterations > 0) polish(probe, o.runner_up_stall_limit);
+      result = probe;
+    }
     // The winner's confused viewpoints, refined, polished as the runners-up are, and compared by
     // the exact loss.
     if (o.refine_confusions) {

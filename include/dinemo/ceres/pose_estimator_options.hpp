@@ -125,6 +125,15 @@ struct PoseEstimatorOptions {
   /// only has to tell whether the hypothesis beats the winner, so it stops early; the winner's
   /// polish is never cut (docs/benchmarks.md, "Pose precision on image features").
   int runner_up_stall_limit = 2;
+  /// Vertex score: after the polishes, L at the winner's viewpoint moved by ± this many degrees in
+  /// azimuth, elevation and in-plane rotation (ProbeViewpoints, six evaluations of L); where the
+  /// lowest of them is below the winner's L, that pose is polished as a runner-up and wins. On
+  /// features computed from images L has minima a few degrees apart, and the polish ends in the
+  /// nearest; NeMo's Adam, with its 300 steps, reaches lower ones (docs/benchmarks.md, "Pose
+  /// precision on image features"). 0: no probes.
+  double viewpoint_probe_degrees = 3.0;
+  /// Vertex score: probe rounds, each from the last round's winner, while a probe lowers L.
+  int viewpoint_probe_rounds = 1;
   /// Vertex score: also refine from the winner's three confused viewpoints (front/back,
   /// left/right and both; ConfusedViewpoint, core/viewpoint.hpp), polish them as the runners-up,
   /// and keep whichever of the four has the lowest exact loss L. It helps where L prefers the
@@ -157,6 +166,10 @@ struct PoseEstimatorOptions {
     DINEMO_CHECK(polished_hypotheses >= 1, source, ".polished_hypotheses must be >= 1, got ", polished_hypotheses);
     DINEMO_CHECK(runner_up_stall_limit >= 0, source, ".runner_up_stall_limit must be >= 0, got ",
                  runner_up_stall_limit);
+    DINEMO_CHECK(viewpoint_probe_degrees == 0 || (viewpoint_probe_degrees > 0 && viewpoint_probe_degrees < 90), source,
+                 ".viewpoint_probe_degrees must be 0 or in (0, 90), got ", viewpoint_probe_degrees);
+    DINEMO_CHECK(viewpoint_probe_rounds >= 0, source, ".viewpoint_probe_rounds must be >= 0, got ",
+                 viewpoint_probe_rounds);
     DINEMO_CHECK(min_level_size >= 1, source, ".min_level_size must be >= 1, got ", min_level_size);
     DINEMO_CHECK(robust_scale > 0 && std::isfinite(robust_scale), source, ".robust_scale must be > 0");
     DINEMO_CHECK(num_threads >= 0, source, ".num_threads must be >= 0");
