@@ -57,13 +57,11 @@ class PolishStallStop final : public ceres::IterationCallback {
   int left_;
 };
 
-/// `iterations` of BFGS on L from T0; the result carries L at the end point, the value Ceres
-/// evaluated there (no further evaluation), which is at most L(T0): the line search accepts
-/// decreases only. L is only piecewise smooth (faces change between evaluations), so the Wolfe
-/// search seldom meets its curvature condition: the line search is capped at
-/// kPolishLineSearchEvaluations per step, which keeps the accuracy of Ceres' default of 20 at a
-/// fraction of the evaluations (docs/benchmarks.md). With `stall_limit` > 0 the polish also ends
-/// after that many line searches that used the cap.
+/// `iterations` of BFGS on L from T0; the result carries L at the end point. L is only piecewise
+/// smooth (faces change between evaluations), so the Wolfe search seldom meets its curvature
+/// condition: the line search is capped at kPolishLineSearchEvaluations per step, which keeps the
+/// accuracy of Ceres' default of 20 at a fraction of the evaluations (docs/benchmarks.md). With
+/// `stall_limit` > 0 the polish also ends after that many line searches that used the cap.
 template <int Dim>
 PoseEstimate PolishDense(PoseLoss<Dim>& loss, const ceres_pose::PoseChart& chart, const Rigid3d& T0, int iterations,
                          int stall_limit = 0) {
@@ -82,9 +80,7 @@ PoseEstimate PolishDense(PoseLoss<Dim>& loss, const ceres_pose::PoseChart& chart
   const double* blocks[2] = {x.data(), x.data() + chart.BlockSize(0)};
   PoseEstimate e;
   e.T_cam_obj = chart.ToPose(blocks);
-  // Where Ceres could not evaluate T0 (L not finite) it leaves its costs unset.
-  e.loss = summary.iterations.empty() || !std::isfinite(summary.final_cost) ? loss.Loss(e.T_cam_obj)
-                                                                          : summary.final_cost;
+  e.loss = loss.Loss(e.T_cam_obj);
   e.iterations = static_cast<int>(summary.iterations.size());
   return e;
 }

@@ -126,16 +126,13 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     return -VertexScore<Dim>(w.pyramid.level(0), w.geometry, nmesh.vertex_features, T);
   };
   const ceres_pose::PoseChart chart(o.parameterization);
-  // `e` polished on L, its loss L at the end (PolishDense: never above L at the start), or only
-  // scored without a polish.
+  // Dense polish of `e` (its loss the exact L), kept where it lowers L.
   const auto polish = [&](PoseEstimate& e, int stall_limit) {
-    if (o.dense_polish_iterations == 0) {
-      e.loss = loss.Loss(e.T_cam_obj);
-      return;
+    PoseEstimate polished = PolishDense(loss, chart, e.T_cam_obj, o.dense_polish_iterations, stall_limit);
+    if (polished.loss < e.loss) {
+      polished.iterations += e.iterations;
+      e = polished;
     }
-    const int iterations = e.iterations;
-    e = PolishDense(loss, chart, e.T_cam_obj, o.dense_polish_iterations, stall_limit);
-    e.iterations += iterations;
   };
   // Each hypothesis refined; its loss is what refined poses are compared by: the dense loss, or
   // on the vertex-score path −S on level 0 (cheap; the exact L of the polished ones comes below).
@@ -171,10 +168,12 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     // The best polished_hypotheses by S, polished and compared by the exact loss L. Only the
     // vertex-score winner's polish runs to its iteration limit.
     const std::size_t polished =
-        o.dense_polish_iterations > 0 ? std::min<std::size_t>(refined.size(), std::size_t(o.polished_hypotheses)) : 1;
-    polish(result, 0);
+        o.dense_polish_iterations > 0 ? std::min<std::size_t>(refined.size(), std::size_t(o.polished_hypotheses)) : 0;
+    result.loss = loss.Loss(result.T_cam_obj);
+    if (polished > 0) polish(result, 0);
     for (std::size_t i = 1; i < polished; ++i) {
       PoseEstimate e = refined[i];
+      e.loss = loss.Loss(e.T_cam_obj);
       polish(e, o.runner_up_stall_limit);
       if (e.loss < result.loss) result = e;
     }
@@ -184,7 +183,7 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
       if (!(probe.loss < result.loss)) break;
       probe.iterations = result.iterations;
       if (o.dense_polish_iterations > 0) polish(probe, o.runner_up_stall_limit);
-      if (probe.loss < result.loss) result = probe;
+      result = probe;
     }
     // The winner's confused viewpoints, refined, polished as the runners-up are, and compared by
     // the exact loss.
@@ -195,7 +194,8 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
            {PoseConfusion::kFrontBack, PoseConfusion::kLeftRight, PoseConfusion::kFrontBackLeftRight}) {
         const Rigid3d T0(ViewpointToPose(ConfusedViewpoint(vp, c)).RotationMatrix(), t_cam_obj);
         PoseEstimate e = w.vertex_score.Refine(chart, T0, o.level_iterations, o.vertex_score_minimizer);
-        polish(e, o.runner_up_stall_limit);
+        e.loss = loss.Loss(e.T_cam_obj);
+        if (o.dense_polish_iterations > 0) polish(e, o.runner_up_stall_limit);
         if (e.loss < result.loss) result = e;
       }
     }
