@@ -10,8 +10,8 @@
 #include <array>
 #include <cmath>
 #include <limits>
-#include <numbers>
 #include <memory>
+#include <numbers>
 
 #include "dinemo/ceres/parameterization.hpp"
 #include "dinemo/ceres/pose_estimator_options.hpp"
