@@ -725,21 +725,33 @@ TEST_CASE("PolishStallStop ends a minimisation at the stall_limit-th line search
   for (int i = 1; i < 10; ++i) CHECK(never(step(i, kPolishLineSearchEvaluations)) == ceres::SOLVER_CONTINUE);
 }
 
-TEST_CASE("a polish cut by its stall limit ends where an iteration cap at that count ends it", "[ceres][estimator]") {
+namespace {
+/// For scenes 0..n − 1 of the seed-5 simulated car at `level`: `f(i, e, loss)` with the scene's
+/// vertex-score estimate e (no polish, no probes) and the exact loss L of the scene.
+template <typename F>
+void ForEachVertexScoreEstimate(synth::OcclusionLevel level, int n, F&& f) {
   synth::SynthFeatureOptions so;
   so.seed = 5;
   const synth::SynthFeatureGenerator gen(so);
   PoseEstimator<>::Options o;
   o.compute_covariance = false;
-  o.dense_polish_iterations = 0;  // the start points below are vertex-score estimates
+  o.dense_polish_iterations = 0;
+  o.viewpoint_probe_degrees = 0.0;
   PoseEstimator<> est(o);
-  int cut = 0;
-  for (int i = 0; i < 6; ++i) {
-    const auto s = gen.Generate(i, synth::OcclusionLevel::kL3);
+  for (int i = 0; i < n; ++i) {
+    const auto s = gen.Generate(i, level);
     const PoseEstimate e = est.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
     LikelihoodImage image;
     image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
     PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
+    f(i, e, loss);
+  }
+}
+}  // namespace
+
+TEST_CASE("a polish cut by its stall limit ends where an iteration cap at that count ends it", "[ceres][estimator]") {
+  int cut = 0;
+  ForEachVertexScoreEstimate(synth::OcclusionLevel::kL3, 6, [&](int i, const PoseEstimate& e, PoseLoss<>& loss) {
     Pascal3DViewpointd vp = e.viewpoint;
     vp.azimuth += 0.15;
     vp.elevation -= 0.05;
@@ -755,7 +767,7 @@ TEST_CASE("a polish cut by its stall limit ends where an iteration cap at that c
     CHECK((stalled.T_cam_obj.RotationMatrix() - capped.T_cam_obj.RotationMatrix()).norm() == 0.0);
     CHECK(stalled.loss <= loss.Loss(T0));
     if (stalled.iterations - 1 < 40) ++cut;
-  }
+  });
   CHECK(cut >= 1);  // the stop happened, the comparison above is not between two full runs
 }
 
@@ -765,20 +777,8 @@ Eigen::Matrix3d AboutX(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::
 }  // namespace
 
 TEST_CASE("ProbeViewpoints returns the lowest loss of the six moved viewpoints", "[ceres][estimator]") {
-  synth::SynthFeatureOptions so;
-  so.seed = 5;
-  const synth::SynthFeatureGenerator gen(so);
-  PoseEstimator<>::Options o;
-  o.compute_covariance = false;
-  o.dense_polish_iterations = 0;
-  PoseEstimator<> est(o);
   const double degrees = 4.0, d = degrees * std::numbers::pi / 180.0;
-  for (int i = 0; i < 3; ++i) {
-    const auto s = gen.Generate(i, synth::OcclusionLevel::kL2);
-    const PoseEstimate e = est.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
-    LikelihoodImage image;
-    image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
-    PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
+  ForEachVertexScoreEstimate(synth::OcclusionLevel::kL2, 3, [&](int i, const PoseEstimate& e, PoseLoss<>& loss) {
     const PoseEstimate probe = ProbeViewpoints(loss, e.T_cam_obj, degrees);
     // The six rotations built in the group instead of through the viewpoint's angles:
     // R_cam_obj = Rx(π) Rz(θ) Rx(e − π/2) Rz(−a) (core/viewpoint.hpp), so moving a right-multiplies
@@ -806,13 +806,11 @@ TEST_CASE("ProbeViewpoints returns the lowest loss of the six moved viewpoints",
     CHECK((probe.T_cam_obj.translation() - e.T_cam_obj.translation()).norm() == 0.0);
     CHECK(probe.loss == loss.Loss(probe.T_cam_obj));
     CHECK(GeodesicError(probe.T_cam_obj.RotationMatrix(), R) == Approx(d).epsilon(1e-9));
-  }
-  LikelihoodImage image;
-  const auto s = gen.Generate(0, synth::OcclusionLevel::kL0);
-  image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
-  PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
-  CHECK_THROWS_AS(ProbeViewpoints(loss, Rigid3d(), 0.0), Error);
-  CHECK_THROWS_AS(ProbeViewpoints(loss, Rigid3d(), 90.0), Error);
+    if (i == 0) {
+      CHECK_THROWS_AS(ProbeViewpoints(loss, e.T_cam_obj, 0.0), Error);
+      CHECK_THROWS_AS(ProbeViewpoints(loss, e.T_cam_obj, 90.0), Error);
+    }
+  });
 }
 
 TEST_CASE("probing the winner's viewpoints never ends at a higher loss", "[ceres][estimator]") {
