@@ -101,7 +101,7 @@ PoseEstimate ProbeViewpoints(PoseLoss<Dim>& loss, const Rigid3d& T_cam_obj, doub
     for (const double sign : {-1.0, 1.0}) {
       Pascal3DViewpointd moved = vp;
       moved.*angle += sign * step;
-      const Rigid3d T(ViewpointToPose(moved).RotationMatrix(), T_cam_obj.translation());
+      const Rigid3d T = ViewpointRotationAt(moved, T_cam_obj.translation());
       const double l = loss.Loss(T);
       if (l < best.loss) {
         best.T_cam_obj = T;

@@ -126,8 +126,9 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     return -VertexScore<Dim>(w.pyramid.level(0), w.geometry, nmesh.vertex_features, T);
   };
   const ceres_pose::PoseChart chart(o.parameterization);
-  // Dense polish of `e` (its loss the exact L), kept where it lowers L.
+  // Dense polish of `e` (its loss the exact L), kept where it lowers L; nothing without iterations.
   const auto polish = [&](PoseEstimate& e, int stall_limit) {
+    if (o.dense_polish_iterations == 0) return;
     PoseEstimate polished = PolishDense(loss, chart, e.T_cam_obj, o.dense_polish_iterations, stall_limit);
     if (polished.loss < e.loss) {
       polished.iterations += e.iterations;
@@ -169,20 +170,21 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     // vertex-score winner's polish runs to its iteration limit.
     const std::size_t polished =
         o.dense_polish_iterations > 0 ? std::min<std::size_t>(refined.size(), std::size_t(o.polished_hypotheses)) : 0;
-    result.loss = loss.Loss(result.T_cam_obj);
-    if (polished > 0) polish(result, 0);
-    for (std::size_t i = 1; i < polished; ++i) {
-      PoseEstimate e = refined[i];
+    // A candidate scored by L, polished as a runner-up, and the winner where its L is lower.
+    const auto challenge = [&](PoseEstimate e) {
       e.loss = loss.Loss(e.T_cam_obj);
       polish(e, o.runner_up_stall_limit);
       if (e.loss < result.loss) result = e;
-    }
+    };
+    result.loss = loss.Loss(result.T_cam_obj);
+    polish(result, 0);
+    for (std::size_t i = 1; i < polished; ++i) challenge(refined[i]);
     // Viewpoint probes around the winner; a lower one is polished as the runners-up are.
     for (int round = 0; o.viewpoint_probe_degrees > 0 && round < o.viewpoint_probe_rounds; ++round) {
       PoseEstimate probe = ProbeViewpoints(loss, result.T_cam_obj, o.viewpoint_probe_degrees);
       if (!(probe.loss < result.loss)) break;
       probe.iterations = result.iterations;
-      if (o.dense_polish_iterations > 0) polish(probe, o.runner_up_stall_limit);
+      polish(probe, o.runner_up_stall_limit);
       result = probe;
     }
     // The winner's confused viewpoints, refined, polished as the runners-up are, and compared by
@@ -192,11 +194,8 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
       const Eigen::Vector3d t_cam_obj = result.T_cam_obj.translation();
       for (PoseConfusion c :
            {PoseConfusion::kFrontBack, PoseConfusion::kLeftRight, PoseConfusion::kFrontBackLeftRight}) {
-        const Rigid3d T0(ViewpointToPose(ConfusedViewpoint(vp, c)).RotationMatrix(), t_cam_obj);
-        PoseEstimate e = w.vertex_score.Refine(chart, T0, o.level_iterations, o.vertex_score_minimizer);
-        e.loss = loss.Loss(e.T_cam_obj);
-        if (o.dense_polish_iterations > 0) polish(e, o.runner_up_stall_limit);
-        if (e.loss < result.loss) result = e;
+        challenge(w.vertex_score.Refine(chart, ViewpointRotationAt(ConfusedViewpoint(vp, c), t_cam_obj),
+                                        o.level_iterations, o.vertex_score_minimizer));
       }
     }
   }

@@ -124,6 +124,13 @@ template <typename Scalar>
   return Rigid3<Scalar>(R_cam_obj, t_cam_obj);
 }
 
+/// The pose with `vp`'s rotation and the camera-frame translation `t_cam_obj`: the object turned
+/// in place, not moved to vp's distance on the optical axis. The rotation is ViewpointToPose's,
+/// to the last bit (taken from that pose's, not rebuilt from the matrix product).
+[[nodiscard]] inline Rigid3d ViewpointRotationAt(const Pascal3DViewpointd& vp, const Eigen::Vector3d& t_cam_obj) {
+  return Rigid3d(ViewpointToPose(vp).RotationMatrix(), t_cam_obj);
+}
+
 /// Viewpoint of a rotation R_eval (= Rx(π) R_cam_obj) and distance. See the file comment for the
 /// poles. Works in double: angle extraction is a measurement, not a differentiable path.
 [[nodiscard]] inline Pascal3DViewpointd RotationToViewpoint(const Eigen::Matrix3d& R_eval,
