@@ -225,8 +225,8 @@ void Setup(CLI::App& sub) {
   sub.add_option("--probe-rounds", a->probe_rounds, "Vertex-score cost: probe rounds while a probe lowers the loss")
       ->check(CLI::Range(0, 100))->capture_default_str();
   sub.add_flag("--refine-confusions", a->refine_confusions,
-               "Vertex-score cost: also refine the winner's front/back and left/right confused viewpoints; "
-               "the lowest exact loss wins");
+               "Vertex-score cost: also polish the winner's front/back and left/right confused viewpoints, "
+               "as they are and refined on the vertex score; the lowest exact loss wins");
   sub.add_option("--limit", a->limit, "Only the first N records of --dataset (default: all)")
       ->check(dinemo::cli::IntegerIn(1, 1 << 30));
   dinemo::cli::AddBackboneOptions(sub, a->backbone, /*estimating=*/true);

@@ -681,6 +681,16 @@ TEST_CASE("refining the winner's confused viewpoints never ends at a higher loss
   // On the simulated car the features tell front from back: no estimate is flipped by it.
   for (std::size_t i = 0; i < e_on.size(); ++i)
     if (e_off[i] < 30.0) CHECK(e_on[i] < 30.0);
+  // With the polish, each confused viewpoint is polished as it is and after its vertex-score
+  // refinement: six more candidates, still compared by the exact loss.
+  o.dense_polish_iterations = 12;
+  std::vector<double> polished_on, polished_off;
+  o.refine_confusions = false;
+  RunSynth(o, synth::OcclusionLevel::kL2, 8, true, &polished_off);
+  o.refine_confusions = true;
+  const auto e_polished = RunSynth(o, synth::OcclusionLevel::kL2, 8, true, &polished_on);
+  INFO("L2 errors with the polish " << Catch::Detail::stringify(e_polished));
+  for (std::size_t i = 0; i < polished_off.size(); ++i) CHECK(polished_on[i] <= polished_off[i]);
 }
 
 TEST_CASE("polishing more of the refined hypotheses never ends at a higher loss", "[ceres][estimator]") {

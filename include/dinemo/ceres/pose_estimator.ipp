@@ -187,15 +187,18 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
       polish(probe, o.runner_up_stall_limit);
       result = probe;
     }
-    // The winner's confused viewpoints, refined, polished as the runners-up are, and compared by
-    // the exact loss.
+    // The winner's confused viewpoints, each as it is and refined on the vertex score (which finds
+    // the basin on some meshes and leaves it on others), polished as the runners-up are, and
+    // compared by the exact loss.
     if (o.refine_confusions) {
       const Pascal3DViewpointd vp = PoseToViewpoint(result.T_cam_obj);
       const Eigen::Vector3d t_cam_obj = result.T_cam_obj.translation();
       for (PoseConfusion c :
            {PoseConfusion::kFrontBack, PoseConfusion::kLeftRight, PoseConfusion::kFrontBackLeftRight}) {
-        challenge(w.vertex_score.Refine(chart, ViewpointRotationAt(ConfusedViewpoint(vp, c), t_cam_obj),
-                                        o.level_iterations, o.vertex_score_minimizer));
+        PoseEstimate confused;
+        confused.T_cam_obj = ViewpointRotationAt(ConfusedViewpoint(vp, c), t_cam_obj);
+        challenge(confused);
+        challenge(w.vertex_score.Refine(chart, confused.T_cam_obj, o.level_iterations, o.vertex_score_minimizer));
       }
     }
   }

@@ -134,11 +134,12 @@ struct PoseEstimatorOptions {
   double viewpoint_probe_degrees = 3.0;
   /// Vertex score: probe rounds, each from the last round's winner, while a probe lowers L.
   int viewpoint_probe_rounds = 1;
-  /// Vertex score: also refine from the winner's three confused viewpoints (front/back,
-  /// left/right and both; ConfusedViewpoint, core/viewpoint.hpp), polish them as the runners-up,
-  /// and keep whichever of the four has the lowest exact loss L. It helps where L prefers the
-  /// truth but the search misses it (semantic features); where L itself scores the flip better
-  /// (the classical-feature meshes of docs/benchmarks.md) it adds flips, so it is off by default.
+  /// Vertex score: also try the winner's three confused viewpoints (front/back, left/right and
+  /// both; ConfusedViewpoint, core/viewpoint.hpp), each as it is and refined on the vertex score,
+  /// polish those six as the runners-up, and keep whichever pose has the lowest exact loss L. It
+  /// helps where L prefers the truth but the search misses it (semantic features); where L itself
+  /// scores the flip better (the classical-feature meshes of docs/benchmarks.md) it adds flips, so
+  /// it is off by default.
   bool refine_confusions = false;
   PoseParameterization parameterization = PoseParameterization::kPascal3D;
   RobustLoss robust_loss = RobustLoss::kNone;
