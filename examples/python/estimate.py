@@ -43,7 +43,8 @@ def parse_args(argv):
     ap.add_argument("--linear-gain", action="store_true",
                     help="vertex score without a mask: the linear gain instead of the clamped one")
     ap.add_argument("--refine-confusions", action="store_true",
-                    help="also refine the winner's front/back and left/right confused viewpoints")
+                    help="also polish the winner's front/back and left/right confused viewpoints, "
+                         "as they are and refined on the vertex score")
     ap.add_argument("--polish-all", action="store_true",
                     help="polish every refined hypothesis on the exact loss, not only the best-scoring two")
     for flag in ESTIMATOR_OPTIONS:
