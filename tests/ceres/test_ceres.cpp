@@ -683,7 +683,7 @@ TEST_CASE("refining the winner's confused viewpoints never ends at a higher loss
     if (e_off[i] < 30.0) CHECK(e_on[i] < 30.0);
   // With the polish, each confused viewpoint is polished as it is and after its vertex-score
   // refinement: six more candidates, still compared by the exact loss.
-  o.dense_polish_iterations = 12;
+  o.dense_polish_iterations = PoseEstimator<>::Options{}.dense_polish_iterations;
   std::vector<double> polished_on, polished_off;
   o.refine_confusions = false;
   RunSynth(o, synth::OcclusionLevel::kL2, 8, true, &polished_off);
