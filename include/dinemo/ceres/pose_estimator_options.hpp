@@ -167,7 +167,7 @@ struct PoseEstimatorOptions {
     DINEMO_CHECK(polished_hypotheses >= 1, source, ".polished_hypotheses must be >= 1, got ", polished_hypotheses);
     DINEMO_CHECK(runner_up_stall_limit >= 0, source, ".runner_up_stall_limit must be >= 0, got ",
                  runner_up_stall_limit);
-    DINEMO_CHECK(viewpoint_probe_degrees == 0 || (viewpoint_probe_degrees > 0 && viewpoint_probe_degrees < 90), source,
+    DINEMO_CHECK(viewpoint_probe_degrees >= 0 && viewpoint_probe_degrees < 90, source,
                  ".viewpoint_probe_degrees must be 0 or in (0, 90), got ", viewpoint_probe_degrees);
     DINEMO_CHECK(viewpoint_probe_rounds >= 0, source, ".viewpoint_probe_rounds must be >= 0, got ",
                  viewpoint_probe_rounds);
