@@ -39,7 +39,7 @@ struct Args {
   double lr = 0.01, penalty = 1.0;
   double max_opposite_vote = dinemo::train::PseudoLabelOptions{}.max_opposite_vote;
   unsigned seed = 1;
-  bool resume = false, no_mirror = false, force = false;
+  bool resume = false, no_mirror = false, no_rematch = false, force = false;
 };
 
 // A folder of unlabeled images without annotations.jsonl (e.g. Stanford Cars): every .jpg, .jpeg
@@ -138,7 +138,8 @@ std::map<std::string, std::string> Provenance(const Args& a, const std::string& 
           {"--limit", std::to_string(a.limit)},
           {"--seed", std::to_string(a.seed)},
           {"--max-opposite-vote", num(a.max_opposite_vote)},
-          {"--no-mirror", a.no_mirror ? "on" : "off"}};
+          {"--no-mirror", a.no_mirror ? "on" : "off"},
+          {"--no-rematch", a.no_rematch ? "on" : "off"}};
 }
 
 const std::initializer_list<std::string_view> kOutputMarkers = {"train.json", "checkpoint.json", "neural_mesh.glb"};
@@ -171,6 +172,7 @@ void RunTraining(const Args& a) {
   o.pseudo.invisible_penalty = static_cast<float>(a.penalty);
   o.pseudo.mirror_complete = !a.no_mirror;
   o.pseudo.max_opposite_vote = static_cast<float>(a.max_opposite_vote);
+  o.pseudo.rematch_ambiguous = !a.no_rematch;
   o.training.epochs = a.epochs;
   o.training.batch_size = a.batch;
   o.training.adam.learning_rate = a.lr;
@@ -243,15 +245,19 @@ void RunTraining(const Args& a) {
     report["mirror_completed_labels"] = {{"per_image", per_image}, {"within_8px", mirrored_close}};
     report["orientation_vote"] = {{"correct_bin", q.vote_correct}, {"adjacent_bin", q.vote_adjacent},
                                   {"opposite_bin", q.vote_flipped}, {"bins", o.pseudo.num_azimuth_bins},
-                                  {"images", q.images}, {"not_trusted", q.vote_ambiguous},
-                                  {"not_trusted_opposite_bin", q.vote_ambiguous_flipped}};
+                                  {"images", q.images}, {"ambiguous", q.vote_ambiguous},
+                                  {"ambiguous_opposite_bin", q.vote_ambiguous_flipped},
+                                  {"ambiguous_decided_by", o.pseudo.rematch_ambiguous ? "rematch" : "raw matches kept"},
+                                  {"overruled", q.vote_overruled}};
     std::cout << std::fixed << std::setprecision(3) << "pseudo-labels within 8 px: raw " << acc(q.raw)
               << ", bidirectional " << acc(q.bidirectional) << " (side views " << q.side_images << ": raw "
               << acc(q.raw_side) << ", bidirectional " << acc(q.bidirectional_side) << ")\n"
               << "orientation vote (" << o.pseudo.num_azimuth_bins << " azimuth bins): right bin " << q.vote_correct
               << ", neighbouring bin " << q.vote_adjacent << ", opposite bin " << q.vote_flipped << " of " << q.images
-              << " images; not trusted (raw matches kept) " << q.vote_ambiguous << ", " << q.vote_ambiguous_flipped
-              << " of them opposite\n"
+              << " images; front/back-ambiguous " << q.vote_ambiguous
+              << (o.pseudo.rematch_ambiguous ? " (decided by the re-match, " + std::to_string(q.vote_overruled) + " overruled)"
+                                             : std::string(" (raw matches kept)"))
+              << ", " << q.vote_ambiguous_flipped << " of them opposite\n"
               << "mirror-completed labels: " << per_image << " per image, " << mirrored_close
               << " within 8 px of their true projection\n";
   }
@@ -361,10 +367,13 @@ void Setup(CLI::App& sub) {
   sub.add_option("--threads", a->threads, "Loss threads (0: every core)")->check(dinemo::cli::kThreads)->capture_default_str();
   sub.add_option("--seed", a->seed, "Seed")->check(dinemo::cli::kSeed)->capture_default_str();
   sub.add_option("--max-opposite-vote", a->max_opposite_vote,
-                 "Bidirectional: keep the raw matches where the opposite azimuth bin gets more than this "
-                 "fraction of the winning bin's vote (1: always refine)")
+                 "Bidirectional: a vote is front/back-ambiguous where the opposite azimuth bin gets more than "
+                 "this fraction of the winning bin's vote (1: never)")
       ->check(dinemo::cli::NumberIn(0, 1))->capture_default_str();
   sub.add_flag("--no-mirror", a->no_mirror, "Bidirectional: no labels for unmatched vertices from their mirror partners");
+  sub.add_flag("--no-rematch", a->no_rematch,
+               "Bidirectional: an image whose vote is front/back-ambiguous keeps its raw matches, instead of "
+               "taking the bin (the winner or its opposite) whose re-match scores higher");
   auto* resume = sub.add_flag("--resume", a->resume,
                               "Continue the run in OUT from its last checkpoint (OUT/checkpoint.json) when present: the "
                               "same model, bit for bit, as the run that was not stopped");

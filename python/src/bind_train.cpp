@@ -69,6 +69,7 @@ train::PseudoLabelOptions PseudoOptions(const py::kwargs& kw, std::vector<std::s
   o.invisible_penalty = static_cast<float>(Kw<double>(kw, "penalty", o.invisible_penalty, used));
   o.mirror_complete = Kw<bool>(kw, "mirror", o.mirror_complete, used);
   o.max_opposite_vote = static_cast<float>(Kw<double>(kw, "max_opposite_vote", o.max_opposite_vote, used));
+  o.rematch_ambiguous = Kw<bool>(kw, "rematch", o.rematch_ambiguous, used);
   o.min_score = static_cast<float>(Kw<double>(kw, "min_score", o.min_score, used));
   o.max_mirror_mismatch = Kw<double>(kw, "max_mirror_mismatch", o.max_mirror_mismatch, used);
   return o;
@@ -114,6 +115,7 @@ py::dict LabelsDict(const train::PseudoLabels& l) {
   d["patch_vertex"] = py::array_t<std::int32_t>(static_cast<py::ssize_t>(l.patch_vertex.size()), l.patch_vertex.data());
   d["voted_bin"] = l.voted_bin;
   d["orientation_ambiguous"] = l.orientation_ambiguous;
+  d["vote_overruled"] = l.vote_overruled;
   d["bin_votes"] = l.bin_votes;
   d["num_labelled"] = l.NumLabelled();
   return d;
@@ -288,8 +290,8 @@ void BindTrain(py::module_& m) {
       },
       py::arg("template_features"), py::arg("image"), py::arg("bidirectional") = true,
       "Per-vertex pseudo-labels of one image: positions (N, 2) image pixels (NaN: unmatched), scores, mirrored, "
-      "patch_vertex, voted_bin, orientation_ambiguous, bin_votes. Options: bins, penalty, mirror, "
-      "max_opposite_vote, min_score, max_mirror_mismatch.");
+      "patch_vertex, voted_bin, orientation_ambiguous, vote_overruled, bin_votes. Options: bins, penalty, mirror, "
+      "max_opposite_vote, rematch, min_score, max_mirror_mismatch.");
 
   m.def(
       "measure_pseudo_labels",
@@ -314,8 +316,9 @@ void BindTrain(py::module_& m) {
         d["vote_correct_bin"] = q.vote_correct;
         d["vote_adjacent_bin"] = q.vote_adjacent;
         d["vote_opposite_bin"] = q.vote_flipped;
-        d["vote_not_trusted"] = q.vote_ambiguous;
-        d["vote_not_trusted_opposite_bin"] = q.vote_ambiguous_flipped;
+        d["vote_ambiguous"] = q.vote_ambiguous;
+        d["vote_ambiguous_opposite_bin"] = q.vote_ambiguous_flipped;
+        d["vote_overruled"] = q.vote_overruled;
         d["mirrored"] = q.bidirectional.mirrored;
         d["mirrored_close"] = q.bidirectional.mirrored_close;
         return d;
@@ -384,7 +387,7 @@ void BindTrain(py::module_& m) {
       py::arg("category") = "object", py::arg("on_step") = py::none(),
       "Learns a neural mesh zero-shot: labels from the template features (bidirectional, raw), the true poses "
       "(oracle) or none (baseline), then part-contrastive training. Options as `dinemo train`'s flags: epochs, "
-      "batch, lr, background, bins, penalty, mirror, max_opposite_vote, threads, seed, and background_per_image, "
+      "batch, lr, background, bins, penalty, mirror, max_opposite_vote, rematch, threads, seed, and background_per_image, "
       "exclusion_radius_px (default 48 * width / 672 of the first image), min_score. on_step(dict) is called "
       "after every optimiser step (False stops). The mesh records the template features' backbone.");
 }

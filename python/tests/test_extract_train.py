@@ -174,8 +174,9 @@ def test_measure_pseudo_labels_equals_cli(model, trained):
     assert q["raw"] == cli["raw"] and q["bidirectional"] == cli["bidirectional"]
     assert q["raw_side_views"] == cli["raw_side_views"] and q["images"] == cli["images"] == 4
     vote = report["orientation_vote"]
-    assert (q["vote_correct_bin"], q["vote_adjacent_bin"], q["vote_opposite_bin"], q["vote_not_trusted"]) == (
-        vote["correct_bin"], vote["adjacent_bin"], vote["opposite_bin"], vote["not_trusted"])
+    assert (q["vote_correct_bin"], q["vote_adjacent_bin"], q["vote_opposite_bin"], q["vote_ambiguous"],
+            q["vote_overruled"]) == (vote["correct_bin"], vote["adjacent_bin"], vote["opposite_bin"], vote["ambiguous"],
+                                     vote["overruled"])
     # One image's labels: every labelled vertex has a finite position inside the image.
     labels = dinemo.pseudo_labels(tf, images[0])
     ok = np.isfinite(labels["scores"])

@@ -109,7 +109,8 @@ TEST_CASE("PseudoLabeller rejects mismatched inputs", "[train][pseudo]") {
   CHECK_NOTHROW(dinemo::train::PseudoLabeller(lopsided, off));
 }
 
-TEST_CASE("an orientation vote that cannot tell front from back keeps the raw matches", "[train][pseudo]") {
+TEST_CASE("an orientation vote that cannot tell front from back is decided by the re-match, or keeps the raw matches",
+          "[train][pseudo]") {
   // Twelve views at 30° steps. Vertex 0 is seen only from view 0 (bin 0), vertex 1 only from
   // view 6 (the opposite bin), vertices 2 and 3 from everywhere. Features e0…e3, unit.
   constexpr int N = 4, D = 4, V = 12;
@@ -125,13 +126,16 @@ TEST_CASE("an orientation vote that cannot tell front from back keeps the raw ma
         tf.features(v * N + i, i) = 1.0f;
       }
   tf.mirror = {0, 1, 2, 3};  // no partners: step 5 leaves the labels alone
-  // An image: `front` patches exactly like vertex 0, the rest like vertex 1 with some of vertex 2
-  // (cosine 0.894 to vertex 1, 0.447 to vertex 2).
-  const auto image = [](int front) {
+  // An image of 8 patches: `plain` exactly like vertex 2, then `front` exactly like vertex 0, the
+  // rest like vertex 1 with some of vertex 2 (cosine 0.894 to vertex 1, 0.447 to vertex 2). A
+  // plain patch matches vertex 2 best in every view; the first (view 0) is its vote.
+  const auto image = [](int front, int plain = 0) {
     dinemo::FeatureMap<float> fm(2, 4, D);
     for (int p = 0; p < 8; ++p) {
       float* f = fm.data() + p * D;
-      if (p < front) {
+      if (p < plain) {
+        f[2] = 1.0f;
+      } else if (p < plain + front) {
         f[0] = 1.0f;
       } else {
         f[1] = 1.0f / std::sqrt(1.25f);
@@ -140,11 +144,15 @@ TEST_CASE("an orientation vote that cannot tell front from back keeps the raw ma
     }
     return fm;
   };
+  const float c1 = 1.0f / std::sqrt(1.25f);  // a vertex-1 patch's cosine to vertex 1
   dinemo::train::PseudoLabelWorkspace ws;
   dinemo::train::PseudoLabelOptions raw_options;
   raw_options.bidirectional = false;
   const dinemo::train::PseudoLabeller raw(tf, raw_options);
-  const dinemo::train::PseudoLabeller bi(tf, {});  // max_opposite_vote 0.65
+  const dinemo::train::PseudoLabeller bi(tf, {});  // max_opposite_vote 0.65, rematch_ambiguous
+  dinemo::train::PseudoLabelOptions keep;
+  keep.rematch_ambiguous = false;
+  const dinemo::train::PseudoLabeller bi_keep(tf, keep);
   dinemo::train::PseudoLabelOptions always;
   always.max_opposite_vote = 1.0f;
   const dinemo::train::PseudoLabeller bi_always(tf, always);
@@ -154,20 +162,51 @@ TEST_CASE("an orientation vote that cannot tell front from back keeps the raw ma
     return a.patch_vertex == b.patch_vertex;
   };
   {
-    // Votes 4 (bin 0) against 4 · 0.894 (bin 6): a ratio of 0.894, not trusted.
+    // Votes 4 (bin 0) against 4 · 0.894 (bin 6): a ratio of 0.894, ambiguous.
     const auto fm = image(4);
     const auto r = raw.Label(fm, nullptr, ws);
-    const auto b = bi.Label(fm, nullptr, ws);
-    CHECK(b.voted_bin == 0);
-    CHECK(b.bin_votes[6] == Approx(4 / std::sqrt(1.25)));
-    CHECK(b.orientation_ambiguous);
-    CHECK(same_labels(b, r));
-    CHECK(std::isfinite(b.scores[1]));  // vertex 1 keeps its raw match
+    const auto k = bi_keep.Label(fm, nullptr, ws);
+    CHECK(k.voted_bin == 0);
+    CHECK(k.bin_votes[6] == Approx(4 * c1));
+    CHECK(k.orientation_ambiguous);
+    CHECK_FALSE(k.vote_overruled);
+    CHECK(same_labels(k, r));
+    CHECK(std::isfinite(k.scores[1]));  // vertex 1 keeps its raw match
     // Trusted anyway: vertex 1 is hidden from bin 0, so its patches go to vertex 2.
     const auto a = bi_always.Label(fm, nullptr, ws);
     CHECK_FALSE(a.orientation_ambiguous);
     CHECK_FALSE(std::isfinite(a.scores[1]));
     CHECK(std::isfinite(a.scores[2]));
+    // Re-matched: bin 0 scores 4 · 1 + 4 · 0.447, bin 6 0 + 4 · 0.894 (vertex 0 hidden and
+    // penalised to 0), so the vote's winner stays and the labels are those of bin 0.
+    const auto b = bi.Label(fm, nullptr, ws);
+    CHECK(b.orientation_ambiguous);
+    CHECK(b.voted_bin == 0);
+    CHECK_FALSE(b.vote_overruled);
+    CHECK(same_labels(b, a));
+  }
+  {
+    // Three plain patches and one front patch vote 4 for bin 0, four vertex-1 patches 4 · 0.894
+    // for bin 6: ambiguous. The plain patches score 1 in both re-matches; the others 1 + 4 · 0.447
+    // = 2.79 from bin 0 and 0 + 4 · 0.894 = 3.58 from bin 6, which overrules the vote.
+    const auto fm = image(1, 3);
+    const auto k = bi_keep.Label(fm, nullptr, ws);
+    CHECK(k.voted_bin == 0);
+    CHECK(k.bin_votes[0] == Approx(4.0));
+    CHECK(k.bin_votes[6] == Approx(4 * c1));
+    CHECK(same_labels(k, raw.Label(fm, nullptr, ws)));
+    const auto b = bi.Label(fm, nullptr, ws);
+    CHECK(b.orientation_ambiguous);
+    CHECK(b.vote_overruled);
+    CHECK(b.voted_bin == 6);
+    CHECK(b.scores[1] == Approx(c1));  // vertex 1, visible from bin 6, keeps its patches
+    CHECK(b.scores[2] == Approx(1.0));
+    CHECK(b.scores[0] == Approx(0.0).margin(1e-6));  // vertex 0, hidden from bin 6: penalised to 0
+    for (int p = 4; p < 8; ++p) CHECK(b.patch_vertex[static_cast<std::size_t>(p)] == 1);
+    // Trusting the vote labels the vertex-1 patches as vertex 2 instead.
+    const auto a = bi_always.Label(fm, nullptr, ws);
+    CHECK(a.voted_bin == 0);
+    for (int p = 4; p < 8; ++p) CHECK(a.patch_vertex[static_cast<std::size_t>(p)] == 2);
   }
   {
     // Votes 6 against 2 · 0.894: a ratio of 0.30, trusted.
@@ -175,6 +214,7 @@ TEST_CASE("an orientation vote that cannot tell front from back keeps the raw ma
     const auto b = bi.Label(fm, nullptr, ws);
     CHECK(b.voted_bin == 0);
     CHECK_FALSE(b.orientation_ambiguous);
+    CHECK_FALSE(b.vote_overruled);
     CHECK_FALSE(std::isfinite(b.scores[1]));
     CHECK_FALSE(same_labels(b, raw.Label(fm, nullptr, ws)));
   }

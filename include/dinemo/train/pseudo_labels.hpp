@@ -12,11 +12,13 @@
 /// 3. Local-to-global (orientation vote): each matched patch votes, with weight max(score, 0), for
 ///    the azimuth bin of the view that gave its best score; the bin with the largest vote is the
 ///    object's global orientation. Bins are `num_azimuth_bins` equal sectors of [0, 2π) centred on
-///    the multiples of 2π / num_azimuth_bins. A vote that cannot tell the front from the back (the
-///    opposite bin gets more than `max_opposite_vote` of the winner's) is not trusted: steps 4–5
-///    are skipped and the image keeps its raw matches. After a flipped vote step 4 labels the
-///    other end of the object: on SynthCars 0–5% of those labels lie within 8 px of the truth,
-///    against 5–14% of the raw ones (docs/benchmarks.md, "Bidirectional vs raw training").
+///    the multiples of 2π / num_azimuth_bins. After a flipped vote step 4 labels the other end of
+///    the object: on SynthCars 0–5% of those labels lie within 8 px of the truth, against 5–14% of
+///    the raw ones (docs/benchmarks.md, "Bidirectional vs raw training"). A vote that cannot tell
+///    the front from the back (the opposite bin gets more than `max_opposite_vote` of the
+///    winner's) is decided the other way round (`rematch_ambiguous`): step 4 is run for both bins
+///    and the one whose matches score higher in total is taken. Without it steps 4–5 are skipped
+///    and the image keeps its raw matches.
 /// 4. Global-to-local: the scores of vertices not visible in any template view of the winning bin
 ///    are lowered by `invisible_penalty`, and every patch is matched again.
 /// A vertex's pseudo-label is the centre of the highest-scoring patch that matched it.
@@ -30,6 +32,7 @@
 ///    raw training").
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -173,6 +176,11 @@ struct PseudoLabelOptions {
   /// 0.36–0.83, the right ones a median of 0.45; at 0.65 the re-match is skipped on 4 of 5 flips
   /// and on 7 of 63 right votes of one training set (12–23 of 80 images per set in all).
   float max_opposite_vote = 0.65f;
+  /// An ambiguous vote (above) is decided by step 4: the winner's bin or its opposite, whichever
+  /// re-match has the larger Σ_p max(score_p, 0). false: the image keeps its raw matches. With
+  /// semantic features the ambiguous votes gather at one end of the object, whose raw matches
+  /// then teach the mesh to flip it (docs/benchmarks.md, "Deciding ambiguous votes").
+  bool rematch_ambiguous = true;
 
   void Check() const {
     DINEMO_CHECK(num_azimuth_bins >= 1, "PseudoLabelOptions::num_azimuth_bins must be >= 1, got ",
@@ -196,7 +204,10 @@ struct PseudoLabels {
   std::vector<std::uint8_t> mirrored;  ///< N, 1 = label from the mirror partner (step 5); empty without it
   std::vector<std::int32_t> patch_vertex;  ///< per feature pixel: matched vertex, −1 if none
   int voted_bin = -1;                ///< winning azimuth bin (−1 without bidirectional refinement)
-  bool orientation_ambiguous = false;  ///< the vote could not tell front from back: raw matches kept
+  /// The vote could not tell front from back (max_opposite_vote): the re-match decided voted_bin
+  /// (rematch_ambiguous), or the raw matches were kept.
+  bool orientation_ambiguous = false;
+  bool vote_overruled = false;       ///< the re-match took the bin opposite the vote's winner
   std::vector<double> bin_votes;     ///< num_azimuth_bins
 
   [[nodiscard]] int NumLabelled() const {
@@ -289,6 +300,7 @@ class PseudoLabeller {
     std::vector<int> match(static_cast<std::size_t>(P), -1);
     std::vector<float> match_score(static_cast<std::size_t>(P), kNone);
     MatchAll(ws, nullptr, match, match_score);
+    bool rematched = false;  // step 4 ran: the labels are those of voted_bin
     if (options_.bidirectional && P > 0) {
       for (Eigen::Index p = 0; p < P; ++p) {
         const int i = match[static_cast<std::size_t>(p)];
@@ -301,10 +313,26 @@ class PseudoLabeller {
           std::max_element(out.bin_votes.begin(), out.bin_votes.end()) - out.bin_votes.begin());
       const int B = options_.num_azimuth_bins;
       const double winner = out.bin_votes[static_cast<std::size_t>(out.voted_bin)];
-      out.orientation_ambiguous =
-          B % 2 == 0 && out.bin_votes[static_cast<std::size_t>((out.voted_bin + B / 2) % B)] >
-                            static_cast<double>(options_.max_opposite_vote) * winner;
-      if (!out.orientation_ambiguous) MatchAll(ws, BinVisibility(out.voted_bin), match, match_score);
+      const int opposite = (out.voted_bin + B / 2) % B;
+      out.orientation_ambiguous = B % 2 == 0 && out.bin_votes[static_cast<std::size_t>(opposite)] >
+                                                    static_cast<double>(options_.max_opposite_vote) * winner;
+      if (!out.orientation_ambiguous) {
+        MatchAll(ws, BinVisibility(out.voted_bin), match, match_score);
+        rematched = true;
+      } else if (options_.rematch_ambiguous) {
+        std::vector<int> match_opposite(match.size());
+        std::vector<float> score_opposite(match_score.size());
+        MatchAll(ws, BinVisibility(out.voted_bin), match, match_score);
+        MatchAll(ws, BinVisibility(opposite), match_opposite, score_opposite);
+        // Ties keep the vote's winner.
+        if (PositiveSum(score_opposite) > PositiveSum(match_score)) {
+          out.voted_bin = opposite;
+          out.vote_overruled = true;
+          match.swap(match_opposite);
+          match_score.swap(score_opposite);
+        }
+        rematched = true;
+      }
     }
     // Per vertex: the best patch that matched it.
     out.positions.assign(2 * static_cast<std::size_t>(N), std::numeric_limits<float>::quiet_NaN());
@@ -323,7 +351,7 @@ class PseudoLabeller {
         out.positions[2 * static_cast<std::size_t>(i) + 1] = static_cast<float>((pix / W + 0.5) * s);
       }
     }
-    if (options_.bidirectional && options_.mirror_complete && out.voted_bin >= 0 && !out.orientation_ambiguous) {
+    if (options_.mirror_complete && rematched) {
       out.mirrored.assign(static_cast<std::size_t>(N), 0);
       for (int j = 0; j < N; ++j) {
         const auto u = static_cast<std::size_t>(j);
@@ -372,6 +400,12 @@ class PseudoLabeller {
   }
 
  private:
+  // Σ max(s, 0) over the patches' match scores (−∞ where a patch has none).
+  static double PositiveSum(const std::vector<float>& scores) {
+    double sum = 0.0;
+    for (const float s : scores) sum += std::max(0.0, static_cast<double>(s));
+    return sum;
+  }
   // argmax_i of best(p, i) − penalty·[i not visible]; `visible` null = no penalty.
   void MatchAll(const PseudoLabelWorkspace& ws, const std::uint8_t* visible, std::vector<int>& match,
                 std::vector<float>& score) const {

@@ -145,8 +145,9 @@ struct LabelQualityReport {
   int vote_correct = 0;   ///< images whose voted azimuth bin is the true pose's bin
   int vote_adjacent = 0;  ///< … or a neighbouring bin
   int vote_flipped = 0;   ///< … or the opposite bin (front/back confusion)
-  int vote_ambiguous = 0;          ///< images whose vote was not trusted (PseudoLabels::orientation_ambiguous)
-  int vote_ambiguous_flipped = 0;  ///< … of those, votes for the opposite bin
+  int vote_ambiguous = 0;          ///< images whose vote was front/back-ambiguous (PseudoLabels::orientation_ambiguous)
+  int vote_ambiguous_flipped = 0;  ///< … of those, ending in the opposite bin (after the re-match's decision)
+  int vote_overruled = 0;          ///< … of those, where the re-match took the bin opposite the vote's winner
 };
 
 /// Measures raw vs bidirectional pseudo-labels on `images` (8 px tolerance in image pixels).
@@ -183,6 +184,7 @@ struct LabelQualityReport {
     r.vote_flipped += flipped;
     r.vote_ambiguous += bi_labels.orientation_ambiguous;
     r.vote_ambiguous_flipped += bi_labels.orientation_ambiguous && flipped;
+    r.vote_overruled += bi_labels.vote_overruled;
     add(r.raw, q_raw);
     add(r.bidirectional, q_bi);
     ++r.images;
