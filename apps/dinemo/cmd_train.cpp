@@ -39,7 +39,7 @@ struct Args {
   double lr = 0.01, penalty = 1.0;
   double max_opposite_vote = dinemo::train::PseudoLabelOptions{}.max_opposite_vote;
   unsigned seed = 1;
-  bool resume = false, no_mirror = false, no_rematch = false, force = false;
+  bool resume = false, no_mirror = false, rematch = false, force = false;
 };
 
 // A folder of unlabeled images without annotations.jsonl (e.g. Stanford Cars): every .jpg, .jpeg
@@ -139,7 +139,7 @@ std::map<std::string, std::string> Provenance(const Args& a, const std::string& 
           {"--seed", std::to_string(a.seed)},
           {"--max-opposite-vote", num(a.max_opposite_vote)},
           {"--no-mirror", a.no_mirror ? "on" : "off"},
-          {"--no-rematch", a.no_rematch ? "on" : "off"}};
+          {"--rematch", a.rematch ? "on" : "off"}};
 }
 
 const std::initializer_list<std::string_view> kOutputMarkers = {"train.json", "checkpoint.json", "neural_mesh.glb"};
@@ -172,7 +172,7 @@ void RunTraining(const Args& a) {
   o.pseudo.invisible_penalty = static_cast<float>(a.penalty);
   o.pseudo.mirror_complete = !a.no_mirror;
   o.pseudo.max_opposite_vote = static_cast<float>(a.max_opposite_vote);
-  o.pseudo.rematch_ambiguous = !a.no_rematch;
+  o.pseudo.rematch_ambiguous = a.rematch;
   o.training.epochs = a.epochs;
   o.training.batch_size = a.batch;
   o.training.adam.learning_rate = a.lr;
@@ -371,9 +371,9 @@ void Setup(CLI::App& sub) {
                  "this fraction of the winning bin's vote (1: never)")
       ->check(dinemo::cli::NumberIn(0, 1))->capture_default_str();
   sub.add_flag("--no-mirror", a->no_mirror, "Bidirectional: no labels for unmatched vertices from their mirror partners");
-  sub.add_flag("--no-rematch", a->no_rematch,
-               "Bidirectional: an image whose vote is front/back-ambiguous keeps its raw matches, instead of "
-               "taking the bin (the winner or its opposite) whose re-match scores higher");
+  sub.add_flag("--rematch", a->rematch,
+               "Bidirectional: an image whose vote is front/back-ambiguous takes the bin (the winner or its "
+               "opposite) whose re-match scores higher, instead of keeping its raw matches");
   auto* resume = sub.add_flag("--resume", a->resume,
                               "Continue the run in OUT from its last checkpoint (OUT/checkpoint.json) when present: the "
                               "same model, bit for bit, as the run that was not stopped");

@@ -149,10 +149,10 @@ TEST_CASE("an orientation vote that cannot tell front from back is decided by th
   dinemo::train::PseudoLabelOptions raw_options;
   raw_options.bidirectional = false;
   const dinemo::train::PseudoLabeller raw(tf, raw_options);
-  const dinemo::train::PseudoLabeller bi(tf, {});  // max_opposite_vote 0.65, rematch_ambiguous
-  dinemo::train::PseudoLabelOptions keep;
-  keep.rematch_ambiguous = false;
-  const dinemo::train::PseudoLabeller bi_keep(tf, keep);
+  const dinemo::train::PseudoLabeller bi_keep(tf, {});  // max_opposite_vote 0.65, raw matches kept
+  dinemo::train::PseudoLabelOptions rematch;
+  rematch.rematch_ambiguous = true;
+  const dinemo::train::PseudoLabeller bi(tf, rematch);
   dinemo::train::PseudoLabelOptions always;
   always.max_opposite_vote = 1.0f;
   const dinemo::train::PseudoLabeller bi_always(tf, always);

@@ -16,9 +16,9 @@
 ///    the object: on SynthCars 0–5% of those labels lie within 8 px of the truth, against 5–14% of
 ///    the raw ones (docs/benchmarks.md, "Bidirectional vs raw training"). A vote that cannot tell
 ///    the front from the back (the opposite bin gets more than `max_opposite_vote` of the
-///    winner's) is decided the other way round (`rematch_ambiguous`): step 4 is run for both bins
-///    and the one whose matches score higher in total is taken. Without it steps 4–5 are skipped
-///    and the image keeps its raw matches.
+///    winner's) is not trusted: steps 4–5 are skipped and the image keeps its raw matches; or,
+///    with `rematch_ambiguous`, step 4 is run for both bins and the one whose matches score
+///    higher in total is taken.
 /// 4. Global-to-local: the scores of vertices not visible in any template view of the winning bin
 ///    are lowered by `invisible_penalty`, and every patch is matched again.
 /// A vertex's pseudo-label is the centre of the highest-scoring patch that matched it.
@@ -176,11 +176,10 @@ struct PseudoLabelOptions {
   /// 0.36–0.83, the right ones a median of 0.45; at 0.65 the re-match is skipped on 4 of 5 flips
   /// and on 7 of 63 right votes of one training set (12–23 of 80 images per set in all).
   float max_opposite_vote = 0.65f;
-  /// An ambiguous vote (above) is decided by step 4: the winner's bin or its opposite, whichever
-  /// re-match has the larger Σ_p max(score_p, 0). false: the image keeps its raw matches. With
-  /// semantic features the ambiguous votes gather at one end of the object, whose raw matches
-  /// then teach the mesh to flip it (docs/benchmarks.md, "Deciding ambiguous votes").
-  bool rematch_ambiguous = true;
+  /// true: an ambiguous vote (above) is decided by step 4, the winner's bin or its opposite,
+  /// whichever re-match has the larger Σ_p max(score_p, 0). false: the image keeps its raw
+  /// matches. Neither is better on every data set (docs/benchmarks.md, "Deciding ambiguous votes").
+  bool rematch_ambiguous = false;
 
   void Check() const {
     DINEMO_CHECK(num_azimuth_bins >= 1, "PseudoLabelOptions::num_azimuth_bins must be >= 1, got ",
