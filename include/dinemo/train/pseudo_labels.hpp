@@ -315,13 +315,11 @@ class PseudoLabeller {
       const int opposite = (out.voted_bin + B / 2) % B;
       out.orientation_ambiguous = B % 2 == 0 && out.bin_votes[static_cast<std::size_t>(opposite)] >
                                                     static_cast<double>(options_.max_opposite_vote) * winner;
-      if (!out.orientation_ambiguous) {
-        MatchAll(ws, BinVisibility(out.voted_bin), match, match_score);
-        rematched = true;
-      } else if (options_.rematch_ambiguous) {
+      rematched = !out.orientation_ambiguous || options_.rematch_ambiguous;
+      if (rematched) MatchAll(ws, BinVisibility(out.voted_bin), match, match_score);
+      if (out.orientation_ambiguous && options_.rematch_ambiguous) {
         std::vector<int> match_opposite(match.size());
         std::vector<float> score_opposite(match_score.size());
-        MatchAll(ws, BinVisibility(out.voted_bin), match, match_score);
         MatchAll(ws, BinVisibility(opposite), match_opposite, score_opposite);
         // Ties keep the vote's winner.
         if (PositiveSum(score_opposite) > PositiveSum(match_score)) {
@@ -330,7 +328,6 @@ class PseudoLabeller {
           match.swap(match_opposite);
           match_score.swap(score_opposite);
         }
-        rematched = true;
       }
     }
     // Per vertex: the best patch that matched it.
