@@ -30,6 +30,7 @@ struct Args {
   int polish_stall = Estimator::Options{}.runner_up_stall_limit;
   double probe = Estimator::Options{}.viewpoint_probe_degrees;
   int probe_rounds = Estimator::Options{}.viewpoint_probe_rounds;
+  double distance_reset = Estimator::Options{}.distance_reset_factor;
   dinemo::cli::BackboneArgs backbone;
 };
 
@@ -66,6 +67,7 @@ Estimator::Options MakeOptions(const Args& a) {
   o.runner_up_stall_limit = a.polish_stall;
   o.viewpoint_probe_degrees = a.probe;
   o.viewpoint_probe_rounds = a.probe_rounds;
+  o.distance_reset_factor = a.distance_reset;
   o.init_vertex_stride = a.init_stride;
   o.clamp_unmasked_gain = !a.linear_gain;
   if (a.vs_minimizer == "bfgs") o.vertex_score_minimizer = dinemo::VertexScoreMinimizer::kBfgs;
@@ -224,6 +226,16 @@ void Setup(CLI::App& sub) {
       ->check(CLI::Range(0.0, 89.0))->capture_default_str();
   sub.add_option("--probe-rounds", a->probe_rounds, "Vertex-score cost: probe rounds while a probe lowers the loss")
       ->check(CLI::Range(0, 100))->capture_default_str();
+  sub.add_option("--distance-reset", a->distance_reset,
+                 "Vertex-score cost: where the winner's distance is beyond F times the grid's (or below 1/F of it), "
+                 "the winner moved to the grid's distance is polished and wins if its loss is lower (0: never)")
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            const auto f = dinemo::cli::ParseFinite(text);
+            return f && (*f == 0 || *f > 1) ? std::string() : "must be 0 or a finite number > 1, got " + text;
+          },
+          "0 or > 1"))
+      ->capture_default_str();
   sub.add_flag("--refine-confusions", a->refine_confusions,
                "Vertex-score cost: also polish the winner's front/back and left/right confused viewpoints, "
                "as they are and refined on the vertex score; the lowest exact loss wins");

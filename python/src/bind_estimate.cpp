@@ -126,6 +126,7 @@ const std::map<std::string, Field>& Fields() {
       DINEMO_INT("runner_up_stall_limit", runner_up_stall_limit),
       DINEMO_FLOAT("viewpoint_probe_degrees", viewpoint_probe_degrees),
       DINEMO_INT("viewpoint_probe_rounds", viewpoint_probe_rounds),
+      DINEMO_FLOAT("distance_reset_factor", distance_reset_factor),
       DINEMO_BOOL("refine_confusions", refine_confusions),
       DINEMO_ENUM("parameterization", parameterization, kParams),
       DINEMO_ENUM("robust_loss", robust_loss, kLosses),

@@ -856,6 +856,67 @@ TEST_CASE("probing the winner's viewpoints never ends at a higher loss", "[ceres
   CHECK_THROWS_AS(PoseEstimator<>(o), Error);
 }
 
+TEST_CASE("PoseAtDistance moves a pose along the ray through its origin", "[ceres][estimator]") {
+  const Rigid3d T(Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, -1).normalized())),
+                  Eigen::Vector3d(0.3, -0.2, 4.1));
+  const Rigid3d moved = PoseAtDistance(T, 5.0);
+  CHECK(moved.translation().norm() == Approx(5.0).epsilon(1e-14));
+  CHECK((moved.RotationMatrix() - T.RotationMatrix()).norm() < 1e-15);
+  // The origin projects where it did: the same direction from the camera.
+  CHECK(moved.translation().normalized().cross(T.translation().normalized()).norm() < 1e-15);
+  CHECK(moved.translation().dot(T.translation()) > 0);
+  CHECK_THROWS_AS(PoseAtDistance(Rigid3d(T.rotation(), Eigen::Vector3d::Zero()), 5.0), Error);
+  CHECK_THROWS_AS(PoseAtDistance(T, 0.0), Error);
+  CHECK_THROWS_AS(PoseAtDistance(T, std::nan("")), Error);
+}
+
+TEST_CASE("the distance reset replaces a winner only beyond the factor and only with a lower loss", "[ceres][estimator]") {
+  // Vertex-score estimates (no polish, no probes), so that the reset pose itself is the challenger
+  // and its L decides; a factor of 1.02 about the grid's 5 puts part of the simulated scenes
+  // (distances 4.5 to 5.5) beyond it.
+  synth::SynthFeatureOptions so;
+  so.seed = 5;
+  const synth::SynthFeatureGenerator gen(so);
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  o.dense_polish_iterations = 0;
+  o.viewpoint_probe_degrees = 0.0;
+  o.distance_reset_factor = 0.0;
+  PoseEstimator<> off(o);
+  const double factor = 1.02, d = o.grid.distance;
+  o.distance_reset_factor = factor;
+  PoseEstimator<> on(o);
+  int beyond = 0, replaced = 0;
+  for (const auto level : {synth::OcclusionLevel::kL2, synth::OcclusionLevel::kL3})
+    for (int i = 0; i < 8; ++i) {
+      const auto s = gen.Generate(i, level);
+      const PoseEstimate a = off.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
+      const PoseEstimate b = on.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
+      const double norm = a.T_cam_obj.translation().norm();
+      const bool far = norm > d * factor || norm * factor < d;
+      const bool same = (a.T_cam_obj.translation() - b.T_cam_obj.translation()).norm() == 0.0 &&
+                        (a.T_cam_obj.RotationMatrix() - b.T_cam_obj.RotationMatrix()).norm() == 0.0;
+      CAPTURE(int(level), i, norm, a.loss, b.loss);
+      beyond += far;
+      if (!far) {
+        CHECK(same);
+        CHECK(b.loss == a.loss);
+      } else if (!same) {
+        ++replaced;
+        CHECK(b.loss < a.loss);
+        CHECK(b.T_cam_obj.translation().norm() == Approx(d).epsilon(1e-12));
+        CHECK((b.T_cam_obj.RotationMatrix() - a.T_cam_obj.RotationMatrix()).norm() < 1e-12);
+      }
+    }
+  INFO("beyond the factor " << beyond << ", replaced " << replaced);
+  CHECK(replaced >= 1);          // the reset acted: the comparison is not between two equal runs
+  CHECK(beyond - replaced >= 1);  // and it was refused where its loss was not lower
+  for (const double bad : {-1.0, 0.5, 1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    o.distance_reset_factor = bad;
+    CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+  }
+}
+
 TEST_CASE("estimates from inputs that do not determine the pose are flagged", "[ceres][estimator]") {
   synth::SynthFeatureOptions so;
   so.seed = 11;

@@ -187,6 +187,16 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
       polish(probe, o.runner_up_stall_limit);
       result = probe;
     }
+    // The winner at the grid's distance, where the refinement left it far from that prior.
+    if (o.distance_reset_factor > 0) {
+      const double norm = result.T_cam_obj.translation().norm(), d = o.grid.distance;
+      if (norm > 0 && (norm > d * o.distance_reset_factor || norm * o.distance_reset_factor < d)) {
+        PoseEstimate reset;
+        reset.T_cam_obj = PoseAtDistance(result.T_cam_obj, d);
+        reset.iterations = result.iterations;
+        challenge(reset);
+      }
+    }
     // The winner's confused viewpoints, each as it is and refined on the vertex score (which finds
     // the basin on some meshes and leaves it on others), polished as the runners-up are, and
     // compared by the exact loss.

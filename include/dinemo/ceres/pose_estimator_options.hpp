@@ -134,6 +134,15 @@ struct PoseEstimatorOptions {
   double viewpoint_probe_degrees = 3.0;
   /// Vertex score: probe rounds, each from the last round's winner, while a probe lowers L.
   int viewpoint_probe_rounds = 1;
+  /// Vertex score: after the probes, where the winner's distance lies beyond this factor of the
+  /// grid's (above grid.distance · f or below grid.distance / f), the winner moved to the grid's
+  /// distance along its ray (PoseAtDistance, core/viewpoint.hpp) is polished as a runner-up and
+  /// wins where its L is lower. The grid's distance is the estimator's prior of the object's
+  /// distance (NeMo's crops bring objects to 5). Under occlusion the vertex-score stage can move
+  /// the distance by a third and the polish does not bring it back; Adam, which starts at the
+  /// grid's distance too, stays near it (docs/benchmarks.md, "Pose precision on image features").
+  /// 0: never.
+  double distance_reset_factor = 1.2;
   /// Vertex score: also try the winner's three confused viewpoints (front/back, left/right and
   /// both; ConfusedViewpoint, core/viewpoint.hpp), each as it is and refined on the vertex score,
   /// polish those six as the runners-up, and keep whichever pose has the lowest exact loss L. It
@@ -171,6 +180,8 @@ struct PoseEstimatorOptions {
                  ".viewpoint_probe_degrees must be 0 or in (0, 90), got ", viewpoint_probe_degrees);
     DINEMO_CHECK(viewpoint_probe_rounds >= 0, source, ".viewpoint_probe_rounds must be >= 0, got ",
                  viewpoint_probe_rounds);
+    DINEMO_CHECK(distance_reset_factor == 0 || (distance_reset_factor > 1 && std::isfinite(distance_reset_factor)),
+                 source, ".distance_reset_factor must be 0 or finite and > 1, got ", distance_reset_factor);
     DINEMO_CHECK(min_level_size >= 1, source, ".min_level_size must be >= 1, got ", min_level_size);
     DINEMO_CHECK(robust_scale > 0 && std::isfinite(robust_scale), source, ".robust_scale must be > 0");
     DINEMO_CHECK(num_threads >= 0, source, ".num_threads must be >= 0");

@@ -131,6 +131,17 @@ template <typename Scalar>
   return Rigid3d(ViewpointToPose(vp).RotationMatrix(), t_cam_obj);
 }
 
+/// T_cam_obj moved along the ray through the object's origin to `distance` from the camera: the
+/// rotation kept, the translation scaled, so the origin projects where it did. T_cam_obj's
+/// translation must be nonzero, `distance` > 0.
+[[nodiscard]] inline Rigid3d PoseAtDistance(const Rigid3d& T_cam_obj, double distance) {
+  const double norm = T_cam_obj.translation().norm();
+  DINEMO_CHECK(norm > 0 && distance > 0 && std::isfinite(distance),
+               "PoseAtDistance: needs a nonzero translation and a distance > 0, got |t| = ", norm,
+               " and distance ", distance);
+  return Rigid3d(T_cam_obj.rotation(), T_cam_obj.translation() * (distance / norm));
+}
+
 /// Viewpoint of a rotation R_eval (= Rx(π) R_cam_obj) and distance. See the file comment for the
 /// poles. Works in double: angle extraction is a measurement, not a differentiable path.
 [[nodiscard]] inline Pascal3DViewpointd RotationToViewpoint(const Eigen::Matrix3d& R_eval,
