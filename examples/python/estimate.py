@@ -27,6 +27,7 @@ ESTIMATOR_OPTIONS = {
     "polish_stall": "runner_up_stall_limit",
     "probe": "viewpoint_probe_degrees",
     "probe_rounds": "viewpoint_probe_rounds",
+    "distance_reset": "distance_reset_factor",
     "vs_minimizer": "vertex_score_minimizer",
     "init_stride": "init_vertex_stride",
     "threads": "num_threads",
@@ -49,7 +50,7 @@ def parse_args(argv):
                     help="polish every refined hypothesis on the exact loss, not only the best-scoring two")
     for flag in ESTIMATOR_OPTIONS:
         kind = str if flag in ("likelihood", "optimizer", "cost", "init", "vs_minimizer") else int
-        kind = float if flag == "probe" else kind
+        kind = float if flag in ("probe", "distance_reset") else kind
         ap.add_argument("--" + flag.replace("_", "-"), type=kind, help="as in `dinemo estimate`")
     return ap.parse_args(argv)
 

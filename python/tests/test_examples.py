@@ -34,7 +34,8 @@ def lines_without_time(path):
                                      ["--no-mask", "--cost", "dense", "--init-stride", 2, "--refine-confusions"],
                                      ["--refine", 3, "--polish-all", "--vs-minimizer", "lm"],
                                      ["--refine", 3, "--polish-top", 3, "--polish-stall", 0],
-                                     ["--refine", 2, "--probe", 6.5, "--probe-rounds", 3], ["--probe", 0]])
+                                     ["--refine", 2, "--probe", 6.5, "--probe-rounds", 3], ["--probe", 0],
+                                     ["--distance-reset", 0], ["--distance-reset", 1.01]])
 def test_estimate_py_equals_cli(cli, dataset, tmp_path, options):
     run_example("estimate.py", "--dataset", dataset, "--mesh", dataset / "neural_mesh.glb", "--out",
                 tmp_path / "py.jsonl", *options)

@@ -736,17 +736,24 @@ TEST_CASE("PolishStallStop ends a minimisation at the stall_limit-th line search
 }
 
 namespace {
+/// The estimator's vertex-score stage alone: no polish, probes, distance reset or covariance.
+PoseEstimator<>::Options VertexScoreOnly() {
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  o.dense_polish_iterations = 0;
+  o.viewpoint_probe_degrees = 0.0;
+  o.distance_reset_factor = 0.0;
+  return o;
+}
+
 /// For scenes 0..n − 1 of the seed-5 simulated car at `level`: `f(i, e, loss)` with the scene's
-/// vertex-score estimate e (no polish, no probes) and the exact loss L of the scene.
+/// vertex-score estimate e (VertexScoreOnly) and the exact loss L of the scene.
 template <typename F>
 void ForEachVertexScoreEstimate(synth::OcclusionLevel level, int n, F&& f) {
   synth::SynthFeatureOptions so;
   so.seed = 5;
   const synth::SynthFeatureGenerator gen(so);
-  PoseEstimator<>::Options o;
-  o.compute_covariance = false;
-  o.dense_polish_iterations = 0;
-  o.viewpoint_probe_degrees = 0.0;
+  const PoseEstimator<>::Options o = VertexScoreOnly();
   PoseEstimator<> est(o);
   for (int i = 0; i < n; ++i) {
     const auto s = gen.Generate(i, level);
@@ -871,17 +878,13 @@ TEST_CASE("PoseAtDistance moves a pose along the ray through its origin", "[cere
 }
 
 TEST_CASE("the distance reset replaces a winner only beyond the factor and only with a lower loss", "[ceres][estimator]") {
-  // Vertex-score estimates (no polish, no probes), so that the reset pose itself is the challenger
-  // and its L decides; a factor of 1.02 about the grid's 5 puts part of the simulated scenes
-  // (distances 4.5 to 5.5) beyond it.
+  // Vertex-score estimates, so that the reset pose itself is the challenger and its L decides; a
+  // factor of 1.02 about the grid's 5 puts part of the simulated scenes (distances 4.5 to 5.5)
+  // beyond it.
   synth::SynthFeatureOptions so;
   so.seed = 5;
   const synth::SynthFeatureGenerator gen(so);
-  PoseEstimator<>::Options o;
-  o.compute_covariance = false;
-  o.dense_polish_iterations = 0;
-  o.viewpoint_probe_degrees = 0.0;
-  o.distance_reset_factor = 0.0;
+  PoseEstimator<>::Options o = VertexScoreOnly();
   PoseEstimator<> off(o);
   const double factor = 1.02, d = o.grid.distance;
   o.distance_reset_factor = factor;
