@@ -904,11 +904,22 @@ TEST_CASE("the distance reset replaces a winner only beyond the factor and only 
       if (!far) {
         CHECK(same);
         CHECK(b.loss == a.loss);
-      } else if (!same) {
+        continue;
+      }
+      // The challenger is the winner at the grid's distance, scored by the exact L.
+      LikelihoodImage image;
+      image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
+      PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
+      const Rigid3d reset = PoseAtDistance(a.T_cam_obj, d);
+      const double reset_loss = loss.Loss(reset);
+      if (same) {
+        CHECK(reset_loss >= a.loss);
+      } else {
         ++replaced;
         CHECK(b.loss < a.loss);
-        CHECK(b.T_cam_obj.translation().norm() == Approx(d).epsilon(1e-12));
-        CHECK((b.T_cam_obj.RotationMatrix() - a.T_cam_obj.RotationMatrix()).norm() < 1e-12);
+        CHECK(b.loss == Approx(reset_loss).epsilon(1e-12));
+        CHECK((b.T_cam_obj.translation() - reset.translation()).norm() == 0.0);
+        CHECK((b.T_cam_obj.RotationMatrix() - reset.RotationMatrix()).norm() < 1e-12);
       }
     }
   INFO("beyond the factor " << beyond << ", replaced " << replaced);
