@@ -287,6 +287,7 @@ struct Dinov2Model::Impl {
   std::vector<PackedGemmB> keys, values;       // per attention worker: the head's K and Vᵀ
   int pos_h = -1, pos_w = -1, pos_square = -1;
   std::vector<float> pos_grid;  // (h0·w0, D) for the last size
+  int gemm_reserved_threads = 0;  // threads whose GEMM buffers ReserveBackboneGemmBuffers sized
 
   /// out (rows × n) = in (rows × k) · Wᵀ + b, then the epilogue (GELU in place, or residual:
   /// x += ls ⊙ out), row blocks on `threads` workers.
@@ -328,12 +329,18 @@ struct Dinov2Model::Impl {
     keys.resize(static_cast<std::size_t>(workers));
     values.resize(static_cast<std::size_t>(workers));
     const std::size_t nn = static_cast<std::size_t>(n_tokens);
-    std::atomic<int> next_head{0};  // heads go to the workers as they free up
+    // Each worker's buffers sized here, not by its first head: heads go to the workers as they
+    // free up, and a worker that gets none in one call would otherwise allocate in a later one.
+    for (int wk = 0; wk < workers; ++wk) {
+      scores[static_cast<std::size_t>(wk)].resize(static_cast<std::size_t>(std::min(kQueryBlock, n_tokens)) * nn);
+      keys[static_cast<std::size_t>(wk)].ReserveFor(n_tokens, hd);
+      values[static_cast<std::size_t>(wk)].ReserveFor(hd, n_tokens);
+    }
+    std::atomic<int> next_head{0};
     const auto run = [&](int worker) {
       auto& s = scores[static_cast<std::size_t>(worker)];
       PackedGemmB& k_packed = keys[static_cast<std::size_t>(worker)];
       PackedGemmB& v_packed = values[static_cast<std::size_t>(worker)];
-      s.resize(static_cast<std::size_t>(std::min(kQueryBlock, n_tokens)) * nn);
       for (int h = next_head++; h < heads; h = next_head++) {
         const float* q = qkv.data() + static_cast<std::size_t>(h) * hd;
         k_packed.Assign(q + dim, n_tokens, hd, 3 * dim);                // scores = Q·Kᵀ: B = K (N × hd)
@@ -491,6 +498,12 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
   DINEMO_CHECK(out.size() == static_cast<std::size_t>(hw) * out_dim, "Dinov2Model::Forward: output of ", out.size(),
                " values, expected ", static_cast<std::size_t>(hw) * out_dim);
   threads = dinemo::detail::ThreadPool::Resolve(threads);
+  // The GEMM's per-thread buffers of every thread this call may use, so that later calls
+  // allocate nothing, whichever threads the pool hands their tasks to.
+  if (threads > m.gemm_reserved_threads) {
+    ReserveBackboneGemmBuffers(threads);
+    m.gemm_reserved_threads = threads;
+  }
 
   // Patch embedding: im2col rows in the weight's (c, ky, kx) order, then one GEMM.
   m.patches.resize(static_cast<std::size_t>(hw) * kPatchLen);

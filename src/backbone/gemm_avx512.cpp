@@ -177,6 +177,13 @@ void Gemm(std::ptrdiff_t m, std::ptrdiff_t j_begin, std::ptrdiff_t j_end, std::p
 
 }  // namespace
 
+void ReserveGemmBuffersAvx512() {
+  PackBuffers& buf = Buffers();
+  const std::size_t a_max = static_cast<std::size_t>((kMc + kMr - 1) / kMr) * kMr * kKc;
+  if (buf.a.size() < a_max) buf.a.resize(a_max);
+  if (buf.b.size() < static_cast<std::size_t>(kKc) * kNr) buf.b.resize(static_cast<std::size_t>(kKc) * kNr);
+}
+
 void GemmABtAvx512(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const float* A, std::ptrdiff_t lda,
                    const float* B, std::ptrdiff_t ldb, float* C, std::ptrdiff_t ldc) {
   PackBuffers& buf = Buffers();

@@ -24,6 +24,10 @@ namespace dinemo::backbone::detail {
 void GemmABtAvx512(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, const float* A, std::ptrdiff_t lda,
                    const float* B, std::ptrdiff_t ldb, float* C, std::ptrdiff_t ldc);
 
+/// Sizes the calling thread's packing buffers for the largest block (416 KiB), so that its later
+/// products allocate nothing.
+void ReserveGemmBuffersAvx512();
+
 /// Floats of B (n×k) packed into the kernel's panels: ⌈n/32⌉·32·k.
 [[nodiscard]] std::size_t PackedPanelsSize(std::ptrdiff_t n, std::ptrdiff_t k);
 

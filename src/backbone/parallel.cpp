@@ -134,6 +134,14 @@ void BackboneGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float
   detail::ParallelGemmABt(m, n, k, A, lda, B, ldb, C, ldc, dinemo::detail::ThreadPool::Resolve(threads));
 }
 
+void ReserveBackboneGemmBuffers(int threads) {
+  DINEMO_CHECK(threads >= 0, "ReserveBackboneGemmBuffers: threads must be ≥ 0, got ", threads);
+#if defined(DINEMO_BACKBONE_AVX512_GEMM)
+  if (BackboneGemmKernel() == GemmKernel::kAvx512)
+    dinemo::detail::ThreadPool::Instance().RunOnEach(threads, [](int) { detail::ReserveGemmBuffersAvx512(); });
+#endif
+}
+
 float* PackedGemmB::Reserve(std::size_t floats) {
   constexpr std::size_t kAlignFloats = 16;  // 64 bytes
   if (storage_.size() < floats + kAlignFloats) storage_.resize(floats + kAlignFloats);
@@ -148,6 +156,16 @@ void PackedGemmB::Assign(const float* B, Eigen::Index n, Eigen::Index k, Eigen::
 
 void PackedGemmB::AssignTransposed(const float* Bt, Eigen::Index n, Eigen::Index k, Eigen::Index ldbt) {
   Pack(Bt, n, k, ldbt, /*transposed=*/true);
+}
+
+void PackedGemmB::ReserveFor(Eigen::Index n, Eigen::Index k) {
+  DINEMO_CHECK(n >= 0 && k >= 0, "PackedGemmB::ReserveFor: bad shape n=", n, " k=", k);
+  std::size_t floats = static_cast<std::size_t>(n) * static_cast<std::size_t>(k);
+#if defined(DINEMO_BACKBONE_AVX512_GEMM)
+  if (BackboneGemmKernel() == GemmKernel::kAvx512) floats = detail::PackedPanelsSize(n, k);
+#endif
+  Reserve(floats);
+  n_ = k_ = 0;
 }
 
 void PackedGemmB::Pack(const float* src, Eigen::Index n, Eigen::Index k, Eigen::Index ld, bool transposed) {

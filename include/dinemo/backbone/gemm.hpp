@@ -35,10 +35,16 @@ void SetBackboneGemmKernel(GemmKernel kernel);
 /// C = A·Bᵀ, row-major float: A is m×k with rows lda apart, B is n×k with rows ldb apart, C is m×n
 /// with rows ldc apart (each ≥ its row length; C must not overlap A or B). `threads` workers of
 /// the pool share it (1 = the calling thread, 0 = one per core); any number of threads may call
-/// at once. No allocation once each calling thread has seen its largest block. dinemo::Error on a
-/// bad shape.
+/// at once. No allocation once each calling thread has seen its largest block, or after
+/// ReserveBackboneGemmBuffers. dinemo::Error on a bad shape.
 void BackboneGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float* A, Eigen::Index lda,
                      const float* B, Eigen::Index ldb, float* C, Eigen::Index ldc, int threads = 1);
+
+/// Sizes the AVX-512 kernel's per-thread packing buffers for its largest block on the calling
+/// thread and on the pool's workers that `threads` (1 = the calling thread, 0 = one per core)
+/// would use, so that products on those threads allocate nothing whichever of them a call hands
+/// its tasks to. Nothing to do for the other kernel.
+void ReserveBackboneGemmBuffers(int threads);
 
 /// B (n×k) laid out once for BackboneGemmABt: a layer's weights, which every call would otherwise
 /// pack again. It holds the AVX-512 kernel's panels where that kernel runs, else a dense copy.
@@ -52,6 +58,9 @@ class PackedGemmB {
   void Assign(const float* B, Eigen::Index n, Eigen::Index k, Eigen::Index ldb);
   /// Packs B given as its transpose Bt, row-major k×n with rows ldbt apart (ldbt ≥ n).
   void AssignTransposed(const float* Bt, Eigen::Index n, Eigen::Index k, Eigen::Index ldbt);
+  /// Room for a later Assign or AssignTransposed of an n×k B without allocating. What was packed
+  /// is dropped (rows() and depth() become 0).
+  void ReserveFor(Eigen::Index n, Eigen::Index k);
   PackedGemmB(PackedGemmB&&) noexcept = default;
   PackedGemmB& operator=(PackedGemmB&&) noexcept = default;
   PackedGemmB(const PackedGemmB&) = delete;

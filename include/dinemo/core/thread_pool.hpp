@@ -56,6 +56,29 @@ class ThreadPool {
       for (int t = 0; t < num_tasks; ++t) fn(t);
       return;
     }
+    Dispatch(num_tasks, num_threads, /*each=*/false, fn);
+  }
+
+  /// Runs `fn(i)` once on each of the `num_threads` threads a Run with that many would use: i = 0
+  /// on the caller, i on worker i. Where a thread keeps per-thread state (a kernel's buffers),
+  /// this prepares every thread that later Runs may hand tasks to, whichever of them the
+  /// scheduling picks. A reentrant call runs fn(0) on the caller only.
+  template <typename Fn>
+  void RunOnEach(int num_threads, Fn&& fn) {
+    num_threads = Resolve(num_threads);
+    std::unique_lock<std::mutex> busy(run_mutex_, std::try_to_lock);
+    if (num_threads <= 1 || !busy.owns_lock()) {
+      fn(0);
+      return;
+    }
+    Dispatch(num_threads, num_threads, /*each=*/true, fn);
+  }
+
+ private:
+  // Under run_mutex_: hands `fn` to num_threads − 1 workers and the caller, tasks taken as they
+  // free up, or (each) task i run by participant i.
+  template <typename Fn>
+  void Dispatch(int num_tasks, int num_threads, bool each, Fn& fn) {
     const std::function<void(int)> task = [&fn](int t) { fn(t); };
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -66,19 +89,23 @@ class ThreadPool {
       task_ = &task;
       num_tasks_ = num_tasks;
       participants_ = num_threads;
+      each_ = each;
       next_.store(0, std::memory_order_relaxed);
       pending_.store(num_threads - 1, std::memory_order_relaxed);
       generation_.fetch_add(1, std::memory_order_release);
     }
     wake_.notify_all();
-    Work();
+    if (each) {
+      task(0);
+    } else {
+      Work();
+    }
     SpinUntil([this] { return pending_.load(std::memory_order_acquire) == 0; });
     std::unique_lock<std::mutex> lock(mutex_);
     done_.wait(lock, [this] { return pending_.load(std::memory_order_relaxed) == 0; });
     task_ = nullptr;
   }
 
- private:
   void Work() {
     for (int t = next_.fetch_add(1, std::memory_order_relaxed); t < num_tasks_;
          t = next_.fetch_add(1, std::memory_order_relaxed)) {
@@ -95,6 +122,7 @@ class ThreadPool {
 
   void WorkerLoop(int index) {
     std::uint64_t seen = 0;
+    bool each = false;
     for (;;) {
       SpinUntil([&] { return generation_.load(std::memory_order_acquire) != seen; });
       {
@@ -103,8 +131,13 @@ class ThreadPool {
         if (stop_) return;
         seen = generation_.load(std::memory_order_relaxed);
         if (index >= participants_) continue;
+        each = each_;
       }
-      Work();
+      if (each) {
+        (*task_)(index);
+      } else {
+        Work();
+      }
       {
         std::lock_guard<std::mutex> lock(mutex_);
         pending_.fetch_sub(1, std::memory_order_release);
@@ -120,6 +153,7 @@ class ThreadPool {
   const std::function<void(int)>* task_ = nullptr;
   int num_tasks_ = 0;
   int participants_ = 0;
+  bool each_ = false;  // RunOnEach: participant i runs task i
   std::atomic<int> pending_{0};
   std::atomic<int> next_{0};
   std::atomic<std::uint64_t> generation_{0};
