@@ -7,6 +7,7 @@
 #include <set>
 
 #include "dinemo/backbone/cnn_kernels.hpp"
+#include "dinemo/backbone/gemm.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/thread_pool.hpp"
 
@@ -298,6 +299,11 @@ void CnnGraph::Forward(const float* input, int height, int width, int threads, c
   DINEMO_CHECK(input != nullptr && height > 0 && width > 0, source_, ": Forward needs a non-empty input, got ", height,
                "x", width);
   threads = dinemo::detail::ThreadPool::Resolve(threads);
+  // The GEMM's per-thread buffers of every thread this call may use (as Dinov2Model::Forward).
+  if (threads > gemm_reserved_threads_) {
+    ReserveBackboneGemmBuffers(threads);
+    gemm_reserved_threads_ = threads;
+  }
   input_ = input;
   const int steps = static_cast<int>(ops_.size());
   if (progress) progress(0, steps);
