@@ -300,10 +300,7 @@ void CnnGraph::Forward(const float* input, int height, int width, int threads, c
                "x", width);
   threads = dinemo::detail::ThreadPool::Resolve(threads);
   // The GEMM's per-thread buffers of every thread this call may use (as Dinov2Model::Forward).
-  if (threads > gemm_reserved_threads_) {
-    ReserveBackboneGemmBuffers(threads);
-    gemm_reserved_threads_ = threads;
-  }
+  ReserveBackboneGemmBuffers(threads);
   input_ = input;
   const int steps = static_cast<int>(ops_.size());
   if (progress) progress(0, steps);

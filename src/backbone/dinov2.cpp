@@ -287,7 +287,6 @@ struct Dinov2Model::Impl {
   std::vector<PackedGemmB> keys, values;       // per attention worker: the head's K and Vᵀ
   int pos_h = -1, pos_w = -1, pos_square = -1;
   std::vector<float> pos_grid;  // (h0·w0, D) for the last size
-  int gemm_reserved_threads = 0;  // threads whose GEMM buffers ReserveBackboneGemmBuffers sized
 
   /// out (rows × n) = in (rows × k) · Wᵀ + b, then the epilogue (GELU in place, or residual:
   /// x += ls ⊙ out), row blocks on `threads` workers.
@@ -500,10 +499,7 @@ void Dinov2Model::Forward(std::span<const float> input, int height, int width, s
   threads = dinemo::detail::ThreadPool::Resolve(threads);
   // The GEMM's per-thread buffers of every thread this call may use, so that later calls
   // allocate nothing, whichever threads the pool hands their tasks to.
-  if (threads > m.gemm_reserved_threads) {
-    ReserveBackboneGemmBuffers(threads);
-    m.gemm_reserved_threads = threads;
-  }
+  ReserveBackboneGemmBuffers(threads);
 
   // Patch embedding: im2col rows in the weight's (c, ky, kx) order, then one GEMM.
   m.patches.resize(static_cast<std::size_t>(hw) * kPatchLen);

@@ -137,9 +137,30 @@ void BackboneGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float
 void ReserveBackboneGemmBuffers(int threads) {
   DINEMO_CHECK(threads >= 0, "ReserveBackboneGemmBuffers: threads must be ≥ 0, got ", threads);
 #if defined(DINEMO_BACKBONE_AVX512_GEMM)
-  if (BackboneGemmKernel() == GemmKernel::kAvx512)
-    dinemo::detail::ThreadPool::Instance().RunOnEach(threads, [](int) { detail::ReserveGemmBuffersAvx512(); });
+  if (BackboneGemmKernel() != GemmKernel::kAvx512) return;
+  // The pool's workers live as long as the process, so each is sized once: `reserved` is the
+  // most threads sized so far. The calling thread may be a new one at every call.
+  static std::atomic<int> reserved{1};
+  threads = dinemo::detail::ThreadPool::Resolve(threads);
+  if (threads <= reserved.load(std::memory_order_acquire)) {
+    detail::ReserveGemmBuffersAvx512();
+    return;
+  }
+  const int done =
+      dinemo::detail::ThreadPool::Instance().RunOnEach(threads, [](int) { detail::ReserveGemmBuffersAvx512(); });
+  int seen = reserved.load(std::memory_order_relaxed);
+  while (done > seen && !reserved.compare_exchange_weak(seen, done, std::memory_order_release)) {
+  }
+#else
+  (void)threads;
 #endif
+}
+
+std::size_t PackedGemmB::PackedFloats(Eigen::Index n, Eigen::Index k, [[maybe_unused]] bool panels) {
+#if defined(DINEMO_BACKBONE_AVX512_GEMM)
+  if (panels) return detail::PackedPanelsSize(n, k);
+#endif
+  return static_cast<std::size_t>(n) * static_cast<std::size_t>(k);
 }
 
 float* PackedGemmB::Reserve(std::size_t floats) {
@@ -160,11 +181,7 @@ void PackedGemmB::AssignTransposed(const float* Bt, Eigen::Index n, Eigen::Index
 
 void PackedGemmB::ReserveFor(Eigen::Index n, Eigen::Index k) {
   DINEMO_CHECK(n >= 0 && k >= 0, "PackedGemmB::ReserveFor: bad shape n=", n, " k=", k);
-  std::size_t floats = static_cast<std::size_t>(n) * static_cast<std::size_t>(k);
-#if defined(DINEMO_BACKBONE_AVX512_GEMM)
-  if (BackboneGemmKernel() == GemmKernel::kAvx512) floats = detail::PackedPanelsSize(n, k);
-#endif
-  Reserve(floats);
+  Reserve(PackedFloats(n, k, BackboneGemmKernel() == GemmKernel::kAvx512));
   n_ = k_ = 0;
 }
 
@@ -176,7 +193,7 @@ void PackedGemmB::Pack(const float* src, Eigen::Index n, Eigen::Index k, Eigen::
   panels_ = BackboneGemmKernel() == GemmKernel::kAvx512;
 #if defined(DINEMO_BACKBONE_AVX512_GEMM)
   if (panels_) {
-    float* panels = Reserve(detail::PackedPanelsSize(n, k));
+    float* panels = Reserve(PackedFloats(n, k, true));
     if (transposed) {
       detail::PackBtPanelsAvx512(n, k, src, ld, panels);
     } else {
@@ -185,7 +202,7 @@ void PackedGemmB::Pack(const float* src, Eigen::Index n, Eigen::Index k, Eigen::
     return;
   }
 #endif
-  float* dst = Reserve(static_cast<std::size_t>(n) * static_cast<std::size_t>(k));  // B dense, n × k
+  float* dst = Reserve(PackedFloats(n, k, false));  // B dense, n × k
   for (Eigen::Index j = 0; j < n; ++j)
     for (Eigen::Index p = 0; p < k; ++p) dst[j * k + p] = transposed ? src[p * ld + j] : src[j * ld + p];
 }

@@ -26,21 +26,23 @@ TEST_CASE("ThreadPool::RunOnEach runs once on each participating thread", "[core
     std::mutex mutex;
     std::vector<std::thread::id> ids(static_cast<std::size_t>(threads));
     std::vector<int> calls(static_cast<std::size_t>(threads), 0);
-    ThreadPool::Instance().RunOnEach(threads, [&](int i) {
+    const int ran = ThreadPool::Instance().RunOnEach(threads, [&](int i) {
       std::lock_guard<std::mutex> lock(mutex);
       REQUIRE(i >= 0);
       REQUIRE(i < threads);
       ids[static_cast<std::size_t>(i)] = std::this_thread::get_id();
       ++calls[static_cast<std::size_t>(i)];
     });
+    CHECK(ran == threads);
     for (const int c : calls) CHECK(c == 1);
     CHECK(ids[0] == std::this_thread::get_id());
     CHECK(std::set<std::thread::id>(ids.begin(), ids.end()).size() == static_cast<std::size_t>(threads));
   }
   // Called from inside a task the pool is busy: only the caller's share runs.
-  int inner = 0;
+  int inner = 0, inner_ran = 0;
   ThreadPool::Instance().Run(2, 2, [&](int t) {
-    if (t == 0) ThreadPool::Instance().RunOnEach(2, [&](int i) { inner += 1 + i; });
+    if (t == 0) inner_ran = ThreadPool::Instance().RunOnEach(2, [&](int i) { inner += 1 + i; });
   });
   CHECK(inner == 1);
+  CHECK(inner_ran == 1);
 }

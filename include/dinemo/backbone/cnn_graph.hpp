@@ -87,7 +87,6 @@ class CnnGraph {
   std::vector<std::vector<float>> slots_;
   std::vector<float> scratch_;
   const float* input_ = nullptr;
-  int gemm_reserved_threads_ = 0;  ///< threads whose GEMM buffers ReserveBackboneGemmBuffers sized
 };
 
 }  // namespace dinemo::backbone

@@ -43,7 +43,8 @@ void BackboneGemmABt(Eigen::Index m, Eigen::Index n, Eigen::Index k, const float
 /// Sizes the AVX-512 kernel's per-thread packing buffers for its largest block on the calling
 /// thread and on the pool's workers that `threads` (1 = the calling thread, 0 = one per core)
 /// would use, so that products on those threads allocate nothing whichever of them a call hands
-/// its tasks to. Nothing to do for the other kernel.
+/// its tasks to. The pool's workers are sized once per process; a later call costs a few
+/// compares. Nothing to do for the other kernel.
 void ReserveBackboneGemmBuffers(int threads);
 
 /// B (n×k) laid out once for BackboneGemmABt: a layer's weights, which every call would otherwise
@@ -77,6 +78,8 @@ class PackedGemmB {
   [[nodiscard]] std::size_t bytes() const { return storage_.size() * sizeof(float); }
 
  private:
+  /// Floats an n×k B takes: the AVX-512 kernel's panels, or B dense.
+  static std::size_t PackedFloats(Eigen::Index n, Eigen::Index k, bool panels);
   /// Sizes storage_ for `floats` values from a 64-byte boundary (kept when large enough).
   float* Reserve(std::size_t floats);
   /// Assign (src is B, n×k) or AssignTransposed (src is Bᵀ, k×n), rows `ld` apart.

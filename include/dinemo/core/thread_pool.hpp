@@ -62,16 +62,18 @@ class ThreadPool {
   /// Runs `fn(i)` once on each of the `num_threads` threads a Run with that many would use: i = 0
   /// on the caller, i on worker i. Where a thread keeps per-thread state (a kernel's buffers),
   /// this prepares every thread that later Runs may hand tasks to, whichever of them the
-  /// scheduling picks. A reentrant call runs fn(0) on the caller only.
+  /// scheduling picks. A reentrant call runs fn(0) on the caller only. Returns the number of
+  /// threads fn ran on.
   template <typename Fn>
-  void RunOnEach(int num_threads, Fn&& fn) {
+  int RunOnEach(int num_threads, Fn&& fn) {
     num_threads = Resolve(num_threads);
     std::unique_lock<std::mutex> busy(run_mutex_, std::try_to_lock);
     if (num_threads <= 1 || !busy.owns_lock()) {
       fn(0);
-      return;
+      return 1;
     }
     Dispatch(num_threads, num_threads, /*each=*/true, fn);
+    return num_threads;
   }
 
  private:
