@@ -31,6 +31,8 @@ struct Args {
   double probe = Estimator::Options{}.viewpoint_probe_degrees;
   int probe_rounds = Estimator::Options{}.viewpoint_probe_rounds;
   double distance_reset = Estimator::Options{}.distance_reset_factor;
+  int descent = Estimator::Options{}.coarse_descent_steps;
+  double descent_step = Estimator::Options{}.coarse_descent_degrees;
   dinemo::cli::BackboneArgs backbone;
 };
 
@@ -68,6 +70,8 @@ Estimator::Options MakeOptions(const Args& a) {
   o.viewpoint_probe_degrees = a.probe;
   o.viewpoint_probe_rounds = a.probe_rounds;
   o.distance_reset_factor = a.distance_reset;
+  o.coarse_descent_steps = a.descent;
+  o.coarse_descent_degrees = a.descent_step;
   o.init_vertex_stride = a.init_stride;
   o.clamp_unmasked_gain = !a.linear_gain;
   if (a.vs_minimizer == "bfgs") o.vertex_score_minimizer = dinemo::VertexScoreMinimizer::kBfgs;
@@ -235,6 +239,19 @@ void Setup(CLI::App& sub) {
             return f && (*f == 0 || *f > 1) ? std::string() : "must be 0 or a finite number > 1, got " + text;
           },
           "0 or > 1"))
+      ->capture_default_str();
+  sub.add_option("--descent", a->descent,
+                 "Vertex-score cost, with a mask: after the distance reset, up to N steps of a descent on the exact "
+                 "loss by differences of --descent-step degrees (and log-distance); its pose is polished and wins if "
+                 "its loss is lower (0: none)")
+      ->check(CLI::Range(0, 1000))->capture_default_str();
+  sub.add_option("--descent-step", a->descent_step, "Vertex-score cost: the --descent differences' first scale, degrees")
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            const auto f = dinemo::cli::ParseFinite(text);
+            return f && *f > 0 && *f < 90 ? std::string() : "must be a number in (0, 90), got " + text;
+          },
+          "in (0, 90)"))
       ->capture_default_str();
   sub.add_flag("--refine-confusions", a->refine_confusions,
                "Vertex-score cost: also polish the winner's front/back and left/right confused viewpoints, "

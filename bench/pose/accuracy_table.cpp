@@ -6,7 +6,7 @@
 // Usage: accuracy_table [images=40] [seed=1] [threads=2] [adam=1] [knobs=1] [levels=0123]
 //                       [noise=0.5] [refine=1] [pyr=3] [iters=10] [init_level=-1] [init_stride=1] [minimizer=bfgs|lm]
 //                       [clamp=1]
-//                       [polish=12]
+//                       [polish=12] [probe=3] [descent=0]
 //                       [cost=dense] [init=dense] [only=ceres]
 // ms/image is the median CPU time of the thread running PoseEstimator::Estimate (single-threaded;
 // images run on `threads` threads, one estimator each).
@@ -75,6 +75,8 @@ PoseEstimator<>::Options MakeOptions(const Variant& v) {
     std::exit(2);
   }
   o.dense_polish_iterations = static_cast<int>(Arg("polish", o.dense_polish_iterations));
+  o.viewpoint_probe_degrees = Arg("probe", o.viewpoint_probe_degrees);
+  o.coarse_descent_steps = static_cast<int>(Arg("descent", o.coarse_descent_steps));
   if (ArgS("cost", "") == "dense") o.cost = RefinementCost::kDense;
   if (ArgS("init", "") == "dense") o.init_scoring = InitScoring::kDense;
   // Adam refines the same hypotheses as Ceres (same ranking), from NeMo's grid.

@@ -28,6 +28,8 @@ ESTIMATOR_OPTIONS = {
     "probe": "viewpoint_probe_degrees",
     "probe_rounds": "viewpoint_probe_rounds",
     "distance_reset": "distance_reset_factor",
+    "descent": "coarse_descent_steps",
+    "descent_step": "coarse_descent_degrees",
     "vs_minimizer": "vertex_score_minimizer",
     "init_stride": "init_vertex_stride",
     "threads": "num_threads",
@@ -50,7 +52,7 @@ def parse_args(argv):
                     help="polish every refined hypothesis on the exact loss, not only the best-scoring two")
     for flag in ESTIMATOR_OPTIONS:
         kind = str if flag in ("likelihood", "optimizer", "cost", "init", "vs_minimizer") else int
-        kind = float if flag in ("probe", "distance_reset") else kind
+        kind = float if flag in ("probe", "distance_reset", "descent_step") else kind
         ap.add_argument("--" + flag.replace("_", "-"), type=kind, help="as in `dinemo estimate`")
     return ap.parse_args(argv)
 

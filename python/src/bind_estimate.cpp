@@ -127,6 +127,8 @@ const std::map<std::string, Field>& Fields() {
       DINEMO_FLOAT("viewpoint_probe_degrees", viewpoint_probe_degrees),
       DINEMO_INT("viewpoint_probe_rounds", viewpoint_probe_rounds),
       DINEMO_FLOAT("distance_reset_factor", distance_reset_factor),
+      DINEMO_INT("coarse_descent_steps", coarse_descent_steps),
+      DINEMO_FLOAT("coarse_descent_degrees", coarse_descent_degrees),
       DINEMO_BOOL("refine_confusions", refine_confusions),
       DINEMO_ENUM("parameterization", parameterization, kParams),
       DINEMO_ENUM("robust_loss", robust_loss, kLosses),

@@ -931,6 +931,104 @@ TEST_CASE("the distance reset replaces a winner only beyond the factor and only 
   }
 }
 
+TEST_CASE("CoarseDescent ends within half its last scale of a bowl's minimum and never raises the loss",
+          "[ceres][estimator]") {
+  // f = |x − x*|² in x = (azimuth, elevation, θ, log |t|): central differences of a quadratic are
+  // its gradient, so each step's line points at x*. The descent stops only where no point at the
+  // last scale h/4 lowers f, which on this bowl means |x − x*| ≤ h/8 (a point at distance h/4
+  // along the exact direction lowers f wherever |x − x*| > h/8).
+  const double deg = std::numbers::pi / 180.0;
+  const Pascal3DViewpointd target{0.4, 0.2, -0.1, 5.0};
+  const auto x_of = [](const Rigid3d& T) {
+    const Pascal3DViewpointd vp = PoseToViewpoint(T);
+    return Eigen::Vector4d(vp.azimuth, vp.elevation, vp.theta, std::log(T.translation().norm()));
+  };
+  const Eigen::Vector4d x_star = x_of(ViewpointToPose(target));
+  int evaluations = 0;
+  const auto bowl = [&](const Rigid3d& T) {
+    ++evaluations;
+    Eigen::Vector4d dx = x_of(T) - x_star;
+    dx[0] = std::remainder(dx[0], 2 * std::numbers::pi);
+    return dx.squaredNorm();
+  };
+  const Rigid3d T0 = ViewpointToPose(Pascal3DViewpointd{0.4 + 12 * deg, 0.2 - 12 * deg, -0.1 + 12 * deg, 5.0 * 1.16});
+  const double f0 = bowl(T0);
+  const double degrees = 3.0;
+  const PoseEstimate e = CoarseDescent(bowl, T0, f0, degrees, 40);
+  CAPTURE(e.iterations, evaluations, std::sqrt(e.loss));
+  CHECK(e.loss == bowl(e.T_cam_obj));
+  CHECK(e.loss < f0);
+  CHECK(std::sqrt(e.loss) <= degrees * deg / 8 * (1 + 1e-9));
+  CHECK(e.iterations >= 2);
+  CHECK(evaluations < 40 * 13);  // it stopped on the halving rule, not on the step budget
+  // The translation moves along its own ray only: the object's origin stays on the optical axis.
+  CHECK(e.T_cam_obj.translation().normalized().cross(T0.translation().normalized()).norm() < 1e-12);
+
+  // At the minimum nothing lowers f: the pose comes back unchanged, after the three scales.
+  const Rigid3d T_star = ViewpointToPose(target);
+  const double f_star = bowl(T_star);
+  evaluations = 0;
+  const PoseEstimate at_min = CoarseDescent(bowl, T_star, f_star, degrees, 40);
+  CHECK(evaluations == 3 * (8 + 2));  // eight differences and two line points at each scale
+  CHECK(at_min.iterations == 0);
+  CHECK(at_min.loss == f_star);
+  CHECK((at_min.T_cam_obj.RotationMatrix() - T_star.RotationMatrix()).norm() == 0.0);
+  // No steps, no evaluations.
+  evaluations = 0;
+  const PoseEstimate none = CoarseDescent(bowl, T0, f0, degrees, 0);
+  CHECK(evaluations == 0);
+  CHECK(none.loss == f0);
+  CHECK_THROWS_AS(CoarseDescent(bowl, T0, f0, 0.0, 4), Error);
+  CHECK_THROWS_AS(CoarseDescent(bowl, T0, f0, 90.0, 4), Error);
+  CHECK_THROWS_AS(CoarseDescent(bowl, T0, f0, degrees, -1), Error);
+}
+
+TEST_CASE("the coarse descent acts only with a mask, from the winner, and never ends at a higher loss",
+          "[ceres][estimator]") {
+  // Vertex-score estimates with no polish: the estimate with the descent is then CoarseDescent's
+  // pose from the estimate without it, which the test computes on its own.
+  synth::SynthFeatureOptions so;
+  so.seed = 5;
+  const synth::SynthFeatureGenerator gen(so);
+  PoseEstimator<>::Options o = VertexScoreOnly();
+  PoseEstimator<> off(o);
+  o.coarse_descent_steps = 8;
+  PoseEstimator<> on(o);
+  int lower = 0;
+  for (const auto level : {synth::OcclusionLevel::kL1, synth::OcclusionLevel::kL3})
+    for (int i = 0; i < 4; ++i) {
+      const auto s = gen.Generate(i, level);
+      const PoseEstimate a = off.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
+      const PoseEstimate b = on.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
+      LikelihoodImage image;
+      image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
+      PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
+      const PoseEstimate e = CoarseDescent([&](const Rigid3d& T) { return loss.Loss(T); }, a.T_cam_obj, a.loss,
+                                           o.coarse_descent_degrees, o.coarse_descent_steps);
+      CAPTURE(int(level), i, a.loss, b.loss, e.loss, e.iterations);
+      CHECK(b.loss <= a.loss);
+      CHECK(b.loss == Approx(e.loss).epsilon(1e-12));
+      CHECK((b.T_cam_obj.translation() - e.T_cam_obj.translation()).norm() < 1e-12);
+      CHECK((b.T_cam_obj.RotationMatrix() - e.T_cam_obj.RotationMatrix()).norm() < 1e-12);
+      lower += b.loss < a.loss;
+      // Without a mask it does not run: the estimate is the one without it, bit for bit.
+      const PoseEstimate c = off.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera());
+      const PoseEstimate d = on.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera());
+      CHECK(d.loss == c.loss);
+      CHECK((d.T_cam_obj.translation() - c.T_cam_obj.translation()).norm() == 0.0);
+      CHECK((d.T_cam_obj.RotationMatrix() - c.T_cam_obj.RotationMatrix()).norm() == 0.0);
+    }
+  INFO("lower with the descent: " << lower << " of 8");
+  CHECK(lower >= 4);  // it acted: the comparison is not between two equal runs
+  o.coarse_descent_steps = -1;
+  CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+  o.coarse_descent_steps = 8;
+  for (const double bad : {0.0, -3.0, 90.0, std::nan("")}) {
+    o.coarse_descent_degrees = bad;
+    CHECK_THROWS_AS(PoseEstimator<>(o), Error);
+  }
+}
+
 TEST_CASE("estimates from inputs that do not determine the pose are flagged", "[ceres][estimator]") {
   synth::SynthFeatureOptions so;
   so.seed = 11;

@@ -1,17 +1,20 @@
 #pragma once
 /// \file
 /// Dense polish: BFGS (ceres::GradientProblemSolver) on the exact likelihood loss L from a pose,
-/// in a pose parameterisation; and the viewpoint probes around a polished pose.
+/// in a pose parameterisation; the viewpoint probes around a polished pose; and the coarse
+/// descent, a finite-difference descent on L at a scale of degrees.
 
 #include <ceres/gradient_problem.h>
 #include <ceres/gradient_problem_solver.h>
 #include <ceres/iteration_callback.h>
 
+#include <Eigen/Core>
 #include <array>
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <utility>
 
 #include "dinemo/ceres/parameterization.hpp"
 #include "dinemo/ceres/pose_estimator_options.hpp"
@@ -109,6 +112,80 @@ PoseEstimate ProbeViewpoints(PoseLoss<Dim>& loss, const Rigid3d& T_cam_obj, doub
       }
     }
   return best;
+}
+
+/// Halvings of the coarse descent's scale after a step that finds no lower loss.
+inline constexpr int kCoarseDescentHalvings = 2;
+/// Points of the coarse descent's line search: h, 2h, 4h and 8h along the descent direction.
+inline constexpr int kCoarseDescentLineSteps = 4;
+
+/// Descent on `loss` (any callable Rigid3d → double) from T0, whose loss is `loss0`, by central
+/// differences at a scale h of `degrees`, in x = (azimuth, elevation, θ, log |t|) with θ the
+/// in-plane rotation and t the camera-frame translation, which moves along its own ray. A step
+/// evaluates the loss at x ± h·e_k (eight poses; the log-distance moves by h in radians), then
+/// along −g, g the central-difference gradient, at h, 2h, 4h and 8h, stopping after the first
+/// point past h that is not the step's lowest so far; the lowest pose of the step replaces x
+/// where it lowers the loss. After a step that lowers nothing, h is halved, at most
+/// kCoarseDescentHalvings times. At most `steps` steps, halvings included.
+///
+/// It exists because L's analytic gradient holds each pixel's face fixed (likelihood/vmf.hpp):
+/// it misses what L gains or loses as silhouette pixels change, and on maps computed from images
+/// BFGS stops on slopes that differences a few degrees wide still see (docs/benchmarks.md,
+/// "Pose precision on image features"). Returns the last pose and its loss (never above
+/// `loss0`); iterations is the number of steps that lowered it.
+template <typename LossFn>
+PoseEstimate CoarseDescent(LossFn&& loss, const Rigid3d& T0, double loss0, double degrees, int steps) {
+  DINEMO_CHECK(degrees > 0 && degrees < 90, "CoarseDescent: degrees must be in (0, 90), got ", degrees);
+  DINEMO_CHECK(steps >= 0, "CoarseDescent: steps must be >= 0, got ", steps);
+  PoseEstimate cur;
+  cur.T_cam_obj = T0;
+  cur.loss = loss0;
+  double h = degrees * (std::numbers::pi / 180.0);
+  int halvings = 0;
+  for (int step = 0; step < steps; ++step) {
+    const Pascal3DViewpointd vp = PoseToViewpoint(cur.T_cam_obj);
+    const Eigen::Vector3d t = cur.T_cam_obj.translation();
+    const auto at = [&](const Eigen::Vector4d& dx) {
+      Pascal3DViewpointd moved = vp;
+      moved.azimuth += dx[0];
+      moved.elevation += dx[1];
+      moved.theta += dx[2];
+      return ViewpointRotationAt(moved, t * std::exp(dx[3]));
+    };
+    Eigen::Vector4d g, best_dx = Eigen::Vector4d::Zero();
+    double best = cur.loss;
+    const auto try_point = [&](const Eigen::Vector4d& dx) {
+      const double l = loss(at(dx));
+      if (l < best) {
+        best = l;
+        best_dx = dx;
+      }
+      return l;
+    };
+    for (int k = 0; k < 4; ++k) {
+      const double plus = try_point(h * Eigen::Vector4d::Unit(k));
+      const double minus = try_point(-h * Eigen::Vector4d::Unit(k));
+      g[k] = (plus - minus) / (2 * h);
+    }
+    if (g.norm() > 0 && std::isfinite(g.norm())) {
+      const Eigen::Vector4d u = -g.normalized();
+      double length = h;
+      for (int i = 0; i < kCoarseDescentLineSteps; ++i, length *= 2) {
+        const double lowest = best;
+        if (!(try_point(length * u) < lowest) && i > 0) break;
+      }
+    }
+    if (best < cur.loss) {
+      cur.T_cam_obj = at(best_dx);
+      cur.loss = best;
+      ++cur.iterations;
+    } else if (halvings++ < kCoarseDescentHalvings) {
+      h *= 0.5;
+    } else {
+      break;
+    }
+  }
+  return cur;
 }
 
 }  // namespace dinemo

@@ -197,6 +197,16 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
         challenge(reset);
       }
     }
+    // A coarse descent from the winner, where the mask makes L's lower minima trustworthy.
+    if (o.coarse_descent_steps > 0 && mask) {
+      PoseEstimate descended = CoarseDescent([&](const Rigid3d& T) { return loss.Loss(T); }, result.T_cam_obj,
+                                             result.loss, o.coarse_descent_degrees, o.coarse_descent_steps);
+      if (descended.iterations > 0) {
+        descended.iterations = result.iterations;
+        polish(descended, o.runner_up_stall_limit);
+        if (descended.loss < result.loss) result = descended;
+      }
+    }
     // The winner's confused viewpoints, each as it is and refined on the vertex score (which finds
     // the basin on some meshes and leaves it on others), polished as the runners-up are, and
     // compared by the exact loss.

@@ -143,6 +143,17 @@ struct PoseEstimatorOptions {
   /// grid's distance too, stays near it (docs/benchmarks.md, "Pose precision on image features").
   /// 0: never.
   double distance_reset_factor = 1.2;
+  /// Vertex score, with a mask only: after the distance reset, up to this many steps of
+  /// CoarseDescent (ceres/dense_polish.hpp) on L from the winner, differences of
+  /// coarse_descent_degrees in azimuth, elevation, in-plane rotation and log-distance; the pose
+  /// it reaches is polished as a runner-up and wins where its L is lower. L's analytic gradient
+  /// misses what L gains as silhouette pixels change, so the polish stops on slopes that the
+  /// differences see. Without a mask L's lower minima under occlusion lie away from the truth
+  /// (the simulated benchmark loses there), so it does not run. Off by default: on the demo's
+  /// meshes it gains at π/18 and in MedErr on most, for 1.5–1.7 times the default's work
+  /// (docs/benchmarks.md, "Pose precision on image features"). 0: off.
+  int coarse_descent_steps = 0;
+  double coarse_descent_degrees = 3.0;  ///< the coarse descent's first difference scale
   /// Vertex score: also try the winner's three confused viewpoints (front/back, left/right and
   /// both; ConfusedViewpoint, core/viewpoint.hpp), each as it is and refined on the vertex score,
   /// polish those six as the runners-up, and keep whichever pose has the lowest exact loss L. It
@@ -182,6 +193,9 @@ struct PoseEstimatorOptions {
                  viewpoint_probe_rounds);
     DINEMO_CHECK(distance_reset_factor == 0 || (distance_reset_factor > 1 && std::isfinite(distance_reset_factor)),
                  source, ".distance_reset_factor must be 0 or finite and > 1, got ", distance_reset_factor);
+    DINEMO_CHECK(coarse_descent_steps >= 0, source, ".coarse_descent_steps must be >= 0, got ", coarse_descent_steps);
+    DINEMO_CHECK(coarse_descent_degrees > 0 && coarse_descent_degrees < 90, source,
+                 ".coarse_descent_degrees must be in (0, 90), got ", coarse_descent_degrees);
     DINEMO_CHECK(min_level_size >= 1, source, ".min_level_size must be >= 1, got ", min_level_size);
     DINEMO_CHECK(robust_scale > 0 && std::isfinite(robust_scale), source, ".robust_scale must be > 0");
     DINEMO_CHECK(num_threads >= 0, source, ".num_threads must be >= 0");
