@@ -150,8 +150,9 @@ struct PoseEstimatorOptions {
   /// misses what L gains as silhouette pixels change, so the polish stops on slopes that the
   /// differences see. Without a mask L's lower minima under occlusion lie away from the truth
   /// (the simulated benchmark loses there), so it does not run. Off by default: on the demo's
-  /// meshes it gains at π/18 and in MedErr on most, for 1.5–1.7 times the default's work
-  /// (docs/benchmarks.md, "Pose precision on image features"). 0: off.
+  /// meshes it gains at π/18 and in MedErr on most, at a cost beyond a tenth of Adam's
+  /// (docs/benchmarks.md, "Pose precision on image features"). Its first step evaluates the
+  /// probes' six poses too, so it is meant with viewpoint_probe_degrees 0. 0: off.
   int coarse_descent_steps = 0;
   double coarse_descent_degrees = 3.0;  ///< the coarse descent's first difference scale
   /// Vertex score: also try the winner's three confused viewpoints (front/back, left/right and
