@@ -14,7 +14,6 @@
 #include <limits>
 #include <memory>
 #include <numbers>
-#include <utility>
 
 #include "dinemo/ceres/parameterization.hpp"
 #include "dinemo/ceres/pose_estimator_options.hpp"
