@@ -92,6 +92,15 @@ void WarnIfDegenerate(const dinemo::io::PosePrediction& p) {
               << ": the inputs do not determine the pose (its \"status\" says so)\n";
 }
 
+// --descent runs only where a mask is given (PoseEstimatorOptions::coarse_descent_steps): say
+// so where it was asked for and could not run.
+void WarnIfDescentUnmasked(const Args& a, std::size_t unmasked, std::size_t total) {
+  if (a.descent > 0 && unmasked > 0)
+    std::cerr << "dinemo estimate: warning: --descent runs only with a mask, and " << unmasked << " of " << total
+              << (total == 1 ? " input has" : " inputs have") << " none" << (a.no_mask ? " (--no-mask)" : "")
+              << ": there the estimate is the one without it\n";
+}
+
 // The map must have the mesh's feature dimension; the estimator would say so without naming the
 // file or the mesh.
 void CheckFeatureDim(const dinemo::FeatureMap<float>& features, const dinemo::NeuralMesh<float>& nm,
@@ -110,6 +119,7 @@ void RunOne(const Args& a, const dinemo::PinholeCamerad& cam, Estimator& estimat
   const auto est = estimator.Estimate(nm, in.features, in.feature_camera, in.mask ? &*in.mask : nullptr);
   const auto p = ToPrediction(fs::path(a.image.empty() ? a.features : a.image).stem().string(), est);
   WarnIfDegenerate(p);
+  WarnIfDescentUnmasked(a, in.mask ? 0 : 1, 1);
   if (a.out.empty()) std::cout << dinemo::io::SerializePrediction(p) << "\n";
   else {
     if (fs::path(a.out).has_parent_path()) fs::create_directories(fs::path(a.out).parent_path());
@@ -125,6 +135,7 @@ void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<fl
   auto options = InputOptions(a, extractor);
   options.channels_first = false;  // the layout's feature files are (H, W, D)
   dinemo::cli::ProgressBar bar("estimate", n);
+  std::size_t unmasked = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const auto& r = ds.records[i];
     const auto in = dinemo::io::LoadRecordInput(ds, r, options);
@@ -133,11 +144,13 @@ void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<fl
                                        : ds.Resolve(r.features).string(),
                     mesh);
     const auto est = estimator.Estimate(nm, in.features, in.feature_camera, in.mask ? &*in.mask : nullptr);
+    unmasked += !in.mask;
     out.push_back(ToPrediction(r.id, est));
     WarnIfDegenerate(out.back());
     bar.Update(i + 1);
   }
   bar.Finish();
+  WarnIfDescentUnmasked(a, unmasked, n);
   const fs::path dst = a.out.empty() ? dir / "predictions.jsonl" : fs::path(a.out);
   if (dst.has_parent_path()) fs::create_directories(dst.parent_path());
   dinemo::io::WritePredictions(dst, out);

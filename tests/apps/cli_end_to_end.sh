@@ -73,6 +73,16 @@ b = [json.loads(l) for l in open("nomask_linear.jsonl")]
 assert len(a) == len(b) == 16
 assert any(abs(x["azimuth_deg"] - y["azimuth_deg"]) > 1e-6 or abs(x["distance"] - y["distance"]) > 1e-6 for x, y in zip(a, b))
 PY
+# --descent runs only with a mask: asked for without one, the estimates are those without it and a
+# warning says so; with the masks it runs and no warning is given.
+"$dinemo" estimate --dataset ds --no-mask --descent 8 --out nomask_descent.jsonl > /dev/null 2> err.txt
+grep -q "warning: --descent runs only with a mask, and 16 of 16 inputs have none (--no-mask)" err.txt ||
+  fail "--descent without masks warning: $(cat err.txt)"
+[ "$(sed 's/"time_ms":[^,}]*//' nomask_clamped.jsonl)" = "$(sed 's/"time_ms":[^,}]*//' nomask_descent.jsonl)" ] ||
+  fail "--descent changed estimates without masks"
+"$dinemo" estimate --dataset ds --descent 8 --probe 0 --out descent.jsonl > /dev/null 2> err.txt
+if grep -q "descent" err.txt; then fail "--descent with masks warned: $(cat err.txt)"; fi
+[ "$(wc -l < descent.jsonl)" -eq 16 ] || fail "expected 16 predictions with --descent"
 # One image from a .npy with an explicit camera.
 "$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --mask ds/masks/0000.png \
   --camera 375,375,42,16 > one.jsonl
