@@ -42,6 +42,24 @@ struct Fixture {
   Rigid3d T_eval = ViewpointToPose(Pascal3DViewpointd{1.1 + 3 * kDeg, 0.25 - 2 * kDeg, -0.15 + 2 * kDeg, 5.2});
 };
 
+/// The exact loss L of simulated scene `s` with its mask, as the estimator scores it, beside the
+/// prepared image it reads (so neither copied nor moved).
+struct SceneLoss {
+  SceneLoss(const synth::SynthFeatureGenerator& gen, const synth::SynthFeatureOptions& so,
+            const synth::FeatureSample& s, const LikelihoodOptions& likelihood)
+      : image([&] {
+          LikelihoodImage prepared;
+          prepared.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, likelihood,
+                                           &s.mask);
+          return prepared;
+        }()),
+        loss(gen.neural_mesh(), image, so.FeatureCamera()) {}
+  SceneLoss(const SceneLoss&) = delete;
+  SceneLoss& operator=(const SceneLoss&) = delete;
+  LikelihoodImage image;
+  PoseLoss<> loss;
+};
+
 template <typename Param>
 PoseChart ChartOf() {
   return PoseChart(std::is_same_v<Param, Se3Parameterization> ? PoseParameterization::kSe3
@@ -603,9 +621,8 @@ TEMPLATE_TEST_CASE("LossAndGradientIn matches central differences of the loss", 
     const auto s = gen.Generate(2, synth::OcclusionLevel::kL1);
     const PoseEstimate e = est.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
     // The loss bound to this mesh and image, as the estimator scores them.
-    LikelihoodImage image;
-    image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
-    PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
+    SceneLoss scene(gen, so, s, o.likelihood);
+    PoseLoss<>& loss = scene.loss;
     CHECK(loss.Loss(e.T_cam_obj) == Approx(e.loss).epsilon(1e-12));
     // Off the optimum, where the gradient is not small.
     Pascal3DViewpointd vp = e.viewpoint;
@@ -758,10 +775,8 @@ void ForEachVertexScoreEstimate(synth::OcclusionLevel level, int n, F&& f) {
   for (int i = 0; i < n; ++i) {
     const auto s = gen.Generate(i, level);
     const PoseEstimate e = est.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
-    LikelihoodImage image;
-    image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
-    PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
-    f(i, e, loss);
+    SceneLoss scene(gen, so, s, o.likelihood);
+    f(i, e, scene.loss);
   }
 }
 }  // namespace
@@ -907,9 +922,8 @@ TEST_CASE("the distance reset replaces a winner only beyond the factor and only 
         continue;
       }
       // The challenger is the winner at the grid's distance, scored by the exact L.
-      LikelihoodImage image;
-      image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
-      PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
+      SceneLoss scene(gen, so, s, o.likelihood);
+      PoseLoss<>& loss = scene.loss;
       const Rigid3d reset = PoseAtDistance(a.T_cam_obj, d);
       const double reset_loss = loss.Loss(reset);
       if (same) {
@@ -1000,9 +1014,8 @@ TEST_CASE("the coarse descent acts only with a mask, from the winner, and never 
       const auto s = gen.Generate(i, level);
       const PoseEstimate a = off.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
       const PoseEstimate b = on.Estimate(gen.neural_mesh(), s.features, so.FeatureCamera(), &s.mask);
-      LikelihoodImage image;
-      image.Prepare<Eigen::Dynamic>(s.features.View(), gen.neural_mesh().background_features, o.likelihood, &s.mask);
-      PoseLoss<> loss(gen.neural_mesh(), image, so.FeatureCamera());
+      SceneLoss scene(gen, so, s, o.likelihood);
+      PoseLoss<>& loss = scene.loss;
       const PoseEstimate e = CoarseDescent([&](const Rigid3d& T) { return loss.Loss(T); }, a.T_cam_obj, a.loss,
                                            o.coarse_descent_degrees, o.coarse_descent_steps);
       CAPTURE(int(level), i, a.loss, b.loss, e.loss, e.iterations);

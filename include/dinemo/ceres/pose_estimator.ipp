@@ -176,6 +176,13 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
       polish(e, o.runner_up_stall_limit);
       if (e.loss < result.loss) result = e;
     };
+    // A pose whose L is already below the winner's, polished as a runner-up (which never raises
+    // L) and made the winner.
+    const auto promote = [&](PoseEstimate e) {
+      e.iterations = result.iterations;
+      polish(e, o.runner_up_stall_limit);
+      result = e;
+    };
     result.loss = loss.Loss(result.T_cam_obj);
     polish(result, 0);
     for (std::size_t i = 1; i < polished; ++i) challenge(refined[i]);
@@ -183,9 +190,7 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     for (int round = 0; o.viewpoint_probe_degrees > 0 && round < o.viewpoint_probe_rounds; ++round) {
       PoseEstimate probe = ProbeViewpoints(loss, result.T_cam_obj, o.viewpoint_probe_degrees);
       if (!(probe.loss < result.loss)) break;
-      probe.iterations = result.iterations;
-      polish(probe, o.runner_up_stall_limit);
-      result = probe;
+      promote(probe);
     }
     // The winner at the grid's distance, where the refinement left it far from that prior.
     if (o.distance_reset_factor > 0) {
@@ -199,13 +204,10 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
     }
     // A coarse descent from the winner, where the mask makes L's lower minima trustworthy.
     if (o.coarse_descent_steps > 0 && mask) {
-      PoseEstimate descended = CoarseDescent([&](const Rigid3d& T) { return loss.Loss(T); }, result.T_cam_obj,
-                                             result.loss, o.coarse_descent_degrees, o.coarse_descent_steps);
-      if (descended.iterations > 0) {
-        descended.iterations = result.iterations;
-        polish(descended, o.runner_up_stall_limit);
-        if (descended.loss < result.loss) result = descended;
-      }
+      const PoseEstimate descended =
+          CoarseDescent([&](const Rigid3d& T) { return loss.Loss(T); }, result.T_cam_obj, result.loss,
+                        o.coarse_descent_degrees, o.coarse_descent_steps);
+      if (descended.iterations > 0) promote(descended);  // it lowered L
     }
     // The winner's confused viewpoints, each as it is and refined on the vertex score (which finds
     // the basin on some meshes and leaves it on others), polished as the runners-up are, and
