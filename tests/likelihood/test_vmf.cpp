@@ -9,6 +9,7 @@
 #include <numbers>
 
 #include "dinemo/likelihood/init_grid.hpp"
+#include "dinemo/core/se3.hpp"
 #include "dinemo/likelihood/vmf.hpp"
 #include "synthetic_scene.hpp"
 
@@ -169,6 +170,100 @@ TEST_CASE("analytic pose gradient matches central differences (and Jet)", "[like
 #endif
     }
   }
+}
+
+TEST_CASE("mesh edges pair every edge of a closed cuboid with its two faces", "[likelihood][vmf][silhouette]") {
+  const auto mesh = BuildCuboidTemplate<float>(CarBox(), Eigen::Vector3i(3, 4, 2));
+  MeshEdges edges;
+  edges.Build(mesh);
+  // Closed and manifold once the sides' shared vertices are welded: E = 3F/2, each edge with two
+  // distinct faces that both contain it (at its vertices' positions).
+  REQUIRE(edges.edges.size() == static_cast<std::size_t>(3 * mesh.NumFaces() / 2));
+  for (const auto& e : edges.edges) {
+    REQUIRE(e.f[1] >= 0);
+    CHECK(e.f[0] != e.f[1]);
+    for (const std::int32_t f : e.f) {
+      int found = 0;
+      for (int j = 0; j < 3; ++j)
+        for (const std::int32_t v : e.v) found += mesh.vertices.row(mesh.faces(f, j)) == mesh.vertices.row(v);
+      CHECK(found == 2);
+    }
+  }
+}
+
+TEST_CASE("the silhouette term's gradient matches central differences", "[likelihood][vmf][silhouette]") {
+  const Scene s = MakeScene(15);
+  MeshEdges edges;
+  edges.Build(s.nm.mesh);
+  SilhouetteScratch scratch;
+  for (const auto variant : {LikelihoodVariant::kNemo, LikelihoodVariant::kDinemo}) {
+    for (const bool with_mask : {false, true}) {
+      LikelihoodImage image;
+      image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, 1.5},
+                                    with_mask ? &s.img.mask : nullptr);
+      Eigen::Matrix<double, 6, 1> grad;
+      const double S = SilhouetteSum<Eigen::Dynamic>(image, s.raster, s.nm, edges, s.T_render, s.cam, scratch, &grad);
+      CHECK(SilhouetteSum<Eigen::Dynamic>(image, s.raster, s.nm, edges, s.T_render, s.cam, scratch, nullptr) == S);
+      CHECK(S != 0.0);
+      REQUIRE(grad.norm() > 1e-3);
+      const auto at = [&](int i, double h) {
+        Eigen::Matrix<double, 6, 1> xi = Eigen::Matrix<double, 6, 1>::Zero();
+        xi[i] = h;
+        return SilhouetteSum<Eigen::Dynamic>(image, s.raster, s.nm, edges, ExpSE3(xi) * s.T_render, s.cam, scratch,
+                                             nullptr);
+      };
+      const double h = 1e-7;
+      for (int i = 0; i < 6; ++i)
+        CHECK(grad[i] == Approx((at(i, h) - at(i, -h)) / (2 * h)).margin(1e-5 * grad.norm()));
+    }
+  }
+}
+
+TEST_CASE("with a uniform object the smoothed loss measures the silhouette's area", "[likelihood][vmf][silhouette]") {
+  // A box seen face-on, every feature the same unit vector, a mask over the whole map and
+  // background features orthogonal to it: the pixel term is κ on covered pixels and 0 elsewhere,
+  // so −L·HW/κ counts covered pixel centres and −(L + LossScale·S)·HW/κ should be the area of
+  // the near face's projection (a rectangle), to within a pixel at its corners.
+  NeuralMesh<float> nm;
+  const Box3 box{Eigen::Vector3d(-0.4, -0.3, -0.2), Eigen::Vector3d(0.4, 0.3, 0.2)};
+  nm.mesh = BuildCuboidTemplate<float>(box, Eigen::Vector3i(5, 4, 3));
+  nm.vertex_features = FeatureMatrix<float, Eigen::Dynamic>::Zero(nm.mesh.NumVertices(), 4);
+  nm.vertex_features.col(0).setOnes();
+  nm.background_features = FeatureMatrix<float, Eigen::Dynamic>::Zero(1, 4);
+  nm.background_features(0, 1) = 1;
+  const PinholeCamerad cam{60.0, 60.0, 32.0, 24.0, 64, 48};
+  FeatureMap<float> F(cam.height, cam.width, 4, 8);
+  F.Matrix().setZero();
+  F.Matrix().col(0).setOnes();
+  const std::vector<std::uint8_t> mask(F.NumPixels(), 1);
+  LikelihoodImage image;
+  const double kappa = 2.0;
+  image.Prepare<Eigen::Dynamic>(F.View(), nm.background_features, {LikelihoodVariant::kDinemo, kappa}, &mask);
+  MeshEdges edges;
+  edges.Build(nm.mesh);
+  SilhouetteScratch scratch;
+  const double to_area = -static_cast<double>(F.NumPixels()) / kappa;
+  double worst_discrete = 0, worst_smooth = 0;
+  for (double z = 3.0; z <= 4.0; z += 0.0625) {
+    // Off-centre and turned in the image plane, so that edges fall anywhere between centres.
+    const Rigid3d T(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix(), Eigen::Vector3d(0.07, -0.05, z));
+    NaiveRaster raster;
+    test::NaiveRasterize(nm.mesh, T, cam, raster);
+    Eigen::Matrix<double, 6, 1> g, gs;
+    const double L = EvaluateLossAndGradient<Eigen::Dynamic>(image, raster, nm, T, cam, &g);
+    const double S = SilhouetteSum<Eigen::Dynamic>(image, raster, nm, edges, T, cam, scratch, &gs);
+    const double near = z + box.min.z();
+    const double area = (cam.fx * 0.8 / near) * (cam.fy * 0.6 / near);
+    worst_discrete = std::max(worst_discrete, std::abs(L * to_area - area));
+    worst_smooth = std::max(worst_smooth, std::abs((L + image.LossScale() * S) * to_area - area));
+    // L's own gradient is zero here (o = 1 on every face); the smoothed loss's gradient in the
+    // depth direction is the area's, dA/dz = −2A/z_near, to within the corner terms.
+    CHECK(g.norm() < 1e-9);
+    const double dA_dz = (image.LossScale() * gs[2]) * to_area;
+    CHECK(dA_dz == Approx(-2 * area / near).epsilon(0.06));
+  }
+  CHECK(worst_smooth < 1.0);
+  CHECK(worst_discrete > 2 * worst_smooth);
 }
 
 TEST_CASE("NeMo's 144-pose grid and hypothesis scoring", "[likelihood][init]") {

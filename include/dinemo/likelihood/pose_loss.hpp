@@ -45,6 +45,22 @@ class PoseLoss {
     return EvaluateLossAndGradient<Dim>(*image_, raster_, *nmesh_, T_cam_obj, camera_, gradient);
   }
 
+  /// The silhouette-smoothed loss L + LossScale()·S (SilhouetteSum, vmf.hpp) at T_cam_obj and,
+  /// when `gradient` is not null, its ∂/∂ξ at the faces of T. Unlike L's, this gradient includes
+  /// what coverage of the silhouette's pixels gains or loses. The mesh's edges are built on the
+  /// first call.
+  double SmoothLossAndGradient(const Rigid3d& T_cam_obj, Eigen::Matrix<double, 6, 1>* gradient) {
+    if (edges_.edges.empty()) edges_.Build(nmesh_->mesh);
+    Rasterize(T_cam_obj);
+    const double L = EvaluateLossAndGradient<Dim>(*image_, raster_, *nmesh_, T_cam_obj, camera_, gradient);
+    Eigen::Matrix<double, 6, 1> gs;
+    const double S = SilhouetteSum<Dim>(*image_, raster_, *nmesh_, edges_, T_cam_obj, camera_, scratch_,
+                                        gradient ? &gs : nullptr);
+    const double scale = image_->LossScale();
+    if (gradient) *gradient += scale * gs;
+    return L + scale * S;
+  }
+
   /// The faces, depths and barycentrics of the last evaluation.
   [[nodiscard]] const RasterBuffers& raster() const { return raster_; }
   [[nodiscard]] const NeuralMesh<float, Dim>& neural_mesh() const { return *nmesh_; }
@@ -65,6 +81,8 @@ class PoseLoss {
   PinholeCamera<float> camera_f_;
   RasterOptions raster_options_;
   RasterBuffers raster_;
+  MeshEdges edges_;
+  SilhouetteScratch scratch_;
 };
 
 }  // namespace dinemo

@@ -24,6 +24,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <concepts>
 #include <cstdint>
@@ -39,6 +40,7 @@
 #include "dinemo/core/pose.hpp"
 #include "dinemo/core/scalar.hpp"
 #include "dinemo/core/feature_map.hpp"
+#include "dinemo/core/triangle_mesh.hpp"
 
 namespace dinemo {
 
@@ -309,6 +311,171 @@ double EvaluateLossAndGradient(const LikelihoodImage& image, const Raster& raste
   }
   if (gradient) *gradient = image.LossScale() * dsum;
   return image.LossFromSum(sum);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The silhouette term: what L gains or loses as the silhouette moves across pixel centres.
+// ---------------------------------------------------------------------------------------------
+
+/// The edges of a mesh, each with its two faces (f[1] = −1 where the edge has one face, or where
+/// more than two faces meet). Vertices at the same position count as one (the cuboid template
+/// repeats the vertices along the box's edges on each side), and an edge names the first of them.
+struct MeshEdges {
+  struct Edge {
+    std::int32_t v[2];
+    std::int32_t f[2];
+  };
+  std::vector<Edge> edges;
+
+  template <typename S>
+  void Build(const TriangleMesh<S>& mesh) {
+    struct Half {
+      std::int64_t key;
+      std::int32_t face;
+    };
+    const std::int64_t n = mesh.NumVertices();
+    std::vector<std::int32_t> order(static_cast<std::size_t>(n)), weld(static_cast<std::size_t>(n));
+    for (std::int32_t i = 0; i < n; ++i) order[static_cast<std::size_t>(i)] = i;
+    const auto less = [&](std::int32_t a, std::int32_t b) {
+      for (int k = 0; k < 3; ++k)
+        if (mesh.vertices(a, k) != mesh.vertices(b, k)) return mesh.vertices(a, k) < mesh.vertices(b, k);
+      return a < b;
+    };
+    std::sort(order.begin(), order.end(), less);
+    for (std::size_t i = 0; i < order.size(); ++i) {
+      const bool same = i > 0 && mesh.vertices.row(order[i]) == mesh.vertices.row(order[i - 1]);
+      weld[static_cast<std::size_t>(order[i])] = same ? weld[static_cast<std::size_t>(order[i - 1])] : order[i];
+    }
+    std::vector<Half> halves;
+    halves.reserve(static_cast<std::size_t>(3 * mesh.NumFaces()));
+    for (Eigen::Index f = 0; f < mesh.NumFaces(); ++f)
+      for (int j = 0; j < 3; ++j) {
+        const std::int64_t a = weld[static_cast<std::size_t>(mesh.faces(f, j))];
+        const std::int64_t b = weld[static_cast<std::size_t>(mesh.faces(f, (j + 1) % 3))];
+        halves.push_back({std::min(a, b) * n + std::max(a, b), static_cast<std::int32_t>(f)});
+      }
+    std::sort(halves.begin(), halves.end(),
+              [](const Half& x, const Half& y) { return x.key < y.key || (x.key == y.key && x.face < y.face); });
+    edges.clear();
+    for (std::size_t i = 0; i < halves.size();) {
+      std::size_t j = i;
+      while (j < halves.size() && halves[j].key == halves[i].key) ++j;
+      const auto v0 = static_cast<std::int32_t>(halves[i].key / n), v1 = static_cast<std::int32_t>(halves[i].key % n);
+      if (j - i == 2) {
+        edges.push_back({{v0, v1}, {halves[i].face, halves[i + 1].face}});
+      } else {
+        for (std::size_t k = i; k < j; ++k) edges.push_back({{v0, v1}, {halves[k].face, -1}});
+      }
+      i = j;
+    }
+  }
+};
+
+/// Reusable storage of SilhouetteSum (camera-frame vertices and the faces' facing).
+struct SilhouetteScratch {
+  std::vector<Eigen::Vector3d> P;
+  std::vector<std::uint8_t> front;
+};
+
+/// The silhouette term S of L at T_cam_obj and the faces of `raster`, in the units of Σ PixelTerm
+/// (L + LossScale()·S is the silhouette-smoothed loss), and ∂S/∂ξ (left twist) into `gradient`
+/// when it is not null. Allocation-free once `scratch` has grown.
+///
+/// Silhouette edges are the mesh edges between a front and a back face (or the edge of a single
+/// front face). Where one crosses the segment between the centres of a covered pixel p and an
+/// uncovered neighbour q, at a distance s ∈ [0, 1] pixels from p's centre, the discrete L counts p
+/// as covered whatever s; S adds (s − ½)·Δ, with Δ the pixel term covered minus uncovered at q
+/// where s > ½ and at p otherwise, so that L + S changes continuously as the edge passes a pixel
+/// centre, as coverage of a pixel-wide box would (antialiasing in the manner of nvdiffrast,
+/// Laine et al. 2020). The covered score is the edge's own, ⟨F_x, (1 − λ) C_a + λ C_b⟩ at the
+/// crossing's parameter λ along the edge a → b. An edge more vertical than horizontal in the image
+/// is crossed by horizontal pixel pairs, otherwise by vertical ones, so each unit of the
+/// silhouette's displacement counts once.
+template <int Dim, FaceAssignment Raster>
+double SilhouetteSum(const LikelihoodImage& image, const Raster& raster, const NeuralMesh<float, Dim>& nmesh,
+                     const MeshEdges& edges, const Rigid3d& T_cam_obj, const PinholeCamera<double>& camera,
+                     SilhouetteScratch& scratch, Eigen::Matrix<double, 6, 1>* gradient) {
+  const auto& F = image.features;
+  const auto& mesh = nmesh.mesh;
+  const Eigen::Matrix3d R = T_cam_obj.RotationMatrix();
+  const Eigen::Vector3d t = T_cam_obj.translation();
+  scratch.P.resize(static_cast<std::size_t>(mesh.NumVertices()));
+  for (Eigen::Index i = 0; i < mesh.NumVertices(); ++i)
+    scratch.P[static_cast<std::size_t>(i)] = R * mesh.vertices.row(i).transpose().template cast<double>() + t;
+  scratch.front.resize(static_cast<std::size_t>(mesh.NumFaces()));
+  for (Eigen::Index f = 0; f < mesh.NumFaces(); ++f) {
+    const Eigen::Vector3d& a = scratch.P[static_cast<std::size_t>(mesh.faces(f, 0))];
+    const Eigen::Vector3d& b = scratch.P[static_cast<std::size_t>(mesh.faces(f, 1))];
+    const Eigen::Vector3d& c = scratch.P[static_cast<std::size_t>(mesh.faces(f, 2))];
+    scratch.front[static_cast<std::size_t>(f)] = (b - a).cross(c - a).dot(a) < 0 ? 1 : 0;
+  }
+  const double focal[2] = {camera.fx, camera.fy}, centre[2] = {camera.cx, camera.cy};
+  const int size[2] = {F.width, F.height};
+  double sum = 0.0;
+  Eigen::Matrix<double, 6, 1> dsum = Eigen::Matrix<double, 6, 1>::Zero();
+  for (const MeshEdges::Edge& e : edges.edges) {
+    const bool front0 = scratch.front[static_cast<std::size_t>(e.f[0])] != 0;
+    const bool silhouette = e.f[1] < 0 ? front0 : front0 != (scratch.front[static_cast<std::size_t>(e.f[1])] != 0);
+    if (!silhouette) continue;
+    const Eigen::Vector3d& A = scratch.P[static_cast<std::size_t>(e.v[0])];
+    const Eigen::Vector3d& B = scratch.P[static_cast<std::size_t>(e.v[1])];
+    if (!(A.z() > 1e-3 && B.z() > 1e-3)) continue;
+    const double qa[2] = {focal[0] * A.x() / A.z() + centre[0], focal[1] * A.y() / A.z() + centre[1]};
+    const double qb[2] = {focal[0] * B.x() / B.z() + centre[0], focal[1] * B.y() / B.z() + centre[1]};
+    // k: the axis of the pixel lines crossed (1: rows, for an edge more vertical); m: the other.
+    const int k = std::abs(qb[1] - qa[1]) >= std::abs(qb[0] - qa[0]) ? 1 : 0, m = 1 - k;
+    const double lo = std::min(qa[k], qb[k]), hi = std::max(qa[k], qb[k]);
+    if (!(hi > lo)) continue;
+    for (int line = std::max(0, static_cast<int>(std::ceil(lo - 0.5))); line < size[k] && line + 0.5 < hi; ++line) {
+      const double fixed = line + 0.5;
+      if (fixed < lo) continue;
+      const double dk = qb[k] - qa[k];
+      const double lambda = (fixed - qa[k]) / dk;
+      const double cross = qa[m] + lambda * (qb[m] - qa[m]);
+      const int c0 = static_cast<int>(std::floor(cross - 0.5));
+      if (c0 < 0 || c0 + 1 >= size[m]) continue;
+      const auto pixel = [&](int along) {
+        return k == 1 ? static_cast<std::size_t>(line) * F.width + along
+                      : static_cast<std::size_t>(along) * F.width + line;
+      };
+      const std::size_t p0 = pixel(c0), p1 = pixel(c0 + 1);
+      const bool cov0 = raster.face_id[p0] >= 0, cov1 = raster.face_id[p1] >= 0;
+      if (cov0 == cov1) continue;
+      // s from the covered pixel's centre towards the uncovered one.
+      const double sigma = cov0 ? 1.0 : -1.0;
+      const double s = cov0 ? cross - (c0 + 0.5) : (c0 + 1.5) - cross;
+      const std::size_t x = s > 0.5 ? (cov0 ? p1 : p0) : (cov0 ? p0 : p1);
+      const Eigen::Map<const Eigen::VectorXf> fx(F.data + x * F.dim, F.dim);
+      const double ga = fx.dot(nmesh.vertex_features.row(e.v[0]).transpose());
+      const double gb = fx.dot(nmesh.vertex_features.row(e.v[1]).transpose());
+      const double o = (1 - lambda) * ga + lambda * gb;
+      double dterm = 0.0;
+      const double delta = image.PixelTerm(x, true, o, &dterm) - image.PixelTerm(x, false, 0.0, nullptr);
+      sum += (s - 0.5) * delta;
+      if (!gradient) continue;
+      // d[(s − ½)Δ] = Δ σ dcross + (s − ½) dterm (gb − ga) dλ, with
+      // dcross = (1 − λ) dq_a[m] + λ dq_b[m] + (q_b[m] − q_a[m]) dλ and
+      // dλ = −((1 − λ) dq_a[k] + λ dq_b[k]) / dk.
+      const double w_cross = delta * sigma;
+      const double w_lambda = w_cross * (qb[m] - qa[m]) + (s - 0.5) * dterm * (gb - ga);
+      const auto add = [&](const Eigen::Vector3d& P, double weight_m, double weight_k) {
+        // ∂q[i]/∂P = f_i (e_i / z − P_i e_z / z²).
+        const double iz = 1.0 / P.z();
+        Eigen::Vector3d dm = Eigen::Vector3d::Zero(), dkv = Eigen::Vector3d::Zero();
+        dm[m] = focal[m] * iz;
+        dm[2] = -focal[m] * P[m] * iz * iz;
+        dkv[k] = focal[k] * iz;
+        dkv[2] = -focal[k] * P[k] * iz * iz;
+        const Eigen::Vector3d a = weight_m * dm + weight_k * dkv;
+        dsum.head<3>() += a;
+        dsum.tail<3>() += P.cross(a);
+      };
+      add(A, w_cross * (1 - lambda), -w_lambda * (1 - lambda) / dk);
+      add(B, w_cross * lambda, -w_lambda * lambda / dk);
+    }
+  }
+  if (gradient) *gradient = dsum;
+  return sum;
 }
 
 }  // namespace dinemo
