@@ -31,6 +31,7 @@ struct Args {
   double probe = Estimator::Options{}.viewpoint_probe_degrees;
   int probe_rounds = Estimator::Options{}.viewpoint_probe_rounds;
   double distance_reset = Estimator::Options{}.distance_reset_factor;
+  bool polish_silhouette = Estimator::Options{}.silhouette_polish;
   int descent = Estimator::Options{}.coarse_descent_steps;
   double descent_step = Estimator::Options{}.coarse_descent_degrees;
   dinemo::cli::BackboneArgs backbone;
@@ -70,6 +71,7 @@ Estimator::Options MakeOptions(const Args& a) {
   o.viewpoint_probe_degrees = a.probe;
   o.viewpoint_probe_rounds = a.probe_rounds;
   o.distance_reset_factor = a.distance_reset;
+  o.silhouette_polish = a.polish_silhouette;
   o.coarse_descent_steps = a.descent;
   o.coarse_descent_degrees = a.descent_step;
   o.init_vertex_stride = a.init_stride;
@@ -253,6 +255,9 @@ void Setup(CLI::App& sub) {
           },
           "0 or > 1"))
       ->capture_default_str();
+  sub.add_flag("--polish-silhouette", a->polish_silhouette,
+               "Vertex-score cost: after each polish, a second one on the silhouette-smoothed loss, whose gradient "
+               "sees the pixels the silhouette covers or uncovers; its pose is kept where the exact loss is lower");
   sub.add_option("--descent", a->descent,
                  "Vertex-score cost, with a mask: after the distance reset, up to N steps of a descent on the exact "
                  "loss by differences of --descent-step degrees (and log-distance); its pose is polished and wins if "

@@ -77,6 +77,7 @@ PoseEstimator<>::Options MakeOptions(const Variant& v) {
   o.dense_polish_iterations = static_cast<int>(Arg("polish", o.dense_polish_iterations));
   o.viewpoint_probe_degrees = Arg("probe", o.viewpoint_probe_degrees);
   o.coarse_descent_steps = static_cast<int>(Arg("descent", o.coarse_descent_steps));
+  o.silhouette_polish = Arg("silhouette", o.silhouette_polish ? 1 : 0) != 0;
   if (ArgS("cost", "") == "dense") o.cost = RefinementCost::kDense;
   if (ArgS("init", "") == "dense") o.init_scoring = InitScoring::kDense;
   // Adam refines the same hypotheses as Ceres (same ranking), from NeMo's grid.

@@ -48,6 +48,8 @@ def parse_args(argv):
     ap.add_argument("--refine-confusions", action="store_true",
                     help="also polish the winner's front/back and left/right confused viewpoints, "
                          "as they are and refined on the vertex score")
+    ap.add_argument("--polish-silhouette", action="store_true",
+                    help="after each polish, a second one on the silhouette-smoothed loss")
     ap.add_argument("--polish-all", action="store_true",
                     help="polish every refined hypothesis on the exact loss, not only the best-scoring two")
     for flag in ESTIMATOR_OPTIONS:
@@ -65,6 +67,8 @@ def estimator_options(a):
         kw["clamp_unmasked_gain"] = False
     if a.refine_confusions:
         kw["refine_confusions"] = True
+    if a.polish_silhouette:
+        kw["silhouette_polish"] = True
     if a.polish_all:
         kw["polished_hypotheses"] = kw.get("num_refine", 1)
     return kw

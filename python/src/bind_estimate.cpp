@@ -122,6 +122,7 @@ const std::map<std::string, Field>& Fields() {
       DINEMO_BOOL("clamp_unmasked_gain", clamp_unmasked_gain),
       DINEMO_ENUM("vertex_score_minimizer", vertex_score_minimizer, kMinimizers),
       DINEMO_INT("dense_polish_iterations", dense_polish_iterations),
+      DINEMO_BOOL("silhouette_polish", silhouette_polish),
       DINEMO_INT("polished_hypotheses", polished_hypotheses),
       DINEMO_INT("runner_up_stall_limit", runner_up_stall_limit),
       DINEMO_FLOAT("viewpoint_probe_degrees", viewpoint_probe_degrees),

@@ -36,7 +36,8 @@ def lines_without_time(path):
                                      ["--refine", 3, "--polish-top", 3, "--polish-stall", 0],
                                      ["--refine", 2, "--probe", 6.5, "--probe-rounds", 3], ["--probe", 0],
                                      ["--distance-reset", 0], ["--distance-reset", 1.01],
-                                     ["--descent", 8, "--probe", 0], ["--descent", 3, "--descent-step", 4.5]])
+                                     ["--descent", 8, "--probe", 0], ["--descent", 3, "--descent-step", 4.5],
+                                     ["--polish-silhouette"]])
 def test_estimate_py_equals_cli(cli, dataset, tmp_path, options):
     run_example("estimate.py", "--dataset", dataset, "--mesh", dataset / "neural_mesh.glb", "--out",
                 tmp_path / "py.jsonl", *options)

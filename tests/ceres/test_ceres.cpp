@@ -803,6 +803,54 @@ TEST_CASE("a polish cut by its stall limit ends where an iteration cap at that c
   CHECK(cut >= 1);  // the stop happened, the comparison above is not between two full runs
 }
 
+TEST_CASE("the smoothed polish descends on L plus the silhouette term, whose gradient it includes",
+          "[ceres][estimator][silhouette]") {
+  int moved = 0;
+  ForEachVertexScoreEstimate(synth::OcclusionLevel::kL2, 4, [&](int i, const PoseEstimate& e, PoseLoss<>& loss) {
+    const ceres_pose::PoseChart chart(PoseParameterization::kPascal3D);
+    std::array<double, 7> x{};
+    chart.FromPose(e.T_cam_obj, x.data(), x.data() + chart.BlockSize(0));
+    // The smoothed objective in the chart is the pose's L + LossScale()·S, with its gradient.
+    std::array<double, 7> g{}, g_exact{};
+    const double smooth = LossAndGradientIn(loss, chart, x.data(), g.data(), /*smooth=*/true);
+    const double exact = LossAndGradientIn(loss, chart, x.data(), g_exact.data());
+    CHECK(smooth == Approx(loss.SmoothLossAndGradient(e.T_cam_obj, nullptr)).epsilon(1e-9));
+    CHECK(exact == Approx(loss.Loss(e.T_cam_obj)).epsilon(1e-6));
+    double diff = 0;
+    for (int k = 0; k < chart.NumParams(); ++k) diff += std::abs(g[std::size_t(k)] - g_exact[std::size_t(k)]);
+    CAPTURE(i, smooth, exact, diff);
+    CHECK(diff > 0.0);  // the silhouette term contributes to the gradient
+    const PoseEstimate p = PolishDense(loss, chart, e.T_cam_obj, 12, 0, /*smooth=*/true);
+    // BFGS descends on the smoothed objective, not on L.
+    CHECK(loss.SmoothLossAndGradient(p.T_cam_obj, nullptr) <= smooth);
+    moved += (p.T_cam_obj.translation() - e.T_cam_obj.translation()).norm() > 0;
+  });
+  CHECK(moved >= 1);
+}
+
+TEST_CASE("the silhouette polish never ends at a higher loss", "[ceres][estimator][silhouette]") {
+  // Without probes and distance reset the winner is the lowest L of the polished hypotheses; each
+  // polish with the option ends at the lower L of the plain polish and the smoothed polish after it.
+  PoseEstimator<>::Options o;
+  o.compute_covariance = false;
+  o.num_refine = 3;
+  o.viewpoint_probe_degrees = 0.0;
+  o.distance_reset_factor = 0.0;
+  std::vector<double> loss_off, loss_on;
+  const auto e_off = RunSynth(o, synth::OcclusionLevel::kL2, 8, true, &loss_off);
+  o.silhouette_polish = true;
+  const auto e_on = RunSynth(o, synth::OcclusionLevel::kL2, 8, true, &loss_on);
+  INFO("L2 errors without " << Catch::Detail::stringify(e_off) << ", with " << Catch::Detail::stringify(e_on));
+  REQUIRE(loss_on.size() == loss_off.size());
+  int lowered = 0;
+  for (std::size_t i = 0; i < loss_off.size(); ++i) {
+    CHECK(loss_on[i] <= loss_off[i]);
+    lowered += loss_on[i] < loss_off[i];
+  }
+  CHECK(lowered >= 1);  // it acted: the comparison is not between two equal runs
+  CHECK_FALSE(PoseEstimator<>::Options{}.silhouette_polish);  // opt-in: the default pipeline is unchanged
+}
+
 namespace {
 Eigen::Matrix3d AboutZ(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
 Eigen::Matrix3d AboutX(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()).toRotationMatrix(); }

@@ -28,16 +28,18 @@ namespace dinemo {
 template <int Dim>
 class DenseLossFunction final : public ceres::FirstOrderFunction {
  public:
-  DenseLossFunction(PoseLoss<Dim>* loss, const ceres_pose::PoseChart& chart) : loss_(loss), chart_(chart) {}
+  DenseLossFunction(PoseLoss<Dim>* loss, const ceres_pose::PoseChart& chart, bool smooth = false)
+      : loss_(loss), chart_(chart), smooth_(smooth) {}
   [[nodiscard]] int NumParameters() const override { return chart_.NumParams(); }
   bool Evaluate(const double* x, double* cost, double* gradient) const override {
-    *cost = LossAndGradientIn(*loss_, chart_, x, gradient);
+    *cost = LossAndGradientIn(*loss_, chart_, x, gradient, smooth_);
     return std::isfinite(*cost);
   }
 
  private:
   PoseLoss<Dim>* loss_;
   ceres_pose::PoseChart chart_;
+  bool smooth_;
 };
 
 /// Evaluations of L per line search of the polish.
@@ -59,17 +61,18 @@ class PolishStallStop final : public ceres::IterationCallback {
   int left_;
 };
 
-/// `iterations` of BFGS on L from T0; the result carries L at the end point. L is only piecewise
+/// `iterations` of BFGS on L from T0 (with `smooth`, on the silhouette-smoothed loss,
+/// PoseLoss::SmoothLossAndGradient); the result carries the exact L at the end point. L is only piecewise
 /// smooth (faces change between evaluations), so the Wolfe search seldom meets its curvature
 /// condition: the line search is capped at kPolishLineSearchEvaluations per step, which keeps the
 /// accuracy of Ceres' default of 20 at a fraction of the evaluations (docs/benchmarks.md). With
 /// `stall_limit` > 0 the polish also ends after that many line searches that used the cap.
 template <int Dim>
 PoseEstimate PolishDense(PoseLoss<Dim>& loss, const ceres_pose::PoseChart& chart, const Rigid3d& T0, int iterations,
-                         int stall_limit = 0) {
+                         int stall_limit = 0, bool smooth = false) {
   std::array<double, 7> x{};
   chart.FromPose(T0, x.data(), x.data() + chart.BlockSize(0));
-  const auto problem = chart.NewGradientProblem(new DenseLossFunction<Dim>(&loss, chart));
+  const auto problem = chart.NewGradientProblem(new DenseLossFunction<Dim>(&loss, chart, smooth));
   ceres::GradientProblemSolver::Options so;
   so.line_search_direction_type = ceres::BFGS;
   so.max_num_iterations = iterations;

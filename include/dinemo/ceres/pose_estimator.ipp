@@ -127,9 +127,18 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
   };
   const ceres_pose::PoseChart chart(o.parameterization);
   // Dense polish of `e` (its loss the exact L), kept where it lowers L; nothing without iterations.
+  // With silhouette_polish, a polish of the smoothed loss from its end, kept where it lowers L.
   const auto polish = [&](PoseEstimate& e, int stall_limit) {
     if (o.dense_polish_iterations == 0) return;
     PoseEstimate polished = PolishDense(loss, chart, e.T_cam_obj, o.dense_polish_iterations, stall_limit);
+    if (o.silhouette_polish) {
+      PoseEstimate smooth = PolishDense(loss, chart, polished.T_cam_obj, o.dense_polish_iterations,
+                                        o.runner_up_stall_limit, /*smooth=*/true);
+      if (smooth.loss < polished.loss) {
+        smooth.iterations += polished.iterations;
+        polished = smooth;
+      }
+    }
     if (polished.loss < e.loss) {
       polished.iterations += e.iterations;
       e = polished;

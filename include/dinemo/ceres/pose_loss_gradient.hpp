@@ -17,9 +17,10 @@ namespace dinemo {
 /// PoseLoss maps to x by ∂L/∂x_k = ∇_ρ · (∂t/∂x_k − φ_k × t) + ∇_φ · φ_k, φ_k = vee(∂R/∂x_k Rᵀ).
 template <int Dim>
 double LossAndGradientOfPose(PoseLoss<Dim>& loss, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                             const ceres_pose::PoseJacobian& J, double* grad) {
+                             const ceres_pose::PoseJacobian& J, double* grad, bool smooth = false) {
   Eigen::Matrix<double, 6, 1> g6;
-  const double value = loss.LossAndGradient(Rigid3d(R, t), grad ? &g6 : nullptr);
+  const double value = smooth ? loss.SmoothLossAndGradient(Rigid3d(R, t), grad ? &g6 : nullptr)
+                              : loss.LossAndGradient(Rigid3d(R, t), grad ? &g6 : nullptr);
   if (!grad) return value;
   for (Eigen::Index k = 0; k < J.cols(); ++k) {
     const Eigen::Matrix3d dR = J.col(k).head<9>().reshaped(3, 3);
@@ -33,11 +34,12 @@ double LossAndGradientOfPose(PoseLoss<Dim>& loss, const Eigen::Matrix3d& R, cons
 /// L at the parameters x of `chart` (its blocks one after the other, chart.NumParams() values)
 /// and ∂L/∂x into `grad` (may be null).
 template <int Dim>
-double LossAndGradientIn(PoseLoss<Dim>& loss, const ceres_pose::PoseChart& chart, const double* x, double* grad) {
+double LossAndGradientIn(PoseLoss<Dim>& loss, const ceres_pose::PoseChart& chart, const double* x, double* grad,
+                         bool smooth = false) {
   const double* blocks[2] = {x, x + chart.BlockSize(0)};
   ceres_pose::PoseLinearization lin;
   lin.Compute(chart, blocks);
-  return LossAndGradientOfPose(loss, lin.R, lin.t, lin.J, grad);
+  return LossAndGradientOfPose(loss, lin.R, lin.t, lin.J, grad, smooth);
 }
 
 }  // namespace dinemo
