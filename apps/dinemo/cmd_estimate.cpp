@@ -1,5 +1,6 @@
 // dinemo estimate: render-and-compare pose estimation for one image or a dataset.
 #include <iostream>
+#include <utility>
 
 #include "backbone.hpp"
 #include "cli_util.hpp"
@@ -94,13 +95,16 @@ void WarnIfDegenerate(const dinemo::io::PosePrediction& p) {
               << ": the inputs do not determine the pose (its \"status\" says so)\n";
 }
 
-// --descent runs only where a mask is given (PoseEstimatorOptions::coarse_descent_steps): say
-// so where it was asked for and could not run.
-void WarnIfDescentUnmasked(const Args& a, std::size_t unmasked, std::size_t total) {
-  if (a.descent > 0 && unmasked > 0)
-    std::cerr << "dinemo estimate: warning: --descent runs only with a mask, and " << unmasked << " of " << total
-              << (total == 1 ? " input has" : " inputs have") << " none" << (a.no_mask ? " (--no-mask)" : "")
-              << ": there the estimate is the one without it\n";
+// --descent and --polish-silhouette run only where a mask is given
+// (PoseEstimatorOptions::coarse_descent_steps, silhouette_polish): say so where one was asked
+// for and could not run.
+void WarnIfMaskOnlyUnmasked(const Args& a, std::size_t unmasked, std::size_t total) {
+  if (unmasked == 0) return;
+  for (const auto& [asked, flag] : {std::pair{a.descent > 0, "--descent"}, std::pair{a.polish_silhouette, "--polish-silhouette"}})
+    if (asked)
+      std::cerr << "dinemo estimate: warning: " << flag << " runs only with a mask, and " << unmasked << " of " << total
+                << (total == 1 ? " input has" : " inputs have") << " none" << (a.no_mask ? " (--no-mask)" : "")
+                << ": there the estimate is the one without it\n";
 }
 
 // The map must have the mesh's feature dimension; the estimator would say so without naming the
@@ -121,7 +125,7 @@ void RunOne(const Args& a, const dinemo::PinholeCamerad& cam, Estimator& estimat
   const auto est = estimator.Estimate(nm, in.features, in.feature_camera, in.mask ? &*in.mask : nullptr);
   const auto p = ToPrediction(fs::path(a.image.empty() ? a.features : a.image).stem().string(), est);
   WarnIfDegenerate(p);
-  WarnIfDescentUnmasked(a, in.mask ? 0 : 1, 1);
+  WarnIfMaskOnlyUnmasked(a, in.mask ? 0 : 1, 1);
   if (a.out.empty()) std::cout << dinemo::io::SerializePrediction(p) << "\n";
   else {
     if (fs::path(a.out).has_parent_path()) fs::create_directories(fs::path(a.out).parent_path());
@@ -152,7 +156,7 @@ void RunDataset(const Args& a, Estimator& estimator, const dinemo::NeuralMesh<fl
     bar.Update(i + 1);
   }
   bar.Finish();
-  WarnIfDescentUnmasked(a, unmasked, n);
+  WarnIfMaskOnlyUnmasked(a, unmasked, n);
   const fs::path dst = a.out.empty() ? dir / "predictions.jsonl" : fs::path(a.out);
   if (dst.has_parent_path()) fs::create_directories(dst.parent_path());
   dinemo::io::WritePredictions(dst, out);
@@ -256,7 +260,7 @@ void Setup(CLI::App& sub) {
           "0 or > 1"))
       ->capture_default_str();
   sub.add_flag("--polish-silhouette", a->polish_silhouette,
-               "Vertex-score cost: after each polish, a second one on the silhouette-smoothed loss, whose gradient "
+               "Vertex-score cost, with a mask: after each polish, a second one on the silhouette-smoothed loss, whose gradient "
                "sees the pixels the silhouette covers or uncovers; its pose is kept where the exact loss is lower");
   sub.add_option("--descent", a->descent,
                  "Vertex-score cost, with a mask: after the distance reset, up to N steps of a descent on the exact "

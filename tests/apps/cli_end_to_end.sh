@@ -83,6 +83,15 @@ grep -q "warning: --descent runs only with a mask, and 16 of 16 inputs have none
 "$dinemo" estimate --dataset ds --descent 8 --probe 0 --out descent.jsonl > /dev/null 2> err.txt
 if grep -q "descent" err.txt; then fail "--descent with masks warned: $(cat err.txt)"; fi
 [ "$(wc -l < descent.jsonl)" -eq 16 ] || fail "expected 16 predictions with --descent"
+# So does --polish-silhouette; with the masks it runs and no warning is given.
+"$dinemo" estimate --dataset ds --no-mask --polish-silhouette --out nomask_silhouette.jsonl > /dev/null 2> err.txt
+grep -q "warning: --polish-silhouette runs only with a mask, and 16 of 16 inputs have none (--no-mask)" err.txt ||
+  fail "--polish-silhouette without masks warning: $(cat err.txt)"
+[ "$(sed 's/"time_ms":[^,}]*//' nomask_clamped.jsonl)" = "$(sed 's/"time_ms":[^,}]*//' nomask_silhouette.jsonl)" ] ||
+  fail "--polish-silhouette changed estimates without masks"
+"$dinemo" estimate --dataset ds --polish-silhouette --out silhouette.jsonl > /dev/null 2> err.txt
+if grep -q "silhouette" err.txt; then fail "--polish-silhouette with masks warned: $(cat err.txt)"; fi
+[ "$(wc -l < silhouette.jsonl)" -eq 16 ] || fail "expected 16 predictions with --polish-silhouette"
 # One image from a .npy with an explicit camera.
 "$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy --mask ds/masks/0000.png \
   --camera 375,375,42,16 > one.jsonl

@@ -848,6 +848,13 @@ TEST_CASE("the silhouette polish never ends at a higher loss", "[ceres][estimato
     lowered += loss_on[i] < loss_off[i];
   }
   CHECK(lowered >= 1);  // it acted: the comparison is not between two equal runs
+  // Without a mask it does not run: the estimates are those without it, bit for bit.
+  std::vector<double> unmasked_on, unmasked_off;
+  const auto u_on = RunSynth(o, synth::OcclusionLevel::kL2, 3, false, &unmasked_on);
+  o.silhouette_polish = false;
+  const auto u_off = RunSynth(o, synth::OcclusionLevel::kL2, 3, false, &unmasked_off);
+  CHECK(unmasked_on == unmasked_off);
+  CHECK(u_on == u_off);
   CHECK_FALSE(PoseEstimator<>::Options{}.silhouette_polish);  // opt-in: the default pipeline is unchanged
 }
 

@@ -127,11 +127,12 @@ PoseEstimate PoseEstimator<Scalar, Dim>::Estimate(const NeuralMesh<Scalar, Dim>&
   };
   const ceres_pose::PoseChart chart(o.parameterization);
   // Dense polish of `e` (its loss the exact L), kept where it lowers L; nothing without iterations.
-  // With silhouette_polish, a polish of the smoothed loss from its end, kept where it lowers L.
+  // With silhouette_polish and a mask, a polish of the smoothed loss from its end, kept where it
+  // lowers L: without a mask L's lower minima under occlusion lie away from the truth.
   const auto polish = [&](PoseEstimate& e, int stall_limit) {
     if (o.dense_polish_iterations == 0) return;
     PoseEstimate polished = PolishDense(loss, chart, e.T_cam_obj, o.dense_polish_iterations, stall_limit);
-    if (o.silhouette_polish) {
+    if (o.silhouette_polish && mask) {
       PoseEstimate smooth = PolishDense(loss, chart, polished.T_cam_obj, o.dense_polish_iterations,
                                         o.runner_up_stall_limit, /*smooth=*/true);
       if (smooth.loss < polished.loss) {

@@ -114,13 +114,15 @@ struct PoseEstimatorOptions {
   /// from images; the polish moves the estimate to L's, and on the demo's meshes many polishes use
   /// the whole budget (docs/benchmarks.md, "Pose precision on image features").
   int dense_polish_iterations = 12;
-  /// Vertex score: every polish is followed, from its end, by a second BFGS run on the
-  /// silhouette-smoothed loss (PoseLoss::SmoothLossAndGradient) that ends as a runner-up's does
-  /// (runner_up_stall_limit); its pose is kept where its exact L is lower. L's analytic gradient
-  /// misses what L gains or loses as the silhouette covers or uncovers pixels, so the polish stops
-  /// on slopes; the smoothed loss's gradient includes that term. Off by default: on the demo's
-  /// meshes it gains most on the baseline meshes and loses on the chairs, at a cost above a tenth
-  /// of Adam's on the classical meshes (docs/benchmarks.md, "Pose precision on image features").
+  /// Vertex score, with a mask: every polish is followed, from its end, by a second BFGS run on
+  /// the silhouette-smoothed loss (PoseLoss::SmoothLossAndGradient) that ends as a runner-up's
+  /// does (runner_up_stall_limit); its pose is kept where its exact L is lower. L's analytic
+  /// gradient misses what L gains or loses as the silhouette covers or uncovers pixels, so the
+  /// polish stops on slopes; the smoothed loss's gradient includes that term. Without a mask it
+  /// does not run: there L's lower minima under occlusion lie away from the truth. Off by default:
+  /// on the demo's meshes it gains most on the baseline meshes and loses on the chairs, at a cost
+  /// above a tenth of Adam's on the classical meshes (docs/benchmarks.md, "Pose precision on
+  /// image features").
   bool silhouette_polish = false;
   /// Vertex score: how many of the refined hypotheses, best vertex score first, are polished; the
   /// lowest exact loss L of the polished ones wins. The surrogate ranks the refined hypotheses
