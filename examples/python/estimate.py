@@ -49,7 +49,7 @@ def parse_args(argv):
                     help="also polish the winner's front/back and left/right confused viewpoints, "
                          "as they are and refined on the vertex score")
     ap.add_argument("--polish-silhouette", action="store_true",
-                    help="after each polish, a second one on the silhouette-smoothed loss")
+                    help="with a mask: after each polish, a second one on the silhouette-smoothed loss")
     ap.add_argument("--polish-all", action="store_true",
                     help="polish every refined hypothesis on the exact loss, not only the best-scoring two")
     for flag in ESTIMATOR_OPTIONS:
