@@ -100,7 +100,9 @@ void WarnIfDegenerate(const dinemo::io::PosePrediction& p) {
 // for and could not run.
 void WarnIfMaskOnlyUnmasked(const Args& a, std::size_t unmasked, std::size_t total) {
   if (unmasked == 0) return;
-  for (const auto& [asked, flag] : {std::pair{a.descent > 0, "--descent"}, std::pair{a.polish_silhouette, "--polish-silhouette"}})
+  const std::pair<bool, const char*> mask_only[] = {{a.descent > 0, "--descent"},
+                                                    {a.polish_silhouette, "--polish-silhouette"}};
+  for (const auto& [asked, flag] : mask_only)
     if (asked)
       std::cerr << "dinemo estimate: warning: " << flag << " runs only with a mask, and " << unmasked << " of " << total
                 << (total == 1 ? " input has" : " inputs have") << " none" << (a.no_mask ? " (--no-mask)" : "")
