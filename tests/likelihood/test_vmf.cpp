@@ -191,6 +191,31 @@ TEST_CASE("mesh edges pair every edge of a closed cuboid with its two faces", "[
   }
 }
 
+TEST_CASE("mesh edges give boundary and non-manifold edges one face each", "[likelihood][vmf][silhouette]") {
+  // A unit square of two triangles, plus a third triangle on the diagonal (0, 2): the square's
+  // four sides are boundary edges, the diagonal is shared by three faces, and the third
+  // triangle's two other sides are boundaries. Vertex 4 repeats vertex 0's position.
+  TriangleMesh<float> mesh;
+  mesh.vertices.resize(6, 3);
+  mesh.vertices << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 0, 0.5f, 0.5f, 1;
+  mesh.faces.resize(3, 3);
+  mesh.faces << 0, 1, 2, 4, 2, 3, 0, 2, 5;
+  MeshEdges edges;
+  edges.Build(mesh);
+  // 4 square sides + 3 entries for the diagonal + 2 sides of the third triangle.
+  REQUIRE(edges.edges.size() == 9);
+  int diagonal = 0, two_faced = 0;
+  for (const auto& e : edges.edges) {
+    CHECK(e.v[0] != 4);  // welded to vertex 0
+    CHECK(e.v[1] != 4);
+    two_faced += e.f[1] >= 0;
+    const bool is_diagonal = (e.v[0] == 0 && e.v[1] == 2) || (e.v[0] == 2 && e.v[1] == 0);
+    diagonal += is_diagonal;
+  }
+  CHECK(two_faced == 0);
+  CHECK(diagonal == 3);
+}
+
 TEST_CASE("the silhouette term's gradient matches central differences", "[likelihood][vmf][silhouette]") {
   const Scene s = MakeScene(15);
   MeshEdges edges;
