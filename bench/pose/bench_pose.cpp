@@ -63,6 +63,12 @@ void EstimatePolish(benchmark::State& state, const Setting& s, int iterations) {
   o.dense_polish_iterations = iterations;
   Run(state, s, o);
 }
+// The default pipeline with the silhouette polish after each dense polish (silhouette_polish).
+void EstimateSilhouette(benchmark::State& state, const Setting& s) {
+  auto o = BaseOptions(RefinementCost::kVertexScore, 1);
+  o.silhouette_polish = true;
+  Run(state, s, o);
+}
 // The same hypotheses without refinement or polish: Estimate − InitOnly is the refinement's time.
 void InitOnly(benchmark::State& state, const Setting& s, RefinementCost cost) {
   auto o = BaseOptions(cost, 1);
@@ -112,6 +118,7 @@ BENCHMARK_CAPTURE(Estimate, car_default_2t, Car(), Optimizer::kCeres, Refinement
 BENCHMARK_CAPTURE(EstimateStride, car_init_stride2_1t, Car(), 2)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(EstimatePolish, car_polish0_1t, Car(), 0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(EstimatePolish, car_polish5_1t, Car(), 5)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(EstimateSilhouette, car_silhouette_1t, Car())->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(InitOnly, car_default_init_only, Car(), RefinementCost::kVertexScore)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(AdamSameInit, car_adam300_same_init, Car())->Unit(benchmark::kMillisecond);
 // The previous pipeline (rasterise all 144 hypotheses, dense / featuremetric refinement).
