@@ -51,8 +51,7 @@ class PoseLoss {
   /// first call.
   double SmoothLossAndGradient(const Rigid3d& T_cam_obj, Eigen::Matrix<double, 6, 1>* gradient) {
     if (edges_.edges.empty()) edges_.Build(nmesh_->mesh);
-    Rasterize(T_cam_obj);
-    const double L = EvaluateLossAndGradient<Dim>(*image_, raster_, *nmesh_, T_cam_obj, camera_, gradient);
+    const double L = LossAndGradient(T_cam_obj, gradient);  // rasterises T: SilhouetteSum reads raster_
     Eigen::Matrix<double, 6, 1> gs;
     const double S = SilhouetteSum<Dim>(*image_, raster_, *nmesh_, edges_, T_cam_obj, camera_, scratch_,
                                         gradient ? &gs : nullptr);

@@ -426,10 +426,10 @@ double SilhouetteSum(const LikelihoodImage& image, const Raster& raster, const N
     const int k = std::abs(qb[1] - qa[1]) >= std::abs(qb[0] - qa[0]) ? 1 : 0, m = 1 - k;
     const double lo = std::min(qa[k], qb[k]), hi = std::max(qa[k], qb[k]);
     if (!(hi > lo)) continue;
+    const double dk = qb[k] - qa[k];
     for (int line = std::max(0, static_cast<int>(std::ceil(lo - 0.5))); line < size[k] && line + 0.5 < hi; ++line) {
       const double fixed = line + 0.5;
       if (fixed < lo) continue;
-      const double dk = qb[k] - qa[k];
       const double lambda = (fixed - qa[k]) / dk;
       const double cross = qa[m] + lambda * (qb[m] - qa[m]);
       const int c0 = static_cast<int>(std::floor(cross - 0.5));
