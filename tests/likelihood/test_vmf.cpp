@@ -107,13 +107,22 @@ TEST_CASE("clutter scores match their definitions", "[likelihood][vmf]") {
   }
 }
 
+namespace {
+// The scene's image prepared for `variant` at concentration `kappa`, with the scene's mask or none.
+LikelihoodImage SceneImage(const Scene& s, LikelihoodVariant variant, double kappa, bool with_mask) {
+  LikelihoodImage image;
+  image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, kappa},
+                                with_mask ? &s.img.mask : nullptr);
+  return image;
+}
+}  // namespace
+
 TEST_CASE("loss values equal the naive twin for both variants", "[likelihood][vmf]") {
   const Scene s = MakeScene(12);
   for (const auto variant : {LikelihoodVariant::kNemo, LikelihoodVariant::kDinemo}) {
     for (const bool with_mask : {false, true}) {
-      LikelihoodImage image;
       const auto* mask = with_mask ? &s.img.mask : nullptr;
-      image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, 2.0}, mask);
+      const LikelihoodImage image = SceneImage(s, variant, 2.0, with_mask);
       const double ref = NaiveLoss(s, variant, variant == LikelihoodVariant::kDinemo ? mask : nullptr, 2.0);
       CHECK(EvaluateLoss<Eigen::Dynamic>(image, s.raster, s.nm) == Approx(ref).margin(1e-6));
       // Same pose, barycentrics from the ray-plane formula instead of the raster: same value.
@@ -127,8 +136,7 @@ TEST_CASE("loss values equal the naive twin for both variants", "[likelihood][vm
 TEST_CASE("the true pose scores better than nearby and far poses", "[likelihood][vmf]") {
   const Scene s = MakeScene(13);
   for (const auto variant : {LikelihoodVariant::kNemo, LikelihoodVariant::kDinemo}) {
-    LikelihoodImage image;
-    image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, 1.0}, &s.img.mask);
+    const LikelihoodImage image = SceneImage(s, variant, 1.0, true);
     NaiveRaster r;
     test::NaiveRasterize(s.nm.mesh, s.img.T_cam_obj, s.cam, r);
     const double at_truth = EvaluateLoss<Eigen::Dynamic>(image, r, s.nm);
@@ -143,9 +151,7 @@ TEST_CASE("analytic pose gradient matches central differences (and Jet)", "[like
   const Scene s = MakeScene(14);
   for (const auto variant : {LikelihoodVariant::kNemo, LikelihoodVariant::kDinemo}) {
     for (const bool with_mask : {false, true}) {
-      LikelihoodImage image;
-      image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, 1.5},
-                                    with_mask ? &s.img.mask : nullptr);
+      const LikelihoodImage image = SceneImage(s, variant, 1.5, with_mask);
       Eigen::Matrix<double, 6, 1> grad;
       const double L = EvaluateLossAndGradient<Eigen::Dynamic>(image, s.raster, s.nm, s.T_render, s.cam, &grad);
       const double zero[6] = {0, 0, 0, 0, 0, 0};
@@ -223,9 +229,7 @@ TEST_CASE("the silhouette term's gradient matches central differences", "[likeli
   SilhouetteScratch scratch;
   for (const auto variant : {LikelihoodVariant::kNemo, LikelihoodVariant::kDinemo}) {
     for (const bool with_mask : {false, true}) {
-      LikelihoodImage image;
-      image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {variant, 1.5},
-                                    with_mask ? &s.img.mask : nullptr);
+      const LikelihoodImage image = SceneImage(s, variant, 1.5, with_mask);
       Eigen::Matrix<double, 6, 1> grad;
       const double S = SilhouetteSum<Eigen::Dynamic>(image, s.raster, s.nm, edges, s.T_render, s.cam, scratch, &grad);
       CHECK(SilhouetteSum<Eigen::Dynamic>(image, s.raster, s.nm, edges, s.T_render, s.cam, scratch, nullptr) == S);
