@@ -3,7 +3,8 @@
 //  - SD-DINO-sized features (64×64, D = 768) against one Eigen GEMM of
 //    (foreground pixels × D)·(D × vertices) measured in the same run;
 //  - Ceres vs NeMo's 300-step Adam from the same initialisation (refinement time = Estimate − InitOnly);
-//  - the compile-time deployment PoseEstimator<float, 128> against <float, Eigen::Dynamic>.
+//  - the compile-time deployment PoseEstimator<float, 128> against <float, Eigen::Dynamic>;
+//  - Dot's kernels (Eigen, AVX2, AVX-512) on the feature rows of the likelihoods, D = 128 and 288.
 #include <benchmark/benchmark.h>
 
 #include "dinemo/ceres.hpp"
@@ -109,8 +110,28 @@ void Gemm(benchmark::State& state, const Setting& s) {
   }
   state.counters["fg_pixels"] = static_cast<double>(fg);
 }
+// One pixel's feature row against each of 1024 vertex rows (the per-pixel and per-vertex dots of
+// the likelihoods), with kernel `kernel`; per dot.
+void DotRows(benchmark::State& state) {
+  const auto kernel = static_cast<DotKernel>(state.range(0));
+  const auto D = static_cast<std::ptrdiff_t>(state.range(1));
+  if (!DotKernelAvailable(kernel)) {
+    state.SkipWithError("this CPU cannot run the kernel");
+    return;
+  }
+  const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> C = Eigen::MatrixXf::Random(1024, D);
+  const Eigen::VectorXf f = Eigen::VectorXf::Random(D);
+  float sum = 0.0f;
+  for (auto _ : state) {
+    for (Eigen::Index j = 0; j < C.rows(); ++j) sum += DotWith(kernel, f.data(), C.row(j).data(), D);
+    benchmark::DoNotOptimize(sum);
+  }
+  state.SetItemsProcessed(state.iterations() * C.rows());
+  state.SetLabel(ToString(kernel));
+}
 }  // namespace
 
+BENCHMARK(DotRows)->ArgsProduct({{0, 1, 2}, {128, 288}})->ArgNames({"kernel", "D"})->Unit(benchmark::kMicrosecond);
 // Default pipeline: vertex-score grid ranking + coarse-to-fine vertex-score Ceres refinement.
 BENCHMARK_CAPTURE(Estimate, car_default_1t, Car(), Optimizer::kCeres, RefinementCost::kVertexScore, 1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(EstimateFixedDim128, car_default_1t_dim128, Car())->Unit(benchmark::kMillisecond);

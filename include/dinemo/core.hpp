@@ -4,6 +4,7 @@
 #include "dinemo/core/camera.hpp"
 #include "dinemo/core/config.hpp"
 #include "dinemo/core/cuboid_template.hpp"
+#include "dinemo/core/dot.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/feature_map.hpp"
 #include "dinemo/core/gemm.hpp"

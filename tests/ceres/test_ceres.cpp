@@ -668,18 +668,25 @@ TEST_CASE("dense BFGS polish lowers the loss of the vertex-score estimate and it
   // The same in SE(3) (quaternion × R³ manifold).
   o.parameterization = PoseParameterization::kSe3;
   std::vector<double> loss2;
-  const auto e2 = RunSynth(o, synth::OcclusionLevel::kL3, 4, true, &loss2);
+  const auto e2 = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss2);
   o.dense_polish_iterations = 0;
   std::vector<double> loss3;
-  const auto e3 = RunSynth(o, synth::OcclusionLevel::kL3, 4, true, &loss3);
+  const auto e3 = RunSynth(o, synth::OcclusionLevel::kL3, 8, true, &loss3);
   INFO("SE(3) errors " << Catch::Detail::stringify(e2) << " " << Catch::Detail::stringify(e3));
   INFO("SE(3) losses with polish " << Catch::Detail::stringify(loss2) << ", without " << Catch::Detail::stringify(loss3));
   for (std::size_t i = 0; i < loss2.size(); ++i) CHECK(loss2[i] <= loss3[i]);
-  // Two of the four move: image 2 is a failed estimate (57° off) where L's gradient is 0, and
-  // image 3 is within 2° and the first step is rejected.
-  CHECK(std::inner_product(loss3.begin(), loss3.end(), loss2.begin(), 0, std::plus<>(),
-                           [](double a, double b) { return b < a; }) >= 2);
-  CHECK(e2[0] + e2[1] < e3[0] + e3[1]);
+  // Some do not move: a failed estimate where L's gradient is 0, or one within 2° whose first
+  // step is rejected (which ones depends on the dot kernel's rounding). Those that move get closer.
+  int moved = 0;
+  double error_with = 0.0, error_without = 0.0;
+  for (std::size_t i = 0; i < loss2.size(); ++i) {
+    if (!(loss2[i] < loss3[i])) continue;
+    ++moved;
+    error_with += e2[i];
+    error_without += e3[i];
+  }
+  CHECK(moved >= 3);
+  CHECK(error_with < error_without);
   o.dense_polish_iterations = -1;
   CHECK_THROWS_AS(PoseEstimator<>(o), Error);
 }

@@ -6,6 +6,6 @@ if(TARGET dinemo::io)
 endif()
 dinemo_add_test(test_core
   SOURCES test_pose_camera.cpp test_viewpoint.cpp test_mesh.cpp test_cuboid.cpp test_rotation_metrics.cpp
-          test_gemm.cpp test_se3.cpp test_mesh_symmetry.cpp test_error.cpp test_thread_pool.cpp
+          test_gemm.cpp test_dot.cpp test_se3.cpp test_mesh_symmetry.cpp test_error.cpp test_thread_pool.cpp
   LIBS ${_libs})
 target_compile_definitions(test_core PRIVATE ${_defs})

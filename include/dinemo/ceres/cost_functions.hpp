@@ -42,6 +42,7 @@
 
 #include "dinemo/ceres/parameterization.hpp"
 #include "dinemo/core/camera.hpp"
+#include "dinemo/core/dot.hpp"
 #include "dinemo/core/neural_mesh.hpp"
 #include "dinemo/core/feature_map.hpp"
 #include "dinemo/likelihood/vertex_score.hpp"
@@ -148,14 +149,14 @@ class DenseCost final : public ceres::CostFunction {
       lin = &local;
     }
     const auto& F = img.features;
-    const Eigen::Map<const Eigen::VectorXf> fv(F.data + p * F.dim, F.dim);
+    const float* fv = F.data + p * F.dim;
     Eigen::Vector3d X[3], P[3];
     double g[3];
     for (int j = 0; j < 3; ++j) {
       const std::int32_t vi = nmesh_->mesh.faces(f, j);
       X[j] = nmesh_->mesh.vertices.row(vi).transpose().template cast<double>();
       P[j] = lin->R * X[j] + lin->t;
-      g[j] = fv.dot(nmesh_->vertex_features.row(vi).transpose());
+      g[j] = Dot(fv, nmesh_->vertex_features.row(vi).data(), static_cast<std::ptrdiff_t>(F.dim));
     }
     const int r = pixel_ / F.width, c = pixel_ % F.width;
     double b[3];

@@ -45,6 +45,7 @@
 #include <vector>
 
 #include "dinemo/core/camera.hpp"
+#include "dinemo/core/dot.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/gemm.hpp"
 #include "dinemo/core/neural_mesh.hpp"
@@ -250,9 +251,8 @@ struct GainCorners {
 
 /// The gain of pixel p of `level` for the vertex feature C (D floats).
 [[nodiscard]] inline double PixelGain(const GainLevel& level, std::size_t p, const float* C) {
-  const auto D = static_cast<Eigen::Index>(level.M.dim());
-  const float dot = Eigen::Map<const Eigen::VectorXf>(level.M.data() + p * static_cast<std::size_t>(D), D)
-                        .dot(Eigen::Map<const Eigen::VectorXf>(C, D));
+  const auto D = static_cast<std::ptrdiff_t>(level.M.dim());
+  const float dot = Dot(level.M.data() + p * static_cast<std::size_t>(D), C, D);
   return level.Gain(p, static_cast<double>(dot) - static_cast<double>(level.b[p]));
 }
 

@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "dinemo/core/camera.hpp"
+#include "dinemo/core/dot.hpp"
 #include "dinemo/likelihood/options.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/core/gemm.hpp"
@@ -194,10 +195,9 @@ struct LikelihoodImage {
 template <int Dim>
 [[nodiscard]] inline double ObjectScoreFromBary(const float* f, const float* bary, const std::int32_t* face,
                                                 const FeatureMatrix<float, Dim>& C) {
-  const Eigen::Index D = C.cols();
-  const Eigen::Map<const Eigen::VectorXf> fv(f, D);
-  return bary[0] * fv.dot(C.row(face[0]).transpose()) + bary[1] * fv.dot(C.row(face[1]).transpose()) +
-         bary[2] * fv.dot(C.row(face[2]).transpose());
+  const std::ptrdiff_t D = C.cols();
+  return bary[0] * Dot(f, C.row(face[0]).data(), D) + bary[1] * Dot(f, C.row(face[1]).data(), D) +
+         bary[2] * Dot(f, C.row(face[2]).data(), D);
 }
 
 /// L of a rasterised pose, from the rasteriser's barycentrics. Allocation-free.
@@ -285,11 +285,11 @@ double EvaluateLossAndGradient(const LikelihoodImage& image, const Raster& raste
       }
       Eigen::Vector3d P[3];
       double g[3];
-      const Eigen::Map<const Eigen::VectorXf> fv(F.data + p * F.dim, F.dim);
+      const float* fv = F.data + p * F.dim;
       for (int j = 0; j < 3; ++j) {
         const std::int32_t vi = nmesh.mesh.faces(f, j);
         P[j] = R * nmesh.mesh.vertices.row(vi).transpose().template cast<double>() + t;
-        g[j] = fv.dot(nmesh.vertex_features.row(vi).transpose());
+        g[j] = Dot(fv, nmesh.vertex_features.row(vi).data(), static_cast<std::ptrdiff_t>(F.dim));
       }
       double b[3];
       Eigen::Matrix<double, 3, 9> db_dP;
@@ -445,9 +445,10 @@ double SilhouetteSum(const LikelihoodImage& image, const Raster& raster, const N
       const double sigma = cov0 ? 1.0 : -1.0;
       const double s = cov0 ? cross - (c0 + 0.5) : (c0 + 1.5) - cross;
       const std::size_t x = s > 0.5 ? (cov0 ? p1 : p0) : (cov0 ? p0 : p1);
-      const Eigen::Map<const Eigen::VectorXf> fx(F.data + x * F.dim, F.dim);
-      const double ga = fx.dot(nmesh.vertex_features.row(e.v[0]).transpose());
-      const double gb = fx.dot(nmesh.vertex_features.row(e.v[1]).transpose());
+      const float* fx = F.data + x * F.dim;
+      const auto D = static_cast<std::ptrdiff_t>(F.dim);
+      const double ga = Dot(fx, nmesh.vertex_features.row(e.v[0]).data(), D);
+      const double gb = Dot(fx, nmesh.vertex_features.row(e.v[1]).data(), D);
       const double o = (1 - lambda) * ga + lambda * gb;
       double dterm = 0.0;
       const double delta = image.PixelTerm(x, true, o, &dterm) - image.PixelTerm(x, false, 0.0, nullptr);
