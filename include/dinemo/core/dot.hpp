@@ -109,7 +109,7 @@ __attribute__((target("avx512f,fma"))) inline float DotAvx512(const float* a, co
 }
 
 /// The environment variable that names Dot's kernel (`eigen`, `avx2`, `avx512`); unset or empty:
-/// the widest available. `eigen` gives the results of a portable build on any CPU.
+/// the widest available. In a portable build `eigen` sums as SSE2 does on every x86-64 CPU.
 inline constexpr const char* kDotKernelVariable = "DINEMO_DOT_KERNEL";
 
 /// The kernel named by `name` (kDotKernelVariable's value; null or empty: the widest available).
