@@ -4,7 +4,8 @@
 //    (foreground pixels × D)·(D × vertices) measured in the same run;
 //  - Ceres vs NeMo's 300-step Adam from the same initialisation (refinement time = Estimate − InitOnly);
 //  - the compile-time deployment PoseEstimator<float, 128> against <float, Eigen::Dynamic>;
-//  - Dot's kernels (Eigen, AVX2, AVX-512) on the feature rows of the likelihoods, D = 128 and 288.
+//  - Dot's kernels (Eigen, AVX2, AVX-512) on the feature rows of the likelihoods, D = 128 and 288,
+//    and the default pipeline and Adam with each.
 #include <benchmark/benchmark.h>
 
 #include "dinemo/ceres.hpp"
@@ -110,6 +111,19 @@ void Gemm(benchmark::State& state, const Setting& s) {
   }
   state.counters["fg_pixels"] = static_cast<double>(fg);
 }
+// The default pipeline or Adam with the likelihoods' dots on `kernel` (SetDotKernel), restored after.
+void EstimateDot(benchmark::State& state, const Setting& s, Optimizer opt, DotKernel kernel) {
+  if (!DotKernelAvailable(kernel)) {
+    state.SkipWithError("this CPU cannot run the kernel");
+    return;
+  }
+  const DotKernel before = ActiveDotKernel();
+  SetDotKernel(kernel);
+  auto o = BaseOptions(RefinementCost::kVertexScore, 1);
+  o.optimizer = opt;
+  Run(state, s, o);
+  SetDotKernel(before);
+}
 // One pixel's feature row against each of 1024 vertex rows (the per-pixel and per-vertex dots of
 // the likelihoods), with kernel `kernel`; per dot.
 void DotRows(benchmark::State& state) {
@@ -127,11 +141,17 @@ void DotRows(benchmark::State& state) {
     benchmark::DoNotOptimize(sum);
   }
   state.SetItemsProcessed(state.iterations() * C.rows());
-  state.SetLabel(ToString(kernel));
+  state.SetLabel(std::string(ToString(kernel)));
 }
 }  // namespace
 
 BENCHMARK(DotRows)->ArgsProduct({{0, 1, 2}, {128, 288}})->ArgNames({"kernel", "D"})->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(EstimateDot, car_default_1t_dot_eigen, Car(), Optimizer::kCeres, DotKernel::kEigen)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(EstimateDot, car_default_1t_dot_avx2, Car(), Optimizer::kCeres, DotKernel::kAvx2)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(EstimateDot, car_default_1t_dot_avx512, Car(), Optimizer::kCeres, DotKernel::kAvx512)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(EstimateDot, car_adam300_dot_eigen, Car(), Optimizer::kAdam, DotKernel::kEigen)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(EstimateDot, car_adam300_dot_avx2, Car(), Optimizer::kAdam, DotKernel::kAvx2)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(EstimateDot, car_adam300_dot_avx512, Car(), Optimizer::kAdam, DotKernel::kAvx512)->Unit(benchmark::kMillisecond);
 // Default pipeline: vertex-score grid ranking + coarse-to-fine vertex-score Ceres refinement.
 BENCHMARK_CAPTURE(Estimate, car_default_1t, Car(), Optimizer::kCeres, RefinementCost::kVertexScore, 1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(EstimateFixedDim128, car_default_1t_dim128, Car())->Unit(benchmark::kMillisecond);

@@ -54,7 +54,7 @@ TEST_CASE("Dot runs the kernel DINEMO_DOT_KERNEL names, or the widest available"
   else if (dinemo::DotKernelAvailable(DotKernel::kAvx2)) CHECK(widest == DotKernel::kAvx2);
   else CHECK(widest == DotKernel::kEigen);
   for (const DotKernel k : {DotKernel::kAvx2, DotKernel::kAvx512}) {
-    const std::string name = dinemo::ToString(k);
+    const std::string name(dinemo::ToString(k));
     if (dinemo::DotKernelAvailable(k)) {
       CHECK(dinemo::ChooseDotKernel(name.c_str()) == k);
     } else {
@@ -64,8 +64,22 @@ TEST_CASE("Dot runs the kernel DINEMO_DOT_KERNEL names, or the widest available"
   }
   CHECK_THROWS_WITH(dinemo::ChooseDotKernel("sse9"),
                     Catch::Contains("DINEMO_DOT_KERNEL=sse9") && Catch::Contains("eigen, avx2 or avx512"));
-  // Dot is DotWith of the process's kernel.
-  const std::vector<float> a = {1.5f, -2.0f, 0.25f}, b = {4.0f, 1.0f, 8.0f};
-  CHECK(dinemo::Dot(a.data(), b.data(), 3) == dinemo::DotWith(dinemo::ActiveDotKernel(), a.data(), b.data(), 3));
-  CHECK(dinemo::Dot(a.data(), b.data(), 3) == 6.0f);
+  // Dot is DotWith of the process's kernel, which SetDotKernel changes.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> U(-1.0f, 1.0f);
+  std::vector<float> a(133), b(133);
+  for (float& x : a) x = U(rng);
+  for (float& x : b) x = U(rng);
+  const DotKernel before = dinemo::ActiveDotKernel();
+  for (const DotKernel k : {DotKernel::kEigen, DotKernel::kAvx2, DotKernel::kAvx512}) {
+    if (!dinemo::DotKernelAvailable(k)) {
+      CHECK_THROWS_WITH(dinemo::SetDotKernel(k), Catch::Contains("cannot run"));
+      continue;
+    }
+    dinemo::SetDotKernel(k);
+    CHECK(dinemo::ActiveDotKernel() == k);
+    CHECK(dinemo::Dot(a.data(), b.data(), 133) == dinemo::DotWith(k, a.data(), b.data(), 133));
+  }
+  dinemo::SetDotKernel(before);
+  CHECK(dinemo::ActiveDotKernel() == before);
 }

@@ -4,18 +4,19 @@
 /// and per vertex, on the widest vector unit of the CPU it runs on.
 ///
 /// A portable (x86-64 baseline) build limits Eigen to SSE2. On x86-64 with GCC or Clang the kernel
-/// is chosen once per process from CPUID: AVX-512F, else AVX2 with FMA, else Eigen's dot; the
-/// environment variable DINEMO_DOT_KERNEL names one instead (ChooseDotKernel). Only the
-/// functions marked with a `target` attribute use the wider instruction sets; they contain
-/// intrinsics alone, no templates, so no copy of a shared inline function is compiled for an
-/// instruction set another unit's caller lacks. Elsewhere (other CPUs, other compilers) Dot is
-/// Eigen's dot.
+/// is chosen at the first use from CPUID: AVX-512F, else AVX2 with FMA, else Eigen's dot; the
+/// environment variable DINEMO_DOT_KERNEL names one instead (ChooseDotKernel), and SetDotKernel
+/// changes it. Only the functions marked with a `target` attribute use the wider instruction
+/// sets; they contain intrinsics alone, no templates, so no copy of a shared inline function is
+/// compiled for an instruction set another unit's caller lacks. Elsewhere (other CPUs, other
+/// compilers) Dot is Eigen's dot.
 ///
 /// Each kernel sums in its own order (lanes of 16, 8 or 4 floats, combined at the end), so the
 /// result differs between kernels by float rounding, about n · 2⁻²⁴ of Σ|aᵢ bᵢ|; a kernel gives the
 /// same result for the same inputs every time. Tests compare each against a double loop.
 
 #include <Eigen/Core>
+#include <atomic>
 #include <cstddef>
 #include <cstdlib>
 #include <string>
@@ -33,7 +34,7 @@ namespace dinemo {
 /// The kernels of Dot.
 enum class DotKernel { kEigen, kAvx2, kAvx512 };
 
-[[nodiscard]] constexpr const char* ToString(DotKernel k) {
+[[nodiscard]] constexpr std::string_view ToString(DotKernel k) {
   return k == DotKernel::kAvx512 ? "avx512" : k == DotKernel::kAvx2 ? "avx2" : "eigen";
 }
 
@@ -128,10 +129,25 @@ inline constexpr const char* kDotKernelVariable = "DINEMO_DOT_KERNEL";
   throw Error(std::string(kDotKernelVariable) + "=" + std::string(v) + ": not a kernel (eigen, avx2 or avx512)");
 }
 
-/// The kernel Dot uses, chosen once per process by ChooseDotKernel from kDotKernelVariable.
+namespace detail {
+/// The process's kernel: ChooseDotKernel of kDotKernelVariable at the first use, or what
+/// SetDotKernel stored since.
+[[nodiscard]] inline std::atomic<int>& DotKernelSlot() {
+  static std::atomic<int> slot{static_cast<int>(ChooseDotKernel(std::getenv(kDotKernelVariable)))};
+  return slot;
+}
+}  // namespace detail
+
+/// The kernel Dot uses (process-wide).
 [[nodiscard]] inline DotKernel ActiveDotKernel() {
-  static const DotKernel k = ChooseDotKernel(std::getenv(kDotKernelVariable));
-  return k;
+  return static_cast<DotKernel>(detail::DotKernelSlot().load(std::memory_order_relaxed));
+}
+
+/// Makes `k` the kernel of the Dot calls that follow, process-wide (benchmarks and tests compare
+/// the kernels in one process). dinemo::Error for a kernel this CPU cannot run.
+inline void SetDotKernel(DotKernel k) {
+  DINEMO_CHECK(DotKernelAvailable(k), "SetDotKernel: this CPU cannot run the ", ToString(k), " kernel");
+  detail::DotKernelSlot().store(static_cast<int>(k), std::memory_order_relaxed);
 }
 
 /// Σ_{i<n} a_i b_i with kernel `k`, which must be available (DotKernelAvailable).
