@@ -15,6 +15,7 @@
 #include "cli_util.hpp"
 #include "command.hpp"
 #include "interrupt.hpp"
+#include "dinemo/core/dot.hpp"
 #include "dinemo/core/error.hpp"
 #include "dinemo/io/limits.hpp"
 
@@ -53,7 +54,10 @@ constexpr const char* kStdoutFailed = "cannot write standard output (disk full, 
 int main(int argc, char** argv) {
   CLI::App app{"dinemo: neural mesh models for category-level 3D pose estimation"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "dinemo 0.1.0");
+  // The dot kernel too: the estimates differ between kernels by float rounding.
+  app.set_version_flag("--version", [] {
+    return "dinemo 0.1.0 (feature dots: " + std::string(dinemo::ToString(dinemo::ActiveDotKernel())) + ")";
+  });
   // --reader-limit NAME=N: the readers' limits of docs/formats.md, set before any command reads
   // a file (the root's parse-complete callback runs before the command's). Commands fall
   // through to the root, so it may also follow the command's name.

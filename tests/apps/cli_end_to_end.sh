@@ -524,6 +524,12 @@ open('black.png', 'wb').write(b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', struct.pack(
   --cost dense > dense.jsonl 2> err.txt || fail "dense cost, empty mask: $(cat err.txt)"
 grep -q '"status":"no_foreground"' dense.jsonl || fail "dense cost, empty mask, status: $(cat dense.jsonl)"
 grep -q '"std_deg":\[null,null,null\]' dense.jsonl || fail "a flagged estimate reports a spread: $(cat dense.jsonl)"
+# --version names the dot kernel; DINEMO_DOT_KERNEL picks it, and a wrong name is an error.
+version=$(DINEMO_DOT_KERNEL=eigen "$dinemo" --version) || fail "--version with DINEMO_DOT_KERNEL=eigen failed"
+[[ "$version" == *"(feature dots: eigen)"* ]] || fail "--version with DINEMO_DOT_KERNEL=eigen: $version"
+if DINEMO_DOT_KERNEL=sse9 "$dinemo" estimate --mesh ds/neural_mesh.glb --features ds/features/0000.npy \
+  --camera 375,375,42,16 > /dev/null 2> err.txt; then fail "DINEMO_DOT_KERNEL=sse9 accepted"; fi
+grep -q "DINEMO_DOT_KERNEL=sse9: not a kernel" err.txt || fail "DINEMO_DOT_KERNEL=sse9 message: $(cat err.txt)"
 # A subnormal number is finite; --help and --version check standard output too.
 render_car --theta 1e-320 --out subnormal > /dev/null 2> err.txt || fail "a subnormal theta refused: $(cat err.txt)"
 if [ -w /dev/full ]; then
