@@ -96,6 +96,28 @@ bool Check(const ceres::CostFunction& cost, double* const* blocks, double tol, s
   return ok;
 #endif
 }
+
+// The naive twin of VertexScoreFunction::Evaluate: one pass over the vertices, each through
+// VertexScoreResidual, f and ∂f/∂(vec R, t) summed in vertex order; returns f.
+double VertexScoreFunctionTwin(const PoseChart& chart, const VertexScoreState& s, const double* x, double* gradient) {
+  const double* blocks[2] = {x, x + chart.BlockSize(0)};
+  PoseLinearization lin;
+  lin.Compute(chart, blocks);
+  s.BeginEvaluation();
+  double f = 0.0;
+  Eigen::Matrix<double, 12, 1> g = Eigen::Matrix<double, 12, 1>::Zero();
+  for (Eigen::Index i = 0; i < s.geometry->size(); ++i) {
+    double r = 0.0;
+    Eigen::RowVector3d dr_dP;
+    if (!VertexScoreResidual(s, i, lin.R, lin.t, r, &dr_dP)) continue;
+    f += r * r;
+    const Eigen::Vector3d rd = r * dr_dP.transpose();
+    for (int c = 0; c < 3; ++c) g.segment<3>(3 * c) += s.geometry->X(i, c) * rd;
+    g.tail<3>() += rd;
+  }
+  lin.Pullback(g, gradient);
+  return 0.5 * f;
+}
 }  // namespace
 
 TEMPLATE_TEST_CASE("closed-form pose Jacobian equals its Jet twin", "[ceres][cost]", Pascal3DParameterization,
@@ -319,6 +341,10 @@ TEMPLATE_TEST_CASE("vertex-score cost passes GradientChecker; its FirstOrderFunc
       std::array<double, n> grad{};
       REQUIRE(fn.Evaluate(x.data(), &f, grad.data()));
       CHECK(f == Approx(0.5 * ref).epsilon(1e-9));
+      // Its passes (projections, gains, sums) give the one-pass twin's f and ∇f bit for bit.
+      std::array<double, n> twin_grad{};
+      CHECK(VertexScoreFunctionTwin(ChartOf<Param>(), state, x.data(), twin_grad.data()) == f);
+      CHECK(twin_grad == grad);
       const auto N = static_cast<Eigen::Index>(geo.size());
       Eigen::Matrix<double, Eigen::Dynamic, n, Eigen::RowMajor> Jfull(N, n);
       Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor> J0(N, 4);

@@ -248,31 +248,62 @@ struct VertexScoreState {
   void BeginEvaluation() const {
     if (corners_level != level || corners.size() != static_cast<std::size_t>(geometry->size())) ClearCorners();
   }
+
+  /// A scored vertex projected at the pose of one evaluation (VertexScoreFunction's first pass).
+  struct Projected {
+    Eigen::Index i;
+    double x, y, iz, u, v;  ///< camera-frame P.x, P.y; 1/P.z; pixel (u, v) on the level
+    double g, du, dv;       ///< the gain there and its derivatives (SampleProjectedVertex)
+  };
+  mutable std::vector<Projected> projected;  ///< workspace of VertexScoreFunction::Evaluate
 };
+
+/// Projects vertex i of the state at the pose (R, t) onto its level. False where the vertex does
+/// not score (weight 0, or too near the camera plane).
+inline bool ProjectScoredVertex(const VertexScoreState& s, Eigen::Index i, const Eigen::Matrix3d& R,
+                                const Eigen::Vector3d& t, VertexScoreState::Projected& p) {
+  if (s.sqrt_weight[static_cast<std::size_t>(i)] == 0.0) return false;  // most back-facing vertices
+  const Eigen::Vector3d P = R * s.geometry->X.row(i).transpose() + t;
+  if (!(P.z() > kVertexScoreMinDepth)) return false;
+  const auto& cam = s.level->camera;
+  p.i = i;
+  p.x = P.x();
+  p.y = P.y();
+  p.iz = 1.0 / P.z();
+  p.u = cam.fx * P.x() * p.iz + cam.cx;
+  p.v = cam.fy * P.y() * p.iz + cam.cy;
+  return true;
+}
+
+/// The gain g of a projected vertex on its level and, with `derivatives`, dg/du and dg/dv
+/// (0 otherwise), through the vertex's memo of corner gains.
+inline void SampleProjectedVertex(const VertexScoreState& s, VertexScoreState::Projected& p, bool derivatives) {
+  const auto ii = static_cast<std::size_t>(p.i);
+  const float* C = s.features + ii * static_cast<std::size_t>(s.level->M.dim());
+  p.du = p.dv = 0.0;
+  p.g = SampleGain(*s.level, C, p.u, p.v, derivatives ? &p.du : nullptr, derivatives ? &p.dv : nullptr, &s.corners[ii]);
+}
+
+/// ∂r/∂P of r = √w (K − g) at the vertex's camera-frame point P, from its sampled dg/du, dg/dv:
+/// −√w (du, dv) ∂π/∂P, ∂π/∂P = [fx/z, 0, −fx x/z²; 0, fy/z, −fy y/z²].
+inline void ResidualPointJacobian(const PinholeCamera<double>& cam, const VertexScoreState::Projected& p, double sw,
+                                  Eigen::RowVector3d& dr_dP) {
+  const double a = -sw * cam.fx * p.du * p.iz, b = -sw * cam.fy * p.dv * p.iz;
+  dr_dP << a, b, -(a * p.x + b * p.y) * p.iz;
+}
 
 /// Vertex i of the state at the pose (R, t): r_i = √w_i (K − g_i) into `r` and, where `dr_dP` is
 /// not null, ∂r_i/∂P at its camera-frame point P = R X_i + t. False (r = 0) where the vertex does
 /// not score. Call state.BeginEvaluation() once before the vertices of an evaluation.
 inline bool VertexScoreResidual(const VertexScoreState& s, Eigen::Index i, const Eigen::Matrix3d& R,
                                 const Eigen::Vector3d& t, double& r, Eigen::RowVector3d* dr_dP) {
-  const auto ii = static_cast<std::size_t>(i);
-  const double sw = s.sqrt_weight[ii];
   r = 0.0;
-  if (sw == 0.0) return false;  // most back-facing vertices: before the projection
-  const Eigen::Vector3d P = R * s.geometry->X.row(i).transpose() + t;
-  if (!(P.z() > kVertexScoreMinDepth)) return false;
-  const auto& cam = s.level->camera;
-  const double iz = 1.0 / P.z();
-  const double u = cam.fx * P.x() * iz + cam.cx, v = cam.fy * P.y() * iz + cam.cy;
-  double du = 0.0, dv = 0.0;
-  const float* C = s.features + ii * static_cast<std::size_t>(s.level->M.dim());
-  const double g = SampleGain(*s.level, C, u, v, dr_dP ? &du : nullptr, dr_dP ? &dv : nullptr, &s.corners[ii]);
-  r = sw * (s.offset - g);
-  if (dr_dP) {
-    // −√w (du, dv) ∂π/∂P, ∂π/∂P = [fx/z, 0, −fx x/z²; 0, fy/z, −fy y/z²].
-    const double a = -sw * cam.fx * du * iz, b = -sw * cam.fy * dv * iz;
-    *dr_dP << a, b, -(a * P.x() + b * P.y()) * iz;
-  }
+  VertexScoreState::Projected p;
+  if (!ProjectScoredVertex(s, i, R, t, p)) return false;
+  SampleProjectedVertex(s, p, dr_dP != nullptr);
+  const double sw = s.sqrt_weight[static_cast<std::size_t>(i)];
+  r = sw * (s.offset - p.g);
+  if (dr_dP) ResidualPointJacobian(s.level->camera, p, sw, *dr_dP);
   return true;
 }
 
@@ -322,17 +353,28 @@ class VertexScoreFunction final : public ceres::FirstOrderFunction {
     PoseLinearization lin;
     lin.Compute(chart_, blocks);
     s.BeginEvaluation();
+    // Three passes with the values of VertexScoreResidual: the projections, whose iterations are
+    // independent (so their divisions overlap); the gains, one SampleGain call each; the sums, in
+    // vertex order, with no call in the loop to spill the accumulators.
+    auto& projected = s.projected;
+    projected.resize(static_cast<std::size_t>(s.geometry->size()));
+    std::size_t m = 0;
+    for (Eigen::Index i = 0; i < s.geometry->size(); ++i) m += ProjectScoredVertex(s, i, lin.R, lin.t, projected[m]);
+    for (std::size_t k = 0; k < m; ++k) SampleProjectedVertex(s, projected[k], gradient != nullptr);
+    const auto& cam = s.level->camera;
     double f = 0.0;
     // ∂f/∂(vec R, t): rows 3c + r for R(r, c), then t (PoseLinearization's order).
     Eigen::Matrix<double, 12, 1> g = Eigen::Matrix<double, 12, 1>::Zero();
-    for (Eigen::Index i = 0; i < s.geometry->size(); ++i) {
-      double r = 0.0;
-      Eigen::RowVector3d dr_dP;
-      if (!VertexScoreResidual(s, i, lin.R, lin.t, r, gradient ? &dr_dP : nullptr)) continue;
+    for (std::size_t k = 0; k < m; ++k) {
+      const VertexScoreState::Projected& p = projected[k];
+      const double sw = s.sqrt_weight[static_cast<std::size_t>(p.i)];
+      const double r = sw * (s.offset - p.g);
       f += r * r;
       if (!gradient) continue;
+      Eigen::RowVector3d dr_dP;
+      ResidualPointJacobian(cam, p, sw, dr_dP);
       const Eigen::Vector3d rd = r * dr_dP.transpose();  // ∂(½r²)/∂P
-      for (int c = 0; c < 3; ++c) g.segment<3>(3 * c) += s.geometry->X(i, c) * rd;
+      for (int c = 0; c < 3; ++c) g.segment<3>(3 * c) += s.geometry->X(p.i, c) * rd;
       g.tail<3>() += rd;
     }
     *cost = 0.5 * f;

@@ -261,13 +261,16 @@ struct GainCorners {
 /// of corners it does not hold already. No allocation.
 [[nodiscard]] inline double SampleGain(const GainLevel& level, const float* C, double u, double v, double* du,
                                        double* dv, GainCorners* memo = nullptr) {
+  if (!memo) {
+    GainCorners fresh;  // only here: with a memo, no corner state is built per call
+    return SampleGain(level, C, u, v, du, dv, &fresh);
+  }
   const int W = level.M.width(), H = level.M.height();
   const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W);
   const detail::GainAxis y = detail::MakeGainAxis(v - 0.5, H);
   // i1 = i0 + 1 on an axis longer than 1 (i1 = i0 = 0 otherwise), so (y.i0, x.i0) names the cell.
   const std::int32_t cell = y.i0 * W + x.i0;
-  GainCorners local;
-  GainCorners& m = memo ? *memo : local;
+  GainCorners& m = *memo;
   if (m.last.cell != cell) {
     if (m.before.cell == cell) {
       std::swap(m.last, m.before);
