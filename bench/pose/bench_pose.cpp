@@ -5,13 +5,15 @@
 //  - Ceres vs NeMo's 300-step Adam from the same initialisation (refinement time = Estimate − InitOnly);
 //  - the compile-time deployment PoseEstimator<float, 128> against <float, Eigen::Dynamic>;
 //  - Dot's kernels (Eigen, AVX2, AVX-512) on the feature rows of the likelihoods, D = 128 and 288,
-//    and the default pipeline and Adam with each.
+//    and the default pipeline and Adam with each;
+//  - VertexScoreFunction::Evaluate against its one-pass twin along a path of nearby poses.
 #include <benchmark/benchmark.h>
 
 #include "dinemo/ceres.hpp"
 // PoseEstimator<float, 128> is not one of the library's compiled instances: instantiated here.
 #include "dinemo/ceres/pose_estimator.ipp"
 #include "dinemo/render/rasterizer.hpp"
+#include "ceres/vertex_score_twin.hpp"
 #include "likelihood/synthetic_scene.hpp"
 
 using namespace dinemo;
@@ -143,8 +145,53 @@ void DotRows(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * C.rows());
   state.SetLabel(std::string(ToString(kernel)));
 }
+// The vertex score's f and gradient on the car's finest level (mask given) at 16 poses stepping
+// away from the truth by 0.1° and 0.2 % of the distance per step, as a line search does: arg 0
+// the one-pass twin (tests/ceres/vertex_score_twin.hpp), 1 VertexScoreFunction; per 16.
+void VertexScoreEvaluate(benchmark::State& state) {
+  const Setting& s = Car();
+  LikelihoodImage image;
+  image.Prepare<Eigen::Dynamic>(s.img.features.View(), s.nm.background_features, {LikelihoodVariant::kDinemo, 1.0},
+                                &s.img.mask);
+  VertexGainPyramid pyramid;
+  pyramid.Build(image, s.cam, 1);
+  VertexGeometry geometry;
+  geometry.Compute(s.nm.mesh);
+  ceres_pose::VertexScoreState vs;
+  vs.level = &pyramid.level(0);
+  vs.geometry = &geometry;
+  vs.features = s.nm.vertex_features.data();
+  const Pascal3DViewpointd truth{1.0, 0.3, 0.1, 5.1};
+  vs.UpdateWeights(ViewpointToPose(truth));
+  const ceres_pose::PoseChart chart(PoseParameterization::kPascal3D);
+  const ceres_pose::VertexScoreFunction fn(chart, &vs);
+  std::vector<std::array<double, 4>> path;
+  for (int k = 0; k < 16; ++k) {
+    const double step = 0.1 * k * std::numbers::pi / 180.0;
+    std::array<double, 4> x{};
+    chart.FromPose(ViewpointToPose(Pascal3DViewpointd{truth.azimuth + step, truth.elevation - step,
+                                                      truth.theta + step, truth.distance * (1.0 + 0.002 * k)}),
+                   x.data(), nullptr);
+    path.push_back(x);
+  }
+  const bool twin = state.range(0) == 0;
+  std::array<double, 4> gradient{};
+  double f = 0.0, sum = 0.0;
+  for (auto _ : state) {
+    for (const auto& x : path) {
+      if (twin)
+        f = test::VertexScoreFunctionTwin(chart, vs, x.data(), gradient.data());
+      else
+        fn.Evaluate(x.data(), &f, gradient.data());
+      sum += f + gradient[0];
+    }
+    benchmark::DoNotOptimize(sum);
+  }
+  state.SetLabel(twin ? "one-pass twin" : "VertexScoreFunction");
+}
 }  // namespace
 
+BENCHMARK(VertexScoreEvaluate)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 BENCHMARK(DotRows)->ArgsProduct({{0, 1, 2}, {128, 288}})->ArgNames({"kernel", "D"})->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(EstimateDot, car_default_1t_dot_eigen, Car(), Optimizer::kCeres, DotKernel::kEigen)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(EstimateDot, car_default_1t_dot_avx2, Car(), Optimizer::kCeres, DotKernel::kAvx2)->Unit(benchmark::kMillisecond);

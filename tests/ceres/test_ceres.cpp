@@ -18,6 +18,7 @@
 
 #include "../likelihood/synthetic_scene.hpp"
 #include "autodiff_twins.hpp"
+#include "vertex_score_twin.hpp"
 #include "dinemo/ceres.hpp"
 #include "dinemo/ceres/cost_functions.hpp"
 #include "dinemo/ceres/dense_polish.hpp"
@@ -95,28 +96,6 @@ bool Check(const ceres::CostFunction& cost, double* const* blocks, double tol, s
   if (!ok) *log = results.error_log;
   return ok;
 #endif
-}
-
-// The naive twin of VertexScoreFunction::Evaluate: one pass over the vertices, each through
-// VertexScoreResidual, f and ∂f/∂(vec R, t) summed in vertex order; returns f.
-double VertexScoreFunctionTwin(const PoseChart& chart, const VertexScoreState& s, const double* x, double* gradient) {
-  const double* blocks[2] = {x, x + chart.BlockSize(0)};
-  PoseLinearization lin;
-  lin.Compute(chart, blocks);
-  s.BeginEvaluation();
-  double f = 0.0;
-  Eigen::Matrix<double, 12, 1> g = Eigen::Matrix<double, 12, 1>::Zero();
-  for (Eigen::Index i = 0; i < s.geometry->size(); ++i) {
-    double r = 0.0;
-    Eigen::RowVector3d dr_dP;
-    if (!VertexScoreResidual(s, i, lin.R, lin.t, r, &dr_dP)) continue;
-    f += r * r;
-    const Eigen::Vector3d rd = r * dr_dP.transpose();
-    for (int c = 0; c < 3; ++c) g.segment<3>(3 * c) += s.geometry->X(i, c) * rd;
-    g.tail<3>() += rd;
-  }
-  lin.Pullback(g, gradient);
-  return 0.5 * f;
 }
 }  // namespace
 
@@ -343,7 +322,7 @@ TEMPLATE_TEST_CASE("vertex-score cost passes GradientChecker; its FirstOrderFunc
       CHECK(f == Approx(0.5 * ref).epsilon(1e-9));
       // Its passes (projections, gains, sums) give the one-pass twin's f and ∇f bit for bit.
       std::array<double, n> twin_grad{};
-      CHECK(VertexScoreFunctionTwin(ChartOf<Param>(), state, x.data(), twin_grad.data()) == f);
+      CHECK(test::VertexScoreFunctionTwin(ChartOf<Param>(), state, x.data(), twin_grad.data()) == f);
       CHECK(twin_grad == grad);
       const auto N = static_cast<Eigen::Index>(geo.size());
       Eigen::Matrix<double, Eigen::Dynamic, n, Eigen::RowMajor> Jfull(N, n);
