@@ -179,7 +179,7 @@ TEST_CASE("SampleGain with a corner memo equals SampleGain without one, bit for 
     const float* C = s.nm.vertex_features.row(7).data();
     GainCorners memo;
     double u = 0.4 * L->M.width() + 0.3, v = 0.5 * L->M.height() + 0.2;
-    int moves = 0;
+    int moves = 0, reuses = 0;
     for (int k = 0; k < 400; ++k) {
       if (unit(rng) < 0.05) {  // a jump, sometimes off the map
         u = (unit(rng) * 1.4 - 0.2) * L->M.width();
@@ -188,16 +188,21 @@ TEST_CASE("SampleGain with a corner memo equals SampleGain without one, bit for 
         u += step(rng);
         v += step(rng);
       }
-      const std::int32_t cell = memo.last.cell;
+      const GainCorners before = memo;
       double du = 0, dv = 0, du_ref = 0, dv_ref = 0;
       const double g = SampleGain(*L, C, u, v, &du, &dv, &memo);
       const double g_ref = SampleGain(*L, C, u, v, &du_ref, &dv_ref);
-      moves += cell >= 0 && memo.last.cell != cell;
+      // After the first call: one that computed a gain the memo did not hold, or none.
+      const bool computed = !std::equal(before.pixel, before.pixel + GainCorners::kSlots, memo.pixel);
+      moves += k > 0 && computed;
+      reuses += k > 0 && !computed;
       CHECK(g == g_ref);
       CHECK(du == du_ref);
       CHECK(dv == dv_ref);
     }
-    CHECK(moves > 50);
+    INFO("moves " << moves << ", reuses " << reuses);
+    CHECK(moves > 30);
+    CHECK(reuses > 100);
   }
 }
 

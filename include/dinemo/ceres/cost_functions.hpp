@@ -20,9 +20,10 @@
 ///      each residual falls as its gain rises, and Gauss–Newton gets the curvature Σ w ∇g ∇gᵀ. With
 ///      the weights and the scored vertices fixed, its minimum is not the maximum of S at the new
 ///      pose; the estimator keeps the hypothesis wherever level-0 S falls (docs/conventions.md).
-///      Each vertex remembers the corner gains of its last two cells (VertexScoreState::corners):
-///      most evaluations of a solve find a vertex in a cell it has seen, and skip its D-dot products.
-///      VertexScoreFunction is the same ½Σ r_i² with its gradient, for BFGS without a Problem.
+///      Each vertex remembers the pixel gains it sampled last (VertexScoreState::corners, 16 pixels):
+///      most evaluations of a solve find a vertex in or next to a cell it has seen, and skip the
+///      corners' D-dot products. VertexScoreFunction is the same ½Σ r_i² with its gradient, for
+///      BFGS without a Problem: its projections, gains and sums run as separate passes.
 ///
 /// Visibility and faces are never differentiated: the shared buffers are re-computed between
 /// iterations (RefinementCallback in pose_estimator.hpp), so within one evaluation they are fixed.
@@ -216,7 +217,7 @@ struct VertexScoreState {
   const float* features = nullptr;  ///< N×D row-major vertex features C
   std::vector<double> sqrt_weight;  ///< N
   double offset = 2.0;              ///< K
-  /// N: each vertex's last corner gains (GainCorners), written during evaluations; so one state
+  /// N: each vertex's memo of pixel gains (GainCorners), written during evaluations; so one state
   /// serves one Problem evaluated on one thread. UpdateWeights clears it, and so does an
   /// evaluation on another `level`; after changing a level's contents in place (the next
   /// image's pyramid), call UpdateWeights before evaluating.

@@ -33,7 +33,7 @@
 ///
 /// Fast paths and their naive twins (tests compare them):
 ///   VertexGainPyramid::Build         ↔ NaiveGainLevel (pixel loops in double)
-///   SampleGain (4 corner dots, fewer with a GainCorners memo of them)
+///   SampleGain (4 corner dots, fewer with a GainCorners memo of pixel gains)
 ///                                     ↔ BilinearSampler of M, then the dot product
 ///   ScoreViewpointsByVertices (GEMM of C by the level's pixels, then gathers)
 ///                                     ↔ VertexScore (SampleGain per vertex)
@@ -233,20 +233,20 @@ inline double Bilerp(const GainAxis& x, const GainAxis& y, double a, double b, d
 }
 }  // namespace detail
 
-/// The corner gains of the last two cells one SampleGain sampled, each with its cell. In a
-/// refinement most vertices stay in the same pixel cell from one evaluation to the next, and
-/// there SampleGain reuses the four D-dot products instead of recomputing them; a line search
-/// that overshoots comes back to the cell before; a vertex that moved to a neighbouring cell keeps
-/// the corners the cells share (two, or one diagonally). Each corner's gain is one function of
-/// its pixel, so the values are bit for bit those of a fresh computation. Valid for one level's
-/// contents: reset (GainCorners{}) when the level changes.
+/// A vertex's memo of the pixel gains SampleGain computed for it: pixel (r, c) in slot
+/// 4·(r mod 4) + (c mod 4), with the pixel's index. In a refinement most vertices stay in their
+/// pixel cell from one evaluation to the next, or move to a neighbouring one, and a line search
+/// that overshoots comes back; the four corners of every cell lie in distinct slots, and so do those
+/// of any two cells up to two pixels apart along each axis, so SampleGain reuses their D-dot
+/// products there. Each pixel's gain is one function of the pixel, so the values are bit for bit
+/// those of a fresh computation. Valid for one level's contents: reset (GainCorners{}) when the
+/// level changes.
 struct GainCorners {
-  struct Cell {
-    std::int32_t cell = -1;  ///< y.i0 · W + x.i0 on the level they came from; −1: none
-    std::int32_t x0 = 0, y0 = 0;
-    double g[4] = {0.0, 0.0, 0.0, 0.0};  ///< (y.i0, x.i0), (y.i0, x.i1), (y.i1, x.i0), (y.i1, x.i1)
-  };
-  Cell last, before;  ///< the last cell sampled, the one before it
+  static constexpr int kSlots = 16;
+  /// The pixel index (row · width + column) each slot holds; −1: none.
+  std::int32_t pixel[kSlots] = {-1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1};
+  double g[kSlots] = {};
+  [[nodiscard]] static int Slot(int r, int c) { return 4 * (r & 3) + (c & 3); }
 };
 
 /// The gain of pixel p of `level` for the vertex feature C (D floats).
@@ -261,44 +261,22 @@ struct GainCorners {
 /// of corners it does not hold already. No allocation.
 [[nodiscard]] inline double SampleGain(const GainLevel& level, const float* C, double u, double v, double* du,
                                        double* dv, GainCorners* memo = nullptr) {
-  if (!memo) {
-    GainCorners fresh;  // only here: with a memo, no corner state is built per call
-    return SampleGain(level, C, u, v, du, dv, &fresh);
-  }
   const int W = level.M.width(), H = level.M.height();
   const detail::GainAxis x = detail::MakeGainAxis(u - 0.5, W);
   const detail::GainAxis y = detail::MakeGainAxis(v - 0.5, H);
-  // i1 = i0 + 1 on an axis longer than 1 (i1 = i0 = 0 otherwise), so (y.i0, x.i0) names the cell.
-  const std::int32_t cell = y.i0 * W + x.i0;
-  GainCorners& m = *memo;
-  if (m.last.cell != cell) {
-    if (m.before.cell == cell) {
-      std::swap(m.last, m.before);
-    } else {
-      GainCorners::Cell k;
-      k.cell = cell;
-      k.x0 = x.i0;
-      k.y0 = y.i0;
-      for (int ry = 0; ry < 2; ++ry)
-        for (int rx = 0; rx < 2; ++rx) {
-          // Corner (ry, rx) of the new cell is corner (ry + dy, rx + dx) of an old one that moved
-          // by (dx, dy) (0 along an axis of length 1, where i0 is always 0).
-          const auto from = [&](const GainCorners::Cell& o, double& g) {
-            const int oy = ry + y.i0 - o.y0, ox = rx + x.i0 - o.x0;
-            if (o.cell < 0 || oy < 0 || oy > 1 || ox < 0 || ox > 1) return false;
-            g = o.g[2 * oy + ox];
-            return true;
-          };
-          double& g = k.g[2 * ry + rx];
-          if (!from(m.last, g) && !from(m.before, g))
-            g = PixelGain(level, static_cast<std::size_t>(ry ? y.i1 : y.i0) * W + (rx ? x.i1 : x.i0), C);
-        }
-      m.before = m.last;
-      m.last = k;
+  // i1 = i0 + 1 on an axis longer than 1 (i1 = i0 = 0 otherwise).
+  const auto gain = [&](int r, int c) {
+    const auto p = static_cast<std::size_t>(r) * static_cast<std::size_t>(W) + static_cast<std::size_t>(c);
+    if (!memo) return PixelGain(level, p, C);
+    const int slot = GainCorners::Slot(r, c);
+    if (memo->pixel[slot] != static_cast<std::int32_t>(p)) {
+      memo->pixel[slot] = static_cast<std::int32_t>(p);
+      memo->g[slot] = PixelGain(level, p, C);
     }
-  }
-  const GainCorners::Cell& k = m.last;
-  return detail::Bilerp(x, y, k.g[0], k.g[1], k.g[2], k.g[3], du, dv);
+    return memo->g[slot];
+  };
+  const double a = gain(y.i0, x.i0), b = gain(y.i0, x.i1), c = gain(y.i1, x.i0), e = gain(y.i1, x.i1);
+  return detail::Bilerp(x, y, a, b, c, e, du, dv);
 }
 
 /// S(T) of the file comment on `level`, vertex by vertex (the naive twin of the grid fast path).
