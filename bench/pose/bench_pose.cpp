@@ -146,8 +146,9 @@ void DotRows(benchmark::State& state) {
   state.SetLabel(std::string(ToString(kernel)));
 }
 // The vertex score's f and gradient on the car's finest level (mask given) at 16 poses stepping
-// away from the truth by 0.1° and 0.2 % of the distance per step, as a line search does: arg 0
-// the one-pass twin (tests/ceres/vertex_score_twin.hpp), 1 VertexScoreFunction; per 16.
+// away from the truth by 0.1° and 0.2 % of the distance per step, as a line search does, from an
+// empty memo: arg 0 the one-pass twin (tests/ceres/vertex_score_twin.hpp), 1 VertexScoreFunction;
+// per 16.
 void VertexScoreEvaluate(benchmark::State& state) {
   const Setting& s = Car();
   LikelihoodImage image;
@@ -178,6 +179,7 @@ void VertexScoreEvaluate(benchmark::State& state) {
   std::array<double, 4> gradient{};
   double f = 0.0, sum = 0.0;
   for (auto _ : state) {
+    vs.ClearCorners();  // as at the start of each level's solve
     for (const auto& x : path) {
       if (twin)
         f = test::VertexScoreFunctionTwin(chart, vs, x.data(), gradient.data());
