@@ -277,7 +277,7 @@ inline bool ProjectScoredVertex(const VertexScoreState& s, Eigen::Index i, const
 }
 
 /// The gain g of a projected vertex on its level and, with `derivatives`, dg/du and dg/dv
-/// (0 otherwise), through the vertex's memo of corner gains.
+/// (0 otherwise), through the vertex's memo of pixel gains.
 inline void SampleProjectedVertex(const VertexScoreState& s, VertexScoreState::Projected& p, bool derivatives) {
   const auto ii = static_cast<std::size_t>(p.i);
   const float* C = s.features + ii * static_cast<std::size_t>(s.level->M.dim());
