@@ -137,6 +137,8 @@ class VertexGainPyramid {
     const auto& F = image.features;
     DINEMO_CHECK(camera.width == F.width && camera.height == F.height, "VertexGainPyramid: camera is ",
                  camera.width, "x", camera.height, " but the feature map is ", F.width, "x", F.height);
+    DINEMO_CHECK(F.NumPixels() < (std::size_t{1} << 31), "VertexGainPyramid: a ", F.width, "x", F.height,
+                 " feature map has more pixels than GainCorners can index");
     masked_ = image.HasMask();
     const bool nemo = image.options.variant == LikelihoodVariant::kNemo;
     const bool clamped = nemo || (clamp_unmasked && !masked_);
