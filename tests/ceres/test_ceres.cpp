@@ -1130,6 +1130,18 @@ TEST_CASE("estimates from inputs that do not determine the pose are flagged", "[
   auto zero = s.features;
   std::fill(zero.data(), zero.data() + std::size_t(zero.height()) * zero.width() * zero.dim(), 0.0f);
   CHECK(est.Estimate(gen.neural_mesh(), zero, camera, nullptr).status == EstimateStatus::kNoFeatureContrast);
+  // Contrast carried by the last pixel alone, 10 % above and below 1e-10: one coordinate moved by
+  // δ gives δ²(n − 1)/n², so the test sees every pixel.
+  const double n = double(flat.height()) * flat.width();
+  for (const double factor : {1.1, 0.9}) {
+    auto last = flat;
+    const float moved = last.At(flat.height() - 1, flat.width() - 1)[0] +
+                        static_cast<float>(std::sqrt(factor * 1e-10 * n * n / (n - 1)));
+    last.At(flat.height() - 1, flat.width() - 1)[0] = moved;
+    CAPTURE(factor);
+    CHECK(est.Estimate(gen.neural_mesh(), last, camera, nullptr).status ==
+          (factor > 1 ? EstimateStatus::kOk : EstimateStatus::kNoFeatureContrast));
+  }
   // A principal point far outside the image puts the object there.
   auto far = camera;
   far.cx = 50.0 * camera.width;

@@ -34,9 +34,16 @@ EstimateStatus DegenerateInput(const FeatureMap<Scalar>& features, const Pinhole
   const auto view = features.View();
   const Eigen::Index n = Eigen::Index(features.height()) * features.width(), d = features.dim();
   const Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>> F(view.data, d, n);  // D × HW
-  const Eigen::VectorXd mean = F.template cast<double>().rowwise().mean();
-  const double contrast = n ? (F.template cast<double>().colwise() - mean).squaredNorm() / double(n) : 0.0;
-  if (!(contrast > 1e-10)) return EstimateStatus::kNoFeatureContrast;
+  Eigen::VectorXd mean = Eigen::VectorXd::Zero(d);
+  for (Eigen::Index p = 0; p < n; ++p) mean += F.col(p).template cast<double>();
+  if (n) mean /= double(n);
+  // The squared distances are ≥ 0, so their partial sum decides as soon as it passes n·1e-10:
+  // after a few pixels of an ordinary map, where the whole sum would be a second pass.
+  const double threshold = 1e-10 * double(n);
+  double sum = 0.0;
+  Eigen::Index p = 0;
+  while (p < n && !(sum > threshold)) sum += (F.col(p++).template cast<double>() - mean).squaredNorm();
+  if (!(sum > threshold)) return EstimateStatus::kNoFeatureContrast;
   const Eigen::Vector3d c = T_cam_obj.translation();
   if (!(c.z() > 0)) return EstimateStatus::kOutsideView;
   const Eigen::Vector2d uv = camera.Project(c);
